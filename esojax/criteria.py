@@ -1,0 +1,77 @@
+"""The four integral performance criteria (SPEC §1.1) and the tuning cost built on them."""
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+#: Order used wherever criteria are stacked into an array ``(..., 4)``.
+CRITERIA = ("IAE", "IAC", "IACD", "IADEE")
+
+
+class Accumulators(NamedTuple):
+    """Running sums of one loop (rectangle rule over the samples)."""
+
+    iae: jax.Array
+    iac: jax.Array
+    iacd: jax.Array
+    iadee: jax.Array
+
+    @classmethod
+    def zeros(cls, dtype) -> "Accumulators":
+        zero = jnp.zeros((), dtype)
+        return cls(zero, zero, zero, zero)
+
+    def add(self, x1, u, u_prev, d, d_hat, dt) -> "Accumulators":
+        """Add sample k: ``|x1| dt``, ``|u| dt``, ``|u - u_prev|``, ``|d - d̂| dt``.
+
+        IACD is a total variation, without ``dt``; passing ``u_prev = u`` at ``k = 0``
+        gives no jump there.
+        """
+        return Accumulators(
+            self.iae + jnp.abs(x1) * dt,
+            self.iac + jnp.abs(u) * dt,
+            self.iacd + jnp.abs(u - u_prev),
+            self.iadee + jnp.abs(d - d_hat) * dt,
+        )
+
+    def stack(self) -> jax.Array:
+        """``(4,)`` in :data:`CRITERIA` order."""
+        return jnp.stack(list(self))
+
+
+def as_dict(stacked) -> dict[str, np.ndarray]:
+    """``(..., 4)`` -> ``{name: (...)}``."""
+    return {name: stacked[..., i] for i, name in enumerate(CRITERIA)}
+
+
+def weight_vector(weights: Mapping[str, float]) -> np.ndarray:
+    """``{criterion: α}`` (missing ones are 0) -> ``α (4,)``.
+
+    Raises:
+      ValueError: naming ``weights`` for an unknown criterion, a negative or
+        non-finite weight, or all weights zero.
+    """
+    if not isinstance(weights, Mapping):
+        raise ValueError(f"weights must be a mapping criterion -> weight, got {type(weights).__name__}")
+    unknown = set(weights) - set(CRITERIA)
+    if unknown:
+        raise ValueError(f"weights: unknown criteria {sorted(unknown)}; known: {list(CRITERIA)}")
+    alpha = np.array([float(weights.get(name, 0.0)) for name in CRITERIA])
+    if not np.all(np.isfinite(alpha)) or np.any(alpha < 0):
+        raise ValueError(f"weights must be finite and non-negative, got {dict(weights)}")
+    if not np.any(alpha > 0):
+        raise ValueError("weights: at least one weight must be positive")
+    return alpha
+
+
+def cost(criteria, weights: Mapping[str, float]):
+    """``J = Σ α_i · criterion_i`` for criteria ``(..., 4)`` or ``{name: (...)}``."""
+    alpha = weight_vector(weights)
+    if isinstance(criteria, Mapping):
+        criteria = jnp.stack([jnp.asarray(criteria[n]) for n in CRITERIA], axis=-1)
+    # 0 · inf would be NaN for a diverged loop with an unweighted criterion.
+    terms = jnp.where(alpha > 0, jnp.asarray(criteria) * alpha, 0.0)
+    return terms.sum(axis=-1)

@@ -1,0 +1,80 @@
+"""The linear extended state observer (ESO): pole placement and exact discretisation.
+
+Continuous ESO (SPEC §1):  ``ż = H z + b u + l y``, ``H = A3 - l c3ᵀ``,
+``b = [0, g_hat, 0]``. Inputs ``(u, y)`` are held over each sample period.
+"""
+
+import jax
+import jax.numpy as jnp
+
+Array = jax.Array
+
+
+def observer_gains(lambdas: Array) -> Array:
+    """Gains ``l (..., 3)`` placing the eigenvalues of ``H`` at ``lambdas (..., 3)``.
+
+    ``l1 = -(λ1+λ2+λ3)``, ``l2 = λ1λ2 + λ1λ3 + λ2λ3``, ``l3 = -λ1λ2λ3``: the
+    characteristic polynomial of ``H`` is ``s³ + l1 s² + l2 s + l3``.
+    """
+    lambdas = jnp.asarray(lambdas)
+    l1, l2, l3 = lambdas[..., 0], lambdas[..., 1], lambdas[..., 2]
+    return jnp.stack([-(l1 + l2 + l3), l1 * l2 + l1 * l3 + l2 * l3, -(l1 * l2 * l3)], axis=-1)
+
+
+def bandwidth(omega0: Array) -> Array:
+    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., 3) = -omega0``."""
+    omega0 = jnp.asarray(omega0)
+    return jnp.repeat(-omega0[..., None], 3, axis=-1)
+
+
+def h_matrix(gains: Array) -> Array:
+    """``H = A3 - l c3ᵀ`` for gains ``(..., 3)`` -> ``(..., 3, 3)``."""
+    gains = jnp.asarray(gains)
+    zero, one = jnp.zeros_like(gains[..., 0]), jnp.ones_like(gains[..., 0])
+    rows = [
+        jnp.stack([-gains[..., 0], one, zero], -1),
+        jnp.stack([-gains[..., 1], zero, one], -1),
+        jnp.stack([-gains[..., 2], zero, zero], -1),
+    ]
+    return jnp.stack(rows, axis=-2)
+
+
+def zoh_integral(lambdas: Array, dt: float) -> Array:
+    """``Ψ = ∫₀^dt exp(H s) ds`` for one observer, ``lambdas (3,)`` -> ``(3, 3)``.
+
+    With inputs held over the step the exact ZOH update is
+    ``z_{k+1} = exp(H dt) z_k + Ψ (b u_k + l y_k)``, and since
+    ``exp(H dt) = I + Ψ H`` it equals ``z_k + Ψ ż(t_k)``: an increment, which
+    float32 represents without the cancellation between ``Φ z`` and ``Γy y``
+    that costs a plain ``Φ, Γ`` update several percent at high gains.
+
+    ``H`` spans six decades at high gains (``l3 = 5.12e5`` for λ = -80), so it is
+    balanced first with ``T = diag(1, 1/ω, 1/ω²)``, ``ω`` a power of two near
+    ``|λ1λ2λ3|^(1/3)`` (exact to apply and undo); ``Ψ`` is then read off
+    ``expm([[H̃ dt, I], [0, 0]])``.
+    """
+    gains = observer_gains(lambdas)
+    omega = jnp.exp2(jnp.round(jnp.log2(gains[2]) / 3.0))
+    scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega, 1.0 / omega**2])  # T
+    h = h_matrix(gains)
+    h_bal = h * scale[:, None] / scale[None, :]
+    eye = jnp.eye(3, dtype=h.dtype)
+    aug = jnp.block([[h_bal * dt, eye], [jnp.zeros((3, 6), h.dtype)]])
+    psi_bal = jax.scipy.linalg.expm(aug)[:3, 3:] * dt
+    return psi_bal * scale[None, :] / scale[:, None]
+
+
+def eso_increment(psi: Array, gains: Array, g_hat: float, z: Array, u: Array, y: Array):
+    """``Δz = Ψ ż = Ψ (A3 z + b u + l (y - z1))`` for one observer.
+
+    Args:
+      psi: ``(3, 3)`` from :func:`zoh_integral`.
+      gains: ``(3,)`` observer gains.
+      z: tuple ``(z1, z2, z3)`` of scalars; ``u``, ``y``: scalars.
+    Returns:
+      ``(Δz1, Δz2, Δz3)``.
+    """
+    z1, z2, z3 = z
+    innovation = y - z1
+    w = (z2 + gains[0] * innovation, z3 + g_hat * u + gains[1] * innovation, gains[2] * innovation)
+    return tuple(psi[i, 0] * w[0] + psi[i, 1] * w[1] + psi[i, 2] * w[2] for i in range(3))

@@ -1,0 +1,51 @@
+"""Spreading a batch of independent loops over the local devices with ``jax.sharding``.
+
+The same code path serves two CPU "devices" (both cores of a laptop, see
+``JAX_NUM_CPU_DEVICES``), several GPUs, or, after ``jax.distributed.initialize()``,
+several hosts.
+"""
+
+import jax
+import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec
+
+BATCH_AXIS = "batch"
+
+
+def batch_mesh() -> jax.sharding.Mesh:
+    """A 1-D mesh over every device, named ``"batch"``."""
+    return jax.make_mesh((jax.device_count(),), (BATCH_AXIS,))
+
+
+def batch_sharding() -> NamedSharding:
+    """Leading axis split over the mesh, everything else replicated."""
+    return NamedSharding(batch_mesh(), PartitionSpec(BATCH_AXIS))
+
+
+def padded_size(n: int, multiple: int | None = None) -> int:
+    """``n`` rounded up to a multiple of the device count (or of ``multiple``)."""
+    multiple = multiple or jax.device_count()
+    return -(-n // multiple) * multiple
+
+
+def pad_batch(tree, size: int):
+    """Pad every leaf's leading axis to ``size`` by repeating its last entry.
+
+    Padded loops are real loops (finite inputs) whose results are discarded.
+    """
+
+    def pad(x):
+        x = np.asarray(x)
+        extra = size - x.shape[0]
+        if extra == 0:
+            return x
+        return np.concatenate([x, np.repeat(x[-1:], extra, axis=0)], axis=0)
+
+    return jax.tree.map(pad, tree)
+
+
+def shard_batch(tree):
+    """Place each leaf with its leading axis split over all devices."""
+    if jax.device_count() == 1:
+        return tree
+    return jax.device_put(tree, batch_sharding())

@@ -1,0 +1,118 @@
+"""The plant protocol: a second-order system ``x1' = x2, x2' = f + g u + d*``.
+
+A plant is a frozen, hashable description (so it can be a static argument of
+``jax.jit``) that bundles pure JAX functions of a parameter pytree with the
+sampling ranges the dataset draws from. Adding a plant is one file that builds a
+:class:`Plant` plus one Hydra config naming it (``conf/plant/<name>.yaml``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable, Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = jax.Array
+#: ``f(p, x1, x2, t)``, ``g(p, x1, x2, t)``: per-loop scalars (vmapped by the simulator).
+StateFn = Callable[[object, Array, Array, Array], Array]
+#: ``d*(p, t)``: the external disturbance depends on time only.
+TimeFn = Callable[[object, Array], Array]
+
+
+@dataclasses.dataclass(frozen=True)
+class Plant:
+    """A second-order plant with its nominal input gain and sampling ranges.
+
+    Attributes:
+      name: registry name, e.g. ``"m1d"``.
+      params_type: a ``flax.struct.dataclass`` whose fields are the parameters, in order.
+      f, g: drift and input gain, ``(params, x1, x2, t) -> scalar``.
+      d_star: external disturbance, ``(params, t) -> scalar``.
+      g_hat: the controller's and observer's nominal input gain.
+      param_ranges: ``{name: (low, high)}`` uniform sampling range of each parameter.
+      x0_range: ``(low, high)`` for each component of ``x_test0`` and ``x0``.
+      sigma_n_range: ``(low, high)`` of the measurement-noise standard deviation.
+    """
+
+    name: str
+    params_type: type
+    f: StateFn
+    g: StateFn
+    d_star: TimeFn
+    g_hat: float
+    param_ranges: Mapping[str, tuple[float, float]] = dataclasses.field(hash=False)
+    x0_range: tuple[float, float]
+    sigma_n_range: tuple[float, float]
+
+    def __post_init__(self):
+        names = tuple(f.name for f in dataclasses.fields(self.params_type))
+        if tuple(self.param_ranges) != names:
+            raise ValueError(
+                f"plant {self.name!r}: param_ranges keys {tuple(self.param_ranges)} "
+                f"must list the parameters {names} in order"
+            )
+        if self.g_hat == 0:
+            raise ValueError(f"plant {self.name!r}: g_hat must be non-zero")
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(self.param_ranges)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.param_ranges)
+
+    def params_from_array(self, array: Array):
+        """``(..., P)`` array in ``param_names`` order -> parameter pytree of ``(...)`` leaves."""
+        return self.params_type(*(array[..., i] for i in range(self.n_params)))
+
+    def params_to_array(self, params) -> Array:
+        """Parameter pytree -> ``(..., P)`` array."""
+        return jnp.stack([getattr(params, n) for n in self.param_names], axis=-1)
+
+    def param_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(low (P,), high (P,))`` of the sampling box."""
+        lo, hi = zip(*self.param_ranges.values(), strict=True)
+        return np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+
+
+_REGISTRY: dict[str, Plant] = {}
+
+
+def register(plant: Plant) -> Plant:
+    """Make ``plant`` available by name to :func:`get_plant` (and so to the CLI)."""
+    _REGISTRY[plant.name] = plant
+    return plant
+
+
+def get_plant(plant: str | Plant) -> Plant:
+    """Resolve a registered name (``"ns"``), a ``"module:attribute"`` path, or a Plant.
+
+    Raises:
+      ValueError: naming the plant when it is unknown.
+    """
+    if isinstance(plant, Plant):
+        return plant
+    if not isinstance(plant, str):
+        raise ValueError(f"plant must be a name or a Plant, got {type(plant).__name__}")
+    if plant in _REGISTRY:
+        return _REGISTRY[plant]
+    if ":" in plant:
+        module_name, _, attr = plant.partition(":")
+        try:
+            found = getattr(importlib.import_module(module_name), attr)
+        except (ImportError, AttributeError) as exc:
+            raise ValueError(f"plant {plant!r} cannot be imported: {exc}") from None
+        if not isinstance(found, Plant):
+            raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
+        return found
+    known = ", ".join(sorted(_REGISTRY))
+    raise ValueError(f"unknown plant {plant!r}; known plants: {known} (or 'module:attribute')")
+
+
+def known_plants() -> tuple[str, ...]:
+    return tuple(sorted(_REGISTRY))

@@ -1,0 +1,56 @@
+"""NS: the nonlinear benchmark system of the paper (Xue & Huang), SPEC §2.
+
+``f = sin(a1 t) x1 + x2²``, ``g = a4 + a5 sin(a6 x2)``, ``d* = a2 cos(a3 t)``.
+The paper's table prints ``g_hat = -1``; with ``g > 0`` over the whole range that
+violates its own Assumption 5 and the loop diverges, so SPEC fixes ``g_hat = +1``.
+"""
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from esojax.plants.base import Plant, register
+
+
+@struct.dataclass
+class NSParams:
+    a1: jax.Array
+    a2: jax.Array
+    a3: jax.Array
+    a4: jax.Array
+    a5: jax.Array
+    a6: jax.Array
+
+
+def f(p: NSParams, x1, x2, t):
+    return jnp.sin(p.a1 * t) * x1 + x2 * x2
+
+
+def g(p: NSParams, x1, x2, t):
+    return p.a4 + p.a5 * jnp.sin(p.a6 * x2)
+
+
+def d_star(p: NSParams, t):
+    return p.a2 * jnp.cos(p.a3 * t)
+
+
+NS = register(
+    Plant(
+        name="ns",
+        params_type=NSParams,
+        f=f,
+        g=g,
+        d_star=d_star,
+        g_hat=1.0,
+        param_ranges={
+            "a1": (0.0, 2.0),
+            "a2": (0.0, 1.0),
+            "a3": (0.0, 2.0),
+            "a4": (0.5, 1.5),
+            "a5": (0.0, 0.3),
+            "a6": (0.0, 2.0),
+        },
+        x0_range=(-1.0, 1.0),
+        sigma_n_range=(0.0, 0.01),
+    )
+)

@@ -1,0 +1,292 @@
+"""Closed-loop simulation of plant + ESO + ADRC controller (SPEC §1.1).
+
+One loop is a pure function of ``(plant, params, lambdas, x0, sigma_n, k, key)``
+built from three nested ``lax.scan``: noise blocks of 1000 steps (noise is drawn
+for a whole block at once, keyed by the block index, so the noise at step k
+depends only on the loop's key and k), 100 Hz samples of ``ẑ`` (the decimated
+record comes out of the scan directly) and the 1 kHz steps in between. Batches
+are ``vmap`` of that function, sharded over the local devices.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from esojax import parallel, validation
+from esojax.controller import DEFAULT_K, control
+from esojax.criteria import CRITERIA, Accumulators
+from esojax.observer import eso_increment, observer_gains, zoh_integral
+from esojax.plants import Plant, get_plant
+
+DT = 1e-3
+RATE = 1000  # samples per second; times are formed as k / RATE so 2.5 s etc. are exact
+N_STEPS = 10_000
+DECIMATION = 10  # ẑ is handed on at 100 Hz
+NOISE_BLOCK = 1000
+NOISE_BOUND = 3.0  # ξ ~ N(0, 1) truncated to [-3, 3]
+DIVERGENCE_BOUND = 1e3
+DEFAULT_CHUNK = 16_384
+
+
+class LoopState(NamedTuple):
+    x1: jax.Array
+    x2: jax.Array
+    z1: jax.Array
+    z2: jax.Array
+    z3: jax.Array
+    u_prev: jax.Array
+    acc: Accumulators
+    diverged: jax.Array
+
+
+class StepRecord(NamedTuple):
+    """Per-step signals kept only when a full-rate trajectory is asked for."""
+
+    x1: jax.Array
+    u: jax.Array
+    d: jax.Array
+    d_hat: jax.Array
+
+
+def _rk4(plant: Plant, params, x1, x2, u, t, t_mid, t_end, d0):
+    """One RK4 step of ``(x1, x2)`` with ``u`` held; returns ``(x1', x2', x2'(t_k))``."""
+
+    def accel(a1, a2, t, d_star):
+        return plant.f(params, a1, a2, t) + plant.g(params, a1, a2, t) * u + d_star
+
+    h = DT
+    d_mid = plant.d_star(params, t_mid)
+    d_end = plant.d_star(params, t_end)
+    k1x, k1v = x2, accel(x1, x2, t, d0)
+    k2x, k2v = x2 + 0.5 * h * k1v, accel(x1 + 0.5 * h * k1x, x2 + 0.5 * h * k1v, t_mid, d_mid)
+    k3x, k3v = x2 + 0.5 * h * k2v, accel(x1 + 0.5 * h * k2x, x2 + 0.5 * h * k2v, t_mid, d_mid)
+    k4x, k4v = x2 + h * k3v, accel(x1 + h * k3x, x2 + h * k3v, t_end, d_end)
+    x1n = x1 + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+    x2n = x2 + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    return x1n, x2n, k1v
+
+
+def rollout(
+    plant: Plant,
+    params,
+    lambdas: jax.Array,
+    x0: jax.Array,
+    sigma_n: jax.Array,
+    k: jax.Array,
+    key: jax.Array,
+    *,
+    n_steps: int = N_STEPS,
+    record: bool = False,
+):
+    """One closed loop, pure and unbatched.
+
+    Args:
+      plant: the plant (static).
+      params: ``plant.params_type`` of scalars.
+      lambdas: ``(3,)`` observer eigenvalues, all < 0.
+      x0: ``(2,)`` initial plant state; ``ẑ_0 = [x1, x2, 0]``.
+      sigma_n: scalar noise standard deviation (of the untruncated normal).
+      k: scalar controller gain.
+      key: this loop's PRNG key.
+      n_steps: horizon in 1 ms steps, a multiple of 1000.
+      record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
+
+    Returns:
+      ``(criteria (4,), z_hat (n_steps // 10, 3), diverged ())`` and, with
+      ``record``, the step record. Diverged loops are frozen at their last
+      bounded state and report ``+inf`` criteria; nothing is NaN.
+    """
+    dtype = x0.dtype
+    g_hat = plant.g_hat
+    gains = observer_gains(lambdas)
+    psi = zoh_integral(lambdas, DT)
+
+    def step(s: LoopState, inputs):
+        index, noise = inputs
+        t = index.astype(dtype) / RATE
+        t_mid = (2 * index + 1).astype(dtype) / (2 * RATE)
+        t_end = (index + 1).astype(dtype) / RATE
+        y = s.x1 + noise
+        u = control(s.z1, s.z2, s.z3, k, g_hat)
+        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, t, t_mid, t_end, plant.d_star(params, t))
+        d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
+        dz = eso_increment(psi, gains, g_hat, (s.z1, s.z2, s.z3), u, y)
+        bounded = (jnp.abs(x1n) <= DIVERGENCE_BOUND) & (jnp.abs(x2n) <= DIVERGENCE_BOUND)
+        diverged = s.diverged | ~bounded  # ~(|x| <= bound) also catches NaN
+        keep = lambda new, old: jnp.where(diverged, old, new)  # noqa: E731
+        nxt = LoopState(
+            x1=keep(x1n, s.x1),
+            x2=keep(x2n, s.x2),
+            z1=keep(s.z1 + dz[0], s.z1),
+            z2=keep(s.z2 + dz[1], s.z2),
+            z3=keep(s.z3 + dz[2], s.z3),
+            u_prev=u,
+            acc=s.acc.add(s.x1, u, s.u_prev, d, s.z3, DT),
+            diverged=diverged,
+        )
+        return nxt, (StepRecord(s.x1, u, d, s.z3) if record else None)
+
+    def sample(s: LoopState, inputs):
+        first, noise = inputs
+        z = jnp.stack([s.z1, s.z2, s.z3])
+        s, rec = jax.lax.scan(step, s, (first + jnp.arange(DECIMATION), noise), unroll=True)
+        return s, (z, rec)
+
+    def block(s: LoopState, index):
+        xi = jax.random.truncated_normal(
+            jax.random.fold_in(key, index), -NOISE_BOUND, NOISE_BOUND, (NOISE_BLOCK,), dtype
+        )
+        firsts = index * NOISE_BLOCK + jnp.arange(0, NOISE_BLOCK, DECIMATION)
+        noise = (sigma_n * xi).reshape(-1, DECIMATION)
+        return jax.lax.scan(sample, s, (firsts, noise))
+
+    x1, x2 = x0[0], x0[1]
+    u0 = control(x1, x2, jnp.zeros_like(x1), k, g_hat)
+    init = LoopState(
+        x1=x1, x2=x2, z1=x1, z2=x2, z3=jnp.zeros_like(x1), u_prev=u0,
+        acc=Accumulators.zeros(dtype),
+        diverged=~((jnp.abs(x1) <= DIVERGENCE_BOUND) & (jnp.abs(x2) <= DIVERGENCE_BOUND)),
+    )
+    final, (z_hat, rec) = jax.lax.scan(block, init, jnp.arange(n_steps // NOISE_BLOCK))
+    criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
+    out = (criteria, z_hat.reshape(-1, 3), final.diverged)
+    if record:
+        out += (jax.tree.map(lambda r: r.reshape(-1), rec),)
+    return out
+
+
+@functools.partial(jax.jit, static_argnames=("plant", "n_steps", "record"))
+def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=N_STEPS, record=False):
+    """:func:`rollout` over a leading batch axis ``B`` of every argument but ``plant``.
+
+    Shapes: params leaves ``(B,)``, lambdas ``(B, 3)``, x0 ``(B, 2)``, sigma_n, k
+    ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat ``(B, n_steps//10, 3)``,
+    diverged ``(B,)``.
+    """
+    one = functools.partial(rollout, plant, n_steps=n_steps, record=record)
+    return jax.vmap(one)(params, lambdas, x0, sigma_n, k, keys)
+
+
+def loop_keys(seed: int, indices: np.ndarray) -> jax.Array:
+    """Key of loop ``i``: ``fold_in(key(seed), i)``, independent of batch size and order."""
+    return jax.vmap(jax.random.fold_in, (None, 0))(jax.random.key(seed), jnp.asarray(indices))
+
+
+@struct.dataclass
+class Rollout:
+    """Result of :func:`simulate` for a batch of shape ``S``.
+
+    Attributes:
+      criteria: ``{"IAE", "IAC", "IACD", "IADEE"} -> (*S,)``; ``+inf`` where diverged.
+      z_hat: ``(*S, 1000, 3)``: ``ẑ_k`` at 100 Hz (k = 0, 10, …, 9990).
+      diverged: ``(*S,)`` bool.
+    """
+
+    criteria: dict
+    z_hat: np.ndarray
+    diverged: np.ndarray
+
+    @property
+    def criteria_array(self) -> np.ndarray:
+        """``(*S, 4)`` in :data:`esojax.criteria.CRITERIA` order."""
+        return np.stack([self.criteria[n] for n in CRITERIA], axis=-1)
+
+
+def simulate(
+    plant,
+    params,
+    lambdas,
+    x0,
+    sigma_n=0.0,
+    seed: int = 0,
+    k=DEFAULT_K,
+    common_noise: bool = False,
+    *,
+    n_steps: int = N_STEPS,
+    chunk_size: int = DEFAULT_CHUNK,
+) -> Rollout:
+    """Simulate closed loops, batched over the broadcast leading axes ``S`` of the inputs.
+
+    Args:
+      plant: ``"ns"``, ``"m1d"``, ``"module:attribute"`` or a :class:`~esojax.plants.Plant`.
+      params: ``{name: (...)}`` or an array ``(..., P)`` in ``plant.param_names`` order.
+      lambdas: ``(..., 3)`` observer eigenvalues, each < 0.
+      x0: ``(..., 2)`` initial plant state.
+      sigma_n: ``(...)`` measurement-noise standard deviation, ≥ 0.
+      seed: loop ``i`` (row-major index in ``S``) draws its noise from ``(seed, i)``
+        only; with ``common_noise`` every loop uses loop 0's noise.
+      k: ``(...)`` controller gain, > 0 (``k1 = k²``, ``k2 = 2k``).
+      n_steps: horizon in 1 ms steps (a positive multiple of 1000; SPEC: 10 000).
+      chunk_size: loops per compiled call; bounds memory for large batches.
+
+    Returns:
+      A :class:`Rollout` of NumPy arrays.
+
+    Raises:
+      ValueError: naming the argument, for an unknown plant, λ ≥ 0, NaN/inf,
+        shapes that do not fit or broadcast, σn < 0, k ≤ 0 or an empty batch.
+    """
+    plant = get_plant(plant)
+    params = validation.plant_params(plant, params)
+    lambdas = validation.hurwitz_lambdas(lambdas)
+    x0 = validation.finite_array("x0", x0, (2,))
+    sigma_n = validation.non_negative("sigma_n", sigma_n)
+    k = validation.positive("k", k)
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    if n_steps <= 0 or n_steps % NOISE_BLOCK:
+        raise ValueError(f"n_steps must be a positive multiple of {NOISE_BLOCK}, got {n_steps}")
+    if chunk_size <= 0:
+        raise ValueError(f"chunk_size must be positive, got {chunk_size}")
+    shape = validation.batch_shape(
+        params=params.shape[:-1], lambdas=lambdas.shape[:-1], x0=x0.shape[:-1],
+        sigma_n=sigma_n.shape, k=k.shape,
+    )
+    n = int(np.prod(shape))
+    dtype = jnp.zeros(()).dtype  # float32 unless jax_enable_x64
+    flat = {
+        "params": np.broadcast_to(params, shape + params.shape[-1:]).reshape(n, -1),
+        "lambdas": np.broadcast_to(lambdas, shape + (3,)).reshape(n, 3),
+        "x0": np.broadcast_to(x0, shape + (2,)).reshape(n, 2),
+        "sigma_n": np.broadcast_to(sigma_n, shape).reshape(n),
+        "k": np.broadcast_to(k, shape).reshape(n),
+    }
+    flat = {name: a.astype(dtype) for name, a in flat.items()}
+    indices = np.zeros(n, np.uint32) if common_noise else np.arange(n, dtype=np.uint32)
+    criteria, z_hat, diverged = run_batches(plant, flat, seed, indices, n_steps, chunk_size)
+    return Rollout(
+        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
+        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
+        diverged=diverged.reshape(shape),
+    )
+
+
+def run_batches(plant: Plant, flat: dict, seed: int, indices, n_steps: int, chunk_size: int):
+    """Run flattened inputs ``{params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,), k (n,)}``
+    in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
+    sharded over the devices); loop ``j`` uses the key of ``indices[j]``.
+
+    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``.
+    """
+    n = len(indices)
+    size = parallel.padded_size(min(n, chunk_size))
+    outputs = []
+    for start in range(0, n, size):
+        stop = min(start + size, n)
+        chunk = parallel.pad_batch(
+            {name: a[start:stop] for name, a in flat.items()} | {"idx": indices[start:stop]}, size
+        )
+        keys = loop_keys(seed, chunk.pop("idx"))
+        args = parallel.shard_batch(
+            (plant.params_from_array(chunk["params"]), chunk["lambdas"], chunk["x0"],
+             chunk["sigma_n"], chunk["k"], keys)
+        )
+        result = rollout_batch(plant, *args, n_steps=n_steps)
+        outputs.append([np.asarray(r)[: stop - start] for r in result])
+    return tuple(np.concatenate(parts) for parts in zip(*outputs, strict=True))

@@ -1,0 +1,82 @@
+"""Input checks shared by the public API: every failure is a ``ValueError`` naming the argument."""
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from esojax.plants import Plant
+
+
+def finite_array(name: str, value, trailing: tuple[int, ...] = ()) -> np.ndarray:
+    """``value`` as a float64 array whose last axes are ``trailing``, all entries finite."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numeric: {exc}") from None
+    if trailing and array.shape[array.ndim - len(trailing) :] != trailing:
+        want = "(..., " + ", ".join(map(str, trailing)) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array
+
+
+def hurwitz_lambdas(value, name: str = "lambdas") -> np.ndarray:
+    """Observer eigenvalues ``(..., 3)``, each real and strictly negative."""
+    lambdas = finite_array(name, value, (3,))
+    if np.any(lambdas >= 0):
+        bad = lambdas[lambdas >= 0].ravel()[:3]
+        raise ValueError(
+            f"{name} must all be < 0 for a stable (Hurwitz) observer, got {bad.tolist()}"
+        )
+    return lambdas
+
+
+def non_negative(name: str, value) -> np.ndarray:
+    array = finite_array(name, value)
+    if np.any(array < 0):
+        raise ValueError(f"{name} must be >= 0, got {array[array < 0].ravel()[:3].tolist()}")
+    return array
+
+
+def positive(name: str, value) -> np.ndarray:
+    array = finite_array(name, value)
+    if np.any(array <= 0):
+        raise ValueError(f"{name} must be > 0, got {array[array <= 0].ravel()[:3].tolist()}")
+    return array
+
+
+def plant_params(plant: Plant, params) -> np.ndarray:
+    """A mapping ``{name: (...)}`` or an array ``(..., P)`` -> ``(..., P)`` float64."""
+    names = plant.param_names
+    if isinstance(params, Mapping):
+        missing = [n for n in names if n not in params]
+        unknown = [n for n in params if n not in names]
+        if missing or unknown:
+            raise ValueError(
+                f"params for plant {plant.name!r} need exactly {list(names)}; "
+                f"missing {missing}, unknown {unknown}"
+            )
+        columns = [finite_array(f"params[{n!r}]", params[n]) for n in names]
+        try:
+            columns = np.broadcast_arrays(*columns)
+        except ValueError:
+            raise ValueError(
+                f"params: shapes {[c.shape for c in columns]} do not broadcast"
+            ) from None
+        return np.stack(columns, axis=-1)
+    if hasattr(params, "__dataclass_fields__"):
+        return plant_params(plant, {n: getattr(params, n) for n in names})
+    return finite_array("params", params, (len(names),))
+
+
+def batch_shape(**shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """The broadcast of the named batch shapes, or a ``ValueError`` listing them."""
+    try:
+        shape = np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        listed = ", ".join(f"{k} {v}" for k, v in shapes.items())
+        raise ValueError(f"batch shapes do not broadcast: {listed}") from None
+    if 0 in shape:
+        raise ValueError(f"empty batch: shapes {shapes}")
+    return shape

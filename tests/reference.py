@@ -1,0 +1,364 @@
+"""Independent float64 NumPy reference of the closed loop (SPEC.md sections 1, 1.1, 1.2, 2).
+
+This module is a test oracle: it is written from the specification alone, on purpose without
+importing anything from ``esojax``, so that agreement between the two is evidence that both read
+the spec the same way. It favours literal transcription of SPEC 1.1 over speed.
+
+Choices the spec leaves open, made here and written down so a mismatch can be diagnosed:
+
+- Divergence is checked on the initial state x(t_0) and on every new state x(t_{k+1}) produced
+  by the RK4 step, k = 0..N-1 (so x(t_N) counts too). A non-finite observer state or control
+  also counts as divergence (it can only arise from a blown-up loop and would otherwise leak NaN).
+  Once diverged, a loop keeps its last good (x, z_hat) for the rest of the horizon, so every
+  recorded value stays finite; its criteria are reported as +inf.
+- M1D's d*(t): the last piece (t >= 7.5) is also used at t = 10, which the RK4 step of the last
+  sample evaluates; the first piece is used for t < 2.5 (including negative t, never reached).
+  The sawtooth phase is computed as b5 (t - 5) directly, i.e. saw(2*pi*b5*(t-5)) with the 2*pi
+  cancelled analytically, which keeps exact phases exact.
+- Sample and RK4 stage times are formed as k / r, (2k+1) / (2r), (k+1) / r with r = 1/dt when
+  1/dt is an integer (r = 1000 by default), so boundary times such as 2.5 s are exact floats.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = [
+    "observer_gains_ref",
+    "discretise_ref",
+    "RefPlant",
+    "NS_REF",
+    "M1D_REF",
+    "simulate_ref",
+    "truncnorm_std_factor",
+    "DIVERGENCE_BOUND",
+]
+
+DIVERGENCE_BOUND = 1e3
+
+Array = np.ndarray
+Params = Mapping[str, Array]
+
+
+# ----------------------------------------------------------------------------- observer
+
+
+def observer_gains_ref(lambdas) -> Array:
+    """ESO gains from the eigenvalues of H (pole placement, SPEC 1).
+
+    Args:
+        lambdas: array (..., 3) of eigenvalues λ1, λ2, λ3.
+
+    Returns:
+        float64 array (..., 3): [l1, l2, l3] with l1 = -(λ1+λ2+λ3), l2 = λ1λ2+λ1λ3+λ2λ3,
+        l3 = -λ1λ2λ3, i.e. the coefficients of the characteristic polynomial
+        s³ + l1 s² + l2 s + l3 = (s-λ1)(s-λ2)(s-λ3).
+    """
+    lam = np.asarray(lambdas, dtype=np.float64)
+    if lam.shape[-1:] != (3,):
+        raise ValueError(f"lambdas must have shape (..., 3), got {lam.shape}")
+    l1_, l2_, l3_ = lam[..., 0], lam[..., 1], lam[..., 2]
+    return np.stack(
+        [-(l1_ + l2_ + l3_), l1_ * l2_ + l1_ * l3_ + l2_ * l3_, -(l1_ * l2_ * l3_)], axis=-1
+    )
+
+
+def _eso_matrices(lambdas, g_hat: float) -> tuple[Array, Array, Array]:
+    """Continuous ESO: H (3,3), b (3,), l (3,) for one loop."""
+    l = observer_gains_ref(lambdas)
+    a3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    h = a3.copy()
+    h[:, 0] -= l  # H = A3 - l c3^T with c3 = e1: only the first column changes
+    b = np.array([0.0, float(g_hat), 0.0])
+    return h, b, l
+
+
+def discretise_ref(lambdas, g_hat: float, dt: float = 1e-3) -> tuple[Array, Array, Array]:
+    """Exact zero-order-hold discretisation of the ESO for one loop (SPEC 1.1).
+
+    The augmented matrix M = [[H, b, l], [0, 0, 0]] (5x5) treats u and y as constant states over
+    the step, so expm(M dt) holds Φ = e^{H dt} and the two input integrals ∫ e^{H s} ds · (b, l)
+    in one exact evaluation.
+
+    Args:
+        lambdas: array (3,) of eigenvalues of H.
+        g_hat: the nominal input gain ĝ.
+        dt: sample period.
+
+    Returns:
+        (Phi (3,3), Gamma_u (3,), Gamma_y (3,)) such that
+        z_hat_{k+1} = Phi z_hat_k + Gamma_u u_k + Gamma_y y_k.
+    """
+    lam = np.asarray(lambdas, dtype=np.float64).reshape(3)
+    h, b, l = _eso_matrices(lam, g_hat)
+    m = np.zeros((5, 5))
+    m[:3, :3] = h
+    m[:3, 3] = b
+    m[:3, 4] = l
+    e = expm(m * dt)
+    return e[:3, :3].copy(), e[:3, 3].copy(), e[:3, 4].copy()
+
+
+# ----------------------------------------------------------------------------- plants
+
+
+@dataclass(frozen=True)
+class RefPlant:
+    """A benchmark plant x1' = x2, x2' = f + g u + d*  (SPEC 1, 2).
+
+    Attributes:
+        name: short name ("ns", "m1d").
+        param_names: parameter names in the spec's order.
+        g_hat: nominal input gain ĝ used by the ESO and controller.
+        f: f(p, x1, x2, t) -> (B,), p a dict name -> (B,), x1, x2 (B,), t a float.
+        g: g(p, x1, x2, t) -> (B,).
+        d_star: d_star(p, t) -> (B,).
+    """
+
+    name: str
+    param_names: tuple[str, ...]
+    g_hat: float
+    f: Callable[[Params, Array, Array, float], Array]
+    g: Callable[[Params, Array, Array, float], Array]
+    d_star: Callable[[Params, float], Array]
+
+
+def _ns_f(p, x1, x2, t):
+    return np.sin(p["a1"] * t) * x1 + x2**2
+
+
+def _ns_g(p, x1, x2, t):
+    return p["a4"] + p["a5"] * np.sin(p["a6"] * x2)
+
+
+def _ns_d(p, t):
+    return p["a2"] * np.cos(p["a3"] * t)
+
+
+# SPEC 2: ĝ = +1, not the paper's -1 (which violates Assumption 5 and diverges).
+NS_REF = RefPlant(
+    name="ns",
+    param_names=("a1", "a2", "a3", "a4", "a5", "a6"),
+    g_hat=1.0,
+    f=_ns_f,
+    g=_ns_g,
+    d_star=_ns_d,
+)
+
+
+def _saw_from_phase(phase):
+    """Rising sawtooth saw(2π·phase): period 1 in phase, range [-1, 1), -1 at integer phase."""
+    return 2.0 * (phase - np.floor(phase)) - 1.0
+
+
+def _m1d_f(p, x1, x2, t):
+    return p["b1"] * x2
+
+
+def _m1d_g(p, x1, x2, t):
+    return p["b2"] * np.ones_like(x2)
+
+
+def _m1d_d(p, t):
+    b2 = p["b2"]
+    if t < 2.5:
+        return np.zeros_like(b2)
+    if t < 5.0:
+        return b2 * p["b3"]
+    if t < 7.5:
+        return b2 * (p["b3"] + p["b4"] * _saw_from_phase(p["b5"] * (t - 5.0)))
+    # t >= 7.5, including the RK4 end-stage time t = 10 of the last sample
+    return b2 * (p["b3"] + p["b6"] * np.sin(2.0 * np.pi * p["b7"] * (t - 7.5)))
+
+
+M1D_REF = RefPlant(
+    name="m1d",
+    param_names=("b1", "b2", "b3", "b4", "b5", "b6", "b7"),
+    g_hat=-20.0,
+    f=_m1d_f,
+    g=_m1d_g,
+    d_star=_m1d_d,
+)
+
+
+# ----------------------------------------------------------------------------- simulation
+
+
+def _time_fns(dt: float):
+    """Return (t_k, t_{k+1/2}, t_{k+1}) as functions of the integer k.
+
+    Dividing an integer by an integer rate keeps times such as 2.5 s exact, where k*dt with
+    dt = 1e-3 (not representable) could land one ulp off a piecewise boundary.
+    """
+    rate = 1.0 / dt
+    r = round(rate)
+    if r > 0 and abs(rate - r) <= 1e-9 * r:
+        rf = float(r)
+        return (lambda k: k / rf), (lambda k: (2 * k + 1) / (2.0 * rf)), (lambda k: (k + 1) / rf)
+    return (lambda k: k * dt), (lambda k: (k + 0.5) * dt), (lambda k: (k + 1) * dt)
+
+
+def simulate_ref(
+    plant: RefPlant,
+    params: Mapping[str, object],
+    lambdas,
+    x0,
+    noise=None,
+    k: float = 4.0,
+    n_steps: int = 10000,
+    dt: float = 1e-3,
+) -> dict:
+    """Closed-loop simulation of B independent loops, literally as SPEC 1.1.
+
+    Args:
+        plant: a RefPlant (NS_REF, M1D_REF or user-defined).
+        params: dict name -> scalar or array (B,), for every name in plant.param_names.
+        lambdas: (B, 3) ESO eigenvalues per loop (or (3,), broadcast).
+        x0: (B, 2) initial plant state per loop (or (2,), broadcast).
+        noise: (B, n_steps) already-scaled measurement noise n_k (σn·ξ_k); None means zeros.
+        k: controller gain, k1 = k², k2 = 2k.
+        n_steps: N, number of samples.
+        dt: sample period.
+
+    Returns:
+        dict with
+          "criteria": dict "IAE", "IAC", "IACD", "IADEE" -> (B,) float64 (+inf when diverged),
+          "z_hat": (B, n_steps // 10, 3), z_hat_k for k = 0, 10, 20, ... (100 Hz at dt = 1 ms),
+          "diverged": (B,) bool,
+          "x1": (B, n_steps), x1(t_k),
+          "u": (B, n_steps), u_k.
+        Nothing returned is NaN; a diverged loop's trajectories stay at its last good state.
+    """
+    lam = np.atleast_2d(np.asarray(lambdas, dtype=np.float64))
+    x0a = np.atleast_2d(np.asarray(x0, dtype=np.float64))
+    if lam.shape[-1] != 3 or lam.ndim != 2:
+        raise ValueError(f"lambdas must have shape (B, 3), got {lam.shape}")
+    if x0a.shape[-1] != 2 or x0a.ndim != 2:
+        raise ValueError(f"x0 must have shape (B, 2), got {x0a.shape}")
+    p_arrays = {n: np.atleast_1d(np.asarray(params[n], dtype=np.float64)) for n in plant.param_names}
+    bsz = max([lam.shape[0], x0a.shape[0]] + [v.shape[0] for v in p_arrays.values()])
+    lam = np.broadcast_to(lam, (bsz, 3))
+    x0a = np.broadcast_to(x0a, (bsz, 2))
+    p = {n: np.broadcast_to(v, (bsz,)).copy() for n, v in p_arrays.items()}
+    if noise is None:
+        noise_a = np.zeros((bsz, n_steps))
+    else:
+        noise_a = np.broadcast_to(np.asarray(noise, dtype=np.float64), (bsz, n_steps))
+
+    g_hat = float(plant.g_hat)
+    k1, k2 = k * k, 2.0 * k
+
+    phi = np.empty((bsz, 3, 3))
+    gam_u = np.empty((bsz, 3))
+    gam_y = np.empty((bsz, 3))
+    for i in range(bsz):
+        phi[i], gam_u[i], gam_y[i] = discretise_ref(lam[i], g_hat, dt)
+
+    t_at, t_mid, t_next = _time_fns(dt)
+
+    def rhs(x1, x2, u, t):
+        return x2, plant.f(p, x1, x2, t) + plant.g(p, x1, x2, t) * u + plant.d_star(p, t)
+
+    x1 = x0a[:, 0].copy()
+    x2 = x0a[:, 1].copy()
+    z = np.stack([x1, x2, np.zeros(bsz)], axis=-1)
+
+    def bad(a1, a2):
+        return ~(np.isfinite(a1) & np.isfinite(a2)) | (np.abs(a1) > DIVERGENCE_BOUND) | (
+            np.abs(a2) > DIVERGENCE_BOUND
+        )
+
+    diverged = bad(x1, x2)
+    # keep even an initially out-of-bounds loop finite so nothing downstream can make NaN
+    x1 = np.where(diverged, 0.0, x1)
+    x2 = np.where(diverged, 0.0, x2)
+    z = np.where(diverged[:, None], 0.0, z)
+
+    n_rec = n_steps // 10
+    z_rec = np.zeros((bsz, n_rec, 3))
+    x1_rec = np.zeros((bsz, n_steps))
+    u_rec = np.zeros((bsz, n_steps))
+    iae = np.zeros(bsz)
+    iac = np.zeros(bsz)
+    iacd = np.zeros(bsz)
+    iadee = np.zeros(bsz)
+    u_prev = None
+
+    h = dt
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for step in range(n_steps):
+            tk = t_at(step)
+            if step % 10 == 0 and step // 10 < n_rec:
+                z_rec[:, step // 10] = z
+            x1_rec[:, step] = x1
+
+            # control from the estimate *before* this step's observer update
+            u = (-k1 * z[:, 0] - k2 * z[:, 1] - z[:, 2]) / g_hat
+            u_rec[:, step] = u
+            y = x1 + noise_a[:, step]
+
+            d_true = plant.f(p, x1, x2, tk) + (plant.g(p, x1, x2, tk) - g_hat) * u + plant.d_star(p, tk)
+            iae += np.abs(x1) * dt
+            iac += np.abs(u) * dt
+            iadee += np.abs(d_true - z[:, 2]) * dt
+            if u_prev is not None:
+                iacd += np.abs(u - u_prev)
+            u_prev = u
+
+            # classical RK4, u held (ZOH), time-varying terms at the stage times
+            tm, tn = t_mid(step), t_next(step)
+            a1, a2 = rhs(x1, x2, u, tk)
+            b1, b2 = rhs(x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, u, tm)
+            c1, c2 = rhs(x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, u, tm)
+            d1, d2 = rhs(x1 + h * c1, x2 + h * c2, u, tn)
+            x1n = x1 + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            x2n = x2 + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+
+            zn = (
+                np.einsum("bij,bj->bi", phi, z)
+                + gam_u * u[:, None]
+                + gam_y * y[:, None]
+            )
+
+            newly = bad(x1n, x2n) | ~np.all(np.isfinite(zn), axis=-1) | ~np.isfinite(u)
+            diverged = diverged | newly
+            # freeze diverged loops at their last good state
+            x1 = np.where(diverged, x1, x1n)
+            x2 = np.where(diverged, x2, x2n)
+            z = np.where(diverged[:, None], z, zn)
+
+    inf = np.full(bsz, np.inf)
+    criteria = {
+        "IAE": np.where(diverged, inf, iae),
+        "IAC": np.where(diverged, inf, iac),
+        "IACD": np.where(diverged, inf, iacd),
+        "IADEE": np.where(diverged, inf, iadee),
+    }
+    # u comes from the (always finite, frozen) estimate, so this is only a guard that keeps the
+    # "nothing is NaN" promise even for user plants with odd f/g
+    u_rec = np.nan_to_num(u_rec, nan=0.0, posinf=0.0, neginf=0.0)
+    return {
+        "criteria": criteria,
+        "z_hat": z_rec,
+        "diverged": diverged,
+        "x1": x1_rec,
+        "u": u_rec,
+    }
+
+
+# ----------------------------------------------------------------------------- noise
+
+
+def truncnorm_std_factor(a: float = 3.0) -> float:
+    """Standard deviation of a standard normal truncated to [-a, a] (a = 3 by SPEC 1.1).
+
+    Var = 1 - 2 a φ(a) / (2 Φ(a) - 1) for the symmetric truncation; ≈ 0.98658 at a = 3.
+    """
+    pdf = math.exp(-0.5 * a * a) / math.sqrt(2.0 * math.pi)
+    mass = math.erf(a / math.sqrt(2.0))  # = 2 Φ(a) - 1
+    return math.sqrt(1.0 - 2.0 * a * pdf / mass)
