@@ -7,14 +7,19 @@ several hosts.
 
 import jax
 import numpy as np
-from jax.sharding import NamedSharding, PartitionSpec
+from jax.sharding import AxisType, NamedSharding, PartitionSpec
 
 BATCH_AXIS = "batch"
+#: Loops per device are padded to a multiple of this. XLA's CPU code runs the body of
+#: a vectorised loop and its scalar remainder with different instructions (sin, FMA),
+#: so without padding a loop's last bits would depend on the batch size around it.
+LANES = 64
 
 
 def batch_mesh() -> jax.sharding.Mesh:
     """A 1-D mesh over every device, named ``"batch"``."""
-    return jax.make_mesh((jax.device_count(),), (BATCH_AXIS,))
+    # Auto axes: XLA propagates the batch split through vmap'd scans by itself.
+    return jax.make_mesh((jax.device_count(),), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
 
 
 def batch_sharding() -> NamedSharding:
@@ -22,9 +27,9 @@ def batch_sharding() -> NamedSharding:
     return NamedSharding(batch_mesh(), PartitionSpec(BATCH_AXIS))
 
 
-def padded_size(n: int, multiple: int | None = None) -> int:
-    """``n`` rounded up to a multiple of the device count (or of ``multiple``)."""
-    multiple = multiple or jax.device_count()
+def padded_size(n: int) -> int:
+    """``n`` rounded up to a whole number of :data:`LANES` on every device."""
+    multiple = LANES * jax.device_count()
     return -(-n // multiple) * multiple
 
 

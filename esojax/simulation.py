@@ -72,6 +72,18 @@ def _rk4(plant: Plant, params, x1, x2, u, t, t_mid, t_end, d0):
     return x1n, x2n, k1v
 
 
+def _unit_noise_block(key, index, dtype):
+    """ξ for steps ``[index·1000, (index+1)·1000)``: standard normal truncated to [-3, 3]."""
+    block_key = jax.random.fold_in(key, index)
+    return jax.random.truncated_normal(block_key, -NOISE_BOUND, NOISE_BOUND, (NOISE_BLOCK,), dtype)
+
+
+def unit_noise(key: jax.Array, n_steps: int = N_STEPS, dtype=jnp.float32) -> jax.Array:
+    """The unit noise ``ξ (n_steps,)`` a loop with ``key`` sees (``n_k = σn ξ_k``)."""
+    blocks = [_unit_noise_block(key, i, dtype) for i in range(n_steps // NOISE_BLOCK)]
+    return jnp.concatenate(blocks)
+
+
 def rollout(
     plant: Plant,
     params,
@@ -139,9 +151,7 @@ def rollout(
         return s, (z, rec)
 
     def block(s: LoopState, index):
-        xi = jax.random.truncated_normal(
-            jax.random.fold_in(key, index), -NOISE_BOUND, NOISE_BOUND, (NOISE_BLOCK,), dtype
-        )
+        xi = _unit_noise_block(key, index, dtype)
         firsts = index * NOISE_BLOCK + jnp.arange(0, NOISE_BLOCK, DECIMATION)
         noise = (sigma_n * xi).reshape(-1, DECIMATION)
         return jax.lax.scan(sample, s, (firsts, noise))

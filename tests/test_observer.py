@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import esojax
+from esojax.observer import h_matrix, zoh_integral
+from tests.reference import discretise_ref
+
+eigenvalue = st.floats(-80.0, -1.0)
+triple = st.tuples(eigenvalue, eigenvalue, eigenvalue)
+
+
+@given(triple, st.permutations([0, 1, 2]))
+@settings(max_examples=50, deadline=None)
+def test_gains_are_invariant_to_permuting_lambdas(lambdas, order):
+    lambdas = np.array(lambdas)
+    np.testing.assert_allclose(
+        esojax.observer_gains(lambdas[list(order)]), esojax.observer_gains(lambdas), rtol=1e-6
+    )
+
+
+@given(st.floats(1.0, 80.0))
+@settings(max_examples=30, deadline=None)
+def test_bandwidth_gains(omega):
+    gains = esojax.observer_gains(esojax.bandwidth(omega))
+    np.testing.assert_allclose(gains, [3 * omega, 3 * omega**2, omega**3], rtol=1e-6)
+
+
+def test_bandwidth_broadcasts():
+    assert esojax.bandwidth(np.array([1.0, 2.0])).shape == (2, 3)
+    np.testing.assert_array_equal(esojax.bandwidth(25.0), [-25.0, -25.0, -25.0])
+
+
+@given(triple)
+@settings(max_examples=50, deadline=None)
+def test_eigenvalues_of_h_are_lambdas(lambdas):
+    h = np.asarray(h_matrix(esojax.observer_gains(np.array(lambdas, np.float32))), np.float64)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(h).real), np.sort(lambdas), rtol=2e-2)
+
+
+@pytest.mark.parametrize(
+    "lambdas", [(-80.0, -80.0, -80.0), (-1.0, -1.0, -1.0), (-80.0, -1.0, -1.0), (-3.0, -40.0, -77.0)]
+)
+def test_zoh_increment_reproduces_exact_discretisation(lambdas):
+    # The increment form Ψ·ż must equal SPEC's Φ, Γu, Γy: Φ = I + ΨH, Γu = Ψb, Γy = Ψl.
+    g_hat = -20.0
+    phi, gamma_u, gamma_y = discretise_ref(np.array(lambdas), g_hat)
+    psi = np.asarray(zoh_integral(np.array(lambdas, np.float32), 1e-3), np.float64)
+    gains = np.asarray(esojax.observer_gains(np.array(lambdas)), np.float64)
+    h = np.asarray(h_matrix(gains), np.float64)
+    np.testing.assert_allclose(np.eye(3) + psi @ h, phi, atol=1e-5 * np.abs(phi).max())
+    np.testing.assert_allclose(psi @ np.array([0, g_hat, 0]), gamma_u, rtol=1e-4)
+    np.testing.assert_allclose(psi @ gains, gamma_y, rtol=1e-4)

@@ -1,0 +1,217 @@
+"""esojax.simulate against the independent float64 reference, and its properties."""
+
+import zlib
+
+import jax
+import numpy as np
+import pytest
+
+import esojax
+from esojax.criteria import CRITERIA
+from esojax.simulation import loop_keys, unit_noise
+from tests.plants.pendulum import PENDULUM
+from tests.reference import M1D_REF, NS_REF, RefPlant, simulate_ref, truncnorm_std_factor
+
+PENDULUM_REF = RefPlant(
+    name="pendulum",
+    param_names=("c1", "c2", "c3", "c4", "c5"),
+    g_hat=5.0,
+    f=lambda p, x1, x2, t: -p["c1"] * np.sin(x1) - p["c2"] * x2,
+    g=lambda p, x1, x2, t: p["c3"] * np.ones_like(x1),
+    d_star=lambda p, t: p["c4"] * np.sin(2 * np.pi * p["c5"] * t),
+)
+PLANTS = {"ns": (esojax.NS, NS_REF), "m1d": (esojax.M1D, M1D_REF), "pendulum": (PENDULUM, PENDULUM_REF)}
+M1D_REFERENCE_CASE = dict(b1=-8.8255, b2=-20.169, b3=0.25, b4=0.25, b5=2.0, b6=1.0, b7=1.0)
+
+
+def draw_cases(plant, n, rng):
+    """n loops from the plant's SPEC ranges; the first has the highest gains (λ = -80 ×3)."""
+    lo, hi = plant.param_bounds()
+    params = rng.uniform(lo, hi, (n, plant.n_params))
+    lambdas = rng.uniform(-80.0, -1.0, (n, 3))
+    lambdas[0] = -80.0
+    lambdas[1] = (-80.0, -1.0, -1.0)
+    x0 = rng.uniform(*plant.x0_range, (n, 2))
+    return params, lambdas, x0
+
+
+def assert_matches_reference(result, ref, rtol=5e-3):
+    assert not ref["diverged"].any()
+    assert not result.diverged.any()
+    for name in CRITERIA:
+        np.testing.assert_allclose(result.criteria[name], ref["criteria"][name], rtol=rtol, err_msg=name)
+    scale = np.abs(ref["z_hat"]).max(axis=1, keepdims=True)
+    assert (np.abs(result.z_hat - ref["z_hat"]) <= rtol * scale).all()
+
+
+@pytest.mark.parametrize("name", sorted(PLANTS))
+def test_noise_free_runs_match_float64_reference(name):
+    plant, ref_plant = PLANTS[name]
+    params, lambdas, x0 = draw_cases(plant, 12, np.random.default_rng(zlib.crc32(name.encode())))
+    result = esojax.simulate(plant, params, lambdas, x0)
+    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T)), lambdas, x0)
+    assert_matches_reference(result, ref)
+
+
+def test_noisy_runs_match_reference_fed_the_same_noise():
+    plant, ref_plant = PLANTS["m1d"]
+    params, lambdas, x0 = draw_cases(plant, 6, np.random.default_rng(7))
+    sigma = np.full(6, 0.02)
+    result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=3)
+    noise = sigma[:, None] * np.stack([np.asarray(unit_noise(k), np.float64) for k in loop_keys(3, np.arange(6))])
+    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T)), lambdas, x0, noise=noise)
+    # IACD sums |Δu| of noise-driven jumps: float32 rounding of u enters it directly.
+    assert_matches_reference(result, ref, rtol=5e-3)
+
+
+def test_reference_case_values():
+    # SPEC §4's criteria-vs-ω0 case at ω0 = 25, noise-free: pinned against the reference.
+    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, esojax.bandwidth(25.0), [1.0, 0.0])
+    np.testing.assert_allclose(r.criteria_array, [0.99122, 3.22508, 11.5467, 18.7682], rtol=1e-4)
+
+
+def test_shapes_broadcast_over_leading_axes():
+    lambdas = esojax.bandwidth(np.linspace(5, 60, 6).reshape(2, 3))
+    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01)
+    assert r.z_hat.shape == (2, 3, 1000, 3)
+    assert r.diverged.shape == (2, 3)
+    assert all(r.criteria[n].shape == (2, 3) for n in CRITERIA)
+    assert r.criteria_array.shape == (2, 3, 4)
+    single = esojax.simulate("m1d", np.array(list(M1D_REFERENCE_CASE.values())), [-25.0] * 3, [1.0, 0.0])
+    assert single.z_hat.shape == (1000, 3) and single.diverged.shape == ()
+
+
+def test_noise_free_runs_are_deterministic():
+    a = esojax.simulate("ns", np.full(6, 0.5) + 0.5, [-30.0, -20.0, -10.0], [0.2, 0.1], seed=0)
+    b = esojax.simulate("ns", np.full(6, 0.5) + 0.5, [-30.0, -20.0, -10.0], [0.2, 0.1], seed=99)
+    np.testing.assert_array_equal(a.z_hat, b.z_hat)
+    np.testing.assert_array_equal(a.criteria_array, b.criteria_array)
+
+
+def test_noise_depends_on_seed_only():
+    run = lambda seed: esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed)  # noqa: E731
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a.criteria_array, b.criteria_array)
+    np.testing.assert_array_equal(a.z_hat, b.z_hat)
+    assert not np.array_equal(a.z_hat, c.z_hat)
+    assert a.criteria["IACD"] != c.criteria["IACD"]
+
+
+def test_noise_statistics():
+    xi = np.concatenate([np.asarray(unit_noise(k)) for k in loop_keys(5, np.arange(20))])
+    assert np.abs(xi).max() <= 3.0
+    # A truncated normal, not a clipped one: no mass piles up at ±3.
+    assert np.mean(np.abs(xi) > 2.99) < 1e-4
+    assert abs(xi.mean()) < 0.01
+    np.testing.assert_allclose(xi.std(), truncnorm_std_factor(), rtol=0.01)
+
+
+def test_loop_result_depends_only_on_its_own_inputs_and_index():
+    rng = np.random.default_rng(0)
+    params, lambdas, x0 = draw_cases(esojax.M1D, 7, rng)
+    sigma = rng.uniform(0, 0.02, 7)
+    many = esojax.simulate("m1d", params, lambdas, x0, sigma, seed=4)
+    one = esojax.simulate("m1d", params[0], lambdas[0], x0[0], sigma[0], seed=4)
+    np.testing.assert_array_equal(one.z_hat, many.z_hat[0])
+    np.testing.assert_array_equal(one.criteria_array, many.criteria_array[0])
+    fewer = esojax.simulate("m1d", params[:5], lambdas[:5], x0[:5], sigma[:5], seed=4, chunk_size=2)
+    np.testing.assert_array_equal(fewer.z_hat, many.z_hat[:5])
+    np.testing.assert_array_equal(fewer.criteria_array, many.criteria_array[:5])
+
+
+def test_common_noise_gives_every_loop_loop_zeros_noise():
+    lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]))
+    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], 0.01, seed=8, common_noise=True)
+    np.testing.assert_array_equal(r.z_hat[0], r.z_hat[1])
+    single = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas[2], [1.0, 0.0], 0.01, seed=8)
+    np.testing.assert_array_equal(single.z_hat, r.z_hat[2])
+
+
+def test_divergence_is_flagged_with_inf_and_no_nan():
+    x0 = np.array([[50.0, 50.0], [0.2, 0.1], [2000.0, 0.0]])
+    r = esojax.simulate("ns", np.array([1.0, 0.5, 1.0, 1.0, 0.15, 1.0]), [-25.0] * 3, x0)
+    np.testing.assert_array_equal(r.diverged, [True, False, True])
+    assert np.isposinf(r.criteria_array[[0, 2]]).all()
+    assert np.isfinite(r.criteria_array[1]).all()
+    assert np.isfinite(r.z_hat).all()
+
+
+def test_wrong_sign_g_hat_diverges_as_spec_says():
+    # The paper's NS table prints g_hat = -1; SPEC §2: that loop diverges.
+    import dataclasses
+    paper_ns = dataclasses.replace(esojax.NS, name="ns_paper", g_hat=-1.0)
+    r = esojax.simulate(paper_ns, np.array([1.0, 0.5, 1.0, 1.0, 0.15, 1.0]), [-25.0] * 3, [0.2, 0.1])
+    assert r.diverged and np.isposinf(r.criteria["IAE"])
+
+
+def test_user_plant_by_import_path():
+    params = {"c1": 5.0, "c2": 0.3, "c3": 5.0, "c4": 1.0, "c5": 0.5}
+    a = esojax.simulate("tests.plants.pendulum:PENDULUM", params, [-20.0] * 3, [0.5, 0.0])
+    b = esojax.simulate(PENDULUM, params, [-20.0] * 3, [0.5, 0.0])
+    np.testing.assert_array_equal(a.criteria_array, b.criteria_array)
+
+
+def test_shorter_horizon_is_a_prefix_of_the_full_one():
+    full = esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed=2)
+    short = esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed=2, n_steps=2000)
+    assert short.z_hat.shape == (200, 3)
+    np.testing.assert_allclose(short.z_hat, full.z_hat[:200], rtol=1e-6, atol=1e-6)
+
+
+GOOD = dict(plant="m1d", params=M1D_REFERENCE_CASE, lambdas=[-25.0] * 3, x0=[1.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    "change, argument",
+    [
+        ({"plant": "cartpole"}, "plant"),
+        ({"plant": 3}, "plant"),
+        ({"plant": "nope.module:X"}, "plant"),
+        ({"lambdas": [-25.0, 0.0, -25.0]}, "lambdas"),
+        ({"lambdas": [-25.0, 3.0, -25.0]}, "lambdas"),
+        ({"lambdas": [-25.0, np.nan, -25.0]}, "lambdas"),
+        ({"lambdas": [-25.0, -25.0]}, "lambdas"),
+        ({"x0": [1.0, np.inf]}, "x0"),
+        ({"x0": [1.0, 0.0, 0.0]}, "x0"),
+        ({"sigma_n": -0.1}, "sigma_n"),
+        ({"sigma_n": np.nan}, "sigma_n"),
+        ({"k": 0.0}, "k"),
+        ({"seed": 1.5}, "seed"),
+        ({"params": {"b1": -8.0}}, "params"),
+        ({"params": np.zeros(6)}, "params"),
+        ({"params": dict(M1D_REFERENCE_CASE, b3=np.nan)}, "params"),
+        ({"lambdas": np.full((2, 3), -25.0), "x0": np.zeros((3, 2))}, "batch shapes"),
+        ({"lambdas": np.zeros((0, 3)) - 1}, "empty batch"),
+        ({"n_steps": 1500}, "n_steps"),
+    ],
+)
+def test_bad_input_raises_value_error_naming_the_argument(change, argument):
+    kwargs = GOOD | change
+    with pytest.raises(ValueError, match=argument):
+        esojax.simulate(**kwargs)
+
+
+def test_runs_on_every_local_device():
+    # A sharded batch over two host devices gives the same loops as one device (subprocess,
+    # since the device count is fixed at JAX start-up).
+    import subprocess
+    import sys
+    code = (
+        "import jax, numpy as np, esojax;"
+        "r = esojax.simulate('m1d', np.array([-8.8255, -20.169, .25, .25, 2., 1., 1.]),"
+        " esojax.bandwidth(np.linspace(5, 70, 5)), [1., 0.], 0.01, seed=3);"
+        "print(jax.device_count()); np.save('/dev/stdout', r.z_hat[:, ::50].astype(np.float32))"
+    )
+    outs = []
+    for devices in ("1", "2"):
+        env = dict(__import__("os").environ, JAX_NUM_CPU_DEVICES=devices, JAX_PLATFORMS="cpu")
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, env=env, check=True)
+        count, _, payload = proc.stdout.partition(b"\n")
+        assert count.decode() == devices
+        outs.append(payload)
+    assert outs[0] == outs[1]
+
+
+def test_keys_are_index_derived():
+    keys = loop_keys(0, np.arange(3))
+    assert jax.random.key_data(keys).shape[0] == 3
