@@ -233,7 +233,8 @@ def simulate(
         only; with ``common_noise`` every loop uses loop 0's noise.
       k: ``(...)`` controller gain, > 0 (``k1 = k²``, ``k2 = 2k``).
       n_steps: horizon in 1 ms steps (a positive multiple of 1000; SPEC: 10 000).
-      chunk_size: loops per compiled call; bounds memory for large batches.
+      chunk_size: loops per compiled call (rounded up to whole SIMD lanes per device);
+        bounds memory for large batches.
 
     Returns:
       A :class:`Rollout` of NumPy arrays.
@@ -242,6 +243,40 @@ def simulate(
       ValueError: naming the argument, for an unknown plant, λ ≥ 0, NaN/inf,
         shapes that do not fit or broadcast, σn < 0, k ≤ 0 or an empty batch.
     """
+    plant, flat, shape, indices = _validated_batch(
+        plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size
+    )
+    criteria, z_hat, diverged = run_batches(plant, flat, seed, indices, n_steps, chunk_size)
+    return Rollout(
+        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
+        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
+        diverged=diverged.reshape(shape),
+    )
+
+
+def trajectory(
+    plant, params, lambdas, x0, sigma_n=0.0, seed: int = 0, k=DEFAULT_K, *, n_steps: int = N_STEPS
+) -> tuple[Rollout, StepRecord]:
+    """:func:`simulate` plus the full-rate signals ``x1, u, d, d̂`` of shape ``(*S, n_steps)``.
+
+    Meant for plots of a few loops: the record costs ``16 · n_steps`` bytes per loop.
+    """
+    plant, flat, shape, indices = _validated_batch(
+        plant, params, lambdas, x0, sigma_n, seed, k, False, n_steps, DEFAULT_CHUNK
+    )
+    criteria, z_hat, diverged, record = run_batches(
+        plant, flat, seed, indices, n_steps, DEFAULT_CHUNK, record=True
+    )
+    rollout = Rollout(
+        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
+        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
+        diverged=diverged.reshape(shape),
+    )
+    return rollout, StepRecord(*(r.reshape(shape + (n_steps,)) for r in record))
+
+
+def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size):
+    """Check every argument (``ValueError`` naming it) and flatten the batch to ``n`` loops."""
     plant = get_plant(plant)
     params = validation.plant_params(plant, params)
     lambdas = validation.hurwitz_lambdas(lambdas)
@@ -269,20 +304,18 @@ def simulate(
     }
     flat = {name: a.astype(dtype) for name, a in flat.items()}
     indices = np.zeros(n, np.uint32) if common_noise else np.arange(n, dtype=np.uint32)
-    criteria, z_hat, diverged = run_batches(plant, flat, seed, indices, n_steps, chunk_size)
-    return Rollout(
-        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
-        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
-        diverged=diverged.reshape(shape),
-    )
+    return plant, flat, shape, indices
 
 
-def run_batches(plant: Plant, flat: dict, seed: int, indices, n_steps: int, chunk_size: int):
+def run_batches(
+    plant: Plant, flat: dict, seed: int, indices, n_steps: int, chunk_size: int, record: bool = False
+):
     """Run flattened inputs ``{params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,), k (n,)}``
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` uses the key of ``indices[j]``.
 
-    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``.
+    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``
+    and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays.
     """
     n = len(indices)
     size = parallel.padded_size(min(n, chunk_size))
@@ -297,6 +330,7 @@ def run_batches(plant: Plant, flat: dict, seed: int, indices, n_steps: int, chun
             (plant.params_from_array(chunk["params"]), chunk["lambdas"], chunk["x0"],
              chunk["sigma_n"], chunk["k"], keys)
         )
-        result = rollout_batch(plant, *args, n_steps=n_steps)
-        outputs.append([np.asarray(r)[: stop - start] for r in result])
-    return tuple(np.concatenate(parts) for parts in zip(*outputs, strict=True))
+        result = rollout_batch(plant, *args, n_steps=n_steps, record=record)
+        n_real = stop - start
+        outputs.append(jax.tree.map(lambda r, n_real=n_real: np.asarray(r)[:n_real], result))
+    return jax.tree.map(lambda *parts: np.concatenate(parts), *outputs)

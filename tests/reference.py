@@ -22,8 +22,8 @@ Choices the spec leaves open, made here and written down so a mismatch can be di
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 import numpy as np
 from scipy.linalg import expm

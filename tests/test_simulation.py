@@ -49,7 +49,7 @@ def test_noise_free_runs_match_float64_reference(name):
     plant, ref_plant = PLANTS[name]
     params, lambdas, x0 = draw_cases(plant, 12, np.random.default_rng(zlib.crc32(name.encode())))
     result = esojax.simulate(plant, params, lambdas, x0)
-    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T)), lambdas, x0)
+    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0)
     assert_matches_reference(result, ref)
 
 
@@ -58,8 +58,10 @@ def test_noisy_runs_match_reference_fed_the_same_noise():
     params, lambdas, x0 = draw_cases(plant, 6, np.random.default_rng(7))
     sigma = np.full(6, 0.02)
     result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=3)
-    noise = sigma[:, None] * np.stack([np.asarray(unit_noise(k), np.float64) for k in loop_keys(3, np.arange(6))])
-    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T)), lambdas, x0, noise=noise)
+    xi = [np.asarray(unit_noise(key), np.float64) for key in loop_keys(3, np.arange(6))]
+    noise = sigma[:, None] * np.stack(xi)
+    named = dict(zip(plant.param_names, params.T, strict=True))
+    ref = simulate_ref(ref_plant, named, lambdas, x0, noise=noise)
     # IACD sums |Δu| of noise-driven jumps: float32 rounding of u enters it directly.
     assert_matches_reference(result, ref, rtol=5e-3)
 

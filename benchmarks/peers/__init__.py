@@ -56,27 +56,43 @@ def observer_gains(lambdas: np.ndarray) -> np.ndarray:
 
 
 def zoh_integral(lambdas: np.ndarray, dt: float = DT) -> np.ndarray:
-    """``Ψ = ∫₀^dt exp(H s) ds`` per loop, ``(B, 3, 3)`` float64 (batched ``scipy.linalg.expm``).
+    """``Ψ = ∫₀^dt exp(H s) ds`` per loop, ``(B, 3, 3)`` float64, vectorised over the loops.
 
     As in esojax, ``H`` is balanced by ``T = diag(1, 1/ω, 1/ω²)`` (ω a power of two near
-    ``l3^(1/3)``, exact to apply and undo) and ``Ψ`` read off ``expm([[H̃ dt, I], [0, 0]])``.
+    ``l3^(1/3)``, exact to apply and undo). Then, with ``X = H̃ τ``, ``τ = dt 2^-s`` (``s`` per
+    loop so that ``‖X‖∞ ≤ 1/2``): ``Q = Σ_n Xⁿ/(n+1)!`` (degree 20: truncation < 1e-26),
+    ``E = exp(X) = I + X Q``, ``∫₀^τ = τ Q``, and ``s`` doublings ``∫₀^{2τ} = (I + E(τ)) ∫₀^τ``,
+    ``E(2τ) = E(τ)²``. Struct-of-arrays ``(3, 3, B)`` einsums: milliseconds for 16 384 loops
+    (scipy's batched ``expm`` loops over the matrices in Python); it agrees with
+    ``scipy.linalg.expm`` of the augmented matrix to ~1e-15.
     """
-    from scipy.linalg import expm  # scipy is a dependency of jax, so always there
-
     gains = observer_gains(lambdas)
     b = lambdas.shape[0]
     omega = np.exp2(np.round(np.log2(gains[:, 2]) / 3.0))
-    scale = np.stack([np.ones(b), 1.0 / omega, 1.0 / omega**2], axis=-1)  # (B, 3)
-    h = np.zeros((b, 3, 3))
-    h[:, :, 0] = -gains
-    h[:, 0, 1] = 1.0
-    h[:, 1, 2] = 1.0
-    h_bal = h * scale[:, :, None] / scale[:, None, :]
-    aug = np.zeros((b, 6, 6))
-    aug[:, :3, :3] = h_bal * dt
-    aug[:, :3, 3:] = np.eye(3)
-    psi_bal = expm(aug)[:, :3, 3:] * dt
-    return psi_bal * scale[:, None, :] / scale[:, :, None]
+    scale = np.stack([np.ones(b), 1.0 / omega, 1.0 / omega**2])  # (3, B)
+    h = np.zeros((3, 3, b))
+    h[:, 0] = -gains.T
+    h[0, 1] = 1.0
+    h[1, 2] = 1.0
+    h_bal = h * scale[:, None, :] / scale[None, :, :]
+    norm = np.abs(h_bal).sum(axis=1).max(axis=0) * dt
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.5))).astype(np.int64)
+    x = h_bal * (dt * np.exp2(-s))
+    eye = np.eye(3)[:, :, None]
+    mm = "ijb,jkb->ikb"
+    term = np.broadcast_to(eye, (3, 3, b))
+    q = term.copy()
+    for n in range(1, 21):
+        term = np.einsum(mm, term, x) / (n + 1)
+        q += term
+    e = eye + np.einsum(mm, x, q)
+    for step in range(int(s.max(initial=0))):
+        doubling = step < s
+        q = np.where(doubling, 0.5 * np.einsum(mm, eye + e, q), q)
+        e = np.where(doubling, np.einsum(mm, e, e), e)
+    psi_bal = q * dt  # (3, 3, B)
+    psi = psi_bal * scale[None, :, :] / scale[:, None, :]
+    return np.ascontiguousarray(psi.transpose(2, 0, 1))
 
 
 def eso_coefficients(lambdas: np.ndarray, g_hat: float, k: float = K_DEFAULT):
@@ -103,7 +119,10 @@ def eso_coefficients(lambdas: np.ndarray, g_hat: float, k: float = K_DEFAULT):
 
 
 def sample_inputs(plant_name: str, n: int, seed: int = 0, noisy: bool = False):
-    """``n`` loops drawn uniformly from the SPEC 2 ranges (λ from [-80, -1]); σn = 0 unless noisy."""
+    """``n`` loops drawn uniformly from the SPEC 2 ranges, λ from [-80, -1]; σn = 0 unless noisy.
+
+    Returns ``params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,)``, float64.
+    """
     ranges = {
         "ns": ([0, 0, 0, 0.5, 0, 0], [2, 1, 2, 1.5, 0.3, 2], 1.0, 0.01),
         "m1d": ([-20, -30, 0, 0, 0, 0, 0], [-4, -10, 0.5, 0.5, 2, 0.5, 2], np.pi, 0.02),
@@ -155,5 +174,6 @@ def check_against_esojax(module, n: int = 64, seed: int = 0, strict: bool = True
         }
     report["ok"] = all(report[p]["ok"] for p in ("ns", "m1d"))
     if strict and not report["ok"]:
-        raise AssertionError(f"{getattr(module, '__name__', module)} disagrees with esojax: {report}")
+        name = getattr(module, "__name__", module)
+        raise AssertionError(f"{name} disagrees with esojax: {report}")
     return report

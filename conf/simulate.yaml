@@ -1,0 +1,17 @@
+# esojax simulate: one closed loop, its four criteria and a plot of x1, u and d vs d̂.
+defaults:
+  - plant: m1d
+  - case: ${plant}_reference
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+lambdas: [-25.0, -25.0, -25.0]
+seed: 0
+k: 4.0
+plot: simulate.png  # null: no figure
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

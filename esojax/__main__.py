@@ -1,0 +1,3 @@
+from esojax.cli import main
+
+main()

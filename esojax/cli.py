@@ -1,0 +1,60 @@
+"""The ``esojax`` console script: ``esojax <command> [key=value ...]``.
+
+Each command is a Hydra app of its own (``conf/<command>.yaml``); this dispatcher
+only pops the command name, so overrides, ``--cfg``, ``-m`` multirun and
+launchers work as in any Hydra app.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+CONFIG_PATH = "pkg://esojax.conf"
+
+#: command -> "module:function" taking the composed config.
+COMMANDS = {
+    "simulate": "esojax.commands.simulate:run",
+}
+
+
+class UserError(Exception):
+    """Bad input from the command line: reported as one line, without a traceback."""
+
+
+def _report_errors(command: str, run):
+    @functools.wraps(run)
+    def wrapped(cfg: DictConfig):
+        try:
+            return run(cfg)
+        except (UserError, ValueError, FileNotFoundError, OSError) as exc:
+            print(f"esojax {command}: error: {exc}", file=sys.stderr)
+            sys.exit(2)
+
+    return wrapped
+
+
+def _usage() -> str:
+    return "usage: esojax {" + ",".join(COMMANDS) + "} [key=value ...]  (esojax <command> --help)"
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        sys.exit(0 if argv else 2)
+    command, rest = argv[0], argv[1:]
+    if command not in COMMANDS:
+        print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
+        sys.exit(2)
+    module_name, _, function = COMMANDS[command].partition(":")
+    run = getattr(importlib.import_module(module_name), function)
+    app = hydra.main(config_path=CONFIG_PATH, config_name=command, version_base="1.3")(
+        _report_errors(command, run)
+    )
+    sys.argv = [f"esojax {command}", *rest]
+    app()

@@ -1,0 +1,1 @@
+"""One module per ``esojax`` sub-command: ``run(cfg)`` takes the composed Hydra config."""
