@@ -1,9 +1,28 @@
 """esojax: tune the extended state observer of an ADRC loop from one closed-loop experiment."""
 
-from esojax.criteria import CRITERIA, cost
-from esojax.observer import bandwidth, observer_gains
-from esojax.plants import M1D, NS, Plant, get_plant
-from esojax.simulation import Rollout, simulate
+import os
+
+
+def _one_cpu_device_per_core() -> None:
+    # XLA runs one CPU device's loop on one core: a device per core lets sharded batches
+    # use them all. Only possible before JAX starts its backends, and never against an
+    # explicit choice (JAX_NUM_CPU_DEVICES or XLA_FLAGS).
+    if "JAX_NUM_CPU_DEVICES" in os.environ or "host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    import jax
+
+    try:
+        jax.config.update("jax_num_cpu_devices", len(os.sched_getaffinity(0)))
+    except RuntimeError:  # the caller already ran JAX: keep what it has
+        pass
+
+
+_one_cpu_device_per_core()
+
+from esojax.criteria import CRITERIA, cost  # noqa: E402
+from esojax.observer import bandwidth, observer_gains  # noqa: E402
+from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
+from esojax.simulation import Rollout, simulate  # noqa: E402
 
 __all__ = [
     "CRITERIA", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",

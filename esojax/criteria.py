@@ -20,8 +20,8 @@ class Accumulators(NamedTuple):
     iadee: jax.Array
 
     @classmethod
-    def zeros(cls, dtype) -> "Accumulators":
-        zero = jnp.zeros((), dtype)
+    def zeros_like(cls, x) -> "Accumulators":
+        zero = jnp.zeros_like(x)
         return cls(zero, zero, zero, zero)
 
     def add(self, x1, u, u_prev, d, d_hat, dt) -> "Accumulators":

@@ -39,6 +39,9 @@ def h_matrix(gains: Array) -> Array:
     return jnp.stack(rows, axis=-2)
 
 
+PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 over the SPEC range: the series' tail is below 1e-17
+
+
 def zoh_integral(lambdas: Array, dt: float) -> Array:
     """``Ψ = ∫₀^dt exp(H s) ds`` for one observer, ``lambdas (3,)`` -> ``(3, 3)``.
 
@@ -50,18 +53,20 @@ def zoh_integral(lambdas: Array, dt: float) -> Array:
 
     ``H`` spans six decades at high gains (``l3 = 5.12e5`` for λ = -80), so it is
     balanced first with ``T = diag(1, 1/ω, 1/ω²)``, ``ω`` a power of two near
-    ``|λ1λ2λ3|^(1/3)`` (exact to apply and undo); ``Ψ`` is then read off
-    ``expm([[H̃ dt, I], [0, 0]])``.
+    ``|λ1λ2λ3|^(1/3)`` (exact to apply and undo). Then ``‖H̃ dt‖ < 0.75`` and
+    ``Ψ̃ = dt φ1(H̃ dt)``, ``φ1(A) = Σ Aⁿ/(n+1)!``, converges to working precision in
+    :data:`PHI1_TERMS` Horner steps. (``jax.scipy.linalg.expm`` would do, but its
+    LAPACK solve deadlocks XLA's CPU runtime when several host devices run it at once.)
     """
     gains = observer_gains(lambdas)
     omega = jnp.exp2(jnp.round(jnp.log2(gains[2]) / 3.0))
     scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega, 1.0 / omega**2])  # T
-    h = h_matrix(gains)
-    h_bal = h * scale[:, None] / scale[None, :]
-    eye = jnp.eye(3, dtype=h.dtype)
-    aug = jnp.block([[h_bal * dt, eye], [jnp.zeros((3, 6), h.dtype)]])
-    psi_bal = jax.scipy.linalg.expm(aug)[:3, 3:] * dt
-    return psi_bal * scale[None, :] / scale[:, None]
+    a = h_matrix(gains) * scale[:, None] / scale[None, :] * dt  # H̃ dt
+    eye = jnp.eye(3, dtype=a.dtype)
+    phi1 = eye
+    for n in range(PHI1_TERMS, 0, -1):
+        phi1 = eye + (a @ phi1) / (n + 1)
+    return (phi1 * dt) * scale[None, :] / scale[:, None]
 
 
 def eso_increment(psi: Array, gains: Array, g_hat: float, z: Array, u: Array, y: Array):

@@ -1,11 +1,11 @@
 """Closed-loop simulation of plant + ESO + ADRC controller (SPEC §1.1).
 
-One loop is a pure function of ``(plant, params, lambdas, x0, sigma_n, k, key)``
-built from three nested ``lax.scan``: noise blocks of 1000 steps (noise is drawn
-for a whole block at once, keyed by the block index, so the noise at step k
-depends only on the loop's key and k), 100 Hz samples of ``ẑ`` (the decimated
-record comes out of the scan directly) and the 1 kHz steps in between. Batches
-are ``vmap`` of that function, sharded over the local devices.
+One loop is a pure function of ``(plant, params, lambdas, x0, sigma_n, k, key)``: a
+``lax.scan`` over the 100 Hz samples of ``ẑ`` (the decimated record comes straight out
+of the scan), each running 10 unrolled 1 kHz steps. What does not depend on the loop
+state (the sample's noise, d*(t) at the RK4 stage times) is computed per sample as one
+vectorised op, outside the chain of steps. Batches are ``vmap`` of that function,
+padded and sharded over the local devices.
 """
 
 from __future__ import annotations
@@ -18,20 +18,22 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from esojax import parallel, validation
+from esojax import noise, parallel, validation
 from esojax.controller import DEFAULT_K, control
 from esojax.criteria import CRITERIA, Accumulators
+from esojax.noise import unit_noise_block
 from esojax.observer import eso_increment, observer_gains, zoh_integral
 from esojax.plants import Plant, get_plant
 
 DT = 1e-3
 RATE = 1000  # samples per second; times are formed as k / RATE so 2.5 s etc. are exact
 N_STEPS = 10_000
-DECIMATION = 10  # ẑ is handed on at 100 Hz
-NOISE_BLOCK = 1000
-NOISE_BOUND = 3.0  # ξ ~ N(0, 1) truncated to [-3, 3]
+DECIMATION = noise.BLOCK  # ẑ is handed on at 100 Hz, noise drawn per sample
 DIVERGENCE_BOUND = 1e3
 DEFAULT_CHUNK = 16_384
+#: Steps unrolled per scan iteration. Measured on a 2-core x86 CPU: 5 beats 1, 2 and 10
+#: (at 10, XLA's fusion recomputes shared producers and throughput halves).
+UNROLL = 5
 
 
 class LoopState(NamedTuple):
@@ -54,34 +56,25 @@ class StepRecord(NamedTuple):
     d_hat: jax.Array
 
 
-def _rk4(plant: Plant, params, x1, x2, u, t, t_mid, t_end, d0):
-    """One RK4 step of ``(x1, x2)`` with ``u`` held; returns ``(x1', x2', x2'(t_k))``."""
+def _rk4(plant: Plant, params, x1, x2, u, e):
+    """One RK4 step of ``(x1, x2)`` with ``u`` held.
 
-    def accel(a1, a2, t, d_star):
-        return plant.f(params, a1, a2, t) + plant.g(params, a1, a2, t) * u + d_star
+    ``e = (e(t), e(t + dt/2), e(t + dt))``, the plant's exogenous signals at the stage
+    times, come precomputed. Returns ``(x1', x2', x2'(t_k))``.
+    """
+
+    def accel(a1, a2, e):
+        return plant.f(params, a1, a2, e) + plant.g(params, a1, a2, e) * u + plant.d_star(params, e)
 
     h = DT
-    d_mid = plant.d_star(params, t_mid)
-    d_end = plant.d_star(params, t_end)
-    k1x, k1v = x2, accel(x1, x2, t, d0)
-    k2x, k2v = x2 + 0.5 * h * k1v, accel(x1 + 0.5 * h * k1x, x2 + 0.5 * h * k1v, t_mid, d_mid)
-    k3x, k3v = x2 + 0.5 * h * k2v, accel(x1 + 0.5 * h * k2x, x2 + 0.5 * h * k2v, t_mid, d_mid)
-    k4x, k4v = x2 + h * k3v, accel(x1 + h * k3x, x2 + h * k3v, t_end, d_end)
+    e0, e_mid, e_end = e
+    k1x, k1v = x2, accel(x1, x2, e0)
+    k2x, k2v = x2 + 0.5 * h * k1v, accel(x1 + 0.5 * h * k1x, x2 + 0.5 * h * k1v, e_mid)
+    k3x, k3v = x2 + 0.5 * h * k2v, accel(x1 + 0.5 * h * k2x, x2 + 0.5 * h * k2v, e_mid)
+    k4x, k4v = x2 + h * k3v, accel(x1 + h * k3x, x2 + h * k3v, e_end)
     x1n = x1 + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
     x2n = x2 + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
     return x1n, x2n, k1v
-
-
-def _unit_noise_block(key, index, dtype):
-    """ξ for steps ``[index·1000, (index+1)·1000)``: standard normal truncated to [-3, 3]."""
-    block_key = jax.random.fold_in(key, index)
-    return jax.random.truncated_normal(block_key, -NOISE_BOUND, NOISE_BOUND, (NOISE_BLOCK,), dtype)
-
-
-def unit_noise(key: jax.Array, n_steps: int = N_STEPS, dtype=jnp.float32) -> jax.Array:
-    """The unit noise ``ξ (n_steps,)`` a loop with ``key`` sees (``n_k = σn ξ_k``)."""
-    blocks = [_unit_noise_block(key, i, dtype) for i in range(n_steps // NOISE_BLOCK)]
-    return jnp.concatenate(blocks)
 
 
 def rollout(
@@ -106,7 +99,7 @@ def rollout(
       sigma_n: scalar noise standard deviation (of the untruncated normal).
       k: scalar controller gain.
       key: this loop's PRNG key.
-      n_steps: horizon in 1 ms steps, a multiple of 1000.
+      n_steps: horizon in 1 ms steps, a multiple of 10.
       record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
 
     Returns:
@@ -120,13 +113,10 @@ def rollout(
     psi = zoh_integral(lambdas, DT)
 
     def step(s: LoopState, inputs):
-        index, noise = inputs
-        t = index.astype(dtype) / RATE
-        t_mid = (2 * index + 1).astype(dtype) / (2 * RATE)
-        t_end = (index + 1).astype(dtype) / RATE
+        noise, e = inputs
         y = s.x1 + noise
         u = control(s.z1, s.z2, s.z3, k, g_hat)
-        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, t, t_mid, t_end, plant.d_star(params, t))
+        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, e)
         d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
         dz = eso_increment(psi, gains, g_hat, (s.z1, s.z2, s.z3), u, y)
         bounded = (jnp.abs(x1n) <= DIVERGENCE_BOUND) & (jnp.abs(x2n) <= DIVERGENCE_BOUND)
@@ -144,26 +134,24 @@ def rollout(
         )
         return nxt, (StepRecord(s.x1, u, d, s.z3) if record else None)
 
-    def sample(s: LoopState, inputs):
-        first, noise = inputs
+    def sample(s: LoopState, index):
+        # What does not depend on the loop state, for the 10 steps of sample `index`.
+        measurement_noise = sigma_n * unit_noise_block(key, index, dtype)
+        half_steps = 2 * index * DECIMATION + jnp.arange(2 * DECIMATION + 1)
+        e_half = plant.exogenous(params, half_steps.astype(dtype) / (2 * RATE))
+        stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * DECIMATION : 2], e_half) for i in range(3))
         z = jnp.stack([s.z1, s.z2, s.z3])
-        s, rec = jax.lax.scan(step, s, (first + jnp.arange(DECIMATION), noise), unroll=True)
+        s, rec = jax.lax.scan(step, s, (measurement_noise, stages), unroll=UNROLL)
         return s, (z, rec)
-
-    def block(s: LoopState, index):
-        xi = _unit_noise_block(key, index, dtype)
-        firsts = index * NOISE_BLOCK + jnp.arange(0, NOISE_BLOCK, DECIMATION)
-        noise = (sigma_n * xi).reshape(-1, DECIMATION)
-        return jax.lax.scan(sample, s, (firsts, noise))
 
     x1, x2 = x0[0], x0[1]
     u0 = control(x1, x2, jnp.zeros_like(x1), k, g_hat)
     init = LoopState(
         x1=x1, x2=x2, z1=x1, z2=x2, z3=jnp.zeros_like(x1), u_prev=u0,
-        acc=Accumulators.zeros(dtype),
+        acc=Accumulators.zeros_like(x1),
         diverged=~((jnp.abs(x1) <= DIVERGENCE_BOUND) & (jnp.abs(x2) <= DIVERGENCE_BOUND)),
     )
-    final, (z_hat, rec) = jax.lax.scan(block, init, jnp.arange(n_steps // NOISE_BLOCK))
+    final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // DECIMATION))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
     out = (criteria, z_hat.reshape(-1, 3), final.diverged)
     if record:
@@ -232,7 +220,7 @@ def simulate(
       seed: loop ``i`` (row-major index in ``S``) draws its noise from ``(seed, i)``
         only; with ``common_noise`` every loop uses loop 0's noise.
       k: ``(...)`` controller gain, > 0 (``k1 = k²``, ``k2 = 2k``).
-      n_steps: horizon in 1 ms steps (a positive multiple of 1000; SPEC: 10 000).
+      n_steps: horizon in 1 ms steps (a positive multiple of 10; SPEC: 10 000).
       chunk_size: loops per compiled call (rounded up to whole SIMD lanes per device);
         bounds memory for large batches.
 
@@ -285,8 +273,8 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     k = validation.positive("k", k)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    if n_steps <= 0 or n_steps % NOISE_BLOCK:
-        raise ValueError(f"n_steps must be a positive multiple of {NOISE_BLOCK}, got {n_steps}")
+    if n_steps <= 0 or n_steps % DECIMATION:
+        raise ValueError(f"n_steps must be a positive multiple of {DECIMATION}, got {n_steps}")
     if chunk_size <= 0:
         raise ValueError(f"chunk_size must be positive, got {chunk_size}")
     shape = validation.batch_shape(

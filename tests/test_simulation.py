@@ -8,7 +8,8 @@ import pytest
 
 import esojax
 from esojax.criteria import CRITERIA
-from esojax.simulation import loop_keys, unit_noise
+from esojax.noise import unit_noise
+from esojax.simulation import loop_keys
 from tests.plants.pendulum import PENDULUM
 from tests.reference import M1D_REF, NS_REF, RefPlant, simulate_ref, truncnorm_std_factor
 
@@ -58,7 +59,7 @@ def test_noisy_runs_match_reference_fed_the_same_noise():
     params, lambdas, x0 = draw_cases(plant, 6, np.random.default_rng(7))
     sigma = np.full(6, 0.02)
     result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=3)
-    xi = [np.asarray(unit_noise(key), np.float64) for key in loop_keys(3, np.arange(6))]
+    xi = [np.asarray(unit_noise(key, 10_000), np.float64) for key in loop_keys(3, np.arange(6))]
     noise = sigma[:, None] * np.stack(xi)
     named = dict(zip(plant.param_names, params.T, strict=True))
     ref = simulate_ref(ref_plant, named, lambdas, x0, noise=noise)
@@ -100,7 +101,7 @@ def test_noise_depends_on_seed_only():
 
 
 def test_noise_statistics():
-    xi = np.concatenate([np.asarray(unit_noise(k)) for k in loop_keys(5, np.arange(20))])
+    xi = np.concatenate([np.asarray(unit_noise(k, 10_000)) for k in loop_keys(5, np.arange(20))])
     assert np.abs(xi).max() <= 3.0
     # A truncated normal, not a clipped one: no mass piles up at ±3.
     assert np.mean(np.abs(xi) > 2.99) < 1e-4
@@ -184,7 +185,7 @@ GOOD = dict(plant="m1d", params=M1D_REFERENCE_CASE, lambdas=[-25.0] * 3, x0=[1.0
         ({"params": dict(M1D_REFERENCE_CASE, b3=np.nan)}, "params"),
         ({"lambdas": np.full((2, 3), -25.0), "x0": np.zeros((3, 2))}, "batch shapes"),
         ({"lambdas": np.zeros((0, 3)) - 1}, "empty batch"),
-        ({"n_steps": 1500}, "n_steps"),
+        ({"n_steps": 1505}, "n_steps"),
     ],
 )
 def test_bad_input_raises_value_error_naming_the_argument(change, argument):

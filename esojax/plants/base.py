@@ -4,6 +4,12 @@ A plant is a frozen, hashable description (so it can be a static argument of
 ``jax.jit``) that bundles pure JAX functions of a parameter pytree with the
 sampling ranges the dataset draws from. Adding a plant is one file that builds a
 :class:`Plant` plus one Hydra config naming it (``conf/plant/<name>.yaml``).
+
+Time enters ``f``, ``g`` and ``d*`` only through ``e = exogenous(params, t)``, a pytree
+of whatever depends on time alone (by default ``e`` is ``t`` itself). The simulator
+evaluates ``exogenous`` for all RK4 stage times of a sample in one vectorised op,
+outside the chain of steps: put ``sin(ω t)`` there, not in ``f``, and it costs a
+fraction as much.
 """
 
 from __future__ import annotations
@@ -17,10 +23,15 @@ import jax.numpy as jnp
 import numpy as np
 
 Array = jax.Array
-#: ``f(p, x1, x2, t)``, ``g(p, x1, x2, t)``: per-loop scalars (vmapped by the simulator).
-StateFn = Callable[[object, Array, Array, Array], Array]
-#: ``d*(p, t)``: the external disturbance depends on time only.
-TimeFn = Callable[[object, Array], Array]
+#: ``f(p, x1, x2, e)``, ``g(p, x1, x2, e)``: per-loop scalars (vmapped by the simulator).
+StateFn = Callable[[object, Array, Array, object], Array]
+#: ``exogenous(p, t) -> e`` and ``d*(p, e)``: functions of time alone.
+TimeFn = Callable[[object, Array], object]
+
+
+def time_itself(params, t):
+    """The default :attr:`Plant.exogenous`: ``e = t``."""
+    return t
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,12 +41,13 @@ class Plant:
     Attributes:
       name: registry name, e.g. ``"m1d"``.
       params_type: a ``flax.struct.dataclass`` whose fields are the parameters, in order.
-      f, g: drift and input gain, ``(params, x1, x2, t) -> scalar``.
-      d_star: external disturbance, ``(params, t) -> scalar``.
+      f, g: drift and input gain, ``(params, x1, x2, e) -> scalar``.
+      d_star: external disturbance, ``(params, e) -> scalar``.
       g_hat: the controller's and observer's nominal input gain.
       param_ranges: ``{name: (low, high)}`` uniform sampling range of each parameter.
       x0_range: ``(low, high)`` for each component of ``x_test0`` and ``x0``.
       sigma_n_range: ``(low, high)`` of the measurement-noise standard deviation.
+      exogenous: ``(params, t) -> e``, the time-only signals ``f``, ``g`` and ``d*`` read.
     """
 
     name: str
@@ -47,6 +59,7 @@ class Plant:
     param_ranges: Mapping[str, tuple[float, float]] = dataclasses.field(hash=False)
     x0_range: tuple[float, float]
     sigma_n_range: tuple[float, float]
+    exogenous: TimeFn = time_itself
 
     def __post_init__(self):
         names = tuple(f.name for f in dataclasses.fields(self.params_type))
@@ -65,6 +78,10 @@ class Plant:
     @property
     def n_params(self) -> int:
         return len(self.param_ranges)
+
+    def disturbance(self, params, t) -> Array:
+        """``d*(t)`` for a parameter pytree and times ``t`` (any shape)."""
+        return self.d_star(params, self.exogenous(params, t))
 
     def params_from_array(self, array: Array):
         """``(..., P)`` array in ``param_names`` order -> parameter pytree of ``(...)`` leaves."""

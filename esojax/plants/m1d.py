@@ -29,15 +29,20 @@ def sawtooth(cycles):
     return 2.0 * (cycles - jnp.floor(cycles)) - 1.0
 
 
-def f(p: M1DParams, x1, x2, t):
+def f(p: M1DParams, x1, x2, e):
     return p.b1 * x2
 
 
-def g(p: M1DParams, x1, x2, t):
+def g(p: M1DParams, x1, x2, e):
     return p.b2
 
 
-def d_star(p: M1DParams, t):
+def d_star(p: M1DParams, e):
+    return e
+
+
+def exogenous(p: M1DParams, t):
+    """``d*(t)``, the only time-dependent term."""
     # saw(2π b5 (t-5)) is b5 (t-5) periods: no 2π round trip through the angle.
     saw = p.b3 + p.b4 * sawtooth(p.b5 * (t - 5.0))
     sine = p.b3 + p.b6 * jnp.sin(2.0 * jnp.pi * p.b7 * (t - 7.5))
@@ -52,6 +57,7 @@ M1D = register(
         f=f,
         g=g,
         d_star=d_star,
+        exogenous=exogenous,
         g_hat=-20.0,
         param_ranges={
             "b1": (-20.0, -4.0),

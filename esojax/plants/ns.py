@@ -22,16 +22,21 @@ class NSParams:
     a6: jax.Array
 
 
-def f(p: NSParams, x1, x2, t):
-    return jnp.sin(p.a1 * t) * x1 + x2 * x2
+def exogenous(p: NSParams, t):
+    """The time-only signals: ``(sin(a1 t), d*(t) = a2 cos(a3 t))``."""
+    return jnp.sin(p.a1 * t), p.a2 * jnp.cos(p.a3 * t)
 
 
-def g(p: NSParams, x1, x2, t):
+def f(p: NSParams, x1, x2, e):
+    return e[0] * x1 + x2 * x2
+
+
+def g(p: NSParams, x1, x2, e):
     return p.a4 + p.a5 * jnp.sin(p.a6 * x2)
 
 
-def d_star(p: NSParams, t):
-    return p.a2 * jnp.cos(p.a3 * t)
+def d_star(p: NSParams, e):
+    return e[1]
 
 
 NS = register(
@@ -41,6 +46,7 @@ NS = register(
         f=f,
         g=g,
         d_star=d_star,
+        exogenous=exogenous,
         g_hat=1.0,
         param_ranges={
             "a1": (0.0, 2.0),

@@ -1,0 +1,56 @@
+"""Measurement noise: ``n_k = σn ξ_k``, ξ standard normal truncated to [-3, 3] (SPEC §1.1).
+
+Noise is drawn per 100 Hz sample, 10 steps at a time, keyed by ``fold_in(loop_key, j)``
+for sample j, so the noise at step k depends on the loop's key and k alone (not on the
+horizon or the batch), and no array larger than ``(batch, 10)`` is ever materialised.
+
+The bits come from threefry-2x32 with the classic counter layout (one hash yields two
+32-bit words), registered as a PRNG implementation of its own through
+``jax.extend.random``. JAX's default "partitionable" layout spends one hash per word and
+64-bit counter arithmetic on top: on CPU it draws a block about 3x slower, and noise
+would be the largest single cost of a simulated step. The stream is the same generator
+JAX used by default until 0.5, and the choice does not depend on any global flag.
+"""
+
+import math
+
+import jax
+import jax.extend.random as jex_random
+import jax.numpy as jnp
+from jax import lax
+
+BLOCK = 10
+BOUND = 3.0
+
+
+def _paired_bits(key: jax.Array, bit_width: int, shape: tuple[int, ...]) -> jax.Array:
+    if bit_width != 32:
+        raise NotImplementedError("esojax's noise generator draws 32-bit words only")
+    size = math.prod(shape)
+    counts = lax.iota(jnp.uint32, size + size % 2)  # threefry_2x32 hashes counts in pairs
+    return jex_random.threefry_2x32(key, counts)[:size].reshape(shape)
+
+
+_THREEFRY = jex_random.threefry_prng_impl
+PAIRED_THREEFRY = jex_random.define_prng_impl(
+    key_shape=(2,),
+    seed=_THREEFRY.seed,
+    split=_THREEFRY.split,
+    random_bits=_paired_bits,
+    fold_in=_THREEFRY.fold_in,
+    name="esojax_paired_threefry",
+    tag="ept",
+)
+
+
+def unit_noise_block(key: jax.Array, index, dtype=jnp.float32) -> jax.Array:
+    """ξ ``(10,)`` for steps ``[10·index, 10·(index+1))`` of the loop with ``key``."""
+    block_key = jax.random.fold_in(key, index)
+    paired = jax.random.wrap_key_data(jax.random.key_data(block_key), impl=PAIRED_THREEFRY)
+    return jax.random.truncated_normal(paired, -BOUND, BOUND, (BLOCK,), dtype)
+
+
+def unit_noise(key: jax.Array, n_steps: int, dtype=jnp.float32) -> jax.Array:
+    """ξ ``(n_steps,)`` of the loop with ``key`` (``n_steps`` a multiple of 10)."""
+    blocks = jax.vmap(unit_noise_block, (None, 0, None))(key, jnp.arange(n_steps // BLOCK), dtype)
+    return blocks.reshape(-1)
