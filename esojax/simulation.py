@@ -171,9 +171,14 @@ def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=N_STE
     return jax.vmap(one)(params, lambdas, x0, sigma_n, k, keys)
 
 
+@jax.jit
+def _fold_in_each(key, indices):
+    return jax.vmap(jax.random.fold_in, (None, 0))(key, indices)
+
+
 def loop_keys(seed: int, indices: np.ndarray) -> jax.Array:
     """Key of loop ``i``: ``fold_in(key(seed), i)``, independent of batch size and order."""
-    return jax.vmap(jax.random.fold_in, (None, 0))(jax.random.key(seed), jnp.asarray(indices))
+    return _fold_in_each(jax.random.key(seed), jnp.asarray(indices, jnp.uint32))
 
 
 @struct.dataclass
@@ -231,10 +236,10 @@ def simulate(
       ValueError: naming the argument, for an unknown plant, λ ≥ 0, NaN/inf,
         shapes that do not fit or broadcast, σn < 0, k ≤ 0 or an empty batch.
     """
-    plant, flat, shape, indices = _validated_batch(
+    plant, flat, shape, key_data = _validated_batch(
         plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size
     )
-    criteria, z_hat, diverged = run_batches(plant, flat, seed, indices, n_steps, chunk_size)
+    criteria, z_hat, diverged = run_batches(plant, flat, key_data, n_steps, chunk_size)
     return Rollout(
         criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
         z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
@@ -249,11 +254,11 @@ def trajectory(
 
     Meant for plots of a few loops: the record costs ``16 · n_steps`` bytes per loop.
     """
-    plant, flat, shape, indices = _validated_batch(
+    plant, flat, shape, key_data = _validated_batch(
         plant, params, lambdas, x0, sigma_n, seed, k, False, n_steps, DEFAULT_CHUNK
     )
     criteria, z_hat, diverged, record = run_batches(
-        plant, flat, seed, indices, n_steps, DEFAULT_CHUNK, record=True
+        plant, flat, key_data, n_steps, DEFAULT_CHUNK, record=True
     )
     rollout = Rollout(
         criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
@@ -292,28 +297,28 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     }
     flat = {name: a.astype(dtype) for name, a in flat.items()}
     indices = np.zeros(n, np.uint32) if common_noise else np.arange(n, dtype=np.uint32)
-    return plant, flat, shape, indices
+    return plant, flat, shape, np.asarray(jax.random.key_data(loop_keys(seed, indices)))
 
 
 def run_batches(
-    plant: Plant, flat: dict, seed: int, indices, n_steps: int, chunk_size: int, record: bool = False
+    plant: Plant, flat: dict, key_data, n_steps: int, chunk_size: int, record: bool = False
 ):
     """Run flattened inputs ``{params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,), k (n,)}``
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
-    sharded over the devices); loop ``j`` uses the key of ``indices[j]``.
+    sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
     Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``
     and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays.
     """
-    n = len(indices)
+    n = len(key_data)
     size = parallel.padded_size(min(n, chunk_size))
     outputs = []
     for start in range(0, n, size):
         stop = min(start + size, n)
         chunk = parallel.pad_batch(
-            {name: a[start:stop] for name, a in flat.items()} | {"idx": indices[start:stop]}, size
+            {name: a[start:stop] for name, a in flat.items()} | {"key": key_data[start:stop]}, size
         )
-        keys = loop_keys(seed, chunk.pop("idx"))
+        keys = jax.random.wrap_key_data(chunk.pop("key"))
         args = parallel.shard_batch(
             (plant.params_from_array(chunk["params"]), chunk["lambdas"], chunk["x0"],
              chunk["sigma_n"], chunk["k"], keys)
