@@ -19,6 +19,7 @@ def _one_cpu_device_per_core() -> None:
 
 _one_cpu_device_per_core()
 
+from esojax import data  # noqa: E402
 from esojax.criteria import CRITERIA, cost  # noqa: E402
 from esojax.observer import bandwidth, observer_gains  # noqa: E402
 from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
@@ -26,5 +27,5 @@ from esojax.simulation import Rollout, simulate  # noqa: E402
 
 __all__ = [
     "CRITERIA", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",
-    "observer_gains", "simulate",
+    "data", "observer_gains", "simulate",
 ]

@@ -19,6 +19,7 @@ CONFIG_PATH = "pkg://esojax.conf"
 #: command -> "module:function" taking the composed config.
 COMMANDS = {
     "simulate": "esojax.commands.simulate:run",
+    "generate": "esojax.commands.generate:run",
 }
 
 
@@ -31,7 +32,7 @@ def _report_errors(command: str, run):
     def wrapped(cfg: DictConfig):
         try:
             return run(cfg)
-        except (UserError, ValueError, FileNotFoundError, OSError) as exc:
+        except (UserError, ValueError, OSError) as exc:
             print(f"esojax {command}: error: {exc}", file=sys.stderr)
             sys.exit(2)
 

@@ -1,0 +1,21 @@
+# esojax generate: a dataset split of simulated closed loops (SPEC §2, §5).
+defaults:
+  - plant: m1d
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+split: train        # train | validation | test | all (all: the three paper-size splits)
+n: null             # samples; null: the paper's size for the split (80 000 / 20 000 / 12 000)
+seed: 0
+out: ???            # dataset directory (one sub-directory per split)
+shard_size: 4096    # samples per atomically written shard (the unit of resumption)
+chunk_size: 16384   # loops per compiled simulation call
+shard_range: null   # [first, stop): only these shards (one job of a sweep)
+progress: true
+n_steps: 10000      # horizon in 1 ms steps (SPEC: 10 000; shorter only for quick tests)
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

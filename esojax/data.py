@@ -1,0 +1,387 @@
+"""Datasets of simulated closed loops: basic experiment -> criteria of the final one (SPEC §2, §5).
+
+Sample ``i`` of a split is a pure function of ``(seed, split, i)``: plant parameters,
+σn, ``x_test0``, ``x0`` and Λ drawn uniformly from the plant's ranges, the basic
+experiment (λ = -25 ×3 from ``x_test0``, its own noise) -> ``ẑ (1000, 3)``, and the
+final experiment (Λ from ``x0``, its own noise) -> the four criteria. A sample whose
+basic or final experiment diverges is redrawn from ``(seed, split, i, attempt + 1)``
+and counted, so the first m samples of a split of size n > m equal a split of size m,
+whatever the shard size, chunk size or device count.
+
+On disk, ``PATH/<split>/`` holds one ``.npy`` per array (float32, memory-mappable) and
+``manifest.json`` (config, counts, per-file checksums, package versions), written last.
+While a split is generated its shards live in ``PATH/<split>/shards/``: each is written
+to a temporary file and renamed, with a sidecar JSON holding its checksum, so a rerun
+after an interruption (SIGKILL included) redoes only the missing or corrupt shards and
+ends with the same bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from importlib import metadata
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from esojax.observer import bandwidth
+from esojax.plants import Plant, get_plant
+from esojax.simulation import DECIMATION, N_STEPS, run_batches
+
+SPLITS = {"train": 0, "validation": 1, "test": 2}
+#: The paper's split sizes (SPEC §2).
+PAPER_SIZES = {"train": 80_000, "validation": 20_000, "test": 12_000}
+BASIC_OMEGA0 = 25.0
+LAMBDA_RANGE = (-80.0, -1.0)
+MAX_ATTEMPTS = 32
+FORMAT_VERSION = 1
+ARRAYS = ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0", "params", "criteria")
+
+
+class DatasetError(ValueError):
+    """A dataset directory that cannot be used as asked: missing, corrupt or another config's."""
+
+
+# --------------------------------------------------------------------------- sampling
+
+
+def _sample_key(seed: int, split: str, index, attempt) -> jax.Array:
+    key = jax.random.fold_in(jax.random.key(seed), SPLITS[split])
+    return jax.random.fold_in(jax.random.fold_in(key, index), attempt)
+
+
+def draw_inputs(plant: Plant, seed: int, split: str, indices, attempts) -> dict[str, np.ndarray]:
+    """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
+
+    Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, 2)``, ``x0 (m, 2)``,
+    ``lambdas (m, 3)`` and uint32 noise keys ``key_basic``, ``key_final (m, 2)``.
+    """
+    lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
+
+    def one(index, attempt):
+        keys = jax.random.split(_sample_key(seed, split, index, attempt), 7)
+        uniform = lambda k, shape, bounds: jax.random.uniform(  # noqa: E731
+            k, shape, jnp.float32, bounds[0], bounds[1]
+        )
+        return {
+            "params": jax.random.uniform(keys[0], lo.shape, jnp.float32, lo, hi),
+            "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
+            "x_test0": uniform(keys[2], (2,), plant.x0_range),
+            "x0": uniform(keys[3], (2,), plant.x0_range),
+            "lambdas": uniform(keys[4], (3,), LAMBDA_RANGE),
+            "key_basic": jax.random.key_data(keys[5]),
+            "key_final": jax.random.key_data(keys[6]),
+        }
+
+    indices = jnp.asarray(indices, jnp.uint32)
+    attempts = jnp.asarray(attempts, jnp.uint32)
+    return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(indices, attempts))
+
+
+def simulate_samples(plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: int, chunk_size: int):
+    """Basic and final experiment of each sample -> ``(z_hat_test, criteria, diverged)``."""
+    m = len(inputs["sigma_n"])
+    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(BASIC_OMEGA0), np.float32), (m, 3))
+    common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"], "k": np.full(m, 4.0, np.float32)}
+    both = {
+        name: np.concatenate([a, a]) for name, a in common.items()
+    } | {
+        "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"]]),
+        "x0": np.concatenate([inputs["x_test0"], inputs["x0"]]),
+    }
+    keys = np.concatenate([inputs["key_basic"], inputs["key_final"]])
+    criteria, z_hat, diverged = run_batches(plant, both, keys, n_steps, chunk_size)
+    return z_hat[:m], criteria[m:], diverged[:m] | diverged[m:]
+
+
+def generate_shard(
+    plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int = N_STEPS,
+    chunk_size: int = 16_384,
+) -> tuple[dict[str, np.ndarray], int]:
+    """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws)."""
+    indices = np.arange(start, stop)
+    attempts = np.zeros(len(indices), np.int64)
+    out: dict[str, np.ndarray] = {}
+    pending = np.arange(len(indices))
+    redraws = 0
+    while len(pending):
+        if attempts[pending].max() >= MAX_ATTEMPTS:
+            raise RuntimeError(f"samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} times")
+        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending])
+        z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size)
+        values = {
+            "z_hat_test": z_hat, "lambdas": inputs["lambdas"], "sigma_n": inputs["sigma_n"],
+            "x_test0": inputs["x_test0"], "x0": inputs["x0"], "params": inputs["params"],
+            "criteria": criteria,
+        }
+        for name, value in values.items():
+            if name not in out:
+                out[name] = np.empty((len(indices),) + value.shape[1:], np.float32)
+            out[name][pending[~diverged]] = value[~diverged]
+        redraws += int(diverged.sum())
+        attempts[pending[diverged]] += 1
+        pending = pending[diverged]
+    return out, redraws
+
+
+# --------------------------------------------------------------------------- storage
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+def _atomic_write(path: Path, write) -> None:
+    """``write(file)`` into a temporary file beside ``path``, fsync, then rename onto it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _write_json(path: Path, obj) -> None:
+    _atomic_write(path, lambda f: f.write(json.dumps(obj, indent=2, sort_keys=True).encode()))
+
+
+def _shard_dtype(plant: Plant, n_steps: int) -> np.dtype:
+    return np.dtype([
+        ("z_hat_test", np.float32, (n_steps // DECIMATION, 3)),
+        ("lambdas", np.float32, (3,)),
+        ("sigma_n", np.float32),
+        ("x_test0", np.float32, (2,)),
+        ("x0", np.float32, (2,)),
+        ("params", np.float32, (plant.n_params,)),
+        ("criteria", np.float32, (4,)),
+    ])
+
+
+def _versions() -> dict[str, str]:
+    names = ("esojax", "jax", "jaxlib", "numpy")
+    return {name: metadata.version(name) for name in names}
+
+
+def dataset_config(plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int) -> dict:
+    """What determines a split's bytes; two runs with equal configs write equal files."""
+    return {
+        "format": FORMAT_VERSION, "plant": plant.name, "split": split, "n": n, "seed": seed,
+        "n_steps": n_steps, "shard_size": shard_size, "param_names": list(plant.param_names),
+    }
+
+
+def _check_out_dir(out: Path, config: dict) -> None:
+    """``out`` must be a directory holding nothing but this config's data."""
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"out={out} is a file, not a directory")
+    for manifest_path in sorted(out.glob("*/manifest.json")) + sorted(out.glob("*/shards/config.json")):
+        try:
+            other = json.loads(manifest_path.read_text())
+            other = other.get("config", other)
+        except (OSError, ValueError):
+            raise DatasetError(f"{manifest_path} is unreadable: remove it or use another out") from None
+        owner = manifest_path.parent if manifest_path.name == "manifest.json" else manifest_path.parent.parent
+        same_split = owner.name == config["split"]
+        if other.get("plant") != config["plant"] or other.get("seed") != config["seed"]:
+            raise DatasetError(
+                f"out={out} holds {other.get('plant')!r} data with seed {other.get('seed')} "
+                f"({owner.name}); this run is {config['plant']!r} with seed {config['seed']}"
+            )
+        if same_split and other != config:
+            changed = sorted(k for k in config if other.get(k) != config[k])
+            raise DatasetError(
+                f"out={out} already holds split {config['split']!r} made with a different "
+                f"{', '.join(changed)}: use another out or remove {out / config['split']}"
+            )
+
+
+def _shard_ranges(n: int, shard_size: int) -> list[tuple[int, int]]:
+    return [(a, min(a + shard_size, n)) for a in range(0, n, shard_size)]
+
+
+def _shard_done(shard_dir: Path, index: int) -> bool:
+    data, meta = shard_dir / f"{index:05d}.npy", shard_dir / f"{index:05d}.json"
+    if not (data.exists() and meta.exists()):
+        return False
+    try:
+        recorded = json.loads(meta.read_text())["sha256"]
+    except (OSError, ValueError, KeyError):
+        return False
+    return _sha256(data) == recorded
+
+
+def generate(
+    plant: str | Plant, split: str, n: int, seed: int, out: str | os.PathLike, *,
+    n_steps: int = N_STEPS, shard_size: int = 4096, chunk_size: int = 16_384,
+    shard_range: tuple[int, int] | None = None, progress: bool = True,
+) -> dict:
+    """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
+
+    ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
+    split is assembled by whichever run finds every shard present.
+
+    Raises:
+      ValueError / DatasetError: unknown plant or split, ``n <= 0``, or an ``out`` that is
+        a file or holds another config's data; nothing is written then.
+    """
+    plant = get_plant(plant)
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
+    if not isinstance(n, (int, np.integer)) or n <= 0:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if shard_size <= 0 or n_steps <= 0 or n_steps % DECIMATION:
+        raise ValueError("shard_size must be > 0 and n_steps a positive multiple of 10")
+    out = Path(out)
+    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size)
+    _check_out_dir(out, config)
+    split_dir = out / split
+    if (split_dir / "manifest.json").exists():
+        return json.loads((split_dir / "manifest.json").read_text())
+    shard_dir = split_dir / "shards"
+    ranges = _shard_ranges(n, shard_size)
+    first, last = shard_range or (0, len(ranges))
+    todo = [i for i in range(max(first, 0), min(last, len(ranges))) if not _shard_done(shard_dir, i)]
+    shard_dir.mkdir(parents=True, exist_ok=True)
+    if not (shard_dir / "config.json").exists():
+        _write_json(shard_dir / "config.json", config)
+    dtype = _shard_dtype(plant, n_steps)
+    bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
+    for i in todo:
+        a, b = ranges[i]
+        arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size)
+        records = np.empty(b - a, dtype)
+        for name in ARRAYS:
+            records[name] = arrays[name]
+        data_path = shard_dir / f"{i:05d}.npy"
+        _atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
+        _write_json(shard_dir / f"{i:05d}.json", {"sha256": _sha256(data_path), "redraws": redraws,
+                                                  "count": b - a})
+        bar.update(b - a)
+    bar.close()
+    if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
+        return _assemble(split_dir, config, len(ranges), dtype)
+    return {"config": config, "complete": False}
+
+
+def _progress(total: int, enabled: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="sample", disable=not enabled or total == 0, smoothing=0.1)
+
+
+def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype) -> dict:
+    """Shards -> one memory-mappable ``.npy`` per array, then the manifest, then no shards."""
+    shard_dir = split_dir / "shards"
+    n = config["n"]
+    metas = [json.loads((shard_dir / f"{i:05d}.json").read_text()) for i in range(n_shards)]
+    files = {}
+    for name in ARRAYS:
+        field = dtype.fields[name][0]
+        shape = (n,) + field.shape
+
+        def write(f, name=name, shape=shape):
+            np.lib.format.write_array_header_1_0(f, {"descr": "<f4", "fortran_order": False, "shape": shape})
+            for i in range(n_shards):
+                part = np.load(shard_dir / f"{i:05d}.npy", mmap_mode="r")[name]
+                f.write(np.ascontiguousarray(part, "<f4").tobytes())
+
+        path = split_dir / f"{name}.npy"
+        _atomic_write(path, write)
+        files[name] = {"shape": list(shape), "sha256": _sha256(path)}
+    manifest = {
+        "config": config,
+        "complete": True,
+        "count": n,
+        "diverged_redrawn": sum(m["redraws"] for m in metas),
+        "files": files,
+        "shards": [{"range": [i * config["shard_size"], min((i + 1) * config["shard_size"], n)],
+                    "sha256": m["sha256"], "redraws": m["redraws"]} for i, m in enumerate(metas)],
+        "versions": _versions(),
+    }
+    _write_json(split_dir / "manifest.json", manifest)
+    for path in shard_dir.iterdir():
+        path.unlink()
+    shard_dir.rmdir()
+    return manifest
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[str, np.ndarray]:
+    """Split ``split`` of the dataset at ``path`` as read-only memory-mapped arrays.
+
+    Returns ``z_hat_test (n, 1000, 3)``, ``lambdas (n, 3)``, ``sigma_n (n,)``,
+    ``x_test0 (n, 2)``, ``x0 (n, 2)``, ``params (n, P)``, ``criteria (n, 4)`` (IAE, IAC,
+    IACD, IADEE). Shapes are checked against the manifest (a truncated file fails);
+    ``verify`` also checks every checksum.
+
+    Raises:
+      DatasetError: a missing, incomplete or corrupt split.
+    """
+    split_dir = Path(path) / split
+    manifest_path = split_dir / "manifest.json"
+    if not manifest_path.exists():
+        hint = " (its generation did not finish: rerun esojax generate)" if (split_dir / "shards").exists() else ""
+        raise DatasetError(f"no dataset split {split!r} at {path}{hint}")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        files = manifest["files"]
+    except (ValueError, KeyError):
+        raise DatasetError(f"{manifest_path} is not a valid esojax manifest") from None
+    arrays = {}
+    for name in ARRAYS:
+        file = split_dir / f"{name}.npy"
+        try:
+            array = np.load(file, mmap_mode="r", allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise DatasetError(f"{file} is missing or truncated: {exc}") from None
+        if list(array.shape) != files[name]["shape"]:
+            raise DatasetError(f"{file} has shape {array.shape}, the manifest says {files[name]['shape']}")
+        if verify and _sha256(file) != files[name]["sha256"]:
+            raise DatasetError(f"{file} fails its checksum: regenerate the split")
+        arrays[name] = array
+    return arrays
+
+
+def manifest(path: str | os.PathLike, split: str) -> dict:
+    return json.loads((Path(path) / split / "manifest.json").read_text())
+
+
+def batches(
+    arrays: Mapping[str, np.ndarray], batch_size: int, seed: int, epoch: int, *, drop_last: bool = True
+) -> Iterator[dict[str, np.ndarray]]:
+    """Shuffled minibatches of a split, read from its memory maps one batch at a time.
+
+    The order is a pure function of ``(seed, epoch)``; each batch is a fresh in-memory
+    copy of ``batch_size`` rows (rows gathered in ascending order for locality, then
+    permuted), so the split itself is never copied.
+    """
+    n = len(arrays["sigma_n"])
+    order = np.random.default_rng([seed, epoch]).permutation(n)
+    stop = n - n % batch_size if drop_last else n
+    for a in range(0, stop, batch_size):
+        rows = order[a : a + batch_size]
+        sorted_rows = np.sort(rows)
+        undo = np.argsort(np.argsort(rows))
+        yield {name: np.asarray(arr[sorted_rows])[undo] for name, arr in arrays.items()}

@@ -1,0 +1,212 @@
+"""Dataset synthesis: determinism, resumption, divergence handling, bad input."""
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import esojax
+from esojax import data
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = 1000  # 1 s horizons: the data path is the same, ten times faster
+
+
+def files(path, split):
+    return {p.name: p.read_bytes() for p in sorted((Path(path) / split).glob("*.npy"))}
+
+
+def make(tmp_path, name, **kw):
+    args = dict(plant="m1d", split="train", n=150, seed=0, n_steps=SHORT, shard_size=64, progress=False)
+    args |= kw
+    out = tmp_path / name
+    manifest = data.generate(out=out, **args)
+    return out, manifest
+
+
+def test_shapes_ranges_and_manifest(tmp_path):
+    out, manifest = make(tmp_path, "a", n=130, n_steps=10_000)
+    d = data.load(out, "train", verify=True)
+    assert d["z_hat_test"].shape == (130, 1000, 3)
+    assert d["lambdas"].shape == (130, 3) and d["criteria"].shape == (130, 4)
+    assert d["params"].shape == (130, 7) and d["sigma_n"].shape == (130,)
+    assert d["x_test0"].shape == d["x0"].shape == (130, 2)
+    assert all(a.dtype == np.float32 for a in d.values())
+    lo, hi = esojax.M1D.param_bounds()
+    assert (d["params"] >= lo - 1e-6).all() and (d["params"] <= hi + 1e-6).all()
+    assert (d["lambdas"] >= -80).all() and (d["lambdas"] <= -1).all()
+    assert (np.abs(d["x0"]) <= np.pi).all() and (d["sigma_n"] <= 0.02).all()
+    assert np.isfinite(d["criteria"]).all() and (d["criteria"] > 0).all()
+    assert manifest["count"] == 130 and manifest["complete"]
+    assert set(manifest["versions"]) >= {"jax", "numpy", "esojax"}
+    assert not (out / "train" / "shards").exists()
+
+
+def test_sample_is_its_simulation(tmp_path):
+    # A stored sample is what simulate gives for its stored inputs (the basic experiment at
+    # ω0 = 25 from x_test0): checked for z_hat statistics-free, on a noise-free plant copy.
+    quiet = dataclasses.replace(esojax.M1D, name="m1d_quiet", sigma_n_range=(0.0, 0.0))
+    out, _ = make(tmp_path, "q", plant=quiet, n=5)
+    d = data.load(out, "train")
+    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0), d["x_test0"], n_steps=SHORT)
+    final = esojax.simulate(quiet, d["params"], d["lambdas"], d["x0"], n_steps=SHORT)
+    np.testing.assert_allclose(d["z_hat_test"], basic.z_hat, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(d["criteria"], final.criteria_array, rtol=1e-5)
+
+
+def test_same_bytes_across_shard_and_chunk_sizes_and_prefix(tmp_path):
+    a, _ = make(tmp_path, "a", n=150, shard_size=64, chunk_size=16_384)
+    b, _ = make(tmp_path, "b", n=150, shard_size=150, chunk_size=64)
+    c, _ = make(tmp_path, "c", n=70, shard_size=32)
+    assert files(a, "train") == files(b, "train")
+    da, dc = data.load(a, "train"), data.load(c, "train")
+    for name in data.ARRAYS:
+        np.testing.assert_array_equal(da[name][:70], dc[name])
+
+
+def test_splits_are_disjoint(tmp_path):
+    out, _ = make(tmp_path, "s", n=64)
+    data.generate("m1d", "validation", 64, 0, out, n_steps=SHORT, progress=False)
+    train, val = data.load(out, "train"), data.load(out, "validation")
+    assert not np.isin(train["params"][:, 0], val["params"][:, 0]).any()
+    other_seed, _ = make(tmp_path, "t", n=64, seed=1)
+    assert not np.isin(train["params"][:, 0], data.load(other_seed, "train")["params"][:, 0]).any()
+
+
+def test_diverged_samples_are_redrawn_and_counted(tmp_path):
+    # g's sign flips over part of this range, and such loops diverge.
+    wild = dataclasses.replace(
+        esojax.NS, name="ns_wild", param_ranges=dict(esojax.NS.param_ranges, a4=(-1.5, 1.5))
+    )
+    out, manifest = make(tmp_path, "w", plant=wild, n=100)
+    d = data.load(out, "train")
+    assert manifest["diverged_redrawn"] > 0
+    assert len(d["criteria"]) == 100 and np.isfinite(d["criteria"]).all()
+    assert (d["criteria"] < 1e6).all()
+
+
+def esojax_cli(*args, **popen):
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.Popen([sys.executable, "-m", "esojax", *args], env=env, **popen)
+
+
+def test_sigkill_then_rerun_gives_identical_bytes(tmp_path):
+    args = ["generate", "n=640", "shard_size=64", f"n_steps={SHORT}", "progress=false"]
+    reference, _ = make(tmp_path, "ref", n=640, shard_size=64)
+    out = tmp_path / "killed"
+    proc = esojax_cli(*args, f"out={out}", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    shard_dir = out / "train" / "shards"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(shard_dir.glob("*.json"))) < 3:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(list(shard_dir.glob("*.json"))) - 1  # config.json
+    assert 0 < done < 10, "the kill must land mid-run"
+    assert not (out / "train" / "manifest.json").exists()
+    with pytest.raises(data.DatasetError, match="did not finish"):
+        data.load(out, "train")
+    rerun = esojax_cli(*args, f"out={out}", stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert rerun.wait() == 0, rerun.stderr.read()
+    assert files(out, "train") == files(reference, "train")
+
+
+def test_corrupt_shard_is_regenerated_not_loaded(tmp_path):
+    out = tmp_path / "c"
+    kw = dict(n_steps=SHORT, shard_size=64, progress=False)
+    partial = data.generate("m1d", "train", 192, 0, out, shard_range=(0, 2), **kw)
+    assert partial["complete"] is False
+    shard = out / "train" / "shards" / "00001.npy"
+    blob = bytearray(shard.read_bytes())
+    blob[-100] ^= 0xFF
+    shard.write_bytes(bytes(blob))
+    data.generate("m1d", "train", 192, 0, out, **kw)
+    reference, _ = make(tmp_path, "r", n=192, shard_size=64)
+    assert files(out, "train") == files(reference, "train")
+
+
+def test_truncated_array_is_detected(tmp_path):
+    out, _ = make(tmp_path, "t", n=64)
+    path = out / "train" / "z_hat_test.npy"
+    path.write_bytes(path.read_bytes()[:-1000])
+    with pytest.raises(data.DatasetError, match="z_hat_test"):
+        data.load(out, "train")
+
+
+def test_batches_cover_the_split_once_per_epoch(tmp_path):
+    out, _ = make(tmp_path, "b", n=100)
+    d = data.load(out, "train")
+    seen = [b["sigma_n"] for b in data.batches(d, 32, seed=0, epoch=0)]
+    assert len(seen) == 3 and all(len(s) == 32 for s in seen)
+    assert len(np.unique(np.concatenate(seen))) == 96
+    again = [b["sigma_n"] for b in data.batches(d, 32, seed=0, epoch=0)]
+    other = [b["sigma_n"] for b in data.batches(d, 32, seed=0, epoch=1)]
+    np.testing.assert_array_equal(np.concatenate(seen), np.concatenate(again))
+    assert not np.array_equal(np.concatenate(seen), np.concatenate(other))
+    first = next(data.batches(d, 32, seed=0, epoch=0))
+    rows = [int(np.flatnonzero(d["sigma_n"] == s)[0]) for s in first["sigma_n"]]
+    np.testing.assert_array_equal(first["z_hat_test"], d["z_hat_test"][rows])
+
+
+def test_same_bytes_on_one_and_two_host_devices(tmp_path):
+    outs = []
+    for devices in ("1", "2"):
+        out = tmp_path / f"dev{devices}"
+        env = dict(os.environ, PYTHONPATH=str(REPO), JAX_NUM_CPU_DEVICES=devices)
+        code = ("import jax, esojax; assert jax.device_count() == %s; "
+                "esojax.data.generate('ns', 'test', 200, 3, %r, n_steps=%d, shard_size=128, progress=False)"
+                % (devices, str(out), SHORT))
+        subprocess.run([sys.executable, "-c", code], env=env, check=True)
+        outs.append(files(out, "test"))
+    assert outs[0] == outs[1]
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"plant": "cartpole"}, "unknown plant"),
+        ({"n": 0}, "n must be"),
+        ({"n": -5}, "n must be"),
+        ({"split": "holdout"}, "split must be"),
+    ],
+)
+def test_bad_arguments_write_nothing(tmp_path, kwargs, message):
+    args = dict(plant="m1d", split="train", n=10, seed=0, out=tmp_path / "x", progress=False) | kwargs
+    with pytest.raises(ValueError, match=message):
+        data.generate(**args)
+    assert not (tmp_path / "x").exists()
+
+
+def test_out_that_is_a_file_or_another_configs_data(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("hello")
+    with pytest.raises(data.DatasetError, match="is a file"):
+        data.generate("m1d", "train", 10, 0, f, progress=False)
+    out, _ = make(tmp_path, "o", n=64)
+    before = files(out, "train")
+    with pytest.raises(data.DatasetError, match="'m1d' data"):
+        data.generate("ns", "validation", 10, 0, out, n_steps=SHORT, progress=False)
+    with pytest.raises(data.DatasetError, match="different n"):
+        data.generate("m1d", "train", 65, 0, out, n_steps=SHORT, shard_size=64, progress=False)
+    assert files(out, "train") == before and not (out / "validation").exists()
+
+
+def test_cli_generate_and_bad_input(tmp_path):
+    ok = esojax_cli("generate", "plant=ns", "split=test", "n=64", f"n_steps={SHORT}", f"out={tmp_path / 'd'}",
+                    "progress=false", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    stdout, stderr = ok.communicate()
+    assert ok.returncode == 0, stderr
+    assert "64 samples" in stdout
+    assert json.loads((tmp_path / "d" / "test" / "manifest.json").read_text())["config"]["plant"] == "ns"
+    bad = esojax_cli("generate", "n=-1", f"out={tmp_path / 'e'}", stdout=subprocess.PIPE,
+                     stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    _, stderr = bad.communicate()
+    assert bad.returncode == 2 and len(stderr.strip().splitlines()) == 1 and "n must be" in stderr
+    assert not (tmp_path / "e").exists()
