@@ -342,7 +342,8 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
     split_dir = Path(path) / split
     manifest_path = split_dir / "manifest.json"
     if not manifest_path.exists():
-        hint = " (its generation did not finish: rerun esojax generate)" if (split_dir / "shards").exists() else ""
+        unfinished = (split_dir / "shards").exists()
+        hint = " (its generation did not finish: rerun esojax generate)" if unfinished else ""
         raise DatasetError(f"no dataset split {split!r} at {path}{hint}")
     try:
         manifest = json.loads(manifest_path.read_text())

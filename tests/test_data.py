@@ -160,9 +160,11 @@ def test_same_bytes_on_one_and_two_host_devices(tmp_path):
     for devices in ("1", "2"):
         out = tmp_path / f"dev{devices}"
         env = dict(os.environ, PYTHONPATH=str(REPO), JAX_NUM_CPU_DEVICES=devices)
-        code = ("import jax, esojax; assert jax.device_count() == %s; "
-                "esojax.data.generate('ns', 'test', 200, 3, %r, n_steps=%d, shard_size=128, progress=False)"
-                % (devices, str(out), SHORT))
+        code = (
+            f"import jax, esojax; assert jax.device_count() == {devices}; "
+            f"esojax.data.generate('ns', 'test', 200, 3, {str(out)!r}, n_steps={SHORT}, "
+            "shard_size=128, progress=False)"
+        )
         subprocess.run([sys.executable, "-c", code], env=env, check=True)
         outs.append(files(out, "test"))
     assert outs[0] == outs[1]
