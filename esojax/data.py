@@ -18,10 +18,8 @@ ends with the same bytes.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
@@ -30,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from esojax.io import atomic_write, sha256, write_json
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
 from esojax.simulation import DECIMATION, N_STEPS, run_batches
@@ -133,38 +132,6 @@ def generate_shard(
 # --------------------------------------------------------------------------- storage
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 22), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
-
-
-def _atomic_write(path: Path, write) -> None:
-    """``write(file)`` into a temporary file beside ``path``, fsync, then rename onto it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _write_json(path: Path, obj) -> None:
-    _atomic_write(path, lambda f: f.write(json.dumps(obj, indent=2, sort_keys=True).encode()))
-
-
 def _shard_dtype(plant: Plant, n_steps: int) -> np.dtype:
     return np.dtype([
         ("z_hat_test", np.float32, (n_steps // DECIMATION, 3)),
@@ -227,7 +194,7 @@ def _shard_done(shard_dir: Path, index: int) -> bool:
         recorded = json.loads(meta.read_text())["sha256"]
     except (OSError, ValueError, KeyError):
         return False
-    return _sha256(data) == recorded
+    return sha256(data) == recorded
 
 
 def generate(
@@ -263,7 +230,7 @@ def generate(
     todo = [i for i in range(max(first, 0), min(last, len(ranges))) if not _shard_done(shard_dir, i)]
     shard_dir.mkdir(parents=True, exist_ok=True)
     if not (shard_dir / "config.json").exists():
-        _write_json(shard_dir / "config.json", config)
+        write_json(shard_dir / "config.json", config)
     dtype = _shard_dtype(plant, n_steps)
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
@@ -273,8 +240,8 @@ def generate(
         for name in ARRAYS:
             records[name] = arrays[name]
         data_path = shard_dir / f"{i:05d}.npy"
-        _atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
-        _write_json(shard_dir / f"{i:05d}.json", {"sha256": _sha256(data_path), "redraws": redraws,
+        atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
+        write_json(shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws,
                                                   "count": b - a})
         bar.update(b - a)
     bar.close()
@@ -306,8 +273,8 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype) -> 
                 f.write(np.ascontiguousarray(part, "<f4").tobytes())
 
         path = split_dir / f"{name}.npy"
-        _atomic_write(path, write)
-        files[name] = {"shape": list(shape), "sha256": _sha256(path)}
+        atomic_write(path, write)
+        files[name] = {"shape": list(shape), "sha256": sha256(path)}
     manifest = {
         "config": config,
         "complete": True,
@@ -318,7 +285,7 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype) -> 
                     "sha256": m["sha256"], "redraws": m["redraws"]} for i, m in enumerate(metas)],
         "versions": _versions(),
     }
-    _write_json(split_dir / "manifest.json", manifest)
+    write_json(split_dir / "manifest.json", manifest)
     for path in shard_dir.iterdir():
         path.unlink()
     shard_dir.rmdir()
@@ -359,7 +326,7 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
             raise DatasetError(f"{file} is missing or truncated: {exc}") from None
         if list(array.shape) != files[name]["shape"]:
             raise DatasetError(f"{file} has shape {array.shape}, the manifest says {files[name]['shape']}")
-        if verify and _sha256(file) != files[name]["sha256"]:
+        if verify and sha256(file) != files[name]["sha256"]:
             raise DatasetError(f"{file} fails its checksum: regenerate the split")
         arrays[name] = array
     return arrays

@@ -1,0 +1,289 @@
+"""The neural performance estimator (SPEC §3): basic experiment + Λ -> four criteria.
+
+The model is factorised so tuning can run the expensive convolutional encoder once per
+basic experiment and the cheap head over thousands of candidate Λ:
+
+    embedding = encode(ẑ_test)                      (..., E)
+    criteria  = head(embedding, Λ, [σn, x_test0, x0])
+
+Permutation invariance over λ is built in: one MLP, shared by λ1, λ2, λ3, whose three
+outputs are summed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+from esojax.criteria import CRITERIA
+from esojax.io import atomic_write
+from esojax.plants import Plant, get_plant
+
+LAMBDA_RANGE = (-80.0, -1.0)
+#: NS's IACD target is log(IACD - 4): floored here before the log (the clip to [0, 1]
+#: then maps everything below 4 + e³ to 0, and the inverse maps 0 back to 4 + e³).
+IACD_LOG_FLOOR = 1e-6
+
+
+# --------------------------------------------------------------------------- normalisation
+
+
+def normalise_criteria(plant: str, criteria):
+    """Criteria ``(..., 4)`` in original units -> targets in [0, 1] (SPEC §3, clipped)."""
+    c = jnp.asarray(criteria)
+    if plant == "ns":
+        iacd = (jnp.log(jnp.maximum(c[..., 2] - 4.0, IACD_LOG_FLOOR)) - 3.0) / 8.0
+        y = jnp.stack([c[..., 0] / 3.7, c[..., 1] / 80.0, iacd, c[..., 3] / 50.0], -1)
+    else:
+        y = c / jnp.asarray(_LINEAR_SCALES[plant])
+    return jnp.clip(y, 0.0, 1.0)
+
+
+def denormalise_criteria(plant: str, y):
+    """Inverse of :func:`normalise_criteria` on [0, 1] (a clipped target maps to its bound)."""
+    y = jnp.asarray(y)
+    if plant == "ns":
+        iacd = 4.0 + jnp.exp(8.0 * y[..., 2] + 3.0)
+        return jnp.stack([y[..., 0] * 3.7, y[..., 1] * 80.0, iacd, y[..., 3] * 50.0], -1)
+    return y * jnp.asarray(_LINEAR_SCALES[plant])
+
+
+_LINEAR_SCALES = {"m1d": (8.0, 10.0, 4000.0, 100.0)}
+
+
+@dataclasses.dataclass(frozen=True)
+class InputScaler:
+    """Linear maps of every input to about [0, 1]: SPEC ranges, ẑ by training statistics.
+
+    Attributes:
+      z_low, z_high: ``(3,)`` per-channel 0.1 % and 99.9 % quantiles of the training ẑ
+        (quantiles rather than extremes: a few fast transients would squeeze the rest).
+      sigma_max: top of the plant's σn range; x_low, x_high: its x0 range.
+    """
+
+    z_low: tuple[float, float, float]
+    z_high: tuple[float, float, float]
+    sigma_max: float
+    x_low: float
+    x_high: float
+
+    @classmethod
+    def fit(cls, plant: Plant, z_hat_train: np.ndarray, max_rows: int = 20_000) -> InputScaler:
+        rows = z_hat_train[: min(len(z_hat_train), max_rows)]
+        flat = np.asarray(rows, np.float64).reshape(-1, 3)
+        low, high = np.quantile(flat, [0.001, 0.999], axis=0)
+        return cls(tuple(low.tolist()), tuple(high.tolist()), float(plant.sigma_n_range[1]),
+                   float(plant.x0_range[0]), float(plant.x0_range[1]))
+
+    def z_hat(self, z):
+        low, high = jnp.asarray(self.z_low), jnp.asarray(self.z_high)
+        return (jnp.asarray(z, jnp.float32) - low) / (high - low)
+
+    def lambdas(self, lam):
+        lo, hi = LAMBDA_RANGE
+        return (jnp.asarray(lam, jnp.float32) - lo) / (hi - lo)
+
+    def extras(self, sigma_n, x_test0, x0):
+        """``[σn, x_test0, x0]`` -> ``(..., 5)``."""
+        span = self.x_high - self.x_low
+        sigma = jnp.asarray(sigma_n, jnp.float32)[..., None] / self.sigma_max
+        xt = (jnp.asarray(x_test0, jnp.float32) - self.x_low) / span
+        x0 = (jnp.asarray(x0, jnp.float32) - self.x_low) / span
+        shape = jnp.broadcast_shapes(sigma.shape[:-1], xt.shape[:-1], x0.shape[:-1])
+        parts = [jnp.broadcast_to(a, shape + a.shape[-1:]) for a in (sigma, xt, x0)]
+        return jnp.concatenate(parts, axis=-1)
+
+
+# --------------------------------------------------------------------------- model
+
+
+class Mlp(nn.Module):
+    features: Sequence[int]
+
+    @nn.compact
+    def __call__(self, x):
+        for width in self.features:
+            x = nn.relu(nn.Dense(width)(x))
+        return x
+
+
+class PerformanceEstimator(nn.Module):
+    """SPEC §3 architecture, sizes configurable (``model=paper`` is the paper's).
+
+    Attributes:
+      conv_features: filters of the Conv1D(kernel 3) + ReLU + MaxPool(2) stages.
+      embedding: width of the Dense layer after the flattened convolutions.
+      lambda_features, extras_features: the two Dense layers of the Λ and noise blocks.
+      head_features: hidden Dense layers of the head (then Dense 4 + sigmoid).
+    """
+
+    conv_features: Sequence[int] = (8, 16, 32, 64, 128, 256, 512, 1024)
+    embedding: int = 512
+    lambda_features: Sequence[int] = (128, 128)
+    extras_features: Sequence[int] = (64, 64)
+    head_features: Sequence[int] = (512, 256)
+
+    def setup(self):
+        self.convs = [nn.Conv(f, (3,), padding="SAME") for f in self.conv_features]
+        self.encoder_out = nn.Dense(self.embedding)
+        self.lambda_block = Mlp(self.lambda_features)
+        self.extras_block = Mlp(self.extras_features)
+        self.head_hidden = Mlp(self.head_features)
+        self.head_out = nn.Dense(len(CRITERIA))
+
+    def encode(self, z_hat):
+        """Normalised ẑ ``(..., T, 3)`` -> embedding ``(..., E)``."""
+        batch = z_hat.shape[:-2]
+        x = z_hat.reshape((-1,) + z_hat.shape[-2:])
+        for conv in self.convs:
+            x = nn.max_pool(nn.relu(conv(x)), (2,), strides=(2,))
+        x = nn.relu(self.encoder_out(x.reshape(x.shape[0], -1)))
+        return x.reshape(batch + x.shape[-1:])
+
+    def head(self, embedding, lambdas, extras):
+        """Embedding ``(..., E)``, normalised Λ ``(..., 3)``, extras ``(..., 5)`` -> ``(..., 4)`` in (0, 1)."""
+        # Shared over λi and summed; sorting first makes the sum's rounding order-free too,
+        # so the output is exactly (bit for bit) invariant to permuting Λ.
+        lam = self.lambda_block(jnp.sort(lambdas, axis=-1)[..., None]).sum(axis=-2)
+        shape = jnp.broadcast_shapes(embedding.shape[:-1], lam.shape[:-1], extras.shape[:-1])
+        parts = [embedding, lam, self.extras_block(extras)]
+        h = jnp.concatenate([jnp.broadcast_to(p, shape + p.shape[-1:]) for p in parts], axis=-1)
+        return nn.sigmoid(self.head_out(self.head_hidden(h)))
+
+    def __call__(self, z_hat, lambdas, extras):
+        return self.head(self.encode(z_hat), lambdas, extras)
+
+
+MODEL_PRESETS = {
+    "paper": {},
+    # Same structure, convolutions capped at 128 filters: ~10x cheaper to train on a CPU.
+    "lean": {"conv_features": (8, 16, 32, 64, 128, 128, 128, 128), "embedding": 256},
+    "tiny": {"conv_features": (4, 8), "embedding": 16, "lambda_features": (8, 8),
+             "extras_features": (8, 8), "head_features": (16,)},
+}
+
+
+def build_model(spec: Mapping) -> PerformanceEstimator:
+    """A model from a preset name or an explicit mapping of :class:`PerformanceEstimator` fields."""
+    if isinstance(spec, str):
+        if spec not in MODEL_PRESETS:
+            raise ValueError(f"unknown model {spec!r}; presets: {sorted(MODEL_PRESETS)}")
+        spec = MODEL_PRESETS[spec]
+    return PerformanceEstimator(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+
+
+# --------------------------------------------------------------------------- the user-facing object
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimator:
+    """A trained estimator for one plant: model, weights and normalisation.
+
+    ``predict`` takes raw inputs in original units and returns criteria in original units.
+    """
+
+    plant: str
+    model_spec: dict
+    scaler: InputScaler
+    params: dict
+    info: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def model(self) -> PerformanceEstimator:
+        return build_model(self.model_spec)
+
+    def embed(self, z_hat_test) -> jax.Array:
+        """ẑ ``(..., 1000, 3)`` -> embedding ``(..., E)``: the once-per-experiment part."""
+        return _embed(self.model, self.params, self.scaler.z_hat(z_hat_test))
+
+    def predict_from_embedding(self, embedding, lambdas, sigma_n, x_test0, x0) -> jax.Array:
+        """Criteria ``(..., 4)`` in original units, broadcasting over the leading axes."""
+        extras = self.scaler.extras(sigma_n, x_test0, x0)
+        y = _head(self.model, self.params, embedding, self.scaler.lambdas(lambdas), extras)
+        return denormalise_criteria(self.plant, y)
+
+    def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
+        """SPEC §5: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
+
+        ``z_hat_test (1000, 3)`` (or batched ``(..., 1000, 3)``), ``sigma_n`` scalar,
+        ``x_test0``, ``x0`` ``(2,)``. Returns ``{criterion: (...)}``.
+
+        Raises:
+          ValueError: naming the argument for wrong shapes, NaN/inf or λ ≥ 0.
+        """
+        from esojax import validation
+
+        z = validation.finite_array("z_hat_test", z_hat_test, (1000, 3))
+        lam = validation.hurwitz_lambdas(lambdas)
+        sigma = validation.non_negative("sigma_n", sigma_n)
+        xt = validation.finite_array("x_test0", x_test0, (2,))
+        x0_ = validation.finite_array("x0", x0, (2,))
+        out = np.asarray(self.predict_from_embedding(self.embed(z), lam, sigma, xt, x0_))
+        return {name: out[..., i] for i, name in enumerate(CRITERIA)}
+
+    # -- persistence: one msgpack of weights + one JSON of everything else.
+
+    def save(self, directory: str | Path) -> None:
+        directory = Path(directory)
+        meta = {"plant": self.plant, "model": self.model_spec, "scaler": dataclasses.asdict(self.scaler),
+                "info": self.info}
+        atomic_write(directory / "params.msgpack", lambda f: f.write(serialization.to_bytes(self.params)))
+        atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _embed(model, params, z):
+    return model.apply({"params": params}, z, method=PerformanceEstimator.encode)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _head(model, params, embedding, lambdas, extras):
+    return model.apply({"params": params}, embedding, lambdas, extras, method=PerformanceEstimator.head)
+
+
+def init_params(model: PerformanceEstimator, key, n_steps: int = 10_000) -> dict:
+    z = jnp.zeros((1, n_steps // 10, 3))
+    return model.init(key, z, jnp.zeros((1, 3)), jnp.zeros((1, 5)))["params"]
+
+
+def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estimator:
+    """SPEC §5: the estimator saved at ``path``, or the pretrained one shipped for ``plant``.
+
+    Raises:
+      ValueError: unknown plant, no shipped weights for it, or a missing/corrupt directory.
+    """
+    name = get_plant(plant).name
+    if path is None:
+        from importlib import resources
+
+        path = resources.files("esojax") / "pretrained" / name
+        if not (path / "estimator.json").is_file():
+            raise ValueError(f"no pretrained estimator ships for plant {name!r}")
+    path = Path(str(path))
+    try:
+        meta = json.loads((path / "estimator.json").read_text())
+        blob = (path / "params.msgpack").read_bytes()
+    except FileNotFoundError as exc:
+        raise ValueError(f"estimator directory {path} is incomplete: {exc.filename} is missing") from None
+    except ValueError:
+        raise ValueError(f"{path / 'estimator.json'} is not valid JSON") from None
+    if meta.get("plant") != name:
+        raise ValueError(f"estimator at {path} is for plant {meta.get('plant')!r}, not {name!r}")
+    model = build_model(meta["model"])
+    template = init_params(model, jax.random.key(0))
+    try:
+        params = serialization.from_bytes(template, blob)
+    except Exception as exc:  # msgpack raises several types for a truncated/corrupt file
+        raise ValueError(f"{path / 'params.msgpack'} is corrupt or truncated: {exc}") from None
+    return Estimator(name, meta["model"], InputScaler(**{k: tuple(v) if isinstance(v, list) else v
+                                                          for k, v in meta["scaler"].items()}),
+                     params, meta.get("info", {}))

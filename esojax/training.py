@@ -1,0 +1,201 @@
+"""Training the performance estimator: a pure jitted step, epochs, validation, checkpoints.
+
+The paper's recipe is the default: Adam, learning rate 1e-4, batch 128, 100 epochs, keep the
+weights with the best validation loss. Orbax keeps two checkpoints under ``out/``:
+``latest/`` (the whole train state, to resume) and ``best/`` (the best weights). A run killed at
+any point resumes from its latest finished epoch and continues as if uninterrupted: epoch e
+shuffles with ``(seed, e)`` only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import orbax.checkpoint as ocp
+from flax.training import train_state
+
+from esojax import data
+from esojax.estimator import (
+    MODEL_PRESETS,
+    Estimator,
+    InputScaler,
+    PerformanceEstimator,
+    build_model,
+    init_params,
+    normalise_criteria,
+)
+from esojax.io import atomic_write
+from esojax.plants import get_plant
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    lr: float = 1e-4
+    batch_size: int = 128
+    epochs: int = 100
+    seed: int = 0
+    loss: str = "mse"  # mse | mae on the normalised criteria
+    schedule: str = "constant"  # constant | cosine
+    max_train: int | None = None  # use only the first samples of the split (quick runs)
+    max_validation: int | None = None
+
+
+def _loss_fn(kind: str):
+    if kind == "mse":
+        return lambda pred, target: jnp.mean((pred - target) ** 2)
+    if kind == "mae":
+        return lambda pred, target: jnp.mean(jnp.abs(pred - target))
+    raise ValueError(f"loss must be mse or mae, got {kind!r}")
+
+
+def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTransformation:
+    if cfg.schedule == "constant":
+        return optax.adam(cfg.lr)
+    if cfg.schedule == "cosine":
+        return optax.adam(optax.cosine_decay_schedule(cfg.lr, cfg.epochs * steps_per_epoch, alpha=0.05))
+    raise ValueError(f"schedule must be constant or cosine, got {cfg.schedule!r}")
+
+
+def prepare_batch(plant: str, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
+    """Raw dataset rows -> normalised ``(z, λ, extras, targets)``."""
+    return (
+        scaler.z_hat(batch["z_hat_test"]),
+        scaler.lambdas(batch["lambdas"]),
+        scaler.extras(batch["sigma_n"], batch["x_test0"], batch["x0"]),
+        normalise_criteria(plant, batch["criteria"]),
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("model", "plant", "scaler", "loss"), donate_argnums=0)
+def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, loss):
+    """One Adam step on a raw batch; pure: ``(state, batch) -> (state, loss)``."""
+    z, lam, extras, target = prepare_batch(plant, scaler, batch)
+
+    def objective(params):
+        return _loss_fn(loss)(model.apply({"params": params}, z, lam, extras), target)
+
+    value, grads = jax.value_and_grad(objective)(state.params)
+    return state.apply_gradients(grads=grads), value
+
+
+@functools.partial(jax.jit, static_argnames=("model", "plant", "scaler", "loss"))
+def eval_step(params, batch, *, model, plant, scaler, loss):
+    z, lam, extras, target = prepare_batch(plant, scaler, batch)
+    return _loss_fn(loss)(model.apply({"params": params}, z, lam, extras), target)
+
+
+def evaluate_loss(params, arrays, *, model, plant, scaler, loss, batch_size=512) -> float:
+    n = len(arrays["sigma_n"])
+    total = 0.0
+    for a in range(0, n, batch_size):
+        batch = {k: np.asarray(v[a : a + batch_size]) for k, v in arrays.items()}
+        total += float(eval_step(params, batch, model=model, plant=plant, scaler=scaler, loss=loss)) * len(
+            batch["sigma_n"]
+        )
+    return total / n
+
+
+def _subset(arrays, limit):
+    return arrays if limit is None else {k: v[:limit] for k, v in arrays.items()}
+
+
+def train(
+    plant: str, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
+    *, progress: bool = True,
+) -> Estimator:
+    """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
+
+    Writes ``out/latest``, ``out/best`` (Orbax), ``out/metrics.jsonl`` (one line per epoch)
+    and, at the end, ``out/estimator/`` (the best weights, loadable by ``load_estimator``).
+    """
+    plant = get_plant(plant).name
+    out = Path(out).absolute()
+    train_arrays = _subset(data.load(data_path, "train"), cfg.max_train)
+    val_arrays = _subset(data.load(data_path, "validation"), cfg.max_validation)
+    if data.manifest(data_path, "train")["config"]["plant"] != plant:
+        raise ValueError(f"data at {data_path} is not for plant {plant!r}")
+    model: PerformanceEstimator = build_model(model_spec)
+    spec = model_spec if isinstance(model_spec, str) else dict(model_spec)
+    steps_per_epoch = len(train_arrays["sigma_n"]) // cfg.batch_size
+    if steps_per_epoch == 0:
+        raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
+    scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
+    n_steps = train_arrays["z_hat_test"].shape[1] * 10
+    params = init_params(model, jax.random.key(cfg.seed), n_steps)
+    state = train_state.TrainState.create(apply_fn=model.apply, params=params,
+                                          tx=make_optimizer(cfg, steps_per_epoch))
+    options = ocp.CheckpointManagerOptions(max_to_keep=1, create=True)
+    latest = ocp.CheckpointManager(out / "latest", options=options)
+    best = ocp.CheckpointManager(out / "best", options=options)
+    record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1}
+    if latest.latest_step() is not None:
+        restored = latest.restore(latest.latest_step(), args=ocp.args.StandardRestore(
+            {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}))
+        state = restored["state"]
+        record = {k: v.item() for k, v in restored["record"].items()}
+    kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss)
+    metrics_path = out / "metrics.jsonl"
+    for epoch in range(record["epoch"] + 1, cfg.epochs):
+        start = time.perf_counter()
+        losses = []
+        batches = data.batches(train_arrays, cfg.batch_size, cfg.seed, epoch)
+        for batch in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress):
+            state, value = train_step(state, batch, **kw)
+            losses.append(value)
+        train_loss = float(np.mean(jax.device_get(losses)))
+        elapsed = time.perf_counter() - start
+        val_loss = evaluate_loss(state.params, val_arrays, **kw)
+        if val_loss < record["best_val"]:
+            record.update(best_val=val_loss, best_epoch=epoch)
+            best.save(epoch, args=ocp.args.StandardSave({"params": state.params}))
+            best.wait_until_finished()
+        record["epoch"] = epoch
+        line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
+                "best_val": record["best_val"], "seconds": elapsed,
+                "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
+        # The metrics line is written before the checkpoint that makes the epoch final: a
+        # kill in between repeats the epoch, so drop a stale line for it when resuming.
+        _append_metrics(metrics_path, line)
+        latest.save(epoch, args=ocp.args.StandardSave(
+            {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}))
+        latest.wait_until_finished()
+        if progress:
+            print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
+                  f"({line['samples_per_s']:.0f} samples/s)", flush=True)
+    latest.close()
+    best_params = best.restore(best.latest_step(), args=ocp.args.StandardRestore({"params": state.params}))
+    best.close()
+    info = {"best_epoch": record["best_epoch"], "best_val_loss": record["best_val"],
+            "train_config": dataclasses.asdict(cfg), "data": str(data_path),
+            "train_samples": len(train_arrays["sigma_n"])}
+    estimator = Estimator(plant, _resolved_spec(spec), scaler, best_params["params"], info)
+    estimator.save(out / "estimator")
+    return estimator
+
+
+def _resolved_spec(spec):
+    return dict(MODEL_PRESETS[spec]) if isinstance(spec, str) else dict(spec)
+
+
+def _append_metrics(path: Path, line: dict) -> None:
+    lines = []
+    if path.exists():
+        lines = [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+        lines = [x for x in lines if x["epoch"] < line["epoch"]]
+    lines.append(line)
+    atomic_write(path, lambda f: f.write("".join(json.dumps(x) + "\n" for x in lines).encode()))
+
+
+def _bar(iterable, total, desc, enabled):
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, unit="batch", disable=not enabled, leave=False)
