@@ -150,7 +150,10 @@ class PerformanceEstimator(nn.Module):
         return x.reshape(batch + x.shape[-1:])
 
     def head(self, embedding, lambdas, extras):
-        """Embedding ``(..., E)``, normalised Λ ``(..., 3)``, extras ``(..., 5)`` -> ``(..., 4)`` in (0, 1)."""
+        """Embedding ``(..., E)``, normalised Λ ``(..., 3)`` and extras ``(..., 5)`` -> ``(..., 4)``.
+
+        Outputs are the normalised criteria, in (0, 1); leading axes broadcast.
+        """
         # Shared over λi and summed; sorting first makes the sum's rounding order-free too,
         # so the output is exactly (bit for bit) invariant to permuting Λ.
         lam = self.lambda_block(jnp.sort(lambdas, axis=-1)[..., None]).sum(axis=-2)
