@@ -21,11 +21,12 @@ _one_cpu_device_per_core()
 
 from esojax import data  # noqa: E402
 from esojax.criteria import CRITERIA, cost  # noqa: E402
+from esojax.estimator import Estimator, load_estimator  # noqa: E402
 from esojax.observer import bandwidth, observer_gains  # noqa: E402
 from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
 from esojax.simulation import Rollout, simulate  # noqa: E402
 
 __all__ = [
-    "CRITERIA", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",
+    "CRITERIA", "Estimator", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant", "load_estimator",
     "data", "observer_gains", "simulate",
 ]

@@ -20,6 +20,8 @@ CONFIG_PATH = "pkg://esojax.conf"
 COMMANDS = {
     "simulate": "esojax.commands.simulate:run",
     "generate": "esojax.commands.generate:run",
+    "train": "esojax.commands.train:run",
+    "evaluate": "esojax.commands.evaluate:run",
 }
 
 

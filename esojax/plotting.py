@@ -30,3 +30,21 @@ def transient(record, title: str = "") -> plt.Figure:
         axes[0].set_title(title)
     fig.tight_layout()
     return fig
+
+
+def predicted_vs_true(pred, true, names, title: str = "") -> plt.Figure:
+    """Predicted against true criteria (paper Figs. 8-9), one panel per criterion."""
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4))
+    for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        lo, hi = np.percentile(true[:, i], [0, 99.5])
+        ax.scatter(true[:, i], pred[:, i], s=2, alpha=0.3)
+        ax.plot([lo, hi], [lo, hi], "k--", lw=1)
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(lo, hi)
+        ax.set_xlabel(f"true {name}")
+        ax.set_ylabel(f"predicted {name}")
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,5 +1,29 @@
 import os
 import sys
 
+import pytest
+
 # Example plants and the reference are importable as "tests.<module>" (user-plant path test).
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A small full-horizon M1D dataset: 256 train, 64 validation, 64 test samples."""
+    from esojax import data
+
+    out = tmp_path_factory.mktemp("tiny_dataset")
+    for split, n in (("train", 256), ("validation", 64), ("test", 64)):
+        data.generate("m1d", split, n, 0, out, shard_size=256, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tiny_dataset, tmp_path_factory):
+    """A tiny estimator trained for 3 epochs on the tiny dataset."""
+    from esojax.training import TrainConfig, train
+
+    out = tmp_path_factory.mktemp("tiny_run")
+    estimator = train("m1d", tiny_dataset, out, "tiny", TrainConfig(epochs=3, lr=3e-3, batch_size=32),
+                      progress=False)
+    return out, estimator

@@ -1,0 +1,16 @@
+# esojax evaluate: MAE / MAPE per criterion on the test split, and scatter plots.
+defaults:
+  - plant: m1d
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+data: ???
+checkpoint: null    # an estimator directory; null: the pretrained one shipped for the plant
+out: evaluation/${plant.name}   # table.md, scatter.png, metrics.json
+max_test: null
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

@@ -1,0 +1,24 @@
+# esojax train: fit the performance estimator on a dataset made by esojax generate.
+defaults:
+  - plant: m1d
+  - model: paper
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+data: ???           # dataset directory holding train/ and validation/
+out: runs/${plant.name}-${model.name}   # checkpoints, metrics.jsonl, estimator/
+lr: 1e-4
+batch_size: 128
+epochs: 100
+seed: 0
+loss: mse           # mse | mae, on the normalised criteria
+schedule: constant  # constant | cosine
+max_train: null     # first samples only (quick runs)
+max_validation: null
+progress: true
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

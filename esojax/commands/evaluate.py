@@ -1,0 +1,31 @@
+"""``esojax evaluate``: MAE/MAPE per criterion on the test split, as a markdown table + scatter PNG."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from esojax import data, evaluation
+from esojax.estimator import load_estimator
+from esojax.io import atomic_write
+
+
+def run(cfg: DictConfig) -> dict:
+    estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
+    arrays = data.load(cfg.data, "test")
+    if cfg.max_test is not None:
+        arrays = {k: v[: int(cfg.max_test)] for k, v in arrays.items()}
+    true = arrays["criteria"][:]
+    pred = evaluation.predict_split(estimator, arrays)
+    table = evaluation.accuracy(pred, true)
+    markdown = evaluation.markdown_table(table, cfg.plant.name)
+    print(markdown)
+    out = Path(cfg.out)
+    atomic_write(out / "table.md", lambda f: f.write(markdown.encode()))
+    atomic_write(out / "metrics.json", lambda f: f.write(json.dumps(table, indent=2).encode()))
+    fig = evaluation.scatter_figure(pred, true, f"{cfg.plant.name}: test split, n = {len(true)}")
+    atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=110))
+    print(f"written: {out}/table.md, {out}/scatter.png")
+    return table

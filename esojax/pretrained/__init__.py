@@ -1,0 +1,1 @@
+"""Pretrained estimators shipped with esojax: one directory per plant."""

@@ -1,0 +1,117 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import esojax
+from esojax.estimator import (
+    MODEL_PRESETS,
+    build_model,
+    denormalise_criteria,
+    init_params,
+    load_estimator,
+    normalise_criteria,
+)
+
+
+@pytest.mark.parametrize("preset", ["paper", "lean", "tiny"])
+def test_shapes_and_output_range(preset):
+    model = build_model(preset)
+    params = init_params(model, jax.random.key(0))
+    z = jax.random.normal(jax.random.key(1), (5, 1000, 3))
+    y = model.apply({"params": params}, z, jnp.full((5, 3), 0.3), jnp.full((5, 5), 0.5))
+    assert y.shape == (5, 4)
+    assert ((y > 0) & (y < 1)).all()
+    embedding = model.apply({"params": params}, z, method=type(model).encode)
+    assert embedding.shape == (5, MODEL_PRESETS[preset].get("embedding", 512))
+
+
+def test_paper_architecture_size():
+    params = init_params(build_model("paper"), jax.random.key(0))
+    convs = [params["convs_%d" % i]["kernel"].shape for i in range(8)]
+    assert [c[-1] for c in convs] == [8, 16, 32, 64, 128, 256, 512, 1024]
+    assert all(c[0] == 3 for c in convs)
+    assert params["encoder_out"]["kernel"].shape == (3 * 1024, 512)
+    assert params["head_out"]["kernel"].shape[-1] == 4
+    n = sum(x.size for x in jax.tree.leaves(params))
+    assert n * 4 < 20e6  # ships within 20 MB
+
+
+def test_permutation_invariance_is_exact():
+    model = build_model("tiny")
+    params = init_params(model, jax.random.key(0))
+    rng = np.random.default_rng(0)
+    z = jnp.asarray(rng.normal(size=(64, 1000, 3)), jnp.float32)
+    lam = jnp.asarray(rng.uniform(size=(64, 3)), jnp.float32)
+    extras = jnp.asarray(rng.uniform(size=(64, 5)), jnp.float32)
+    y = model.apply({"params": params}, z, lam, extras)
+    for order in ([0, 2, 1], [1, 0, 2], [2, 1, 0], [1, 2, 0]):
+        np.testing.assert_array_equal(model.apply({"params": params}, z, lam[:, order], extras), y)
+
+
+@pytest.mark.parametrize("plant", ["m1d", "ns"])
+def test_normalisation_round_trip(plant):
+    rng = np.random.default_rng(1)
+    if plant == "m1d":
+        c = rng.uniform([0.1, 0.1, 1, 0.1], [7.9, 9.9, 3999, 99], (100, 4))
+    else:
+        c = rng.uniform([0.1, 0.1, 25, 0.1], [3.6, 79, 4 + np.exp(10.9), 49], (100, 4))
+    y = normalise_criteria(plant, c)
+    assert ((y >= 0) & (y <= 1)).all()
+    np.testing.assert_allclose(denormalise_criteria(plant, y), c, rtol=2e-4)
+
+
+def test_ns_iacd_below_the_log_floor_maps_to_zero_and_back_consistently():
+    y = normalise_criteria("ns", jnp.array([[1.0, 1.0, 3.0, 1.0], [1.0, 1.0, 4.0, 1.0]]))
+    assert np.isfinite(y).all() and (y[:, 2] == 0).all()
+    np.testing.assert_allclose(denormalise_criteria("ns", y)[:, 2], 4 + np.exp(3.0), rtol=1e-6)
+
+
+def test_save_load_round_trip_gives_identical_predictions(tiny_run, tiny_dataset, tmp_path):
+    _, estimator = tiny_run
+    estimator.save(tmp_path / "copy")
+    loaded = load_estimator("m1d", tmp_path / "copy")
+    d = esojax.data.load(tiny_dataset, "test")
+    args = (d["z_hat_test"][0], d["lambdas"][:7], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    a, b = estimator.predict(*args), loaded.predict(*args)
+    for name in esojax.CRITERIA:
+        np.testing.assert_array_equal(a[name], b[name])
+        assert a[name].shape == (7,)
+
+
+def test_predict_broadcasts_over_a_grid_of_lambdas(tiny_run, tiny_dataset):
+    _, estimator = tiny_run
+    d = esojax.data.load(tiny_dataset, "test")
+    grid = -np.stack(np.meshgrid(*(np.linspace(1, 80, 4),) * 3, indexing="ij"), -1)  # (4, 4, 4, 3)
+    out = estimator.predict(d["z_hat_test"][0], grid, d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    assert out["IAE"].shape == (4, 4, 4)
+    single = estimator.predict(d["z_hat_test"][0], grid[1, 2, 3], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    np.testing.assert_allclose(single["IAE"], out["IAE"][1, 2, 3], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "change, argument",
+    [({"z_hat_test": np.zeros((999, 3))}, "z_hat_test"), ({"lambdas": [-1.0, 0.0, -3.0]}, "lambdas"),
+     ({"sigma_n": -1.0}, "sigma_n"), ({"x0": [np.nan, 0.0]}, "x0")],
+)
+def test_predict_rejects_bad_input(tiny_run, change, argument):
+    _, estimator = tiny_run
+    args = dict(z_hat_test=np.zeros((1000, 3)), lambdas=[-10.0] * 3, sigma_n=0.01,
+                x_test0=[0.0, 0.0], x0=[0.0, 0.0]) | change
+    with pytest.raises(ValueError, match=argument):
+        estimator.predict(**args)
+
+
+def test_load_estimator_errors(tiny_run, tmp_path):
+    run_dir, estimator = tiny_run
+    with pytest.raises(ValueError, match="incomplete"):
+        load_estimator("m1d", tmp_path / "nothing")
+    with pytest.raises(ValueError, match="not 'ns'"):
+        load_estimator("ns", run_dir / "estimator")
+    estimator.save(tmp_path / "broken")
+    blob = (tmp_path / "broken" / "params.msgpack").read_bytes()
+    (tmp_path / "broken" / "params.msgpack").write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        load_estimator("m1d", tmp_path / "broken")
+    with pytest.raises(ValueError, match="unknown plant"):
+        load_estimator("cartpole")
