@@ -27,6 +27,7 @@ from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
 from esojax.simulation import Rollout, simulate  # noqa: E402
 
 __all__ = [
-    "CRITERIA", "Estimator", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant", "load_estimator",
+    "CRITERIA", "Estimator", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",
+    "load_estimator",
     "data", "observer_gains", "simulate",
 ]

@@ -16,7 +16,7 @@ PAPER_MAPE = {
 }
 
 
-def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512) -> np.ndarray:
+def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512):
     """Predicted criteria ``(n, 4)`` for every sample of a split."""
     n = len(arrays["sigma_n"])
     out = []
@@ -32,7 +32,8 @@ def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_
 def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
     """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %."""
     err = np.abs(pred - true)
-    table = {name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * (err[:, i] / np.abs(true[:, i])).mean())}
+    relative = err / np.abs(true)
+    table = {name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
              for i, name in enumerate(CRITERIA)}
     table["mean"] = {"MAPE": float(np.mean([table[n]["MAPE"] for n in CRITERIA]))}
     return table

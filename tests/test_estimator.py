@@ -28,7 +28,7 @@ def test_shapes_and_output_range(preset):
 
 def test_paper_architecture_size():
     params = init_params(build_model("paper"), jax.random.key(0))
-    convs = [params["convs_%d" % i]["kernel"].shape for i in range(8)]
+    convs = [params[f"convs_{i}"]["kernel"].shape for i in range(8)]
     assert [c[-1] for c in convs] == [8, 16, 32, 64, 128, 256, 512, 1024]
     assert all(c[0] == 3 for c in convs)
     assert params["encoder_out"]["kernel"].shape == (3 * 1024, 512)
@@ -85,7 +85,8 @@ def test_predict_broadcasts_over_a_grid_of_lambdas(tiny_run, tiny_dataset):
     grid = -np.stack(np.meshgrid(*(np.linspace(1, 80, 4),) * 3, indexing="ij"), -1)  # (4, 4, 4, 3)
     out = estimator.predict(d["z_hat_test"][0], grid, d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     assert out["IAE"].shape == (4, 4, 4)
-    single = estimator.predict(d["z_hat_test"][0], grid[1, 2, 3], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    rest = (d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    single = estimator.predict(d["z_hat_test"][0], grid[1, 2, 3], *rest)
     np.testing.assert_allclose(single["IAE"], out["IAE"][1, 2, 3], rtol=1e-6)
 
 

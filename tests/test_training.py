@@ -18,7 +18,8 @@ def test_training_lowers_the_loss(tiny_run):
 
 def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
     cfg = dict(lr=3e-3, batch_size=32)
-    straight = train("m1d", tiny_dataset, tmp_path / "a", "tiny", TrainConfig(epochs=3, **cfg), progress=False)
+    straight = train("m1d", tiny_dataset, tmp_path / "a", "tiny", TrainConfig(epochs=3, **cfg),
+                     progress=False)
     # An interrupted run: one epoch, stop, then the same command with the full budget.
     train("m1d", tiny_dataset, tmp_path / "b", "tiny", TrainConfig(epochs=1, **cfg), progress=False)
     resumed = train("m1d", tiny_dataset, tmp_path / "b", "tiny", TrainConfig(epochs=3, **cfg), progress=False)
