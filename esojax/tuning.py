@@ -1,0 +1,193 @@
+"""Choosing observer eigenvalues (SPEC §4): NN-based, ideal, and the bandwidth baselines.
+
+Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid puts
+each λi on ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to
+permutation, and since the criteria do not depend on the order of Λ only those are
+evaluated.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from collections.abc import Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from esojax import validation
+from esojax.criteria import CRITERIA, weight_vector
+from esojax.estimator import Estimator
+from esojax.observer import observer_gains
+from esojax.simulation import simulate
+
+LAMBDA_BOUNDS = (-80.0, -1.0)
+
+
+def default_axis() -> np.ndarray:
+    """The 20 grid values of each λi: ``linspace(-80, -1, 20)`` (SPEC §4)."""
+    return np.linspace(LAMBDA_BOUNDS[0], LAMBDA_BOUNDS[1], 20)
+
+
+def candidates(axis=None) -> np.ndarray:
+    """Distinct candidates up to permutation, ``(M, 3)`` sorted ascending within each row.
+
+    For an axis of m values, ``M = m (m + 1) (m + 2) / 6`` (1 540 for the default 20).
+    """
+    if axis is None:
+        axis = default_axis()
+    else:
+        axis = np.asarray(axis, np.float64).ravel()
+        validation.hurwitz_lambdas(np.repeat(axis[:, None], 3, axis=1), name="grid")
+    axis = np.unique(axis)
+    return np.array(list(itertools.combinations_with_replacement(axis, 3)), np.float64)
+
+
+@struct.dataclass
+class TuneResult:
+    """The chosen Λ and the landscape it was chosen from.
+
+    Attributes:
+      lambdas: ``(3,)`` sorted ascending; gains: ``(3,)`` the observer gains ``l``.
+      predicted: ``{criterion: float}`` at the choice (the estimator's, or the simulated truth).
+      J: the cost at the choice.
+      candidates: ``(M, 3)``; criteria: ``(M, 4)``; landscape: ``(M,)`` J of every candidate
+        (``inf`` where infeasible under the constraints or diverged).
+    """
+
+    lambdas: np.ndarray
+    gains: np.ndarray
+    predicted: dict
+    J: float
+    candidates: np.ndarray
+    criteria: np.ndarray
+    landscape: np.ndarray
+
+
+def _result(cands, criteria, landscape, best=None) -> TuneResult:
+    best = int(np.argmin(landscape)) if best is None else best
+    lam = np.sort(cands[best])
+    return TuneResult(
+        lambdas=lam, gains=np.asarray(observer_gains(lam)), J=float(landscape[best]),
+        predicted={name: float(criteria[best, i]) for i, name in enumerate(CRITERIA)},
+        candidates=cands, criteria=criteria, landscape=landscape,
+    )
+
+
+def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
+    terms = np.where(alpha > 0, criteria * alpha, 0.0)
+    cost = terms.sum(axis=-1)
+    cost = np.where(np.isfinite(criteria).all(axis=-1), cost, np.inf)
+    for name, bound in (constraints or {}).items():
+        if name not in CRITERIA:
+            raise ValueError(f"constraints: unknown criterion {name!r}; known: {list(CRITERIA)}")
+        cost = np.where(criteria[:, CRITERIA.index(name)] <= float(bound), cost, np.inf)
+    return cost
+
+
+def tune(
+    estimator: Estimator, z_hat_test, sigma_n, x_test0, x0, weights: Mapping[str, float], grid=None, *,
+    constraints: Mapping[str, float] | None = None, refine: bool = False, refine_steps: int = 200,
+) -> TuneResult:
+    """NN-based tuning from one basic experiment (SPEC §4, §5).
+
+    The encoder runs once; the head evaluates every distinct grid candidate in one jitted
+    call. ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With
+    ``refine`` the best feasible grid point is polished by projected gradient descent on
+    the predicted J through the estimator, λ kept in [-80, -1].
+
+    Args:
+      z_hat_test: ``(1000, 3)`` ẑ of the basic experiment (ω0 = 25) at 100 Hz.
+      sigma_n: scalar; x_test0, x0: ``(2,)``; grid: the axis values (default 20 points).
+
+    Raises:
+      ValueError: naming the argument for bad input, or when no candidate is feasible.
+    """
+    z = validation.finite_array("z_hat_test", z_hat_test, (1000, 3))
+    if z.ndim != 2:
+        raise ValueError(f"z_hat_test must have shape (1000, 3), got {z.shape}")
+    sigma = float(validation.non_negative("sigma_n", sigma_n))
+    xt = validation.finite_array("x_test0", x_test0, (2,))
+    x0_ = validation.finite_array("x0", x0, (2,))
+    alpha = weight_vector(weights)
+    cands = candidates(grid)
+    embedding = estimator.embed(z)
+    criteria = np.asarray(estimator.predict_from_embedding(embedding, cands, sigma, xt, x0_), np.float64)
+    landscape = _constrained_cost(criteria, alpha, constraints)
+    if not np.isfinite(landscape).any():
+        raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")
+    result = _result(cands, criteria, landscape)
+    if not refine:
+        return result
+    lam = _refine(estimator, embedding, result.lambdas, sigma, xt, x0_, jnp.asarray(alpha, jnp.float32),
+                  refine_steps)
+    pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)
+    cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
+    if not cost < result.J:  # refinement must not make the choice worse or infeasible
+        return result
+    lam = np.sort(lam)
+    return result.replace(lambdas=lam, gains=np.asarray(observer_gains(lam)), J=cost,
+                          predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)})
+
+
+def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps) -> np.ndarray:
+    lo, hi = LAMBDA_BOUNDS
+    opt = optax.adam(0.5)
+
+    def cost(lam):
+        return jnp.dot(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0), alpha)
+
+    @jax.jit
+    def run(lam):
+        def body(carry, _):
+            lam, state = carry
+            grad = jax.grad(cost)(lam)
+            updates, state = opt.update(grad, state)
+            return (jnp.clip(optax.apply_updates(lam, updates), lo, hi), state), None
+
+        (lam, _), _ = jax.lax.scan(body, (lam, opt.init(lam)), None, length=steps)
+        return lam
+
+    return np.asarray(run(jnp.asarray(start, jnp.float32)), np.float64)
+
+
+def ideal_tune(
+    plant, params, sigma_n, x0, weights: Mapping[str, float], grid=None, seed: int = 0, *, k: float = 4.0,
+) -> TuneResult:
+    """The ideal estimator (SPEC §4): every distinct candidate simulated on the true plant
+    with common random numbers (``common_noise=True``, ``seed``); the true arg-min of J.
+
+    ``simulate(plant, params, result.lambdas, x0, sigma_n, seed=seed)`` reproduces ``.J``.
+    """
+    alpha = weight_vector(weights)
+    cands = candidates(grid)
+    rollout = simulate(plant, params, cands, x0, sigma_n, seed=seed, k=k, common_noise=True)
+    criteria = rollout.criteria_array.astype(np.float64)
+    return _result(cands, criteria, _constrained_cost(criteria, alpha, None))
+
+
+def bandwidth_choice(result: TuneResult) -> TuneResult:
+    """The best λ1 = λ2 = λ3 of a landscape (the bandwidth baseline on the same axis)."""
+    diagonal = np.flatnonzero(result.candidates[:, 0] == result.candidates[:, 2])
+    best = diagonal[int(np.argmin(result.landscape[diagonal]))]
+    return _result(result.candidates, result.criteria, result.landscape, best=best)
+
+
+def random_omega0(rng: np.random.Generator) -> float:
+    """The random-ω0 baseline: ω0 ~ U[1, 80]."""
+    return float(rng.uniform(1.0, 80.0))
+
+
+@functools.cache
+def _ordered_index(m: int) -> np.ndarray:
+    """For each of the m³ ordered candidates, the row of its sorted triple in ``candidates``."""
+    cands = {tuple(c): i for i, c in enumerate(itertools.combinations_with_replacement(range(m), 3))}
+    return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=3)])
+
+
+def full_landscape(result: TuneResult, m: int = 20) -> np.ndarray:
+    """The landscape on all m³ ordered candidates, ``(m, m, m)`` indexed by grid position."""
+    return result.landscape[_ordered_index(m)].reshape(m, m, m)

@@ -1,0 +1,113 @@
+import itertools
+
+import numpy as np
+import pytest
+
+import esojax
+from esojax import tuning
+from esojax.estimator import PerformanceEstimator
+
+M1D_REF = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+
+
+def test_default_grid_and_deduplication():
+    axis = tuning.default_axis()
+    assert len(axis) == 20 and axis[0] == -80 and axis[-1] == -1
+    for value in (-13.5, -17.6, -25.9, -34.3, -38.4):  # values the paper's table reports
+        assert np.min(np.abs(axis - value)) < 0.05
+    cands = tuning.candidates()
+    assert cands.shape == (1540, 3)
+    assert (np.diff(cands, axis=1) >= 0).all()
+    assert len({tuple(c) for c in cands}) == 1540
+    ordered = {tuple(sorted(t)) for t in itertools.product(axis, repeat=3)}
+    assert ordered == {tuple(c) for c in cands}
+    assert tuning.candidates([-1.0, -2.0, -3.0, -4.0]).shape == (20, 3)
+    with pytest.raises(ValueError, match="grid"):
+        tuning.candidates([-1.0, 2.0])
+
+
+@pytest.fixture(scope="module")
+def experiment(tiny_dataset):
+    d = esojax.data.load(tiny_dataset, "test")
+    return dict(z_hat_test=np.asarray(d["z_hat_test"][3]), sigma_n=float(d["sigma_n"][3]),
+                x_test0=np.asarray(d["x_test0"][3]), x0=np.asarray(d["x0"][3]))
+
+
+def test_tune_minimises_weighted_cost(tiny_run, experiment):
+    _, estimator = tiny_run
+    weights = {"IAE": 1.0, "IAC": 0.5}
+    result = tuning.tune(estimator, weights=weights, **experiment)
+    np.testing.assert_allclose(result.landscape, result.criteria[:, 0] + 0.5 * result.criteria[:, 1], rtol=1e-6)
+    assert result.J == result.landscape.min()
+    assert result.lambdas.shape == (3,) and (np.diff(result.lambdas) >= 0).all()
+    np.testing.assert_allclose(result.gains, esojax.observer_gains(result.lambdas), rtol=1e-6)
+    assert set(result.predicted) == set(esojax.CRITERIA)
+
+
+def test_factorised_evaluation_equals_the_full_model(tiny_run, experiment):
+    _, estimator = tiny_run
+    result = tuning.tune(estimator, weights={"IADEE": 1.0}, **experiment)
+    rows = np.random.default_rng(0).choice(len(result.candidates), 25, replace=False)
+    s = estimator.scaler
+    model: PerformanceEstimator = estimator.model
+    z = s.z_hat(experiment["z_hat_test"])[None]
+    extras = s.extras(experiment["sigma_n"], experiment["x_test0"], experiment["x0"])[None]
+    for r in rows:
+        y = model.apply({"params": estimator.params}, z, s.lambdas(result.candidates[r])[None], extras)
+        full = np.asarray(esojax.estimator.denormalise_criteria("m1d", y))[0]
+        np.testing.assert_allclose(result.criteria[r], full, rtol=1e-5, atol=1e-6)
+
+
+def test_constraints(tiny_run, experiment):
+    _, estimator = tiny_run
+    free = tuning.tune(estimator, weights={"IAE": 1.0}, **experiment)
+    bound = float(np.median(free.criteria[:, 1]))
+    constrained = tuning.tune(estimator, weights={"IAE": 1.0}, constraints={"IAC": bound}, **experiment)
+    assert constrained.predicted["IAC"] <= bound
+    assert constrained.J >= free.J
+    feasible = free.criteria[:, 1] <= bound
+    assert constrained.J == free.landscape[feasible].min()
+    with pytest.raises(ValueError, match="no candidate"):
+        tuning.tune(estimator, weights={"IAE": 1.0}, constraints={"IAC": -1.0}, **experiment)
+    with pytest.raises(ValueError, match="unknown criterion"):
+        tuning.tune(estimator, weights={"IAE": 1.0}, constraints={"ISE": 1.0}, **experiment)
+
+
+def test_refinement_never_worsens_and_stays_in_bounds(tiny_run, experiment):
+    _, estimator = tiny_run
+    grid = tuning.tune(estimator, weights={"IAE": 1.0, "IAC": 1.0}, **experiment)
+    refined = tuning.tune(estimator, weights={"IAE": 1.0, "IAC": 1.0}, refine=True, **experiment)
+    assert refined.J <= grid.J
+    assert (refined.lambdas >= -80).all() and (refined.lambdas <= -1).all()
+
+
+@pytest.mark.parametrize(
+    "change, argument",
+    [({"z_hat_test": np.zeros((100, 3))}, "z_hat_test"), ({"sigma_n": np.nan}, "sigma_n"),
+     ({"x0": [0.0]}, "x0"), ({"weights": {"IAE": -1.0}}, "weights")],
+)
+def test_tune_rejects_bad_input(tiny_run, experiment, change, argument):
+    _, estimator = tiny_run
+    kwargs = experiment | {"weights": {"IAE": 1.0}} | change
+    with pytest.raises(ValueError, match=argument):
+        tuning.tune(estimator, **kwargs)
+
+
+def test_ideal_tune_finds_the_minimum_it_simulated():
+    axis = np.linspace(-80, -5, 5)
+    weights = {"IAE": 1.0, "IAC": 1.0}
+    result = tuning.ideal_tune("m1d", M1D_REF, 0.01, [0.5, 0.5], weights, grid=axis, seed=3)
+    assert result.candidates.shape == (35, 3)
+    assert result.J == result.landscape.min()
+    again = esojax.simulate("m1d", M1D_REF, result.lambdas, [0.5, 0.5], 0.01, seed=3)
+    np.testing.assert_allclose(esojax.cost(again.criteria, weights), result.J, rtol=1e-6)
+    bw = tuning.bandwidth_choice(result)
+    assert bw.lambdas[0] == bw.lambdas[2] and bw.J >= result.J
+
+
+def test_full_landscape_is_symmetric():
+    axis = np.linspace(-80, -5, 4)
+    result = tuning.ideal_tune("m1d", M1D_REF, 0.0, [0.5, 0.5], {"IAE": 1.0}, grid=axis)
+    cube = tuning.full_landscape(result, m=4)
+    np.testing.assert_array_equal(cube, cube.transpose(1, 0, 2))
+    np.testing.assert_array_equal(cube, cube.transpose(2, 1, 0))
