@@ -22,6 +22,8 @@ COMMANDS = {
     "generate": "esojax.commands.generate:run",
     "train": "esojax.commands.train:run",
     "evaluate": "esojax.commands.evaluate:run",
+    "tune": "esojax.commands.tune:run",
+    "demo": "esojax.commands.demo:run",
 }
 
 

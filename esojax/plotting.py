@@ -48,3 +48,58 @@ def predicted_vs_true(pred, true, names, title: str = "") -> plt.Figure:
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def landscape(result, title: str = "", truth=None) -> plt.Figure:
+    """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked.
+
+    ``truth``: a second TuneResult on the same grid (e.g. the ideal one) drawn beside it.
+    """
+    results = [result] if truth is None else [truth, result]
+    names = [title] if truth is None else ["true J", title or "predicted J"]
+    fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 4.5), squeeze=False)
+    for ax, res, name in zip(axes[0], results, names, strict=True):
+        axis, grid = _slice(res)
+        mesh = ax.pcolormesh(axis, axis, np.log10(grid), shading="nearest", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="log10 J")
+        ax.plot(*_marker(res), "r*", ms=12, label=f"chosen {np.round(res.lambdas, 1).tolist()}")
+        ax.set_xlabel("λ1")
+        ax.set_ylabel("λ2 = λ3")
+        ax.set_title(name)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _slice(res):
+    axis = np.unique(res.candidates)
+    lookup = {tuple(c): j for c, j in zip(res.candidates.tolist(), res.landscape.tolist(), strict=True)}
+    grid = np.array([[lookup[tuple(sorted((a, b, b)))] for a in axis] for b in axis])
+    return axis, grid
+
+
+def _marker(res):
+    lam = res.lambdas
+    # Show the choice on the slice: the odd-one-out eigenvalue against the pair.
+    if np.isclose(lam[0], lam[1]):
+        return lam[2], lam[0]
+    return lam[0], lam[2]
+
+
+def compare_transients(records: dict, title: str = "") -> plt.Figure:
+    """x1 and u of several loops (``{label: StepRecord}``), one colour each."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for name, record in records.items():
+        t = np.arange(record.x1.shape[-1]) * DT
+        axes[0].plot(t, record.x1, lw=1, label=name)
+        axes[1].plot(t, record.u, lw=0.5, alpha=0.8, label=name)
+    axes[0].set_ylabel("x1")
+    axes[1].set_ylabel("u")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(loc="upper right", fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    return fig

@@ -37,7 +37,8 @@ def test_tune_minimises_weighted_cost(tiny_run, experiment):
     _, estimator = tiny_run
     weights = {"IAE": 1.0, "IAC": 0.5}
     result = tuning.tune(estimator, weights=weights, **experiment)
-    np.testing.assert_allclose(result.landscape, result.criteria[:, 0] + 0.5 * result.criteria[:, 1], rtol=1e-6)
+    expected = result.criteria[:, 0] + 0.5 * result.criteria[:, 1]
+    np.testing.assert_allclose(result.landscape, expected, rtol=1e-6)
     assert result.J == result.landscape.min()
     assert result.lambdas.shape == (3,) and (np.diff(result.lambdas) >= 0).all()
     np.testing.assert_allclose(result.gains, esojax.observer_gains(result.lambdas), rtol=1e-6)

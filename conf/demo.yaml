@@ -1,0 +1,19 @@
+# esojax demo: the main job on its embedded default. The paper's reference M1D system
+# (SPEC §4) runs its basic experiment; the shipped estimator tunes the ESO for
+# J = IAE + IAC; then NN-tuned, ideal, best-bandwidth and ω0 = 25 are simulated and compared.
+defaults:
+  - plant: m1d
+  - case: ${plant}_reference
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+weights: {IAE: 1.0, IAC: 1.0}
+seed: 0
+checkpoint: null    # null: the pretrained estimator shipped for the plant
+plot: demo.png
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

@@ -1,0 +1,22 @@
+# esojax tune: observer eigenvalues from one recorded basic experiment (ω0 = 25, SPEC §1.2).
+defaults:
+  - plant: m1d
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+experiment: ???     # CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz); see esojax.recording
+sigma_n: null       # null: taken from the file's metadata
+x_test0: null
+x0: null
+weights: {IAE: 1.0}  # any of IAE, IAC, IACD, IADEE (missing ones are 0)
+constraints: {}      # e.g. {IAC: 5.0}: predicted IAC <= 5
+refine: false        # polish the best grid point by gradient descent through the estimator
+checkpoint: null     # an estimator directory; null: the pretrained one shipped for the plant
+out: tune_result.json
+plot: tune_landscape.png  # null: no figure
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

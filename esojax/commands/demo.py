@@ -1,0 +1,56 @@
+"""``esojax demo``: tune the reference M1D loop from one experiment and compare with baselines."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from esojax import plotting
+from esojax.criteria import cost
+from esojax.estimator import load_estimator
+from esojax.io import atomic_write
+from esojax.observer import bandwidth
+from esojax.simulation import simulate, trajectory
+from esojax.tuning import bandwidth_choice, ideal_tune, tune
+
+
+def run(cfg: DictConfig) -> dict:
+    plant = cfg.plant.name
+    params = OmegaConf.to_container(cfg.params)
+    weights = OmegaConf.to_container(cfg.weights)
+    basic_seed, final_seed = int(cfg.seed), int(cfg.seed) + 1
+    print(f"1. basic experiment on {plant} {params}: ω0 = 25 from x_test0 = {list(cfg.x_test0)}, "
+          f"σn = {cfg.sigma_n}")
+    z_hat = simulate(plant, params, bandwidth(25.0), cfg.x_test0, cfg.sigma_n, seed=basic_seed).z_hat
+    estimator = load_estimator(plant, cfg.checkpoint)
+    tune(estimator, z_hat, cfg.sigma_n, cfg.x_test0, cfg.x0, weights)  # compile once, then time
+    start = time.perf_counter()
+    nn = tune(estimator, z_hat, cfg.sigma_n, cfg.x_test0, cfg.x0, weights)
+    latency = time.perf_counter() - start
+    print(f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
+          f"λ = {np.round(nn.lambdas, 2).tolist()}")
+    print("3. ideal tuning: every candidate simulated on the true plant (the ground truth)")
+    ideal = ideal_tune(plant, params, cfg.sigma_n, cfg.x0, weights, seed=final_seed)
+    best_bw = bandwidth_choice(ideal)
+    choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
+               "ω0 = 25": np.asarray(bandwidth(25.0))}
+    rows, records = [], {}
+    for name, lam in choices.items():
+        rollout, record = trajectory(plant, params, lam, cfg.x0, cfg.sigma_n, seed=final_seed)
+        j = float(cost(rollout.criteria, weights))
+        rows.append((name, lam, j))
+        records[name] = record
+    j_ideal = rows[1][2]
+    table = [f"\n{'':16s} {'λ':>26s} {'true J':>10s} {'regret':>9s}"]
+    for name, lam, j in rows:
+        table.append(f"{name:16s} {str(np.round(lam, 1).tolist()):>26s} {j:10.5g} {100 * (j / j_ideal - 1):8.2f}%")
+    table.append(f"(J = {' + '.join(f'{v:g}·{k}' for k, v in weights.items())}; the NN predicted J = "
+                 f"{nn.J:.5g} for its choice)")
+    print("\n".join(table))
+    if cfg.plot:
+        fig = plotting.compare_transients(records, title=f"{plant} reference case, J = IAE + IAC")
+        atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
+        print(f"figure: {cfg.plot}")
+    return {name: {"lambdas": lam.tolist(), "J": j} for name, lam, j in rows}

@@ -1,0 +1,42 @@
+"""``esojax tune``: λ, gains and predicted criteria for a recorded basic experiment."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from esojax import plotting, recording
+from esojax.cli import UserError
+from esojax.criteria import CRITERIA
+from esojax.estimator import load_estimator
+from esojax.io import atomic_write
+from esojax.tuning import tune
+
+
+def run(cfg: DictConfig) -> dict:
+    z_hat, meta = recording.read(cfg.experiment)
+    inputs = {}
+    for key in recording.METADATA:
+        value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)
+        if value is None:
+            raise UserError(f"{key} is neither in {cfg.experiment} nor given as {key}=...")
+        inputs[key] = value
+    weights = OmegaConf.to_container(cfg.weights)
+    constraints = OmegaConf.to_container(cfg.constraints) or None
+    estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
+    result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
+                  constraints=constraints, refine=bool(cfg.refine))
+    print(f"λ = {np.round(result.lambdas, 3).tolist()}")
+    print(f"l = {np.round(result.gains, 3).tolist()}")
+    print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
+    print(f"J = {result.J:.6g}  (weights {weights})")
+    summary = {"plant": cfg.plant.name, "experiment": str(cfg.experiment), "weights": weights,
+               "constraints": constraints or {}, "lambdas": result.lambdas.tolist(),
+               "gains": result.gains.tolist(), "predicted": result.predicted, "J": result.J, **inputs}
+    atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
+    if cfg.plot:
+        fig = plotting.landscape(result, title=f"{cfg.plant.name}: predicted J")
+        atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
+    return summary
