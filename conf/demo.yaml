@@ -8,7 +8,7 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-weights: {IAE: 1.0, IAC: 1.0}
+weights: {IAE: 1.0, IAC: 1.0, IACD: 0.0, IADEE: 0.0}
 seed: 0
 checkpoint: null    # null: the pretrained estimator shipped for the plant
 plot: demo.png

@@ -9,8 +9,8 @@ experiment: ???     # CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz); see esoj
 sigma_n: null       # null: taken from the file's metadata
 x_test0: null
 x0: null
-weights: {IAE: 1.0}  # any of IAE, IAC, IACD, IADEE (missing ones are 0)
-constraints: {}      # e.g. {IAC: 5.0}: predicted IAC <= 5
+weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
+constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 refine: false        # polish the best grid point by gradient descent through the estimator
 checkpoint: null     # an estimator directory; null: the pretrained one shipped for the plant
 out: tune_result.json

@@ -25,9 +25,10 @@ from esojax.estimator import Estimator, load_estimator  # noqa: E402
 from esojax.observer import bandwidth, observer_gains  # noqa: E402
 from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
 from esojax.simulation import Rollout, simulate  # noqa: E402
+from esojax.tuning import TuneResult, ideal_tune, tune  # noqa: E402
 
 __all__ = [
     "CRITERIA", "Estimator", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",
-    "load_estimator",
+    "TuneResult", "ideal_tune", "load_estimator", "tune",
     "data", "observer_gains", "simulate",
 ]

@@ -83,7 +83,8 @@ def _read_csv(path: Path):
                 try:
                     values = [float(v) for v in value.replace(",", " ").split()]
                 except ValueError:
-                    raise RecordingError(f"{path}: metadata {key!r} is not numeric: {value.strip()!r}") from None
+                    message = f"{path}: metadata {key!r} is not numeric: {value.strip()!r}"
+                    raise RecordingError(message) from None
                 meta[key] = values[0] if key == "sigma_n" else values
         elif stripped:
             body.append(stripped)

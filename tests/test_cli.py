@@ -10,7 +10,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
-def esojax(*args, cwd):
+def run_cli(*args, cwd):
     env = dict(os.environ, PYTHONPATH=str(REPO))
     return subprocess.run(
         [sys.executable, "-m", "esojax", *args], capture_output=True, text=True, cwd=cwd, env=env
@@ -18,7 +18,7 @@ def esojax(*args, cwd):
 
 
 def test_simulate_prints_criteria_and_saves_plot(tmp_path):
-    proc = esojax("simulate", "plant=m1d", "lambdas=[-30,-30,-20]", "sigma_n=0.005",
+    proc = run_cli("simulate", "plant=m1d", "lambdas=[-30,-30,-20]", "sigma_n=0.005",
                   f"plot={tmp_path / 'loop.png'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     for name in ("IAE", "IAC", "IACD", "IADEE"):
@@ -28,7 +28,7 @@ def test_simulate_prints_criteria_and_saves_plot(tmp_path):
 
 
 def test_simulate_user_plant_from_its_own_config(tmp_path):
-    proc = esojax("simulate", "plant=pendulum", f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
+    proc = run_cli("simulate", "plant=pendulum", f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
                   "plot=null", "params.c1=7.5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "IAE = " in proc.stdout
@@ -39,7 +39,7 @@ def test_simulate_user_plant_from_its_own_config(tmp_path):
     [("lambdas=[-25,2,-25]", "lambdas"), ("sigma_n=-1", "sigma_n"), ("x0=[1,2,3]", "x0")],
 )
 def test_bad_override_is_one_line_without_traceback(tmp_path, override, message):
-    proc = esojax("simulate", override, f"plot={tmp_path / 'x.png'}", cwd=tmp_path)
+    proc = run_cli("simulate", override, f"plot={tmp_path / 'x.png'}", cwd=tmp_path)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
@@ -47,5 +47,72 @@ def test_bad_override_is_one_line_without_traceback(tmp_path, override, message)
 
 
 def test_unknown_command(tmp_path):
-    proc = esojax("fly", cwd=tmp_path)
+    proc = run_cli("fly", cwd=tmp_path)
     assert proc.returncode == 2 and "unknown command 'fly'" in proc.stderr
+
+
+def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
+    import json
+
+    import numpy as np
+
+    import esojax
+    from esojax import recording
+
+    run_dir, _ = tiny_run
+    basic = esojax.simulate("m1d", dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0),
+                            esojax.bandwidth(25.0), [-0.5, -0.5], 0.01)
+    recording.write_csv(tmp_path / "rec.csv", basic.z_hat, sigma_n=0.01, x_test0=[-0.5, -0.5])
+    proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", "x0=[0.5,0.5]", "weights.IAE=1",
+                  "weights.IAC=2", f"checkpoint={run_dir / 'estimator'}", f"out={tmp_path / 'r.json'}",
+                  f"plot={tmp_path / 'l.png'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "r.json").read_text())
+    assert len(result["lambdas"]) == 3 and all(-80 <= v <= -1 for v in result["lambdas"])
+    assert result["x0"] == [0.5, 0.5] and result["sigma_n"] == 0.01
+    estimator = esojax.load_estimator("m1d", run_dir / "estimator")
+    direct = esojax.tune(estimator, basic.z_hat, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2})
+    np.testing.assert_allclose(result["lambdas"], direct.lambdas)
+    assert "λ = " in proc.stdout and (tmp_path / "l.png").stat().st_size > 5000
+
+
+@pytest.mark.parametrize(
+    "content, override, message",
+    [
+        (None, "", "does not exist"),
+        ("t,z1,z2,z3\n0,1,2,3\n", "", "expected 1000 samples"),
+        ("garbage\x00\x01", "", "header must name"),
+    ],
+)
+def test_tune_bad_file_is_one_line_and_writes_nothing(tmp_path, content, override, message):
+    path = tmp_path / "rec.csv"
+    if content is not None:
+        path.write_text(content)
+    args = ["tune", f"experiment={path}", "sigma_n=0.01", "x_test0=[0,0]", "x0=[0,0]",
+            f"out={tmp_path / 'r.json'}", f"plot={tmp_path / 'l.png'}"]
+    proc = run_cli(*args, cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "l.png").exists()
+
+
+def test_tune_missing_metadata(tmp_path):
+    import numpy as np
+
+    from esojax import recording
+
+    recording.write_csv(tmp_path / "rec.csv", np.zeros((1000, 3)))
+    proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", cwd=tmp_path)
+    assert proc.returncode == 2 and "sigma_n is neither in" in proc.stderr
+
+
+def test_demo_runs_with_a_given_estimator(tmp_path, tiny_run):
+    run_dir, _ = tiny_run
+    proc = run_cli("demo", f"checkpoint={run_dir / 'estimator'}", f"plot={tmp_path / 'demo.png'}",
+                  cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for row in ("NN-tuned", "ideal", "best bandwidth", "ω0 = 25"):
+        assert row in proc.stdout
+    assert "   0.00%" in proc.stdout  # the ideal row
+    assert (tmp_path / "demo.png").stat().st_size > 10_000

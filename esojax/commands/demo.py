@@ -19,7 +19,7 @@ from esojax.tuning import bandwidth_choice, ideal_tune, tune
 def run(cfg: DictConfig) -> dict:
     plant = cfg.plant.name
     params = OmegaConf.to_container(cfg.params)
-    weights = OmegaConf.to_container(cfg.weights)
+    weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     basic_seed, final_seed = int(cfg.seed), int(cfg.seed) + 1
     print(f"1. basic experiment on {plant} {params}: ω0 = 25 from x_test0 = {list(cfg.x_test0)}, "
           f"σn = {cfg.sigma_n}")
@@ -45,7 +45,8 @@ def run(cfg: DictConfig) -> dict:
     j_ideal = rows[1][2]
     table = [f"\n{'':16s} {'λ':>26s} {'true J':>10s} {'regret':>9s}"]
     for name, lam, j in rows:
-        table.append(f"{name:16s} {str(np.round(lam, 1).tolist()):>26s} {j:10.5g} {100 * (j / j_ideal - 1):8.2f}%")
+        regret = 100 * (j / j_ideal - 1)
+        table.append(f"{name:16s} {str(np.round(lam, 1).tolist()):>26s} {j:10.5g} {regret:8.2f}%")
     table.append(f"(J = {' + '.join(f'{v:g}·{k}' for k, v in weights.items())}; the NN predicted J = "
                  f"{nn.J:.5g} for its choice)")
     print("\n".join(table))

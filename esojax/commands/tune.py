@@ -23,8 +23,8 @@ def run(cfg: DictConfig) -> dict:
         if value is None:
             raise UserError(f"{key} is neither in {cfg.experiment} nor given as {key}=...")
         inputs[key] = value
-    weights = OmegaConf.to_container(cfg.weights)
-    constraints = OmegaConf.to_container(cfg.constraints) or None
+    weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
+    constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
     estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
     result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
                   constraints=constraints, refine=bool(cfg.refine))

@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+from esojax import recording
+
+
+def z():
+    return np.random.default_rng(0).normal(size=(1000, 3))
+
+
+def test_csv_round_trip_with_metadata(tmp_path):
+    recording.write_csv(tmp_path / "r.csv", z(), sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
+    got, meta = recording.read(tmp_path / "r.csv")
+    np.testing.assert_array_equal(got, z())
+    assert meta == {"sigma_n": 0.01, "x_test0": [-0.5, -0.5], "x0": [0.5, 0.5]}
+
+
+def test_npz_with_and_without_metadata(tmp_path):
+    np.savez(tmp_path / "a.npz", z_hat=z(), sigma_n=0.02, x0=np.array([1.0, 0.0]))
+    got, meta = recording.read(tmp_path / "a.npz")
+    np.testing.assert_array_equal(got, z())
+    assert meta == {"sigma_n": 0.02, "x0": [1.0, 0.0]}
+
+
+def csv_text(rows, header="t,z1,z2,z3"):
+    return header + "\n" + "\n".join(",".join(map(str, r)) for r in rows) + "\n"
+
+
+GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
+
+
+@pytest.mark.parametrize(
+    "name, content, message",
+    [
+        ("missing.csv", None, "does not exist"),
+        ("empty.csv", "", "is empty"),
+        ("short.csv", csv_text(GOOD_ROWS[:999]), "expected 1000 samples"),
+        ("cols.csv", csv_text([r[:3] for r in GOOD_ROWS], "t,z1,z2"), "header must name"),
+        ("nan.csv", csv_text(GOOD_ROWS[:10] + [[0.1, "nan", 0, 0]] + GOOD_ROWS[11:]),
+         "non-finite value in sample 10"),
+        ("garbage.csv", "t,z1,z2,z3\nhello,world,1,2\n", "malformed CSV"),
+        ("ragged.csv", "t,z1,z2,z3\n0,1,2\n", "columns like the header"),
+        ("rate.csv", csv_text([[i / 1000, 0.1, 0.2, 0.3] for i in range(1000)]), "100 Hz"),
+        ("meta.csv", "# sigma_n = abc\n" + csv_text(GOOD_ROWS), "not numeric"),
+        ("bad.npz", b"PK\x03\x04 definitely not a zip", "not a readable NPZ"),
+        ("data.parquet", "x", "unknown format"),
+        ("binary.csv", b"\xff\xfe\x00\x81" * 10, "not a text CSV"),
+    ],
+)
+def test_bad_files_are_rejected_with_one_clear_message(tmp_path, name, content, message):
+    path = tmp_path / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    with pytest.raises(recording.RecordingError, match=message):
+        recording.read(path)
+
+
+def test_npz_without_z_hat_or_with_wrong_shape(tmp_path):
+    np.savez(tmp_path / "a.npz", other=z())
+    with pytest.raises(recording.RecordingError, match="no array 'z_hat'"):
+        recording.read(tmp_path / "a.npz")
+    np.savez(tmp_path / "b.npz", z_hat=z()[:, :2])
+    with pytest.raises(recording.RecordingError, match="3 columns"):
+        recording.read(tmp_path / "b.npz")
