@@ -47,6 +47,24 @@ def _usage() -> str:
     return "usage: esojax {" + ",".join(COMMANDS) + "} [key=value ...]  (esojax <command> --help)"
 
 
+def _persistent_compilation_cache() -> None:
+    """Keep XLA executables between runs: a second ``esojax tune`` skips its compiles."""
+    import os
+    from pathlib import Path
+
+    import jax
+
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return
+    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "esojax" / "xla"
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # a read-only home: run without the cache
+    jax.config.update("jax_compilation_cache_dir", str(root))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
@@ -56,6 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     if command not in COMMANDS:
         print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
         sys.exit(2)
+    _persistent_compilation_cache()
     module_name, _, function = COMMANDS[command].partition(":")
     run = getattr(importlib.import_module(module_name), function)
     app = hydra.main(config_path=CONFIG_PATH, config_name=command, version_base="1.3")(

@@ -282,11 +282,20 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     if meta.get("plant") != name:
         raise ValueError(f"estimator at {path} is for plant {meta.get('plant')!r}, not {name!r}")
     model = build_model(meta["model"])
-    template = init_params(model, jax.random.key(0))
+    # Shapes only: tracing init is cheap, running it (and compiling it) would not be.
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0)))
     try:
-        params = serialization.from_bytes(template, blob)
+        params = serialization.msgpack_restore(blob)
     except Exception as exc:  # msgpack raises several types for a truncated/corrupt file
         raise ValueError(f"{path / 'params.msgpack'} is corrupt or truncated: {exc}") from None
+    shapes = jax.tree.map(lambda a: tuple(a.shape), template)
+    try:
+        same = jax.tree.map(lambda a: tuple(np.shape(a)), params) == shapes
+    except Exception:
+        same = False
+    if not same:
+        raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
+    params = jax.tree.map(jnp.asarray, params)
     return Estimator(name, meta["model"], InputScaler(**{k: tuple(v) if isinstance(v, list) else v
                                                           for k, v in meta["scaler"].items()}),
                      params, meta.get("info", {}))

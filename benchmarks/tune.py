@@ -1,0 +1,131 @@
+"""Tuning benchmark: latency of whole-grid tuning and its quality against the ideal estimator.
+
+    python benchmarks/tune.py [--systems 100] [--checkpoint-m1d DIR] [--checkpoint-ns DIR]
+
+Prints
+  * compiled ``esojax.tune`` latency over the 1 540 distinct candidates (goal <= 50 ms), beside
+    the peer it replaces: the full model applied to all 8 000 ordered candidates, re-encoding ẑ
+    for each (the same answer, no factorisation, no deduplication);
+  * ``esojax tune`` end to end from process start (goal <= 5 s);
+  * over ``--systems`` random systems per plant (SPEC ranges, the paper's weightings in turn):
+    regret J_NN / J_ideal - 1 (median goal <= 1 %, 90th percentile <= 5 %) and the share of
+    systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import esojax
+from esojax import recording, tuning
+from esojax.criteria import cost
+from esojax.estimator import PerformanceEstimator, denormalise_criteria
+
+WEIGHTINGS = {
+    "m1d": [{"IAE": 1.0}, {"IAE": 1.0, "IAC": 1.0}, {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002}],
+    "ns": [{"IADEE": 1.0}, {"IAE": 10.0, "IAC": 1.0}, {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
+           {"IAE": 50.0, "IADEE": 0.1}],
+}
+REFERENCE = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+
+
+def timed(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def latency(estimator):
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
+    args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
+    esojax.tune(*args)
+    t_tune = timed(lambda: esojax.tune(*args).J, 30)
+    axis = tuning.default_axis()
+    ordered = np.array(list(itertools.product(axis, repeat=3)))
+    s = estimator.scaler
+    model: PerformanceEstimator = estimator.model
+    apply = jax.jit(lambda p, z, lam, ex: denormalise_criteria("m1d", model.apply({"params": p}, z, lam, ex)))
+    zs = np.broadcast_to(np.asarray(s.z_hat(z)), (len(ordered),) + z.shape)
+    extras = np.broadcast_to(np.asarray(s.extras(0.01, [-0.5, -0.5], [0.5, 0.5])), (len(ordered), 5))
+    lam = np.asarray(s.lambdas(ordered))
+
+    def naive():
+        pred = apply(estimator.params, zs, lam, extras)
+        return ordered[int(np.argmin(np.asarray(pred) @ np.array([1.0, 1.0, 0, 0])))]
+
+    naive()
+    t_naive = timed(naive, 3)
+    print(f"whole-grid tune (1 540 distinct, encoder once): {1e3 * t_tune:8.1f} ms   (goal <= 50 ms)")
+    print(f"peer: full model on 8 000 ordered candidates:   {1e3 * t_naive:8.1f} ms   "
+          f"-> esojax.tune is {t_naive / t_tune:.0f}x faster")
+    return z
+
+
+def end_to_end(z, checkpoint):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rec.csv"
+        recording.write_csv(path, z, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
+        args = [sys.executable, "-m", "esojax", "tune", f"experiment={path}", "weights.IAC=1",
+                f"out={Path(tmp) / 'r.json'}", f"plot={Path(tmp) / 'l.png'}"]
+        if checkpoint:
+            args.append(f"checkpoint={checkpoint}")
+        times = []
+        for _ in range(3):
+            start = time.perf_counter()
+            subprocess.run(args, check=True, capture_output=True, cwd=tmp)
+            times.append(time.perf_counter() - start)
+    print(f"esojax tune end to end from process start:    {np.median(times):8.2f} s    (goal <= 5 s)")
+
+
+def quality(plant_name, estimator, n_systems, seed=0):
+    plant = esojax.get_plant(plant_name)
+    rng = np.random.default_rng(seed)
+    lo, hi = plant.param_bounds()
+    regrets, beats = [], []
+    for i in range(n_systems):
+        weights = WEIGHTINGS[plant_name][i % len(WEIGHTINGS[plant_name])]
+        params = rng.uniform(lo, hi)
+        sigma = rng.uniform(*plant.sigma_n_range)
+        x_test0, x0 = rng.uniform(*plant.x0_range, 2), rng.uniform(*plant.x0_range, 2)
+        z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma, seed=2 * i).z_hat
+        nn = esojax.tune(estimator, z, sigma, x_test0, x0, weights)
+        ideal = esojax.ideal_tune(plant, params, sigma, x0, weights, seed=2 * i + 1)
+        choices = np.stack([nn.lambdas, esojax.bandwidth(tuning.random_omega0(rng))])
+        final = esojax.simulate(plant, params, choices, x0, sigma, seed=2 * i + 1, common_noise=True)
+        j_nn, j_rand = np.asarray(cost(final.criteria, weights))
+        regrets.append(j_nn / ideal.J - 1)
+        beats.append(j_nn <= j_rand)
+    r = 100 * np.array(regrets)
+    print(f"{plant_name}: {n_systems} systems  regret median {np.median(r):6.2f} %  (goal <= 1 %)   "
+          f"90th pct {np.percentile(r, 90):6.2f} %  (goal <= 5 %)   "
+          f"NN beats random ω0 in {100 * np.mean(beats):5.1f} %  (goal >= 95 %)")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--systems", type=int, default=100)
+    p.add_argument("--checkpoint-m1d", default=None)
+    p.add_argument("--checkpoint-ns", default=None)
+    args = p.parse_args()
+    print(f"devices: {jax.devices()}")
+    m1d = esojax.load_estimator("m1d", args.checkpoint_m1d)
+    z = latency(m1d)
+    end_to_end(z, args.checkpoint_m1d)
+    quality("m1d", m1d, args.systems)
+    quality("ns", esojax.load_estimator("ns", args.checkpoint_ns), args.systems)
+
+
+if __name__ == "__main__":
+    main()
