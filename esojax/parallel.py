@@ -1,13 +1,15 @@
-"""Spreading a batch of independent loops over the local devices with ``jax.sharding``.
+"""Spreading a batch of independent loops over this process's devices with ``jax.sharding``.
 
 The same code path serves two CPU "devices" (both cores of a laptop, see
-``JAX_NUM_CPU_DEVICES``), several GPUs, or, after ``jax.distributed.initialize()``,
-several hosts.
+``JAX_NUM_CPU_DEVICES``) or several GPUs. Loops never communicate, so several hosts need
+no collective runtime: each process (a Slurm task, say) simulates its own part of the
+work on its local devices, e.g. its ``shard_range`` of a dataset. The mesh is built from
+``jax.local_devices()``, so this holds after ``jax.distributed.initialize()`` as well.
 """
 
 import jax
 import numpy as np
-from jax.sharding import AxisType, NamedSharding, PartitionSpec
+from jax.sharding import AxisType, Mesh, NamedSharding, PartitionSpec
 
 BATCH_AXIS = "batch"
 #: Loops per device are padded to a multiple of this. XLA's CPU code runs the body of
@@ -17,9 +19,9 @@ LANES = 64
 
 
 def batch_mesh() -> jax.sharding.Mesh:
-    """A 1-D mesh over every device, named ``"batch"``."""
+    """A 1-D mesh over this process's devices, named ``"batch"``."""
     # Auto axes: XLA propagates the batch split through vmap'd scans by itself.
-    return jax.make_mesh((jax.device_count(),), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
+    return Mesh(np.array(jax.local_devices()), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
 
 
 def batch_sharding() -> NamedSharding:
@@ -29,7 +31,7 @@ def batch_sharding() -> NamedSharding:
 
 def padded_size(n: int) -> int:
     """``n`` rounded up to a whole number of :data:`LANES` on every device."""
-    multiple = LANES * jax.device_count()
+    multiple = LANES * jax.local_device_count()
     return -(-n // multiple) * multiple
 
 
@@ -51,6 +53,6 @@ def pad_batch(tree, size: int):
 
 def shard_batch(tree):
     """Place each leaf with its leading axis split over all devices."""
-    if jax.device_count() == 1:
+    if jax.local_device_count() == 1:
         return tree
     return jax.device_put(tree, batch_sharding())
