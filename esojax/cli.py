@@ -24,6 +24,7 @@ COMMANDS = {
     "evaluate": "esojax.commands.evaluate:run",
     "tune": "esojax.commands.tune:run",
     "demo": "esojax.commands.demo:run",
+    "experiment": "esojax.commands.experiment:run",
 }
 
 
@@ -71,6 +72,8 @@ def main(argv: list[str] | None = None) -> None:
         print(_usage())
         sys.exit(0 if argv else 2)
     command, rest = argv[0], argv[1:]
+    if command == "experiment" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
+        rest = [f"experiment={rest[0]}", *rest[1:]]  # `esojax experiment NAME ...`
     if command not in COMMANDS:
         print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
         sys.exit(2)

@@ -1,0 +1,5 @@
+"""Experiments that reproduce the paper: ``esojax experiment NAME`` -> ``experiments/NAME/``.
+
+Each module has ``run(cfg, out: Path) -> str``: it writes its figures and tables under
+``out`` and returns the markdown table it printed.
+"""

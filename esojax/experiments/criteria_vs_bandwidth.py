@@ -1,0 +1,49 @@
+"""Paper Fig. 2: criteria against ω0 for the SPEC §4 M1D case."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from esojax.criteria import CRITERIA
+from esojax.io import atomic_write
+from esojax.observer import bandwidth
+from esojax.plotting import plt
+from esojax.simulation import simulate
+
+
+def run(cfg, out: Path) -> str:
+    omega = np.linspace(cfg.omega0.start, cfg.omega0.stop, int(cfg.omega0.num))
+    params = OmegaConf.to_container(cfg.params)
+    seeds = int(cfg.seeds)
+    # (seeds, ω0): each row one noise realisation shared by every ω0 (common random numbers).
+    runs = np.stack([
+        simulate(cfg.plant, params, bandwidth(omega), cfg.x0, cfg.sigma_n, seed=s, common_noise=True).criteria_array
+        for s in range(seeds)
+    ])
+    mean, std = runs.mean(axis=0), runs.std(axis=0)
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
+        ax.plot(omega, mean[:, i])
+        ax.fill_between(omega, mean[:, i] - std[:, i], mean[:, i] + std[:, i], alpha=0.3)
+        ax.set_xlabel("ω0")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"M1D (SPEC §4), σn = {cfg.sigma_n}: mean ± std over {seeds} noise realisations")
+    fig.tight_layout()
+    atomic_write(out / "criteria_vs_bandwidth.png", lambda f: fig.savefig(f, format="png", dpi=110))
+    pick = [0, 4, 9, 24, 39, 59, 79]
+    rows = ["| ω0 | " + " | ".join(CRITERIA) + " |", "|---" * 5 + "|"]
+    rows += [f"| {omega[j]:.0f} | " + " | ".join(f"{mean[j, i]:.4g}" for i in range(4)) + " |" for j in pick]
+    iae = mean[:, 0]
+    checks = [
+        f"- IAE falls monotonically with ω0: {bool(np.all(np.diff(iae) <= 1e-9))} "
+        f"(largest rise between neighbours {max(np.diff(iae).max(), 0):.2g})",
+        *(f"- {n} at ω0 = 80 vs its minimum over ω0: {mean[-1, i]:.4g} vs {mean[:, i].min():.4g} "
+          f"(minimum at ω0 = {omega[np.argmin(mean[:, i])]:.0f})" for i, n in enumerate(CRITERIA) if n != "IAE"),
+    ]
+    table = "\n".join(rows) + "\n\n" + "\n".join(checks) + "\n"
+    atomic_write(out / "table.md", lambda f: f.write(table.encode()))
+    return table
