@@ -30,7 +30,8 @@ def run(cfg, out: Path) -> str:
             ax.set_yscale("log")
             ax.grid(alpha=0.3)
             top = NORMALISERS[plant][name]
-            rows.append(f"| {plant} | {name} | {np.median(c[:, i]):.4g} | {np.percentile(c[:, i], 95):.4g} | "
+            rows.append(f"| {plant} | {name} | {np.median(c[:, i]):.4g} | "
+                        f"{np.percentile(c[:, i], 95):.4g} | "
                         f"{c[:, i].max():.4g} | {100 * np.mean(c[:, i] > top):.2f} % |")
         fig.suptitle(f"{plant}: criteria over the training set (n = {len(c)}), 99.5 % range")
         fig.tight_layout()

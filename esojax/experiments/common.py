@@ -1,0 +1,61 @@
+"""Pieces shared by the tuning experiments: random systems, and NN vs ideal vs baselines."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from esojax.criteria import CRITERIA, cost
+from esojax.observer import bandwidth
+from esojax.plants import get_plant
+from esojax.simulation import simulate, trajectory
+from esojax.tuning import bandwidth_choice, ideal_tune, random_omega0, tune
+
+
+@dataclasses.dataclass
+class System:
+    params: np.ndarray
+    sigma_n: float
+    x_test0: np.ndarray
+    x0: np.ndarray
+
+
+def draw_systems(plant: str, n: int, seed: int) -> list[System]:
+    """``n`` systems from the plant's SPEC ranges (a stream of its own per seed)."""
+    p = get_plant(plant)
+    rng = np.random.default_rng(seed)
+    lo, hi = p.param_bounds()
+    return [System(rng.uniform(lo, hi), float(rng.uniform(*p.sigma_n_range)),
+                   rng.uniform(*p.x0_range, 2), rng.uniform(*p.x0_range, 2)) for _ in range(n)]
+
+
+def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng=None, ideal: bool = True):
+    """Basic experiment, NN tuning, and the true J of NN / ideal / bandwidth / random ω0.
+
+    Every final experiment uses the same noise realisation (``seed + 1``).
+    """
+    z = simulate(plant, system.params, bandwidth(25.0), system.x_test0, system.sigma_n, seed=seed).z_hat
+    nn = tune(estimator, z, system.sigma_n, system.x_test0, system.x0, weights)
+    out = {"nn": nn}
+    choices = {"nn": nn.lambdas}
+    if ideal:
+        truth = ideal_tune(plant, system.params, system.sigma_n, system.x0, weights, seed=seed + 1)
+        out["ideal"], out["bandwidth"] = truth, bandwidth_choice(truth)
+        choices |= {"ideal": truth.lambdas, "bandwidth": out["bandwidth"].lambdas}
+    if rng is not None:
+        choices["random"] = np.asarray(bandwidth(random_omega0(rng)))
+    names = list(choices)
+    final = simulate(plant, system.params, np.stack([choices[k] for k in names]), system.x0, system.sigma_n,
+                     seed=seed + 1, common_noise=True)
+    j = np.asarray(cost(final.criteria, weights))
+    out["lambdas"] = choices
+    out["J"] = dict(zip(names, j.tolist(), strict=True))
+    out["criteria"] = {k: dict(zip(CRITERIA, final.criteria_array[i].tolist(), strict=True))
+                       for i, k in enumerate(names)}
+    return out
+
+
+def transients(plant: str, system: System, lambdas, seed: int):
+    _, record = trajectory(plant, system.params, lambdas, system.x0, system.sigma_n, seed=seed)
+    return record

@@ -1,0 +1,35 @@
+"""Paper Table 3 and Figs. 8-9: the estimators' accuracy on the test splits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from esojax import data, evaluation
+from esojax.criteria import CRITERIA
+from esojax.estimator import load_estimator
+from esojax.io import atomic_write
+from esojax.plotting import plt
+
+#: Paper Table 3, MAPE [%] per criterion (IAE, IAC, IACD, IADEE) and mean.
+PAPER = {"m1d": 2.43, "ns": 3.98}
+
+
+def run(cfg, out: Path) -> str:
+    rows = ["| plant | " + " | ".join(f"{n} MAE | {n} MAPE" for n in CRITERIA) + " | mean MAPE | paper mean MAPE |",
+            "|---" * (2 + 2 * len(CRITERIA) + 1) + "|"]
+    for plant in cfg.plants:
+        path = Path(cfg.data_root) / plant
+        data.generate(plant, "test", data.PAPER_SIZES["test"], int(cfg.seed), path)
+        arrays = data.load(path, "test")
+        estimator = load_estimator(plant, cfg.checkpoints[plant])
+        pred = evaluation.predict_split(estimator, arrays)
+        true = arrays["criteria"][:]
+        table = evaluation.accuracy(pred, true)
+        cells = " | ".join(f"{table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} %" for n in CRITERIA)
+        rows.append(f"| {plant} | {cells} | {table['mean']['MAPE']:.2f} % | {PAPER[plant]} % |")
+        fig = evaluation.scatter_figure(pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})")
+        atomic_write(out / f"{plant}_scatter.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
+        plt.close(fig)
+    text = "\n".join(rows) + "\n"
+    atomic_write(out / "table.md", lambda f: f.write(text.encode()))
+    return text

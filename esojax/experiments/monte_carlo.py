@@ -1,0 +1,72 @@
+"""Paper Figs. 10-13 (and 15 via ``cross_plant``): tuned vs random-ω0 transients over many systems."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from esojax.estimator import load_estimator
+from esojax.experiments.common import compare, draw_systems, transients
+from esojax.io import atomic_write
+from esojax.plotting import plt
+from esojax.simulation import DT
+
+
+def run(cfg, out: Path) -> str:
+    rows = ["| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
+            "|---|---|---|---|---|---|"]
+    for k, setup in enumerate(cfg.setups):
+        plant = setup.plant
+        est_plant = setup.get("estimator_plant", plant)
+        estimator = _load(est_plant, cfg.checkpoints[est_plant])
+        weights = OmegaConf.to_container(setup.weights)
+        systems = draw_systems(plant, int(cfg.systems), int(cfg.seed) * 1000 + k)
+        rng = np.random.default_rng([int(cfg.seed), k])
+        regrets, beats, records = [], [], {"nn": [], "random": []}
+        for i, system in enumerate(systems):
+            r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)
+            regrets.append(r["J"]["nn"] / r["J"]["ideal"] - 1)
+            beats.append(r["J"]["nn"] <= r["J"]["random"])
+            for name in records:
+                records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
+        reg = 100 * np.asarray(regrets)
+        rows.append(f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
+                    f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |")
+        fig = _transients_figure(records, setup.label)
+        atomic_write(out / f"transients_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
+        plt.close(fig)
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        ax.hist(reg, bins=30)
+        ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
+        ax.set_ylabel("systems")
+        ax.set_title(setup.label, fontsize=8)
+        fig.tight_layout()
+        atomic_write(out / f"regret_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100))
+        plt.close(fig)
+    table = "\n".join(rows) + "\n"
+    atomic_write(out / "table.md", lambda f: f.write(table.encode()))
+    return table
+
+
+def _load(plant, checkpoint):
+    return load_estimator(plant, checkpoint)
+
+
+def _transients_figure(records, title):
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6), sharex=True, sharey="col")
+    for row, name in enumerate(("nn", "random")):
+        for rec in records[name]:
+            t = np.arange(rec.x1.shape[-1]) * DT
+            axes[row, 0].plot(t, rec.x1, lw=0.4, alpha=0.5)
+            axes[row, 1].plot(t, rec.u, lw=0.3, alpha=0.4)
+        axes[row, 0].set_ylabel(("NN-tuned" if name == "nn" else "random ω0") + "\nx1")
+        axes[row, 1].set_ylabel("u")
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    lo, hi = np.percentile(np.concatenate([r.u for r in records["nn"]]), [0.5, 99.5])
+    axes[0, 1].set_ylim(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo))
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,37 @@
+"""Paper Table 4: NN-based vs ideal vs bandwidth tuning of the SPEC §4 NS case."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from esojax.estimator import load_estimator
+from esojax.experiments.common import System, compare
+from esojax.io import atomic_write
+
+
+def _fmt(lam):
+    return "[" + ", ".join(f"{v:.1f}" for v in np.sort(lam)) + "]"
+
+
+def run(cfg, out: Path) -> str:
+    estimator = load_estimator(cfg.plant, cfg.checkpoint)
+    c = cfg.case
+    system = System(np.asarray(c.params), float(c.sigma_n), np.asarray(c.x_test0), np.asarray(c.x0))
+    rows = ["| α (IAE, IAC, IACD, IADEE) | NN J | NN Λ | ideal J | ideal Λ | bandwidth J | ω0 | NN regret "
+            "| paper: NN J / ideal J / bandwidth J (NN regret) |", "|---" * 9 + "|"]
+    for weights, paper in zip(cfg.weightings, cfg.paper, strict=True):
+        w = OmegaConf.to_container(weights)
+        r = compare(cfg.plant, estimator, system, w, int(cfg.seed))
+        j = r["J"]
+        alpha = tuple(w.get(k, 0) for k in ("IAE", "IAC", "IACD", "IADEE"))
+        rows.append(
+            f"| {alpha} | {j['nn']:.4g} | {_fmt(r['lambdas']['nn'])} | {j['ideal']:.4g} | "
+            f"{_fmt(r['lambdas']['ideal'])} | {j['bandwidth']:.4g} | {-r['lambdas']['bandwidth'][0]:.1f} | "
+            f"{100 * (j['nn'] / j['ideal'] - 1):.2f} % | {paper.nn} / {paper.ideal} / {paper.bandwidth} "
+            f"({100 * (paper.nn / paper.ideal - 1):.2f} %) |")
+    table = "\n".join(rows) + "\n"
+    atomic_write(out / "table.md", lambda f: f.write(table.encode()))
+    return table
