@@ -26,8 +26,15 @@ def draw_systems(plant: str, n: int, seed: int) -> list[System]:
     p = get_plant(plant)
     rng = np.random.default_rng(seed)
     lo, hi = p.param_bounds()
-    return [System(rng.uniform(lo, hi), float(rng.uniform(*p.sigma_n_range)),
-                   rng.uniform(*p.x0_range, 2), rng.uniform(*p.x0_range, 2)) for _ in range(n)]
+    return [
+        System(
+            rng.uniform(lo, hi),
+            float(rng.uniform(*p.sigma_n_range)),
+            rng.uniform(*p.x0_range, 2),
+            rng.uniform(*p.x0_range, 2),
+        )
+        for _ in range(n)
+    ]
 
 
 def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng=None, ideal: bool = True):
@@ -46,13 +53,21 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
     if rng is not None:
         choices["random"] = np.asarray(bandwidth(random_omega0(rng)))
     names = list(choices)
-    final = simulate(plant, system.params, np.stack([choices[k] for k in names]), system.x0, system.sigma_n,
-                     seed=seed + 1, common_noise=True)
+    final = simulate(
+        plant,
+        system.params,
+        np.stack([choices[k] for k in names]),
+        system.x0,
+        system.sigma_n,
+        seed=seed + 1,
+        common_noise=True,
+    )
     j = np.asarray(cost(final.criteria, weights))
     out["lambdas"] = choices
     out["J"] = dict(zip(names, j.tolist(), strict=True))
-    out["criteria"] = {k: dict(zip(CRITERIA, final.criteria_array[i].tolist(), strict=True))
-                       for i, k in enumerate(names)}
+    out["criteria"] = {
+        k: dict(zip(CRITERIA, final.criteria_array[i].tolist(), strict=True)) for i, k in enumerate(names)
+    }
     return out
 
 

@@ -20,10 +20,14 @@ def run(cfg, out: Path) -> str:
     seeds = int(cfg.seeds)
     # (seeds, ω0): each row one noise realisation shared by every ω0 (common random numbers).
     lambdas = bandwidth(omega)
-    runs = np.stack([
-        simulate(cfg.plant, params, lambdas, cfg.x0, cfg.sigma_n, seed=s, common_noise=True).criteria_array
-        for s in range(seeds)
-    ])
+    runs = np.stack(
+        [
+            simulate(
+                cfg.plant, params, lambdas, cfg.x0, cfg.sigma_n, seed=s, common_noise=True
+            ).criteria_array
+            for s in range(seeds)
+        ]
+    )
     mean, std = runs.mean(axis=0), runs.std(axis=0)
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
     for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
@@ -42,9 +46,12 @@ def run(cfg, out: Path) -> str:
     checks = [
         f"- IAE falls monotonically with ω0: {bool(np.all(np.diff(iae) <= 1e-9))} "
         f"(largest rise between neighbours {max(np.diff(iae).max(), 0):.2g})",
-        *(f"- {n} at ω0 = 80 vs its minimum over ω0: {mean[-1, i]:.4g} vs {mean[:, i].min():.4g} "
-          f"(minimum at ω0 = {omega[np.argmin(mean[:, i])]:.0f})"
-          for i, n in enumerate(CRITERIA) if n != "IAE"),
+        *(
+            f"- {n} at ω0 = 80 vs its minimum over ω0: {mean[-1, i]:.4g} vs {mean[:, i].min():.4g} "
+            f"(minimum at ω0 = {omega[np.argmin(mean[:, i])]:.0f})"
+            for i, n in enumerate(CRITERIA)
+            if n != "IAE"
+        ),
     ]
     table = "\n".join(rows) + "\n\n" + "\n".join(checks) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))

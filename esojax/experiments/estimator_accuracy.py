@@ -15,8 +15,12 @@ PAPER = {"m1d": 2.43, "ns": 3.98}
 
 
 def run(cfg, out: Path) -> str:
-    rows = ["| plant | " + " | ".join(f"{n} MAE | {n} MAPE" for n in CRITERIA) + " | mean MAPE | paper mean MAPE |",
-            "|---" * (2 + 2 * len(CRITERIA) + 1) + "|"]
+    rows = [
+        "| plant | "
+        + " | ".join(f"{n} MAE | {n} MAPE" for n in CRITERIA)
+        + " | mean MAPE | paper mean MAPE |",
+        "|---" * (2 + 2 * len(CRITERIA) + 1) + "|",
+    ]
     for plant in cfg.plants:
         path = Path(cfg.data_root) / plant
         data.generate(plant, "test", data.PAPER_SIZES["test"], int(cfg.seed), path)
@@ -27,7 +31,9 @@ def run(cfg, out: Path) -> str:
         table = evaluation.accuracy(pred, true)
         cells = " | ".join(f"{table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} %" for n in CRITERIA)
         rows.append(f"| {plant} | {cells} | {table['mean']['MAPE']:.2f} % | {PAPER[plant]} % |")
-        fig = evaluation.scatter_figure(pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})")
+        fig = evaluation.scatter_figure(
+            pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})"
+        )
         atomic_write(out / f"{plant}_scatter.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
         plt.close(fig)
     text = "\n".join(rows) + "\n"

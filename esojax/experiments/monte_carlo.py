@@ -15,8 +15,10 @@ from esojax.simulation import DT
 
 
 def run(cfg, out: Path) -> str:
-    rows = ["| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
+        "|---|---|---|---|---|---|",
+    ]
     for k, setup in enumerate(cfg.setups):
         plant = setup.plant
         est_plant = setup.get("estimator_plant", plant)
@@ -32,10 +34,14 @@ def run(cfg, out: Path) -> str:
             for name in records:
                 records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
         reg = 100 * np.asarray(regrets)
-        rows.append(f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
-                    f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |")
+        rows.append(
+            f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
+            f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |"
+        )
         fig = _transients_figure(records, setup.label)
-        atomic_write(out / f"transients_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
+        atomic_write(
+            out / f"transients_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
+        )
         plt.close(fig)
         fig, ax = plt.subplots(figsize=(5, 3.2))
         ax.hist(reg, bins=30)
@@ -43,7 +49,9 @@ def run(cfg, out: Path) -> str:
         ax.set_ylabel("systems")
         ax.set_title(setup.label, fontsize=8)
         fig.tight_layout()
-        atomic_write(out / f"regret_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100))
+        atomic_write(
+            out / f"regret_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
+        )
         plt.close(fig)
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))

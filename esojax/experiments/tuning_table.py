@@ -20,8 +20,11 @@ def run(cfg, out: Path) -> str:
     estimator = load_estimator(cfg.plant, cfg.checkpoint)
     c = cfg.case
     system = System(np.asarray(c.params), float(c.sigma_n), np.asarray(c.x_test0), np.asarray(c.x0))
-    rows = ["| α (IAE, IAC, IACD, IADEE) | NN J | NN Λ | ideal J | ideal Λ | bandwidth J | ω0 | NN regret "
-            "| paper: NN J / ideal J / bandwidth J (NN regret) |", "|---" * 9 + "|"]
+    rows = [
+        "| α (IAE, IAC, IACD, IADEE) | NN J | NN Λ | ideal J | ideal Λ | bandwidth J | ω0 | NN regret "
+        "| paper: NN J / ideal J / bandwidth J (NN regret) |",
+        "|---" * 9 + "|",
+    ]
     for weights, paper in zip(cfg.weightings, cfg.paper, strict=True):
         w = OmegaConf.to_container(weights)
         r = compare(cfg.plant, estimator, system, w, int(cfg.seed))
@@ -31,7 +34,8 @@ def run(cfg, out: Path) -> str:
             f"| {alpha} | {j['nn']:.4g} | {_fmt(r['lambdas']['nn'])} | {j['ideal']:.4g} | "
             f"{_fmt(r['lambdas']['ideal'])} | {j['bandwidth']:.4g} | {-r['lambdas']['bandwidth'][0]:.1f} | "
             f"{100 * (j['nn'] / j['ideal'] - 1):.2f} % | {paper.nn} / {paper.ideal} / {paper.bandwidth} "
-            f"({100 * (paper.nn / paper.ideal - 1):.2f} %) |")
+            f"({100 * (paper.nn / paper.ideal - 1):.2f} %) |"
+        )
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
