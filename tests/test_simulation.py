@@ -218,3 +218,30 @@ def test_runs_on_every_local_device():
 def test_keys_are_index_derived():
     keys = loop_keys(0, np.arange(3))
     assert jax.random.key_data(keys).shape[0] == 3
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@given(
+    plant=st.sampled_from(["m1d", "ns"]),
+    unit=st.lists(st.floats(0.0, 1.0), min_size=7, max_size=7),
+    lambdas=st.lists(st.floats(-200.0, -0.01), min_size=3, max_size=3),
+    x0=st.lists(st.floats(-50.0, 50.0), min_size=2, max_size=2),
+    sigma=st.floats(0.0, 0.5),
+    k=st.floats(0.1, 30.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+@settings(max_examples=25, deadline=None)
+def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(plant, unit, lambdas, x0, sigma, k, seed):
+    p = esojax.get_plant(plant)
+    lo, hi = p.param_bounds()
+    params = lo + (hi - lo) * np.asarray(unit[: p.n_params])
+    r = esojax.simulate(plant, params, lambdas, x0, sigma, seed=seed, k=k, n_steps=1000)
+    c = r.criteria_array
+    assert not np.isnan(c).any() and not np.isnan(r.z_hat).any()
+    if r.diverged:
+        assert np.isposinf(c).all()
+    else:
+        assert np.isfinite(c).all() and (c >= 0).all()

@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from esojax import data
 from esojax.estimator import load_estimator
@@ -34,3 +35,37 @@ def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
     for name in pa:
         np.testing.assert_allclose(pa[name], pb[name], rtol=1e-5)
     assert resumed.info["best_epoch"] == straight.info["best_epoch"]
+
+
+@pytest.mark.slow
+def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    args = [sys.executable, "-m", "esojax", "train", "model=tiny", f"data={tiny_dataset}", "epochs=4",
+            "lr=3e-3", "batch_size=32", "progress=false"]
+    env = dict(os.environ, PYTHONPATH=str(repo))
+    straight = tmp_path / "straight"
+    subprocess.run([*args, f"out={straight}"], env=env, check=True, capture_output=True)
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([*args, f"out={killed}"], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        lines = (killed / "metrics.jsonl").read_text().splitlines() if (killed / "metrics.jsonl").exists() else []
+        if len(lines) >= 2:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "estimator").exists(), "the kill must land before the run finished"
+    subprocess.run([*args, f"out={killed}"], env=env, check=True, capture_output=True)
+    metrics = lambda d: [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]  # noqa: E731
+    a, b = metrics(straight), metrics(killed)
+    assert [x["epoch"] for x in b] == [0, 1, 2, 3]
+    np.testing.assert_allclose([x["val_loss"] for x in a], [x["val_loss"] for x in b], rtol=1e-6)
