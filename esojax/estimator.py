@@ -84,6 +84,11 @@ class InputScaler:
         return cls(tuple(low.tolist()), tuple(high.tolist()), float(plant.sigma_n_range[1]),
                    float(plant.x0_range[0]), float(plant.x0_range[1]))
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> InputScaler:
+        """Inverse of ``dataclasses.asdict`` after a JSON round trip (lists back to tuples)."""
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
     def z_hat(self, z):
         low, high = jnp.asarray(self.z_low), jnp.asarray(self.z_high)
         return (jnp.asarray(z, jnp.float32) - low) / (high - low)
@@ -296,6 +301,4 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     if not same:
         raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
     params = jax.tree.map(jnp.asarray, params)
-    return Estimator(name, meta["model"], InputScaler(**{k: tuple(v) if isinstance(v, list) else v
-                                                          for k, v in meta["scaler"].items()}),
-                     params, meta.get("info", {}))
+    return Estimator(name, meta["model"], InputScaler.from_dict(meta["scaler"]), params, meta.get("info", {}))

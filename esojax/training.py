@@ -33,7 +33,7 @@ from esojax.estimator import (
     init_params,
     normalise_criteria,
 )
-from esojax.io import atomic_write
+from esojax.io import atomic_write, write_json
 from esojax.plants import get_plant
 
 
@@ -130,6 +130,10 @@ def train(
         raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
     scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
     n_steps = train_arrays["z_hat_test"].shape[1] * 10
+    info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
+            "train_samples": len(train_arrays["sigma_n"])}
+    write_json(out / "run.json", {"plant": plant, "model": _resolved_spec(spec), "n_steps": n_steps,
+                                  "scaler": dataclasses.asdict(scaler), "info": info})
     params = init_params(model, jax.random.key(cfg.seed), n_steps)
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))
@@ -172,12 +176,26 @@ def train(
             print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
                   f"({line['samples_per_s']:.0f} samples/s)", flush=True)
     latest.close()
-    best_params = best.restore(best.latest_step(), args=ocp.args.StandardRestore({"params": state.params}))
     best.close()
-    info = {"best_epoch": record["best_epoch"], "best_val_loss": record["best_val"],
-            "train_config": dataclasses.asdict(cfg), "data": str(data_path),
-            "train_samples": len(train_arrays["sigma_n"])}
-    estimator = Estimator(plant, _resolved_spec(spec), scaler, best_params["params"], info)
+    return export(out)
+
+
+def export(out: str | Path) -> Estimator:
+    """Write ``out/estimator/`` from the run's best checkpoint (also while it still trains)."""
+    out = Path(out).absolute()
+    run = json.loads((out / "run.json").read_text())
+    model = build_model(run["model"])
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), run["n_steps"]))
+    with ocp.CheckpointManager(out / "best") as best:
+        step = best.latest_step()
+        if step is None:
+            raise ValueError(f"{out / 'best'} holds no checkpoint yet")
+        restored = best.restore(step, args=ocp.args.StandardRestore({"params": template}))
+    lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines() if x.strip()]
+    best_line = min(lines, key=lambda x: x["val_loss"])
+    info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
+                epochs_run=len(lines))
+    estimator = Estimator(run["plant"], run["model"], InputScaler.from_dict(run["scaler"]), restored["params"], info)
     estimator.save(out / "estimator")
     return estimator
 
