@@ -24,6 +24,11 @@ def transient(record, title: str = "") -> plt.Figure:
     axes[2].set_ylabel("d")
     axes[2].set_xlabel("t [s]")
     axes[2].legend(loc="upper right")
+    return _finish(fig, axes, title)
+
+
+def _finish(fig, axes, title: str) -> plt.Figure:
+    """Grid on every panel, the title on the top one, tight layout."""
     for ax in axes:
         ax.grid(alpha=0.3)
     if title:
@@ -97,9 +102,4 @@ def compare_transients(records: dict, title: str = "") -> plt.Figure:
     axes[1].set_ylabel("u")
     axes[1].set_xlabel("t [s]")
     axes[0].legend(loc="upper right", fontsize=8)
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, axes, title)
