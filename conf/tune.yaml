@@ -5,7 +5,9 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-experiment: ???     # CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz); see esojax.recording
+# `experiment=FILE` on the command line: a CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz),
+# see esojax.recording. (Stored as `recording`: `experiment` names a config group too.)
+recording: ???
 sigma_n: null       # null: taken from the file's metadata
 x_test0: null
 x0: null

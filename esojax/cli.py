@@ -74,6 +74,10 @@ def main(argv: list[str] | None = None) -> None:
     command, rest = argv[0], argv[1:]
     if command == "experiment" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
         rest = [f"experiment={rest[0]}", *rest[1:]]  # `esojax experiment NAME ...`
+    if command == "tune":
+        # SPEC's `esojax tune experiment=FILE`: `experiment` is also the config group of
+        # `esojax experiment`, so the file travels under the key `recording`.
+        rest = [f"recording={a.partition('=')[2]}" if a.startswith("experiment=") else a for a in rest]
     if command not in COMMANDS:
         print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
         sys.exit(2)

@@ -16,12 +16,12 @@ from esojax.tuning import tune
 
 
 def run(cfg: DictConfig) -> dict:
-    z_hat, meta = recording.read(cfg.experiment)
+    z_hat, meta = recording.read(cfg.recording)
     inputs = {}
     for key in recording.METADATA:
         value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)
         if value is None:
-            raise UserError(f"{key} is neither in {cfg.experiment} nor given as {key}=...")
+            raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
         inputs[key] = value
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
@@ -32,7 +32,7 @@ def run(cfg: DictConfig) -> dict:
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
-    summary = {"plant": cfg.plant.name, "experiment": str(cfg.experiment), "weights": weights,
+    summary = {"plant": cfg.plant.name, "experiment": str(cfg.recording), "weights": weights,
                "constraints": constraints or {}, "lambdas": result.lambdas.tolist(),
                "gains": result.gains.tolist(), "predicted": result.predicted, "J": result.J, **inputs}
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
