@@ -73,5 +73,5 @@ def cost(criteria, weights: Mapping[str, float]):
     if isinstance(criteria, Mapping):
         criteria = jnp.stack([jnp.asarray(criteria[n]) for n in CRITERIA], axis=-1)
     # 0 · inf would be NaN for a diverged loop with an unweighted criterion.
-    terms = jnp.where(alpha > 0, jnp.asarray(criteria) * alpha, 0.0)
+    terms = jnp.where(alpha > 0, jnp.asarray(criteria), 0.0) * alpha
     return terms.sum(axis=-1)

@@ -78,7 +78,7 @@ def _result(cands, criteria, landscape, best=None) -> TuneResult:
 
 
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
-    terms = np.where(alpha > 0, criteria * alpha, 0.0)
+    terms = np.where(alpha > 0, criteria, 0.0) * alpha  # 0 · inf would be NaN
     cost = terms.sum(axis=-1)
     cost = np.where(np.isfinite(criteria).all(axis=-1), cost, np.inf)
     for name, bound in (constraints or {}).items():
