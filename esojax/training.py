@@ -195,7 +195,8 @@ def export(out: str | Path) -> Estimator:
     best_line = min(lines, key=lambda x: x["val_loss"])
     info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
                 epochs_run=len(lines))
-    estimator = Estimator(run["plant"], run["model"], InputScaler.from_dict(run["scaler"]), restored["params"], info)
+    scaler = InputScaler.from_dict(run["scaler"])
+    estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], info)
     estimator.save(out / "estimator")
     return estimator
 

@@ -16,7 +16,8 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     d = data.load(tmp_path, "test")
     pred = np.stack([
         np.asarray(estimator.predict_from_embedding(
-            estimator.embed(d["z_hat_test"][i]), d["lambdas"][i], d["sigma_n"][i], d["x_test0"][i], d["x0"][i]))
+            estimator.embed(d["z_hat_test"][i]), d["lambdas"][i], d["sigma_n"][i], d["x_test0"][i],
+            d["x0"][i]))
         for i in range(64)
     ])
     true = d["criteria"][:]

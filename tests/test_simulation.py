@@ -234,7 +234,9 @@ from hypothesis import strategies as st  # noqa: E402
     seed=st.integers(0, 2**31 - 1),
 )
 @settings(max_examples=25, deadline=None)
-def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(plant, unit, lambdas, x0, sigma, k, seed):
+def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(
+    plant, unit, lambdas, x0, sigma, k, seed
+):
     p = esojax.get_plant(plant)
     lo, hi = p.param_bounds()
     params = lo + (hi - lo) * np.asarray(unit[: p.n_params])

@@ -57,7 +57,8 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
                             stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:
-        lines = (killed / "metrics.jsonl").read_text().splitlines() if (killed / "metrics.jsonl").exists() else []
+        path = killed / "metrics.jsonl"
+        lines = path.read_text().splitlines() if path.exists() else []
         if len(lines) >= 2:
             break
         time.sleep(0.02)
