@@ -127,9 +127,9 @@ def agreement(n: int) -> bool:
 
 
 def throughput(loops: int, repeats: int) -> dict:
-    import esojax  # noqa: F401  (one CPU device per core, before JAX starts)
     import jax
 
+    import esojax  # noqa: F401  (one CPU device per core, before JAX starts)
     from benchmarks.peers import numba_peer, numpy_peer
 
     data = {p: inputs(p, loops) for p in PLANTS}
@@ -151,7 +151,8 @@ def throughput(loops: int, repeats: int) -> dict:
         dt, _ = run_peer(numpy_peer, p, data[p], n_steps=pilot_steps)
         projected = dt * N_STEPS / pilot_steps
         numpy_loops[p] = loops if projected <= NUMPY_BUDGET_S else min(loops, NUMPY_SMALL)
-        note = "" if numpy_loops[p] == loops else f" > {NUMPY_BUDGET_S:.0f} s: timed on {numpy_loops[p]} loops"
+        note = ("" if numpy_loops[p] == loops
+                else f" > {NUMPY_BUDGET_S:.0f} s: timed on {numpy_loops[p]} loops")
         print(f"  pilot numpy {p}: {pilot_steps} steps {dt:.2f} s, projected full run "
               f"{projected:.0f} s{note}")
 
@@ -187,12 +188,13 @@ def throughput(loops: int, repeats: int) -> dict:
     cols = (*PLANTS, "combined")
     print("  " + f"{'':8s}" + "".join(f"{c:>22s}" for c in cols))
     for impl in IMPLS:
-        cells = "".join(f"{max(rates[impl][c]):10.1f} / {statistics.median(rates[impl][c]):9.1f}" for c in cols)
+        cells = "".join(f"{max(rates[impl][c]):10.1f} / {statistics.median(rates[impl][c]):9.1f}"
+                        for c in cols)
         small = [p for p in PLANTS if n_of[impl][p] != loops]
         note = f"   ({', '.join(small)} on {NUMPY_SMALL} loops)" if small else ""
         print(f"  {impl:8s}{cells}{note}")
     summary = {"rates": rates, "loops": n_of}
-    for peer, goal in (("numba", GOAL_NUMBA), ("numpy", GOAL_NUMPY)):
+    for peer in ("numba", "numpy"):
         ratio = {c: (max(rates["esojax"][c]) / max(rates[peer][c]),
                      statistics.median(rates["esojax"][c]) / statistics.median(rates[peer][c]))
                  for c in cols}
@@ -243,8 +245,9 @@ def memory(sizes: list[int]) -> None:
 
 
 def paper_dataset(loops: int) -> None:
-    import esojax
     import jax
+
+    import esojax
 
     print(f"== paper dataset: {loops} loops per plant (112 000 samples x basic + final "
           f"experiment), 10 000 steps, chunks of {esojax.simulation.DEFAULT_CHUNK}, "
@@ -291,8 +294,9 @@ def worker(argv: list[str]) -> None:
         print(json.dumps({"maxrss_mb": peak, "before_mb": before, "seconds": dt}))
     elif kind == "esojax-rate":
         loops, repeats = int(argv[1]), int(argv[2])
-        import esojax  # noqa: F401
         import jax
+
+        import esojax  # noqa: F401
 
         data = {p: inputs(p, loops) for p in PLANTS}
         for p in PLANTS:
