@@ -83,7 +83,9 @@ def draw_inputs(plant: Plant, seed: int, split: str, indices, attempts) -> dict[
     return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(indices, attempts))
 
 
-def simulate_samples(plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: int, chunk_size: int):
+def simulate_samples(
+    plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: int, chunk_size: int, min_size: int = 1
+):
     """Basic and final experiment of each sample -> ``(z_hat_test, criteria, diverged)``."""
     m = len(inputs["sigma_n"])
     lambdas_basic = np.broadcast_to(np.asarray(bandwidth(BASIC_OMEGA0), np.float32), (m, 3))
@@ -95,15 +97,19 @@ def simulate_samples(plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: in
         "x0": np.concatenate([inputs["x_test0"], inputs["x0"]]),
     }
     keys = np.concatenate([inputs["key_basic"], inputs["key_final"]])
-    criteria, z_hat, diverged = run_batches(plant, both, keys, n_steps, chunk_size)
+    criteria, z_hat, diverged = run_batches(plant, both, keys, n_steps, chunk_size, min_size=min_size)
     return z_hat[:m], criteria[m:], diverged[:m] | diverged[m:]
 
 
 def generate_shard(
     plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int = N_STEPS,
-    chunk_size: int = 16_384,
+    chunk_size: int = 16_384, min_loops: int = 1,
 ) -> tuple[dict[str, np.ndarray], int]:
-    """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws)."""
+    """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
+
+    The first pass simulates at least ``min_loops`` loops (padding), so every shard of a
+    split, the shorter last one included, runs at one compiled size.
+    """
     indices = np.arange(start, stop)
     attempts = np.zeros(len(indices), np.int64)
     out: dict[str, np.ndarray] = {}
@@ -113,7 +119,8 @@ def generate_shard(
         if attempts[pending].max() >= MAX_ATTEMPTS:
             raise RuntimeError(f"samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} times")
         inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending])
-        z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size)
+        min_size = min_loops if len(pending) == len(indices) else 1
+        z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
         values = {
             "z_hat_test": z_hat, "lambdas": inputs["lambdas"], "sigma_n": inputs["sigma_n"],
             "x_test0": inputs["x_test0"], "x0": inputs["x0"], "params": inputs["params"],
@@ -235,7 +242,8 @@ def generate(
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
         a, b = ranges[i]
-        arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size)
+        arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size,
+                                         min_loops=2 * shard_size)
         records = np.empty(b - a, dtype)
         for name in ARRAYS:
             records[name] = arrays[name]

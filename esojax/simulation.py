@@ -301,17 +301,20 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
 
 
 def run_batches(
-    plant: Plant, flat: dict, key_data, n_steps: int, chunk_size: int, record: bool = False
+    plant: Plant, flat: dict, key_data, n_steps: int, chunk_size: int, record: bool = False,
+    min_size: int = 1,
 ):
     """Run flattened inputs ``{params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,), k (n,)}``
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
     Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``
-    and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays.
+    and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
+    padded to at least ``min_size`` loops, so callers with ragged batches (the last shard of
+    a dataset) reuse one compiled size instead of compiling another.
     """
     n = len(key_data)
-    size = parallel.padded_size(min(n, chunk_size))
+    size = parallel.padded_size(max(min(n, chunk_size), min(min_size, chunk_size)))
     outputs = []
     for start in range(0, n, size):
         stop = min(start + size, n)
