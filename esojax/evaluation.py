@@ -9,11 +9,8 @@ import numpy as np
 from esojax.criteria import CRITERIA
 from esojax.estimator import Estimator
 
-#: The paper's Table 3 (test split): MAPE in %.
-PAPER_MAPE = {
-    "m1d": {"IAE": None, "IAC": None, "IACD": None, "IADEE": None, "mean": 2.43},
-    "ns": {"IAE": None, "IAC": None, "IACD": None, "IADEE": None, "mean": 3.98},
-}
+#: The paper's Table 3 (test split): mean MAPE in % per plant.
+PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 
 
 def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512):
@@ -42,7 +39,7 @@ def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
 def markdown_table(table: Mapping, plant: str) -> str:
     rows = ["| criterion | MAE | MAPE [%] |", "|---|---|---|"]
     rows += [f"| {n} | {table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} |" for n in CRITERIA]
-    paper = PAPER_MAPE.get(plant, {}).get("mean")
+    paper = PAPER_MEAN_MAPE.get(plant)
     rows.append(f"| mean | | {table['mean']['MAPE']:.2f} (paper: {paper}) |")
     return "\n".join(rows) + "\n"
 

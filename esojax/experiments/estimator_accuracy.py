@@ -10,9 +10,6 @@ from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 from esojax.plotting import plt
 
-#: Paper Table 3, MAPE [%] per criterion (IAE, IAC, IACD, IADEE) and mean.
-PAPER = {"m1d": 2.43, "ns": 3.98}
-
 
 def run(cfg, out: Path) -> str:
     rows = [
@@ -30,7 +27,8 @@ def run(cfg, out: Path) -> str:
         true = arrays["criteria"][:]
         table = evaluation.accuracy(pred, true)
         cells = " | ".join(f"{table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} %" for n in CRITERIA)
-        rows.append(f"| {plant} | {cells} | {table['mean']['MAPE']:.2f} % | {PAPER[plant]} % |")
+        paper = evaluation.PAPER_MEAN_MAPE[plant]
+        rows.append(f"| {plant} | {cells} | {table['mean']['MAPE']:.2f} % | {paper} % |")
         fig = evaluation.scatter_figure(
             pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})"
         )
