@@ -12,7 +12,7 @@ lr: 1e-4
 batch_size: 128
 epochs: 100
 seed: 0
-loss: mse           # mse | mae, on the normalised criteria
+loss: mse           # mse | mae on the [0, 1] targets; log_mse on log criteria (relative)
 schedule: constant  # constant | cosine
 max_train: null     # first samples only (quick runs)
 max_validation: null

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
 import sys
 
 import hydra
+from hydra.errors import HydraException, OverrideParseException
 from omegaconf import DictConfig
+from omegaconf.errors import OmegaConfBaseException
 
 CONFIG_PATH = "pkg://esojax.conf"
 
@@ -40,6 +43,9 @@ def _report_errors(command: str, run):
         except (UserError, ValueError, OSError) as exc:
             print(f"esojax {command}: error: {exc}", file=sys.stderr)
             sys.exit(2)
+        except OmegaConfBaseException as exc:  # e.g. a mandatory ``???`` value left unset
+            print(f"esojax {command}: error: {str(exc).strip().splitlines()[0]}", file=sys.stderr)
+            sys.exit(2)
 
     return wrapped
 
@@ -50,7 +56,6 @@ def _usage() -> str:
 
 def _persistent_compilation_cache() -> None:
     """Keep XLA executables between runs: a second ``esojax tune`` skips its compiles."""
-    import os
     from pathlib import Path
 
     import jax
@@ -88,4 +93,25 @@ def main(argv: list[str] | None = None) -> None:
         _report_errors(command, run)
     )
     sys.argv = [f"esojax {command}", *rest]
-    app()
+    # Hydra reports its own errors (an unknown config option, a malformed override) over many
+    # lines and exits 1; asked to raise instead, they are reported here like any other bad input.
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+    try:
+        app()
+    except HydraException as exc:
+        print(f"esojax {command}: error: {_hydra_message(exc)}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _hydra_message(exc: Exception) -> str:
+    """One line from a Hydra error: its first paragraph, the cause's first line, the options."""
+    paragraph = str(exc).strip().split("\n\n")[0]
+    message = " ".join(line.strip() for line in paragraph.splitlines() if line.strip())
+    if isinstance(exc, OverrideParseException):
+        message = f"malformed override {exc.override!r}: {message}"
+    if exc.__cause__ is not None and str(exc.__cause__).strip():
+        message += f" ({str(exc.__cause__).strip().splitlines()[0]})"
+    options = getattr(exc, "options", None)
+    if options:
+        message += f" (available: {', '.join(sorted(options))})"
+    return message

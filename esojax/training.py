@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import json
 import time
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -23,13 +24,14 @@ import optax
 import orbax.checkpoint as ocp
 from flax.training import train_state
 
-from esojax import data
+from esojax import checkpointing, data
 from esojax.estimator import (
     MODEL_PRESETS,
     Estimator,
     InputScaler,
     PerformanceEstimator,
     build_model,
+    denormalise_criteria,
     init_params,
     normalise_criteria,
 )
@@ -43,26 +45,65 @@ class TrainConfig:
     batch_size: int = 128
     epochs: int = 100
     seed: int = 0
-    loss: str = "mse"  # mse | mae on the normalised criteria
+    loss: str = "mse"  # see LOSSES
     schedule: str = "constant"  # constant | cosine
     max_train: int | None = None  # use only the first samples of the split (quick runs)
     max_validation: int | None = None
 
+    def __post_init__(self):
+        if not (self.lr > 0 and np.isfinite(self.lr)):
+            raise ValueError(f"lr must be a positive number, got {self.lr!r}")
+        for name in ("batch_size", "epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        _loss_fn(self.loss)
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {self.schedule!r}")
+
+
+#: Normalised targets are floored here before the log loss takes their log: a criterion clipped
+#: to 0 by the normalisation would otherwise give log 0.
+LOG_FLOOR = 1e-5
+
+
+def _log_criteria(plant: str, y):
+    return jnp.log(denormalise_criteria(plant, jnp.maximum(y, LOG_FLOOR)))
+
+
+def _mse(plant, pred, target):
+    return jnp.mean((pred - target) ** 2)
+
+
+def _mae(plant, pred, target):
+    return jnp.mean(jnp.abs(pred - target))
+
+
+def _log_mse(plant, pred, target):
+    # Squared log-ratio of the criteria in their own units: a relative error, as MAPE is.
+    return jnp.mean((_log_criteria(plant, pred) - _log_criteria(plant, target)) ** 2)
+
+
+#: ``loss=`` choices, each ``(plant, pred, target) -> scalar`` on normalised criteria ``(B, 4)``:
+#: mse and mae on the [0, 1] targets (the paper: mse), log_mse on the log of the criteria in
+#: their own units.
+LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
+
 
 def _loss_fn(kind: str):
-    if kind == "mse":
-        return lambda pred, target: jnp.mean((pred - target) ** 2)
-    if kind == "mae":
-        return lambda pred, target: jnp.mean(jnp.abs(pred - target))
-    raise ValueError(f"loss must be mse or mae, got {kind!r}")
+    if kind not in LOSSES:
+        raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {kind!r}")
+    return LOSSES[kind]
+
+
+#: ``schedule=`` choices: the learning rate over ``(lr, total_steps)``.
+SCHEDULES = {
+    "constant": lambda lr, total: lr,
+    "cosine": lambda lr, total: optax.cosine_decay_schedule(lr, total, alpha=0.05),
+}
 
 
 def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTransformation:
-    if cfg.schedule == "constant":
-        return optax.adam(cfg.lr)
-    if cfg.schedule == "cosine":
-        return optax.adam(optax.cosine_decay_schedule(cfg.lr, cfg.epochs * steps_per_epoch, alpha=0.05))
-    raise ValueError(f"schedule must be constant or cosine, got {cfg.schedule!r}")
+    return optax.adam(SCHEDULES[cfg.schedule](cfg.lr, cfg.epochs * steps_per_epoch))
 
 
 def prepare_batch(plant: str, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
@@ -81,7 +122,7 @@ def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, lo
     z, lam, extras, target = prepare_batch(plant, scaler, batch)
 
     def objective(params):
-        return _loss_fn(loss)(model.apply({"params": params}, z, lam, extras), target)
+        return _loss_fn(loss)(plant, model.apply({"params": params}, z, lam, extras), target)
 
     value, grads = jax.value_and_grad(objective)(state.params)
     return state.apply_gradients(grads=grads), value
@@ -89,19 +130,24 @@ def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, lo
 
 @functools.partial(jax.jit, static_argnames=("model", "plant", "scaler", "loss"))
 def eval_step(params, batch, *, model, plant, scaler, loss):
+    """Loss and the summed relative error per criterion ``(4,)`` (original units) of a batch."""
     z, lam, extras, target = prepare_batch(plant, scaler, batch)
-    return _loss_fn(loss)(model.apply({"params": params}, z, lam, extras), target)
+    pred = model.apply({"params": params}, z, lam, extras)
+    true = jnp.asarray(batch["criteria"], jnp.float32)
+    relative = jnp.abs(denormalise_criteria(plant, pred) - true) / jnp.abs(true)
+    return _loss_fn(loss)(plant, pred, target), relative.sum(axis=0)
 
 
-def evaluate_loss(params, arrays, *, model, plant, scaler, loss, batch_size=512) -> float:
+def evaluate_loss(params, arrays, *, model, plant, scaler, loss, batch_size=512) -> tuple[float, float]:
+    """Mean loss and mean MAPE (%, averaged over the four criteria) over a split."""
     n = len(arrays["sigma_n"])
-    total = 0.0
+    total, relative = 0.0, np.zeros(4)
     for a in range(0, n, batch_size):
         batch = {k: np.asarray(v[a : a + batch_size]) for k, v in arrays.items()}
-        total += float(eval_step(params, batch, model=model, plant=plant, scaler=scaler, loss=loss)) * len(
-            batch["sigma_n"]
-        )
-    return total / n
+        value, rel = eval_step(params, batch, model=model, plant=plant, scaler=scaler, loss=loss)
+        total += float(value) * len(batch["sigma_n"])
+        relative += np.asarray(rel, np.float64)
+    return total / n, float(100 * relative.mean() / n)
 
 
 def _subset(arrays, limit):
@@ -137,15 +183,16 @@ def train(
     params = init_params(model, jax.random.key(cfg.seed), n_steps)
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))
-    options = ocp.CheckpointManagerOptions(max_to_keep=1, create=True)
-    latest = ocp.CheckpointManager(out / "latest", options=options)
-    best = ocp.CheckpointManager(out / "best", options=options)
+    # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
+    latest, best = checkpointing.manager(out / "latest", keep=2), checkpointing.manager(out / "best", keep=1)
     record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1}
-    if latest.latest_step() is not None:
-        restored = latest.restore(latest.latest_step(), args=ocp.args.StandardRestore(
-            {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}))
+    restored = _resume(latest, _latest_item(state, record))
+    if restored is not None:
         state = restored["state"]
         record = {k: v.item() for k, v in restored["record"].items()}
+    for step in best.all_steps():
+        if step > record["epoch"]:  # saved by an epoch that will now run again
+            best.delete(step)
     kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss)
     metrics_path = out / "metrics.jsonl"
     for epoch in range(record["epoch"] + 1, cfg.epochs):
@@ -157,23 +204,20 @@ def train(
             losses.append(value)
         train_loss = float(np.mean(jax.device_get(losses)))
         elapsed = time.perf_counter() - start
-        val_loss = evaluate_loss(state.params, val_arrays, **kw)
+        val_loss, val_mape = evaluate_loss(state.params, val_arrays, **kw)
         if val_loss < record["best_val"]:
             record.update(best_val=val_loss, best_epoch=epoch)
-            best.save(epoch, args=ocp.args.StandardSave({"params": state.params}))
-            best.wait_until_finished()
+            checkpointing.save(best, epoch, {"params": state.params})
         record["epoch"] = epoch
         line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
-                "best_val": record["best_val"], "seconds": elapsed,
+                "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
                 "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
         # The metrics line is written before the checkpoint that makes the epoch final: a
         # kill in between repeats the epoch, so drop a stale line for it when resuming.
         _append_metrics(metrics_path, line)
-        latest.save(epoch, args=ocp.args.StandardSave(
-            {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}))
-        latest.wait_until_finished()
+        checkpointing.save(latest, epoch, _latest_item(state, record))
         if progress:
-            print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
+            print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  val MAPE {val_mape:.2f} %  "
                   f"({line['samples_per_s']:.0f} samples/s)", flush=True)
     latest.close()
     best.close()
@@ -190,7 +234,7 @@ def export(out: str | Path) -> Estimator:
         step = best.latest_step()
         if step is None:
             raise ValueError(f"{out / 'best'} holds no checkpoint yet")
-        restored = best.restore(step, args=ocp.args.StandardRestore({"params": template}))
+        restored = checkpointing.restore(best, step, {"params": template})
     lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines() if x.strip()]
     best_line = min(lines, key=lambda x: x["val_loss"])
     info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
@@ -199,6 +243,34 @@ def export(out: str | Path) -> Estimator:
     estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], info)
     estimator.save(out / "estimator")
     return estimator
+
+
+def _latest_item(state, record: dict) -> dict:
+    return {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}
+
+
+def _resume(latest: ocp.CheckpointManager, template):
+    """The newest verified latest step restored into ``template``, or None for a new run.
+
+    Newer steps that fail verification are deleted (a damaged one with a warning); the run then
+    repeats their epochs, which are deterministic.
+
+    Raises:
+      ValueError: checkpoints exist but every one is truncated or corrupt.
+    """
+    steps = sorted(latest.all_steps(), reverse=True)
+    status = {step: checkpointing.status(latest, step) for step in steps}
+    if steps and "ok" not in status.values() and "corrupt" in status.values():
+        raise ValueError(f"every checkpoint under {latest.directory} is truncated or corrupt; "
+                         f"delete {Path(str(latest.directory)).parent} to start the run over")
+    for step in steps:
+        if status[step] in ("ok", "legacy"):
+            return checkpointing.restore(latest, step, template)
+        if status[step] == "corrupt":
+            warnings.warn(f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
+                          "resuming from the one before", stacklevel=3)
+        latest.delete(step)
+    return None
 
 
 def _resolved_spec(spec):

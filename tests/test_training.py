@@ -70,3 +70,40 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
     a, b = metrics(straight), metrics(killed)
     assert [x["epoch"] for x in b] == [0, 1, 2, 3]
     np.testing.assert_allclose([x["val_loss"] for x in a], [x["val_loss"] for x in b], rtol=1e-6)
+
+
+def test_same_config_and_seed_give_the_same_first_epoch_loss(tiny_dataset, tmp_path):
+    def first_epoch(name, seed):
+        cfg = TrainConfig(epochs=1, seed=seed, lr=3e-3, batch_size=32)
+        train("m1d", tiny_dataset, tmp_path / name, "tiny", cfg, progress=False)
+        (line,) = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
+        return line["train_loss"], line["val_loss"]
+
+    assert first_epoch("a", 0) == first_epoch("b", 0)  # bit for bit
+    assert first_epoch("c", 1) != first_epoch("a", 0)
+
+
+def test_log_loss_is_a_relative_error():
+    import jax.numpy as jnp
+
+    from esojax.estimator import normalise_criteria
+    from esojax.training import LOSSES
+
+    true = jnp.asarray([[0.1, 1.0, 100.0, 5.0], [2.0, 5.0, 1000.0, 20.0]])
+    for plant in ("m1d", "ns"):
+        target = normalise_criteria(plant, true)
+        assert float(LOSSES["log_mse"](plant, target, target)) == 0.0
+    # 10 % too high on every criterion costs log(1.1)^2 whatever the criterion's size.
+    pred = normalise_criteria("m1d", true * 1.1)
+    np.testing.assert_allclose(float(LOSSES["log_mse"]("m1d", pred, normalise_criteria("m1d", true))),
+                               np.log(1.1) ** 2, rtol=1e-4)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [(dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(batch_size=0), "batch_size"),
+     (dict(epochs=0), "epochs"), (dict(loss="hinge"), "loss"), (dict(schedule="step"), "schedule")],
+)
+def test_bad_train_config_names_the_field(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(**kwargs)

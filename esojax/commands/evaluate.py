@@ -8,15 +8,17 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from esojax import data, evaluation
+from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 
 
 def run(cfg: DictConfig) -> dict:
+    max_test = option(cfg, "max_test", int, 1, optional=True)
     estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
     arrays = data.load(cfg.data, "test")
-    if cfg.max_test is not None:
-        arrays = {k: v[: int(cfg.max_test)] for k, v in arrays.items()}
+    if max_test is not None:
+        arrays = {k: v[:max_test] for k, v in arrays.items()}
     true = arrays["criteria"][:]
     pred = evaluation.predict_split(estimator, arrays)
     table = evaluation.accuracy(pred, true)

@@ -8,6 +8,7 @@ from omegaconf import DictConfig
 
 from esojax import data
 from esojax.cli import UserError
+from esojax.commands import option
 
 
 def run(cfg: DictConfig) -> list[dict]:
@@ -19,12 +20,13 @@ def run(cfg: DictConfig) -> list[dict]:
     shard_range = tuple(cfg.shard_range) if cfg.shard_range is not None else None
     manifests = []
     for split in splits:
-        n = data.PAPER_SIZES[split] if cfg.n is None else cfg.n
+        n = data.PAPER_SIZES[split] if cfg.n is None else option(cfg, "n", int)
         start = time.perf_counter()
         manifest = data.generate(
-            cfg.plant.name, split, n, int(cfg.seed), cfg.out, shard_size=int(cfg.shard_size),
-            chunk_size=int(cfg.chunk_size), shard_range=shard_range, progress=bool(cfg.progress),
-            n_steps=int(cfg.n_steps),
+            cfg.plant.name, split, n, option(cfg, "seed", int), cfg.out,
+            shard_size=option(cfg, "shard_size", int), chunk_size=option(cfg, "chunk_size", int),
+            shard_range=shard_range,
+            progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int),
         )
         elapsed = time.perf_counter() - start
         if manifest.get("complete"):

@@ -6,6 +6,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting
+from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.observer import observer_gains
 from esojax.simulation import trajectory
@@ -14,7 +15,7 @@ from esojax.simulation import trajectory
 def run(cfg: DictConfig) -> dict:
     params = OmegaConf.to_container(cfg.params)
     rollout, record = trajectory(
-        cfg.plant.name, params, cfg.lambdas, cfg.x0, cfg.sigma_n, seed=int(cfg.seed), k=cfg.k
+        cfg.plant.name, params, cfg.lambdas, cfg.x0, cfg.sigma_n, seed=option(cfg, "seed", int), k=cfg.k
     )
     gains = np.asarray(observer_gains(np.asarray(cfg.lambdas, np.float64)))
     print(f"plant {cfg.plant.name}  λ = {list(cfg.lambdas)}  l = {np.round(gains, 3).tolist()}")

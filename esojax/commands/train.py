@@ -4,14 +4,20 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from esojax.commands import option
 from esojax.training import TrainConfig, train
 
 
 def run(cfg: DictConfig):
-    config = TrainConfig(lr=float(cfg.lr), batch_size=int(cfg.batch_size), epochs=int(cfg.epochs),
-                         seed=int(cfg.seed), loss=cfg.loss, schedule=cfg.schedule,
-                         max_train=cfg.max_train, max_validation=cfg.max_validation)
-    estimator = train(cfg.plant.name, cfg.data, cfg.out, cfg.model.name, config, progress=bool(cfg.progress))
+    config = TrainConfig(
+        lr=option(cfg, "lr", float), batch_size=option(cfg, "batch_size", int),
+        epochs=option(cfg, "epochs", int), seed=option(cfg, "seed", int), loss=cfg.loss,
+        schedule=cfg.schedule,
+        max_train=option(cfg, "max_train", int, 1, optional=True),
+        max_validation=option(cfg, "max_validation", int, 1, optional=True),
+    )
+    estimator = train(cfg.plant.name, cfg.data, cfg.out, cfg.model.name, config,
+                      progress=option(cfg, "progress", bool))
     print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
           f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")
     return estimator

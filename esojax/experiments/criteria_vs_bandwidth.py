@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
@@ -15,9 +16,9 @@ from esojax.simulation import simulate
 
 
 def run(cfg, out: Path) -> str:
-    omega = np.linspace(cfg.omega0.start, cfg.omega0.stop, int(cfg.omega0.num))
+    omega = np.linspace(cfg.omega0.start, cfg.omega0.stop, option(cfg, "omega0.num", int))
     params = OmegaConf.to_container(cfg.params)
-    seeds = int(cfg.seeds)
+    seeds = option(cfg, "seeds", int)
     # (seeds, ω0): each row one noise realisation shared by every ω0 (common random numbers).
     lambdas = bandwidth(omega)
     runs = np.stack(

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from esojax import data
+from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.plotting import plt
@@ -25,11 +26,11 @@ def run(cfg, out: Path) -> str:
     ]
     for plant in cfg.plants:
         path = Path(cfg.data_root) / plant
-        data.generate(plant, "train", data.PAPER_SIZES["train"], int(cfg.seed), path)
+        data.generate(plant, "train", data.PAPER_SIZES["train"], option(cfg, "seed", int), path)
         c = np.asarray(data.load(path, "train")["criteria"])
         fig, axes = plt.subplots(1, 4, figsize=(16, 3.4))
         for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
-            ax.hist(c[:, i], bins=int(cfg.bins), range=(0, np.percentile(c[:, i], 99.5)))
+            ax.hist(c[:, i], bins=option(cfg, "bins", int), range=(0, np.percentile(c[:, i], 99.5)))
             ax.set_title(name)
             ax.set_yscale("log")
             ax.grid(alpha=0.3)

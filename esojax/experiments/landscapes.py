@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import System, compare
 from esojax.io import atomic_write
@@ -23,7 +24,7 @@ def run(cfg, out: Path) -> str:
     for k, s in enumerate(cfg.setups):
         estimator = load_estimator(s.estimator_plant, cfg.checkpoints[s.estimator_plant])
         system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
-        r = compare(s.plant, estimator, system, weights, int(cfg.seed))
+        r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
         fig = landscape(r["nn"], title="predicted J", truth=r["ideal"])
         fig.suptitle(s.label)
         fig.tight_layout()

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare, draw_systems, transients
 from esojax.io import atomic_write
@@ -24,8 +25,8 @@ def run(cfg, out: Path) -> str:
         est_plant = setup.get("estimator_plant", plant)
         estimator = _load(est_plant, cfg.checkpoints[est_plant])
         weights = OmegaConf.to_container(setup.weights)
-        systems = draw_systems(plant, int(cfg.systems), int(cfg.seed) * 1000 + k)
-        rng = np.random.default_rng([int(cfg.seed), k])
+        systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + k)
+        rng = np.random.default_rng([option(cfg, "seed", int), k])
         regrets, beats, records = [], [], {"nn": [], "random": []}
         for i, system in enumerate(systems):
             r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import System, compare
 from esojax.io import atomic_write
@@ -27,7 +28,7 @@ def run(cfg, out: Path) -> str:
     ]
     for weights, paper in zip(cfg.weightings, cfg.paper, strict=True):
         w = OmegaConf.to_container(weights)
-        r = compare(cfg.plant, estimator, system, w, int(cfg.seed))
+        r = compare(cfg.plant, estimator, system, w, option(cfg, "seed", int))
         j = r["J"]
         alpha = tuple(w.get(k, 0) for k in ("IAE", "IAC", "IACD", "IADEE"))
         rows.append(

@@ -1,0 +1,82 @@
+"""Orbax checkpoints that are verified before they are used.
+
+Orbax marks a step complete once all its files are written, but a file truncated or damaged
+afterwards (a full disk, a copy cut short, bit rot) is not noticed on restore, or fails deep
+inside TensorStore. Each saved step therefore gets a digest (every file's size and SHA-256)
+in ``<manager dir>.digests/<step>.json``, written after Orbax finished the step; a step is
+used only if its files still match it.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import orbax.checkpoint as ocp
+
+from esojax.io import sha256, write_json
+
+
+def manager(directory: str | Path, keep: int) -> ocp.CheckpointManager:
+    """An Orbax manager of ``directory`` keeping the newest ``keep`` steps."""
+    options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True)
+    return ocp.CheckpointManager(Path(directory), options=options)
+
+
+def _digest_dir(manager: ocp.CheckpointManager) -> Path:
+    return Path(str(manager.directory) + ".digests")
+
+
+def _tree_digest(step_dir: Path) -> dict[str, list]:
+    return {str(p.relative_to(step_dir)): [p.stat().st_size, sha256(p)]
+            for p in sorted(step_dir.rglob("*")) if p.is_file()}
+
+
+def save(manager: ocp.CheckpointManager, step: int, item) -> None:
+    """Save ``item`` (a pytree) as ``step``, wait for it, then record its digest."""
+    manager.save(step, args=ocp.args.StandardSave(item))
+    manager.wait_until_finished()
+    write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(Path(str(manager.directory)) / str(step)))
+    kept = {str(s) for s in manager.all_steps()}
+    for stale in _digest_dir(manager).glob("*.json"):
+        if stale.stem not in kept:
+            stale.unlink(missing_ok=True)
+
+
+def status(manager: ocp.CheckpointManager, step: int) -> str:
+    """``"ok"``, ``"corrupt"``, ``"unrecorded"`` (killed between Orbax's commit and the digest)
+    or ``"legacy"`` (no digests at all: written before they existed, or by plain Orbax)."""
+    path = _digest_dir(manager) / f"{step}.json"
+    if not _digest_dir(manager).is_dir():
+        return "legacy"
+    if not path.exists():
+        return "unrecorded"
+    try:
+        recorded = json.loads(path.read_text())
+    except ValueError:
+        return "unrecorded"  # the digest is written atomically: unreadable means foreign
+    return "ok" if recorded == _tree_digest(Path(str(manager.directory)) / str(step)) else "corrupt"
+
+
+def restore(manager: ocp.CheckpointManager, step: int, template):
+    """Restore ``step`` into the structure of ``template`` after checking its digest.
+
+    Raises:
+      ValueError: the step's files do not match its digest (truncated or corrupt), or the
+        checkpoint does not fit ``template`` (another model or optimiser wrote it).
+    """
+    where = Path(str(manager.directory)) / str(step)
+    state = status(manager, step)
+    if state == "legacy":
+        warnings.warn(f"checkpoint {where} has no digest: restored on Orbax's commit marker alone",
+                      stacklevel=2)
+    elif state != "ok":
+        what = "truncated or corrupt" if state == "corrupt" else "unverified"
+        raise ValueError(f"checkpoint {where} is {what} (its files do not match "
+                         f"{_digest_dir(manager).name}/{step}.json)")
+    try:
+        return manager.restore(step, args=ocp.args.StandardRestore(template))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"checkpoint {where} does not fit this model and optimiser "
+                         f"(was it written by another configuration?): {str(exc).splitlines()[0]}") from None

@@ -1,0 +1,62 @@
+"""Damaged checkpoints are detected, never silently used; a run resumes from the last good one."""
+
+import json
+
+import numpy as np
+import pytest
+
+from esojax.training import TrainConfig, export, train
+
+CFG = dict(lr=3e-3, batch_size=32)
+
+
+def _metrics(run_dir):
+    return [json.loads(x) for x in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+
+def _truncate_largest_file(step_dir):
+    victim = max((p for p in step_dir.rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+    victim.write_bytes(victim.read_bytes()[: victim.stat().st_size // 2])
+    return victim
+
+
+def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tmp_path):
+    train("m1d", tiny_dataset, tmp_path / "straight", "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+    run = tmp_path / "damaged"
+    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
+    _truncate_largest_file(run / "latest" / "1")
+    with pytest.warns(UserWarning, match="truncated or corrupt"):
+        train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+    straight, resumed = _metrics(tmp_path / "straight"), _metrics(run)
+    assert [x["epoch"] for x in resumed] == [0, 1, 2]
+    np.testing.assert_allclose([x["val_loss"] for x in resumed], [x["val_loss"] for x in straight], rtol=1e-6)
+
+
+def test_every_checkpoint_damaged_is_an_error_not_a_silent_restart(tiny_dataset, tmp_path):
+    run = tmp_path / "run"
+    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
+    for step in ("0", "1"):
+        _truncate_largest_file(run / "latest" / step)
+    with pytest.raises(ValueError, match="every checkpoint .* truncated or corrupt"):
+        train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+    assert len(_metrics(run)) == 2, "nothing may be overwritten"
+
+
+def test_a_truncated_best_checkpoint_is_not_exported(tiny_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "copy"
+    shutil.copytree(tiny_run[0], run)
+    (step,) = [p for p in (run / "best").iterdir() if p.name.isdigit()]
+    _truncate_largest_file(step)
+    with pytest.raises(ValueError, match="truncated or corrupt"):
+        export(run)
+
+
+def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
+    run = tmp_path / "run"
+    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=1, **CFG), progress=False)
+    other = {"conv_features": [4, 8], "embedding": 8, "lambda_features": [8, 8],
+             "extras_features": [8, 8], "head_features": [16]}
+    with pytest.raises(ValueError, match="does not fit this model"):
+        train("m1d", tiny_dataset, run, other, TrainConfig(epochs=2, **CFG), progress=False)

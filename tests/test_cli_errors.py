@@ -1,0 +1,97 @@
+"""Every sub-command on missing, empty, truncated or garbage inputs and out-of-range overrides:
+one line on stderr, exit status 2, no traceback, nothing left behind.
+
+Run in-process (``cli.main``) rather than as subprocesses: one JAX import serves all cases.
+"""
+
+import shutil
+import sys
+
+import pytest
+from absl import logging as absl_logging
+
+from esojax import cli
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
+    """A working directory holding good inputs and bad ones; the CLI runs inside it."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HYDRA_FULL_ERROR", "1")  # main() sets it; restored after the test
+    # Hydra's logging set-up closes every handler; absl's (orbax imports absl) then closes its
+    # stream unless that is the current sys.stderr, which inside pytest's capture it is not.
+    monkeypatch.setattr(absl_logging.get_absl_handler().python_handler, "stream", sys.__stderr__)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "garbage" / "train").mkdir(parents=True)
+    (tmp_path / "garbage" / "train" / "manifest.json").write_text("{not json")
+    (tmp_path / "garbage" / "test").mkdir()
+    (tmp_path / "garbage" / "test" / "manifest.json").write_bytes(b"\x00\xff" * 50)
+    shutil.copytree(tiny_dataset, tmp_path / "truncated")
+    for split in ("train", "test"):
+        npy = tmp_path / "truncated" / split / "z_hat_test.npy"
+        npy.write_bytes(npy.read_bytes()[:4096])
+    shutil.copytree(tiny_run[0] / "estimator", tmp_path / "broken_estimator")
+    blob = tmp_path / "broken_estimator" / "params.msgpack"
+    blob.write_bytes(blob.read_bytes()[:100])
+    (tmp_path / "garbage_estimator").mkdir()
+    (tmp_path / "garbage_estimator" / "estimator.json").write_text("[1, 2")
+    (tmp_path / "garbage_estimator" / "params.msgpack").write_bytes(b"x")
+    return tmp_path
+
+
+def _run_expecting_error(workdir, capfd, *argv):
+    before = sorted(p.relative_to(workdir) for p in workdir.rglob("*"))
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(list(argv))
+    err = capfd.readouterr().err
+    assert exit_info.value.code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"esojax {argv[0]}: error: "), err
+    assert "Traceback" not in err
+    assert sorted(p.relative_to(workdir) for p in workdir.rglob("*")) == before, "output left behind"
+    return lines[0]
+
+
+
+TRAIN = ["train", "model=tiny", "out=run"]
+CASES = {
+    "train, data unset": (TRAIN, "data"),
+    "train, missing data": ([*TRAIN, "data=nope"], "no dataset split 'train'"),
+    "train, empty data dir": ([*TRAIN, "data=empty"], "no dataset split 'train'"),
+    "train, garbage manifest": ([*TRAIN, "data=garbage"], "not a valid esojax manifest"),
+    "train, truncated array": ([*TRAIN, "data=truncated"], "missing or truncated"),
+    "train, epochs 0": ([*TRAIN, "data=truncated", "epochs=0"], "epochs must be >= 1"),
+    "train, lr negative": ([*TRAIN, "data=truncated", "lr=-1"], "lr must be a positive number"),
+    "train, batch size text": ([*TRAIN, "data=truncated", "batch_size=abc"], "batch_size must be an integer"),
+    "train, unknown loss": ([*TRAIN, "data=truncated", "loss=hinge"], "loss must be one of"),
+    "train, unknown model": ([*TRAIN, "data=truncated", "model=huge"], "Could not find 'model/huge'"),
+    "train, unknown plant": ([*TRAIN, "data=truncated", "plant=cartpole"], "Could not find 'plant/cartpole'"),
+    "evaluate, data unset": (["evaluate", "out=ev"], "data"),
+    "evaluate, missing data": (["evaluate", "data=nope", "out=ev"], "no dataset split 'test'"),
+    "evaluate, garbage manifest": (["evaluate", "data=garbage", "out=ev"], "not a valid esojax manifest"),
+    "evaluate, truncated array": (["evaluate", "data=truncated", "out=ev"], "missing or truncated"),
+    "evaluate, missing estimator": (["evaluate", "data=truncated", "checkpoint=nope", "out=ev"],
+                                    "estimator.json is missing"),
+    "evaluate, empty estimator dir": (["evaluate", "data=truncated", "checkpoint=empty", "out=ev"],
+                                      "estimator.json is missing"),
+    "evaluate, truncated weights": (["evaluate", "data=truncated", "checkpoint=broken_estimator", "out=ev"],
+                                    "corrupt or truncated"),
+    "evaluate, garbage estimator": (["evaluate", "data=truncated", "checkpoint=garbage_estimator", "out=ev"],
+                                    "not valid JSON"),
+    "evaluate, max_test 0": (["evaluate", "data=truncated", "max_test=0", "out=ev"], "max_test must be >= 1"),
+    "experiment, unknown": (["experiment", "nosuch", "out_root=ex"], "Could not find 'experiment/nosuch'"),
+    "experiment, missing estimator": (["experiment", "tuning_table", "experiment.checkpoint=nope",
+                                       "out_root=ex"], "estimator.json is missing"),
+    "experiment, seed text": (["experiment", "tuning_table", "experiment.seed=x", "out_root=ex"],
+                              "seed must be an integer"),
+    "experiment, malformed override": (["experiment", "tuning_table", "experiment.seed=[1", "out_root=ex"],
+                                       "malformed override"),
+    "simulate, unknown key": (["simulate", "nokey=3", "plot=null"], "Could not override 'nokey'"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_input_is_one_line_exit_2_and_leaves_nothing(workdir, capfd, case):
+    argv, message = CASES[case]
+    line = _run_expecting_error(workdir, capfd, *argv)
+    assert message in line
