@@ -106,12 +106,10 @@ def tune(
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
-    z = validation.finite_array("z_hat_test", z_hat_test, (1000, 3))
-    if z.ndim != 2:
-        raise ValueError(f"z_hat_test must have shape (1000, 3), got {z.shape}")
-    sigma = float(validation.non_negative("sigma_n", sigma_n))
-    xt = validation.finite_array("x_test0", x_test0, (2,))
-    x0_ = validation.finite_array("x0", x0, (2,))
+    z = validation.exact_array("z_hat_test", z_hat_test, (1000, 3))
+    sigma = float(validation.exact_array("sigma_n", validation.non_negative("sigma_n", sigma_n), ()))
+    xt = validation.exact_array("x_test0", x_test0, (2,))
+    x0_ = validation.exact_array("x0", x0, (2,))
     alpha = weight_vector(weights)
     cands = candidates(grid)
     embedding = estimator.embed(z)

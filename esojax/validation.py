@@ -21,9 +21,19 @@ def finite_array(name: str, value, trailing: tuple[int, ...] = ()) -> np.ndarray
     return array
 
 
+def exact_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a finite float64 array of exactly ``shape`` (no batch axes)."""
+    array = finite_array(name, value, shape)
+    if array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    return array
+
+
 def hurwitz_lambdas(value, name: str = "lambdas") -> np.ndarray:
     """Observer eigenvalues ``(..., 3)``, each real and strictly negative."""
     lambdas = finite_array(name, value, (3,))
+    if lambdas.size == 0:
+        raise ValueError(f"{name} is an empty batch: shape {lambdas.shape}")
     if np.any(lambdas >= 0):
         bad = lambdas[lambdas >= 0].ravel()[:3]
         raise ValueError(
