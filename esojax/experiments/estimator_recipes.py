@@ -1,0 +1,59 @@
+"""Beyond the paper: training recipes (model size, learning rate, loss) on one equal budget.
+
+Every recipe trains on the same first ``train_samples`` of the train split for ``epochs``
+epochs and is judged by its mean MAPE on the first ``validation_samples`` of the validation
+split (the paper's metric; losses of different kinds are not comparable with each other).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from esojax import data, evaluation
+from esojax.commands import option
+from esojax.estimator import load_estimator
+from esojax.io import atomic_write
+from esojax.plotting import plt
+from esojax.training import TrainConfig, train
+
+
+def run(cfg, out: Path) -> str:
+    plant, seed = cfg.plant, option(cfg, "seed", int)
+    path = Path(cfg.data_root) / plant
+    for split in ("train", "validation"):
+        if not (path / split / "manifest.json").exists():
+            data.generate(plant, split, data.PAPER_SIZES[split], seed, path)
+    rows = ["| recipe | model | lr | schedule | loss | validation MAPE per epoch [%] | samples/s |",
+            "|---|---|---|---|---|---|---|"]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, recipe in cfg.recipes.items():
+        config = TrainConfig(lr=float(recipe.lr), epochs=option(cfg, "epochs", int, 1), seed=seed,
+                             loss=recipe.loss, schedule=recipe.schedule,
+                             max_train=option(cfg, "train_samples", int, 1),
+                             max_validation=option(cfg, "validation_samples", int, 1))
+        run_dir = Path(cfg.runs_root) / name
+        train(plant, path, run_dir, recipe.model, config, progress=False)
+        lines = [json.loads(x) for x in (run_dir / "metrics.jsonl").read_text().splitlines()]
+        mape = [x["val_mape"] for x in lines]
+        speed = sum(x["samples_per_s"] for x in lines) / len(lines)
+        rows.append(f"| {name} | {recipe.model} | {recipe.lr:g} | {recipe.schedule} | {recipe.loss} | "
+                    + " → ".join(f"{m:.2f}" for m in mape) + f" | {speed:.0f} |")
+        ax.plot(range(1, len(mape) + 1), mape, marker="o", label=name)
+    ax.set(xlabel="epoch", ylabel="validation mean MAPE [%]", yscale="log",
+           title=f"{plant}: {cfg.train_samples} train samples, equal epochs")
+    ax.legend()
+    atomic_write(out / f"{plant}_validation_mape.png", lambda f: fig.savefig(f, format="png", dpi=90))
+    plt.close(fig)
+    text = "\n".join(rows) + "\n"
+    if cfg.shipped:
+        estimator = load_estimator(plant)
+        arrays = data.load(path, "validation")
+        table = evaluation.accuracy(evaluation.predict_split(estimator, arrays), arrays["criteria"][:])
+        info = estimator.info
+        text += (f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, "
+                 f"{info['train_config']['epochs']} epochs on all {info['train_samples']} train samples): "
+                 f"mean MAPE {table['mean']['MAPE']:.2f} % on the whole validation split "
+                 f"({len(arrays['sigma_n'])} samples).\n")
+    atomic_write(out / "table.md", lambda f: f.write(text.encode()))
+    return text

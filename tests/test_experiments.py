@@ -1,0 +1,22 @@
+"""Experiments run end to end on tiny settings (the paper-size runs live in experiments/)."""
+
+from omegaconf import OmegaConf
+
+from esojax.experiments import estimator_recipes
+
+
+def test_estimator_recipes_table(tiny_dataset, tmp_path):
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "m1d").symlink_to(tiny_dataset)
+    recipe = {"model": "tiny", "lr": 3e-3, "schedule": "cosine"}
+    cfg = OmegaConf.create({
+        "plant": "m1d", "data_root": str(tmp_path / "data"), "runs_root": str(tmp_path / "runs"),
+        "train_samples": 128, "validation_samples": 64, "epochs": 2, "seed": 0, "shipped": True,
+        "recipes": {"mse": recipe | {"loss": "mse"}, "log": recipe | {"loss": "log_mse"}},
+    })
+    text = estimator_recipes.run(cfg, tmp_path / "out")
+    rows = [line for line in text.splitlines() if line.startswith("| mse") or line.startswith("| log")]
+    assert len(rows) == 2 and all(row.count("→") == 1 for row in rows)
+    assert "Shipped m1d estimator" in text and "on the whole validation split (64 samples)" in text
+    assert (tmp_path / "out" / "table.md").read_text() == text
+    assert (tmp_path / "out" / "m1d_validation_mape.png").stat().st_size > 5000
