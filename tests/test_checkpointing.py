@@ -20,14 +20,13 @@ def _truncate_largest_file(step_dir):
     return victim
 
 
-def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tmp_path):
-    train("m1d", tiny_dataset, tmp_path / "straight", "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tiny_run, tmp_path):
     run = tmp_path / "damaged"
     train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
     with pytest.warns(UserWarning, match="truncated or corrupt"):
         train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=3, **CFG), progress=False)
-    straight, resumed = _metrics(tmp_path / "straight"), _metrics(run)
+    straight, resumed = _metrics(tiny_run[0]), _metrics(run)  # tiny_run: the same config, straight
     assert [x["epoch"] for x in resumed] == [0, 1, 2]
     np.testing.assert_allclose([x["val_loss"] for x in resumed], [x["val_loss"] for x in straight], rtol=1e-6)
 
