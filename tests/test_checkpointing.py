@@ -52,6 +52,8 @@ def test_a_truncated_best_checkpoint_is_not_exported(tiny_run, tmp_path):
         export(run)
 
 
+# Orbax's TensorStore reads of the mismatched arrays fail in coroutines that are then dropped.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
     run = tmp_path / "run"
     train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=1, **CFG), progress=False)
