@@ -9,7 +9,9 @@ Prints
   * ``esojax tune`` end to end from process start (goal <= 5 s);
   * over ``--systems`` random systems per plant (SPEC ranges, the paper's weightings in turn):
     regret J_NN / J_ideal - 1 (median goal <= 1 %, 90th percentile <= 5 %) and the share of
-    systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %).
+    systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %); the same with
+    gradient refinement off the grid, and, as the peer, the share for the ideal grid choice
+    (random ω0 is continuous, so it can land between grid points nearer the optimum).
 """
 
 from __future__ import annotations
@@ -93,7 +95,7 @@ def quality(plant_name, estimator, n_systems, seed=0):
     plant = esojax.get_plant(plant_name)
     rng = np.random.default_rng(seed)
     lo, hi = plant.param_bounds()
-    regrets, beats = [], []
+    regrets, beats = [], []  # columns: NN grid, NN refined, ideal grid
     for i in range(n_systems):
         weights = WEIGHTINGS[plant_name][i % len(WEIGHTINGS[plant_name])]
         params = rng.uniform(lo, hi)
@@ -101,16 +103,21 @@ def quality(plant_name, estimator, n_systems, seed=0):
         x_test0, x0 = rng.uniform(*plant.x0_range, 2), rng.uniform(*plant.x0_range, 2)
         z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma, seed=2 * i).z_hat
         nn = esojax.tune(estimator, z, sigma, x_test0, x0, weights)
+        refined = esojax.tune(estimator, z, sigma, x_test0, x0, weights, refine=True)
         ideal = esojax.ideal_tune(plant, params, sigma, x0, weights, seed=2 * i + 1)
-        choices = np.stack([nn.lambdas, esojax.bandwidth(tuning.random_omega0(rng))])
+        choices = np.stack([nn.lambdas, refined.lambdas, ideal.lambdas,
+                            esojax.bandwidth(tuning.random_omega0(rng))])
         final = esojax.simulate(plant, params, choices, x0, sigma, seed=2 * i + 1, common_noise=True)
-        j_nn, j_rand = np.asarray(cost(final.criteria, weights))
-        regrets.append(j_nn / ideal.J - 1)
-        beats.append(j_nn <= j_rand)
-    r = 100 * np.array(regrets)
-    print(f"{plant_name}: {n_systems} systems  regret median {np.median(r):6.2f} %  (goal <= 1 %)   "
-          f"90th pct {np.percentile(r, 90):6.2f} %  (goal <= 5 %)   "
-          f"NN beats random ω0 in {100 * np.mean(beats):5.1f} %  (goal >= 95 %)")
+        j = np.asarray(cost(final.criteria, weights))
+        regrets.append(j[:3] / ideal.J - 1)
+        beats.append(j[:3] <= j[3])
+    r, b = 100 * np.array(regrets), 100 * np.mean(beats, axis=0)
+    print(f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
+          f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
+          f"NN beats random ω0 in {b[0]:5.1f} %  (goal >= 95 %)")
+    print(f"{plant_name}:   with refine=True: regret median {np.median(r[:, 1]):6.2f} %, 90th pct "
+          f"{np.percentile(r[:, 1], 90):6.2f} %, beats random ω0 in {b[1]:5.1f} %;  "
+          f"peer: the ideal grid choice itself beats random ω0 in {b[2]:5.1f} %")
 
 
 def main():
