@@ -1,20 +1,27 @@
-"""Figures shared by the commands and experiments (matplotlib, Agg backend)."""
+"""Figures shared by the commands and experiments.
+
+Built on ``matplotlib.figure.Figure``, not pyplot: no global figure registry to close, no GUI
+backend chosen, and a faster import (``esojax tune`` start-up).
+"""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from esojax.simulation import DT  # noqa: E402
+from esojax.simulation import DT
 
 
-def transient(record, title: str = "") -> plt.Figure:
+def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple[Figure, object]:
+    """``pyplot.subplots`` without pyplot: a ``Figure`` and its axes."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def transient(record, title: str = "") -> Figure:
     """x1, u, and the total disturbance d with its estimate d̂ of one loop's record."""
     t = np.arange(record.x1.shape[-1]) * DT
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = subplots(3, 1, figsize=(8, 7), sharex=True)
     axes[0].plot(t, record.x1, lw=1)
     axes[0].set_ylabel("x1")
     axes[1].plot(t, record.u, lw=0.6)
@@ -27,7 +34,7 @@ def transient(record, title: str = "") -> plt.Figure:
     return _finish(fig, axes, title)
 
 
-def _finish(fig, axes, title: str) -> plt.Figure:
+def _finish(fig, axes, title: str) -> Figure:
     """Grid on every panel, the title on the top one, tight layout."""
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -37,9 +44,9 @@ def _finish(fig, axes, title: str) -> plt.Figure:
     return fig
 
 
-def predicted_vs_true(pred, true, names, title: str = "") -> plt.Figure:
+def predicted_vs_true(pred, true, names, title: str = "") -> Figure:
     """Predicted against true criteria (paper Figs. 8-9), one panel per criterion."""
-    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 4))
+    fig, axes = subplots(1, len(names), figsize=(4 * len(names), 4))
     for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
         lo, hi = np.percentile(true[:, i], [0, 99.5])
         ax.scatter(true[:, i], pred[:, i], s=2, alpha=0.3)
@@ -55,14 +62,14 @@ def predicted_vs_true(pred, true, names, title: str = "") -> plt.Figure:
     return fig
 
 
-def landscape(result, title: str = "", truth=None) -> plt.Figure:
+def landscape(result, title: str = "", truth=None) -> Figure:
     """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked.
 
     ``truth``: a second TuneResult on the same grid (e.g. the ideal one) drawn beside it.
     """
     results = [result] if truth is None else [truth, result]
     names = [title] if truth is None else ["true J", title or "predicted J"]
-    fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 4.5), squeeze=False)
+    fig, axes = subplots(1, len(results), figsize=(5.5 * len(results), 4.5), squeeze=False)
     for ax, res, name in zip(axes[0], results, names, strict=True):
         axis, grid = _slice(res)
         mesh = ax.pcolormesh(axis, axis, np.log10(grid), shading="nearest", cmap="viridis")
@@ -91,9 +98,9 @@ def _marker(res):
     return lam[0], lam[2]
 
 
-def compare_transients(records: dict, title: str = "") -> plt.Figure:
+def compare_transients(records: dict, title: str = "") -> Figure:
     """x1 and u of several loops (``{label: StepRecord}``), one colour each."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, axes = subplots(2, 1, figsize=(9, 6), sharex=True)
     for name, record in records.items():
         t = np.arange(record.x1.shape[-1]) * DT
         axes[0].plot(t, record.x1, lw=1, label=name)

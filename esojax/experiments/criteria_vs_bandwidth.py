@@ -11,7 +11,7 @@ from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
-from esojax.plotting import plt
+from esojax.plotting import subplots
 from esojax.simulation import simulate
 
 
@@ -30,7 +30,7 @@ def run(cfg, out: Path) -> str:
         ]
     )
     mean, std = runs.mean(axis=0), runs.std(axis=0)
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6))
+    fig, axes = subplots(1, 4, figsize=(16, 3.6))
     for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
         ax.plot(omega, mean[:, i])
         ax.fill_between(omega, mean[:, i] - std[:, i], mean[:, i] + std[:, i], alpha=0.3)

@@ -10,7 +10,7 @@ from esojax import data
 from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
-from esojax.plotting import plt
+from esojax.plotting import subplots
 
 #: The output normalisers of SPEC §3: the values the paper maps to 1.
 NORMALISERS = {
@@ -28,7 +28,7 @@ def run(cfg, out: Path) -> str:
         path = Path(cfg.data_root) / plant
         data.generate(plant, "train", data.PAPER_SIZES["train"], option(cfg, "seed", int), path)
         c = np.asarray(data.load(path, "train")["criteria"])
-        fig, axes = plt.subplots(1, 4, figsize=(16, 3.4))
+        fig, axes = subplots(1, 4, figsize=(16, 3.4))
         for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
             ax.hist(c[:, i], bins=option(cfg, "bins", int), range=(0, np.percentile(c[:, i], 99.5)))
             ax.set_title(name)

@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 
 from esojax.io import atomic_write
 from esojax.plants import get_plant
-from esojax.plotting import plt
+from esojax.plotting import subplots
 
 
 def run(cfg, out: Path) -> str:
@@ -19,7 +19,7 @@ def run(cfg, out: Path) -> str:
     params = plant.params_type(**{k: jnp.float32(v) for k, v in p.items()})
     t = np.arange(0, 10.0, 1e-3)
     d = np.asarray(plant.disturbance(params, jnp.asarray(t, jnp.float32)))
-    fig, ax = plt.subplots(figsize=(8, 3.2))
+    fig, ax = subplots(figsize=(8, 3.2))
     ax.plot(t, d)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("d*(t)")

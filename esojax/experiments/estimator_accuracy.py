@@ -9,7 +9,6 @@ from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
-from esojax.plotting import plt
 
 
 def run(cfg, out: Path) -> str:
@@ -34,7 +33,6 @@ def run(cfg, out: Path) -> str:
             pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})"
         )
         atomic_write(out / f"{plant}_scatter.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
-        plt.close(fig)
     text = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(text.encode()))
     return text

@@ -14,7 +14,7 @@ from esojax import data, evaluation
 from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
-from esojax.plotting import plt
+from esojax.plotting import subplots
 from esojax.training import TrainConfig, train
 
 
@@ -26,7 +26,7 @@ def run(cfg, out: Path) -> str:
             data.generate(plant, split, data.PAPER_SIZES[split], seed, path)
     rows = ["| recipe | model | lr | schedule | loss | validation MAPE per epoch [%] | samples/s |",
             "|---|---|---|---|---|---|---|"]
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = subplots(figsize=(6, 4))
     for name, recipe in cfg.recipes.items():
         config = TrainConfig(lr=float(recipe.lr), epochs=option(cfg, "epochs", int, 1), seed=seed,
                              loss=recipe.loss, schedule=recipe.schedule,
@@ -44,7 +44,6 @@ def run(cfg, out: Path) -> str:
            title=f"{plant}: {cfg.train_samples} train samples, equal epochs")
     ax.legend()
     atomic_write(out / f"{plant}_validation_mape.png", lambda f: fig.savefig(f, format="png", dpi=90))
-    plt.close(fig)
     text = "\n".join(rows) + "\n"
     if cfg.shipped:
         estimator = load_estimator(plant)

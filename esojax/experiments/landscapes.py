@@ -11,7 +11,7 @@ from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import System, compare
 from esojax.io import atomic_write
-from esojax.plotting import landscape, plt
+from esojax.plotting import landscape
 
 
 def run(cfg, out: Path) -> str:
@@ -31,7 +31,6 @@ def run(cfg, out: Path) -> str:
         atomic_write(
             out / f"landscape_{'abc'[k]}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
         )
-        plt.close(fig)
         pred, true = r["nn"].landscape, r["ideal"].landscape
         finite = np.isfinite(true)
         ranks = lambda a: np.argsort(np.argsort(a))  # noqa: E731

@@ -11,7 +11,7 @@ from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare, draw_systems, transients
 from esojax.io import atomic_write
-from esojax.plotting import plt
+from esojax.plotting import subplots
 from esojax.simulation import DT
 
 
@@ -43,8 +43,7 @@ def run(cfg, out: Path) -> str:
         atomic_write(
             out / f"transients_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
         )
-        plt.close(fig)
-        fig, ax = plt.subplots(figsize=(5, 3.2))
+        fig, ax = subplots(figsize=(5, 3.2))
         ax.hist(reg, bins=30)
         ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
         ax.set_ylabel("systems")
@@ -53,7 +52,6 @@ def run(cfg, out: Path) -> str:
         atomic_write(
             out / f"regret_{k}_{plant}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
         )
-        plt.close(fig)
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
@@ -64,7 +62,7 @@ def _load(plant, checkpoint):
 
 
 def _transients_figure(records, title):
-    fig, axes = plt.subplots(2, 2, figsize=(12, 6), sharex=True, sharey="col")
+    fig, axes = subplots(2, 2, figsize=(12, 6), sharex=True, sharey="col")
     for row, name in enumerate(("nn", "random")):
         for rec in records[name]:
             t = np.arange(rec.x1.shape[-1]) * DT
