@@ -130,8 +130,9 @@ def main():
     m1d = esojax.load_estimator("m1d", args.checkpoint_m1d)
     z = latency(m1d)
     end_to_end(z, args.checkpoint_m1d)
-    quality("m1d", m1d, args.systems)
-    quality("ns", esojax.load_estimator("ns", args.checkpoint_ns), args.systems)
+    if args.systems:  # --systems 0: the timings only
+        quality("m1d", m1d, args.systems)
+        quality("ns", esojax.load_estimator("ns", args.checkpoint_ns), args.systems)
 
 
 if __name__ == "__main__":
