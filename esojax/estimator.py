@@ -211,13 +211,12 @@ class Estimator:
 
     def embed(self, z_hat_test) -> jax.Array:
         """ẑ ``(..., 1000, 3)`` -> embedding ``(..., E)``: the once-per-experiment part."""
-        return _embed(self.model, self.params, self.scaler.z_hat(z_hat_test))
+        return _embed(self.model, self.scaler, self.params, z_hat_test)
 
     def predict_from_embedding(self, embedding, lambdas, sigma_n, x_test0, x0) -> jax.Array:
         """Criteria ``(..., 4)`` in original units, broadcasting over the leading axes."""
-        extras = self.scaler.extras(sigma_n, x_test0, x0)
-        y = _head(self.model, self.params, embedding, self.scaler.lambdas(lambdas), extras)
-        return denormalise_criteria(self.plant, y)
+        args = (embedding, lambdas, sigma_n, x_test0, x0)
+        return _predict(self.model, self.scaler, self.plant, self.params, *args)
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
         """SPEC §5: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
@@ -248,14 +247,18 @@ class Estimator:
         atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _embed(model, params, z):
-    return model.apply({"params": params}, z, method=PerformanceEstimator.encode)
+# Normalisation inside the jitted functions: run eagerly, each of its small ops would be a
+# compilation of its own (hundreds of them in an `esojax tune` start-up).
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _embed(model, scaler, params, z_hat):
+    return model.apply({"params": params}, scaler.z_hat(z_hat), method=PerformanceEstimator.encode)
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _head(model, params, embedding, lambdas, extras):
-    return model.apply({"params": params}, embedding, lambdas, extras, method=PerformanceEstimator.head)
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _predict(model, scaler, plant, params, embedding, lambdas, sigma_n, x_test0, x0):
+    lam, extras = scaler.lambdas(lambdas), scaler.extras(sigma_n, x_test0, x0)
+    y = model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
+    return denormalise_criteria(plant, y)
 
 
 def init_params(model: PerformanceEstimator, key, n_steps: int = 10_000) -> dict:

@@ -1,5 +1,6 @@
 """Damaged checkpoints are detected, never silently used; a run resumes from the last good one."""
 
+import gc
 import json
 
 import numpy as np
@@ -61,3 +62,4 @@ def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
              "extras_features": [8, 8], "head_features": [16]}
     with pytest.raises(ValueError, match="does not fit this model"):
         train("m1d", tiny_dataset, run, other, TrainConfig(epochs=2, **CFG), progress=False)
+    gc.collect()  # the dropped coroutines warn here, under this test's filter, not in a later test
