@@ -28,6 +28,10 @@ def _digest_dir(manager: ocp.CheckpointManager) -> Path:
     return Path(str(manager.directory) + ".digests")
 
 
+def _step_dir(manager: ocp.CheckpointManager, step: int) -> Path:
+    return Path(str(manager.directory)) / str(step)
+
+
 def _tree_digest(step_dir: Path) -> dict[str, list]:
     return {str(p.relative_to(step_dir)): [p.stat().st_size, sha256(p)]
             for p in sorted(step_dir.rglob("*")) if p.is_file()}
@@ -37,7 +41,7 @@ def save(manager: ocp.CheckpointManager, step: int, item) -> None:
     """Save ``item`` (a pytree) as ``step``, wait for it, then record its digest."""
     manager.save(step, args=ocp.args.StandardSave(item))
     manager.wait_until_finished()
-    write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(Path(str(manager.directory)) / str(step)))
+    write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(_step_dir(manager, step)))
     kept = {str(s) for s in manager.all_steps()}
     for stale in _digest_dir(manager).glob("*.json"):
         if stale.stem not in kept:
@@ -56,7 +60,7 @@ def status(manager: ocp.CheckpointManager, step: int) -> str:
         recorded = json.loads(path.read_text())
     except ValueError:
         return "unrecorded"  # the digest is written atomically: unreadable means foreign
-    return "ok" if recorded == _tree_digest(Path(str(manager.directory)) / str(step)) else "corrupt"
+    return "ok" if recorded == _tree_digest(_step_dir(manager, step)) else "corrupt"
 
 
 def restore(manager: ocp.CheckpointManager, step: int, template):
@@ -66,7 +70,7 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
       ValueError: the step's files do not match its digest (truncated or corrupt), or the
         checkpoint does not fit ``template`` (another model or optimiser wrote it).
     """
-    where = Path(str(manager.directory)) / str(step)
+    where = _step_dir(manager, step)
     state = status(manager, step)
     if state == "legacy":
         warnings.warn(f"checkpoint {where} has no digest: restored on Orbax's commit marker alone",

@@ -21,7 +21,8 @@ def run(cfg: DictConfig) -> dict:
     plant = cfg.plant.name
     params = OmegaConf.to_container(cfg.params)
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
-    basic_seed, final_seed = option(cfg, "seed", int), option(cfg, "seed", int) + 1
+    basic_seed = option(cfg, "seed", int)
+    final_seed = basic_seed + 1
     print(f"1. basic experiment on {plant} {params}: ω0 = 25 from x_test0 = {list(cfg.x_test0)}, "
           f"σn = {cfg.sigma_n}")
     z_hat = simulate(plant, params, bandwidth(25.0), cfg.x_test0, cfg.sigma_n, seed=basic_seed).z_hat
