@@ -14,6 +14,7 @@ epochs: 100
 seed: 0
 loss: mse           # mse | mae on the [0, 1] targets; log_mse on log criteria (relative)
 schedule: constant  # constant | cosine
+init: null          # fine-tune: an estimator directory, or pretrained (the shipped one)
 max_train: null     # first samples only (quick runs)
 max_validation: null
 progress: true

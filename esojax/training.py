@@ -33,6 +33,7 @@ from esojax.estimator import (
     build_model,
     denormalise_criteria,
     init_params,
+    load_estimator,
     normalise_criteria,
 )
 from esojax.io import atomic_write, write_json
@@ -156,12 +157,17 @@ def _subset(arrays, limit):
 
 def train(
     plant: str, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
-    *, progress: bool = True,
+    *, init: str | Path | None = None, progress: bool = True,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
     Writes ``out/latest``, ``out/best`` (Orbax), ``out/metrics.jsonl`` (one line per epoch)
     and, at the end, ``out/estimator/`` (the best weights, loadable by ``load_estimator``).
+
+    ``init`` fine-tunes instead of starting from random weights: an estimator directory (or
+    ``"pretrained"``, the one shipped for the plant) whose weights start the run and whose
+    input scaler it keeps, since those weights only make sense with it. Its model must be
+    ``model_spec``. A run that has a latest checkpoint resumes from that instead.
     """
     plant = get_plant(plant).name
     out = Path(out).absolute()
@@ -174,13 +180,17 @@ def train(
     steps_per_epoch = len(train_arrays["sigma_n"]) // cfg.batch_size
     if steps_per_epoch == 0:
         raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
-    scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
     n_steps = train_arrays["z_hat_test"].shape[1] * 10
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"])}
+    if init is None:
+        scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
+        params = init_params(model, jax.random.key(cfg.seed), n_steps)
+    else:
+        start = _initial_estimator(plant, init, _resolved_spec(spec))
+        scaler, params, info["init"] = start.scaler, start.params, str(init)
     write_json(out / "run.json", {"plant": plant, "model": _resolved_spec(spec), "n_steps": n_steps,
                                   "scaler": dataclasses.asdict(scaler), "info": info})
-    params = init_params(model, jax.random.key(cfg.seed), n_steps)
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))
     # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
@@ -243,6 +253,13 @@ def export(out: str | Path) -> Estimator:
     estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], info)
     estimator.save(out / "estimator")
     return estimator
+
+
+def _initial_estimator(plant: str, init: str | Path, spec: dict) -> Estimator:
+    start = load_estimator(plant, None if str(init) == "pretrained" else init)
+    if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
+        raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
+    return start
 
 
 def _latest_item(state, record: dict) -> dict:

@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,28 @@ def test_log_loss_is_a_relative_error():
 def test_bad_train_config_names_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message):
         TrainConfig(**kwargs)
+
+
+def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dataset, tmp_path):
+    run_dir, parent = tiny_run
+    cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=32, max_train=64)
+    tuned = train("m1d", tiny_dataset, tmp_path / "ft", "tiny", cfg, init=run_dir / "estimator", progress=False)
+    assert tuned.scaler == parent.scaler  # refitting on max_train rows would change it
+    assert tuned.info["init"] == str(run_dir / "estimator")
+    d = data.load(tiny_dataset, "validation")
+    args = (d["z_hat_test"][0], d["lambdas"][:8], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    # One epoch of small steps from the parent stays near the parent; from scratch it would not.
+    scratch = train("m1d", tiny_dataset, tmp_path / "scratch", "tiny", cfg, progress=False)
+    near = lambda e: np.mean([np.abs(np.log(e.predict(*args)[k] / parent.predict(*args)[k])).mean()  # noqa: E731
+                              for k in ("IAE", "IAC")])
+    assert near(tuned) < near(scratch)
+
+
+def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
+    run_dir, _ = tiny_run
+    with pytest.raises(ValueError, match="init=.*model"):
+        train("m1d", tiny_dataset, tmp_path / "x", "lean", TrainConfig(epochs=1), init=run_dir / "estimator",
+              progress=False)
+    with pytest.raises(ValueError, match="not 'm1d'|plant"):
+        train("m1d", tiny_dataset, tmp_path / "y", "lean", TrainConfig(epochs=1),
+              init=Path(__file__).parents[1] / "esojax" / "pretrained" / "ns", progress=False)
