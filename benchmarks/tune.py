@@ -12,6 +12,11 @@ Prints
     systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %); the same with
     gradient refinement off the grid, and, as the peer, the share for the ideal grid choice
     (random ω0 is continuous, so it can land between grid points nearer the optimum).
+
+The share is printed twice: with one ω0 draw per system (a 0/1 outcome each), and as its
+expectation over ω0 ~ U[1, 80] — the fraction of 400 evenly spaced ω0 the choice beats, per
+system, averaged. Both estimate the same probability; the second without the draw's noise
+(with 100 systems, one draw each, its standard error is about 2 points at 95 %).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ WEIGHTINGS = {
     "ns": [{"IADEE": 1.0}, {"IAE": 10.0, "IAC": 1.0}, {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
            {"IAE": 50.0, "IADEE": 0.1}],
 }
+N_OMEGA0 = 400  # ω0 values for the expected share
 REFERENCE = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
 
 
@@ -95,7 +101,8 @@ def quality(plant_name, estimator, n_systems, seed=0):
     plant = esojax.get_plant(plant_name)
     rng = np.random.default_rng(seed)
     lo, hi = plant.param_bounds()
-    regrets, beats = [], []  # columns: NN grid, NN refined, ideal grid
+    omega0 = np.linspace(1.0, 80.0, 2 * N_OMEGA0 + 1)[1::2]  # midpoints: U[1, 80] in expectation
+    regrets, beats, expected = [], [], []  # columns: NN grid, NN refined, ideal grid
     for i in range(n_systems):
         weights = WEIGHTINGS[plant_name][i % len(WEIGHTINGS[plant_name])]
         params = rng.uniform(lo, hi)
@@ -107,17 +114,19 @@ def quality(plant_name, estimator, n_systems, seed=0):
         ideal = esojax.ideal_tune(plant, params, sigma, x0, weights, seed=2 * i + 1)
         choices = np.stack([nn.lambdas, refined.lambdas, ideal.lambdas,
                             esojax.bandwidth(tuning.random_omega0(rng))])
-        final = esojax.simulate(plant, params, choices, x0, sigma, seed=2 * i + 1, common_noise=True)
+        final = esojax.simulate(plant, params, np.concatenate([choices, esojax.bandwidth(omega0)]), x0,
+                                sigma, seed=2 * i + 1, common_noise=True)
         j = np.asarray(cost(final.criteria, weights))
         regrets.append(j[:3] / ideal.J - 1)
         beats.append(j[:3] <= j[3])
-    r, b = 100 * np.array(regrets), 100 * np.mean(beats, axis=0)
+        expected.append((j[:3, None] <= j[None, 4:]).mean(axis=1))
+    r, b, e = 100 * np.array(regrets), 100 * np.mean(beats, axis=0), 100 * np.mean(expected, axis=0)
     print(f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
           f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
-          f"NN beats random ω0 in {b[0]:5.1f} %  (goal >= 95 %)")
+          f"NN beats random ω0 in {b[0]:5.1f} % of single draws, {e[0]:5.1f} % in expectation (goal >= 95 %)")
     print(f"{plant_name}:   with refine=True: regret median {np.median(r[:, 1]):6.2f} %, 90th pct "
-          f"{np.percentile(r[:, 1], 90):6.2f} %, beats random ω0 in {b[1]:5.1f} %;  "
-          f"peer: the ideal grid choice itself beats random ω0 in {b[2]:5.1f} %")
+          f"{np.percentile(r[:, 1], 90):6.2f} %, beats random ω0 in {b[1]:5.1f} % / {e[1]:5.1f} %;  "
+          f"peer: the ideal grid choice itself beats random ω0 in {b[2]:5.1f} % / {e[2]:5.1f} %")
 
 
 def main():

@@ -188,7 +188,9 @@ def train(
         params = init_params(model, jax.random.key(cfg.seed), n_steps)
     else:
         start = _initial_estimator(plant, init, _resolved_spec(spec))
-        scaler, params, info["init"] = start.scaler, start.params, str(init)
+        # The parent's own record too: "pretrained" names different weights once they are replaced.
+        scaler, params = start.scaler, start.params
+        info["init"] = {"from": str(init), "info": start.info}
     write_json(out / "run.json", {"plant": plant, "model": _resolved_spec(spec), "n_steps": n_steps,
                                   "scaler": dataclasses.asdict(scaler), "info": info})
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,

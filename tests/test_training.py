@@ -113,9 +113,10 @@ def test_bad_train_config_names_the_field(kwargs, message):
 def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dataset, tmp_path):
     run_dir, parent = tiny_run
     cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=32, max_train=64)
-    tuned = train("m1d", tiny_dataset, tmp_path / "ft", "tiny", cfg, init=run_dir / "estimator", progress=False)
+    parent_dir = run_dir / "estimator"
+    tuned = train("m1d", tiny_dataset, tmp_path / "ft", "tiny", cfg, init=parent_dir, progress=False)
     assert tuned.scaler == parent.scaler  # refitting on max_train rows would change it
-    assert tuned.info["init"] == str(run_dir / "estimator")
+    assert tuned.info["init"] == {"from": str(parent_dir), "info": parent.info}
     d = data.load(tiny_dataset, "validation")
     args = (d["z_hat_test"][0], d["lambdas"][:8], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     # One epoch of small steps from the parent stays near the parent; from scratch it would not.
