@@ -50,9 +50,15 @@ def run(cfg, out: Path) -> str:
         arrays = data.load(path, "validation")
         table = evaluation.accuracy(evaluation.predict_split(estimator, arrays), arrays["criteria"][:])
         info = estimator.info
-        text += (f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, "
-                 f"{info['train_config']['epochs']} epochs on all {info['train_samples']} train samples): "
+        text += (f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, {_stages(info)}): "
                  f"mean MAPE {table['mean']['MAPE']:.2f} % on the whole validation split "
                  f"({len(arrays['sigma_n'])} samples).\n")
     atomic_write(out / "table.md", lambda f: f.write(text.encode()))
     return text
+
+
+def _stages(info: dict) -> str:
+    """How an estimator was trained, fine-tuning parents first."""
+    stage = f"{info['train_config']['epochs']} epochs on {info['train_samples']} train samples"
+    parent = info.get("init")
+    return f"{_stages(parent['info'])}, then {stage}" if isinstance(parent, dict) else stage
