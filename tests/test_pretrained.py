@@ -10,7 +10,7 @@ from esojax import data
 @pytest.mark.parametrize("plant", ["m1d", "ns"])
 def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     estimator = esojax.load_estimator(plant)
-    assert estimator.plant == plant and estimator.info["train_samples"] == 80_000
+    assert estimator.plant == plant and estimator.info["train_samples"] >= 80_000  # paper size or more
     # Fresh samples from a seed the training data never used.
     data.generate(plant, "test", 64, 12345, tmp_path, progress=False)
     d = data.load(tmp_path, "test")
@@ -22,6 +22,7 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     ])
     true = d["criteria"][:]
     mape = 100 * np.mean(np.abs(pred - true) / true, axis=0)
-    # Far from an untrained network (hundreds of %); the README reports the full test split.
+    # Far from an untrained network (hundreds of %); the README reports the full test split
+    # (mean 1.96 % M1D, 2.88 % NS): 64 samples give a noisier figure, hence the margin.
     assert np.isfinite(pred).all()
-    assert (mape < 25).all(), mape
+    assert (mape < 15).all() and mape.mean() < 6, mape
