@@ -26,6 +26,7 @@ def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
     (tmp_path / "garbage" / "train" / "manifest.json").write_text("{not json")
     (tmp_path / "garbage" / "test").mkdir()
     (tmp_path / "garbage" / "test" / "manifest.json").write_bytes(b"\x00\xff" * 50)
+    shutil.copytree(tiny_dataset, tmp_path / "good")
     shutil.copytree(tiny_dataset, tmp_path / "truncated")
     for split in ("train", "test"):
         npy = tmp_path / "truncated" / split / "z_hat_test.npy"
@@ -64,6 +65,10 @@ CASES = {
     "train, lr negative": ([*TRAIN, "data=truncated", "lr=-1"], "lr must be a positive number"),
     "train, batch size text": ([*TRAIN, "data=truncated", "batch_size=abc"], "batch_size must be an integer"),
     "train, unknown loss": ([*TRAIN, "data=truncated", "loss=hinge"], "loss must be one of"),
+    "train, missing init": ([*TRAIN, "data=good", "init=nope"], "estimator.json is missing"),
+    "train, truncated init": ([*TRAIN, "data=good", "init=broken_estimator"], "corrupt or truncated"),
+    "train, init of another model": ([*TRAIN, "data=good", "init=pretrained"],
+                                     "init=pretrained holds the model"),
     "train, unknown model": ([*TRAIN, "data=truncated", "model=huge"], "Could not find 'model/huge'"),
     "train, unknown plant": ([*TRAIN, "data=truncated", "plant=cartpole"], "Could not find 'plant/cartpole'"),
     "evaluate, data unset": (["evaluate", "out=ev"], "data"),
