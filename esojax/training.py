@@ -181,17 +181,18 @@ def train(
     if steps_per_epoch == 0:
         raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
     n_steps = train_arrays["z_hat_test"].shape[1] * 10
+    resolved = _resolved_spec(spec)
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"])}
     if init is None:
         scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
         params = init_params(model, jax.random.key(cfg.seed), n_steps)
     else:
-        start = _initial_estimator(plant, init, _resolved_spec(spec))
-        # The parent's own record too: "pretrained" names different weights once they are replaced.
+        start = _initial_estimator(plant, init, resolved)
         scaler, params = start.scaler, start.params
+        # The parent's own record too: "pretrained" names different weights once they are replaced.
         info["init"] = {"from": str(init), "info": start.info}
-    write_json(out / "run.json", {"plant": plant, "model": _resolved_spec(spec), "n_steps": n_steps,
+    write_json(out / "run.json", {"plant": plant, "model": resolved, "n_steps": n_steps,
                                   "scaler": dataclasses.asdict(scaler), "info": info})
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))

@@ -131,6 +131,6 @@ def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
     with pytest.raises(ValueError, match="init=.*model"):
         train("m1d", tiny_dataset, tmp_path / "x", "lean", TrainConfig(epochs=1), init=run_dir / "estimator",
               progress=False)
-    with pytest.raises(ValueError, match="not 'm1d'|plant"):
+    with pytest.raises(ValueError, match="is for plant 'ns', not 'm1d'"):
         train("m1d", tiny_dataset, tmp_path / "y", "lean", TrainConfig(epochs=1),
               init=Path(__file__).parents[1] / "esojax" / "pretrained" / "ns", progress=False)
