@@ -197,43 +197,43 @@ def train(
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))
     # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
-    latest, best = checkpointing.manager(out / "latest", keep=2), checkpointing.manager(out / "best", keep=1)
-    record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1}
-    restored = _resume(latest, _latest_item(state, record))
-    if restored is not None:
-        state = restored["state"]
-        record = {k: v.item() for k, v in restored["record"].items()}
-    for step in best.all_steps():
-        if step > record["epoch"]:  # saved by an epoch that will now run again
-            best.delete(step)
-    kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss)
-    metrics_path = out / "metrics.jsonl"
-    for epoch in range(record["epoch"] + 1, cfg.epochs):
-        start = time.perf_counter()
-        losses = []
-        batches = data.batches(train_arrays, cfg.batch_size, cfg.seed, epoch)
-        for batch in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress):
-            state, value = train_step(state, batch, **kw)
-            losses.append(value)
-        train_loss = float(np.mean(jax.device_get(losses)))
-        elapsed = time.perf_counter() - start
-        val_loss, val_mape = evaluate_loss(state.params, val_arrays, **kw)
-        if val_loss < record["best_val"]:
-            record.update(best_val=val_loss, best_epoch=epoch)
-            checkpointing.save(best, epoch, {"params": state.params})
-        record["epoch"] = epoch
-        line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
-                "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
-                "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
-        # The metrics line is written before the checkpoint that makes the epoch final: a
-        # kill in between repeats the epoch, so drop a stale line for it when resuming.
-        _append_metrics(metrics_path, line)
-        checkpointing.save(latest, epoch, _latest_item(state, record))
-        if progress:
-            print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  val MAPE {val_mape:.2f} %  "
-                  f"({line['samples_per_s']:.0f} samples/s)", flush=True)
-    latest.close()
-    best.close()
+    # Closed on every exit, a failed resume or an interrupt included, as in export.
+    with (checkpointing.manager(out / "latest", keep=2) as latest,
+          checkpointing.manager(out / "best", keep=1) as best):
+        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1}
+        restored = _resume(latest, _latest_item(state, record))
+        if restored is not None:
+            state = restored["state"]
+            record = {k: v.item() for k, v in restored["record"].items()}
+        for step in best.all_steps():
+            if step > record["epoch"]:  # saved by an epoch that will now run again
+                best.delete(step)
+        kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss)
+        metrics_path = out / "metrics.jsonl"
+        for epoch in range(record["epoch"] + 1, cfg.epochs):
+            start = time.perf_counter()
+            losses = []
+            batches = data.batches(train_arrays, cfg.batch_size, cfg.seed, epoch)
+            for batch in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress):
+                state, value = train_step(state, batch, **kw)
+                losses.append(value)
+            train_loss = float(np.mean(jax.device_get(losses)))
+            elapsed = time.perf_counter() - start
+            val_loss, val_mape = evaluate_loss(state.params, val_arrays, **kw)
+            if val_loss < record["best_val"]:
+                record.update(best_val=val_loss, best_epoch=epoch)
+                checkpointing.save(best, epoch, {"params": state.params})
+            record["epoch"] = epoch
+            line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
+                    "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
+                    "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
+            # The metrics line is written before the checkpoint that makes the epoch final: a
+            # kill in between repeats the epoch, so drop a stale line for it when resuming.
+            _append_metrics(metrics_path, line)
+            checkpointing.save(latest, epoch, _latest_item(state, record))
+            if progress:
+                print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
+                      f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)", flush=True)
     return export(out)
 
 
