@@ -13,6 +13,7 @@ shard_size: 4096    # samples per atomically written shard (the unit of resumpti
 chunk_size: 16384   # loops per compiled simulation call
 shard_range: null   # [first, stop): only these shards (one job of a sweep)
 progress: true
+group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
 n_steps: 10000      # horizon in 1 ms steps (SPEC: 10 000; shorter only for quick tests)
 
 hydra:

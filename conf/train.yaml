@@ -13,6 +13,7 @@ batch_size: 128
 epochs: 100
 seed: 0
 loss: mse           # mse | mae on the [0, 1] targets; log_mse on log criteria (relative)
+rank_weight: 0.0    # grouped data (generate group=K): weight of the within-group log-error term
 schedule: constant  # constant | cosine
 init: null          # fine-tune: an estimator directory, or pretrained (the shipped one)
 max_train: null     # first samples only (quick runs)

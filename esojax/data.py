@@ -8,6 +8,12 @@ basic or final experiment diverges is redrawn from ``(seed, split, i, attempt + 
 and counted, so the first m samples of a split of size n > m equal a split of size m,
 whatever the shard size, chunk size or device count.
 
+A split made with ``group = K > 1`` holds K final experiments per basic experiment: sample
+``i`` draws K Λ, ``lambdas (K, 3)`` and ``criteria (K, 4)``, the K loops sharing one
+noise realisation (common random numbers, as :func:`esojax.ideal_tune` uses), so the
+differences within a group are the effect of Λ alone. That is what tuning ranks, and
+what a train step can learn from while encoding ẑ once for K labels.
+
 On disk, ``PATH/<split>/`` holds one ``.npy`` per array (float32, memory-mappable) and
 ``manifest.json`` (config, counts, per-file checksums, package versions), written last.
 While a split is generated its shards live in ``PATH/<split>/shards/``: each is written
@@ -55,12 +61,16 @@ def _sample_key(seed: int, split: str, index, attempt) -> jax.Array:
     return jax.random.fold_in(jax.random.fold_in(key, index), attempt)
 
 
-def draw_inputs(plant: Plant, seed: int, split: str, indices, attempts) -> dict[str, np.ndarray]:
+def draw_inputs(
+    plant: Plant, seed: int, split: str, indices, attempts, group: int = 1
+) -> dict[str, np.ndarray]:
     """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
 
     Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, 2)``, ``x0 (m, 2)``,
-    ``lambdas (m, 3)`` and uint32 noise keys ``key_basic``, ``key_final (m, 2)``.
+    ``lambdas (m, 3)`` (``(m, group, 3)`` when ``group > 1``) and uint32 noise keys
+    ``key_basic``, ``key_final (m, 2)``.
     """
+    lambda_shape = (3,) if group == 1 else (group, 3)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
 
     def one(index, attempt):
@@ -73,7 +83,7 @@ def draw_inputs(plant: Plant, seed: int, split: str, indices, attempts) -> dict[
             "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
             "x_test0": uniform(keys[2], (2,), plant.x0_range),
             "x0": uniform(keys[3], (2,), plant.x0_range),
-            "lambdas": uniform(keys[4], (3,), LAMBDA_RANGE),
+            "lambdas": uniform(keys[4], lambda_shape, LAMBDA_RANGE),
             "key_basic": jax.random.key_data(keys[5]),
             "key_final": jax.random.key_data(keys[6]),
         }
@@ -86,24 +96,34 @@ def draw_inputs(plant: Plant, seed: int, split: str, indices, attempts) -> dict[
 def simulate_samples(
     plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: int, chunk_size: int, min_size: int = 1
 ):
-    """Basic and final experiment of each sample -> ``(z_hat_test, criteria, diverged)``."""
+    """Basic and final experiment(s) of each sample -> ``(z_hat_test, criteria, diverged)``.
+
+    ``criteria`` is ``(m, 4)``, or ``(m, K, 4)`` for grouped ``lambdas (m, K, 3)``; a sample
+    diverged if its basic or any of its final experiments did.
+    """
     m = len(inputs["sigma_n"])
+    grouped = inputs["lambdas"].ndim == 3
+    group = inputs["lambdas"].shape[1] if grouped else 1
     lambdas_basic = np.broadcast_to(np.asarray(bandwidth(BASIC_OMEGA0), np.float32), (m, 3))
+    final = lambda a: np.repeat(a, group, axis=0)  # noqa: E731  (sample-major, K loops each)
     common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"], "k": np.full(m, 4.0, np.float32)}
     both = {
-        name: np.concatenate([a, a]) for name, a in common.items()
+        name: np.concatenate([a, final(a)]) for name, a in common.items()
     } | {
-        "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"]]),
-        "x0": np.concatenate([inputs["x_test0"], inputs["x0"]]),
+        "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"].reshape(m * group, 3)]),
+        "x0": np.concatenate([inputs["x_test0"], final(inputs["x0"])]),
     }
-    keys = np.concatenate([inputs["key_basic"], inputs["key_final"]])
+    keys = np.concatenate([inputs["key_basic"], final(inputs["key_final"])])
     criteria, z_hat, diverged = run_batches(plant, both, keys, n_steps, chunk_size, min_size=min_size)
-    return z_hat[:m], criteria[m:], diverged[:m] | diverged[m:]
+    criteria, diverged_final = criteria[m:], diverged[m:].reshape(m, group).any(axis=1)
+    if grouped:
+        criteria = criteria.reshape(m, group, 4)
+    return z_hat[:m], criteria, diverged[:m] | diverged_final
 
 
 def generate_shard(
     plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int = N_STEPS,
-    chunk_size: int = 16_384, min_loops: int = 1,
+    chunk_size: int = 16_384, min_loops: int = 1, group: int = 1,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
 
@@ -118,7 +138,7 @@ def generate_shard(
     while len(pending):
         if attempts[pending].max() >= MAX_ATTEMPTS:
             raise RuntimeError(f"samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} times")
-        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending])
+        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group)
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
         values = {
@@ -139,15 +159,16 @@ def generate_shard(
 # --------------------------------------------------------------------------- storage
 
 
-def _shard_dtype(plant: Plant, n_steps: int) -> np.dtype:
+def _shard_dtype(plant: Plant, n_steps: int, group: int) -> np.dtype:
+    per_final = () if group == 1 else (group,)
     return np.dtype([
         ("z_hat_test", np.float32, (n_steps // DECIMATION, 3)),
-        ("lambdas", np.float32, (3,)),
+        ("lambdas", np.float32, per_final + (3,)),
         ("sigma_n", np.float32),
         ("x_test0", np.float32, (2,)),
         ("x0", np.float32, (2,)),
         ("params", np.float32, (plant.n_params,)),
-        ("criteria", np.float32, (4,)),
+        ("criteria", np.float32, per_final + (4,)),
     ])
 
 
@@ -156,12 +177,16 @@ def _versions() -> dict[str, str]:
     return {name: metadata.version(name) for name in names}
 
 
-def dataset_config(plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int) -> dict:
+def dataset_config(
+    plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int, group: int = 1
+) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
-    return {
+    config = {
         "format": FORMAT_VERSION, "plant": plant.name, "split": split, "n": n, "seed": seed,
         "n_steps": n_steps, "shard_size": shard_size, "param_names": list(plant.param_names),
     }
+    # Absent for ungrouped splits: those made before grouping existed keep their config.
+    return config | ({"group": group} if group > 1 else {})
 
 
 def _check_out_dir(out: Path, config: dict) -> None:
@@ -207,26 +232,30 @@ def _shard_done(shard_dir: Path, index: int) -> bool:
 def generate(
     plant: str | Plant, split: str, n: int, seed: int, out: str | os.PathLike, *,
     n_steps: int = N_STEPS, shard_size: int = 4096, chunk_size: int = 16_384,
-    shard_range: tuple[int, int] | None = None, progress: bool = True,
+    shard_range: tuple[int, int] | None = None, group: int = 1, progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
+
+    ``group = K > 1`` gives each sample K final experiments (see the module docstring).
 
     ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
     split is assembled by whichever run finds every shard present.
 
     Raises:
-      ValueError / DatasetError: unknown plant or split, ``n <= 0``, or an ``out`` that is
-        a file or holds another config's data; nothing is written then.
+      ValueError / DatasetError: unknown plant or split, ``n <= 0``, ``group < 1``, or an
+        ``out`` that is a file or holds another config's data; nothing is written then.
     """
     plant = get_plant(plant)
     if split not in SPLITS:
         raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
     if not isinstance(n, (int, np.integer)) or n <= 0:
         raise ValueError(f"n must be a positive integer, got {n!r}")
+    if not isinstance(group, (int, np.integer)) or group < 1:
+        raise ValueError(f"group must be a positive integer, got {group!r}")
     if shard_size <= 0 or n_steps <= 0 or n_steps % DECIMATION:
         raise ValueError("shard_size must be > 0 and n_steps a positive multiple of 10")
     out = Path(out)
-    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size)
+    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group))
     _check_out_dir(out, config)
     split_dir = out / split
     if (split_dir / "manifest.json").exists():
@@ -238,12 +267,12 @@ def generate(
     shard_dir.mkdir(parents=True, exist_ok=True)
     if not (shard_dir / "config.json").exists():
         write_json(shard_dir / "config.json", config)
-    dtype = _shard_dtype(plant, n_steps)
+    dtype = _shard_dtype(plant, n_steps, group)
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
         a, b = ranges[i]
         arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size,
-                                         min_loops=2 * shard_size)
+                                         min_loops=(1 + group) * shard_size, group=group)
         records = np.empty(b - a, dtype)
         for name in ARRAYS:
             records[name] = arrays[name]
@@ -308,8 +337,9 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
 
     Returns ``z_hat_test (n, 1000, 3)``, ``lambdas (n, 3)``, ``sigma_n (n,)``,
     ``x_test0 (n, 2)``, ``x0 (n, 2)``, ``params (n, P)``, ``criteria (n, 4)`` (IAE, IAC,
-    IACD, IADEE). Shapes are checked against the manifest (a truncated file fails);
-    ``verify`` also checks every checksum.
+    IACD, IADEE); a grouped split has ``lambdas (n, K, 3)`` and ``criteria (n, K, 4)``.
+    Shapes are checked against the manifest (a truncated file fails); ``verify`` also checks
+    every checksum.
 
     Raises:
       DatasetError: a missing, incomplete or corrupt split.

@@ -5,6 +5,11 @@ weights with the best validation loss. Orbax keeps two checkpoints under ``out/`
 ``latest/`` (the whole train state, to resume) and ``best/`` (the best weights). A run killed at
 any point resumes from its latest finished epoch and continues as if uninterrupted: epoch e
 shuffles with ``(seed, e)`` only.
+
+A grouped dataset (``esojax generate group=K``) holds K final experiments per basic
+experiment: a step then encodes each ẑ once for its K labels, and ``rank_weight`` adds the
+errors that decide a tuning choice: each group's log errors about their group mean (a
+constant error over a group ranks its Λ just as the truth does; a varying one does not).
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ class TrainConfig:
     epochs: int = 100
     seed: int = 0
     loss: str = "mse"  # see LOSSES
+    rank_weight: float = 0.0  # weight of the within-group log-error term (grouped data)
     schedule: str = "constant"  # constant | cosine
     max_train: int | None = None  # use only the first samples of the split (quick runs)
     max_validation: int | None = None
@@ -54,6 +60,8 @@ class TrainConfig:
     def __post_init__(self):
         if not (self.lr > 0 and np.isfinite(self.lr)):
             raise ValueError(f"lr must be a positive number, got {self.lr!r}")
+        if not (self.rank_weight >= 0 and np.isfinite(self.rank_weight)):
+            raise ValueError(f"rank_weight must be a non-negative number, got {self.rank_weight!r}")
         for name in ("batch_size", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -107,48 +115,85 @@ def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTran
     return optax.adam(SCHEDULES[cfg.schedule](cfg.lr, cfg.epochs * steps_per_epoch))
 
 
+def _grouped(a):
+    """Ungrouped Λ or criteria ``(B, C)`` as groups of one, ``(B, 1, C)``."""
+    a = jnp.asarray(a, jnp.float32)
+    return a[:, None] if a.ndim == 2 else a
+
+
 def prepare_batch(plant: str, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
-    """Raw dataset rows -> normalised ``(z, λ, extras, targets)``."""
+    """Raw dataset rows -> normalised ``z (B, T, 3)``, ``λ (B, K, 3)``, ``extras (B, 1, 5)``,
+    ``targets (B, K, 4)`` and the true criteria ``(B, K, 4)``; K = 1 for ungrouped data."""
+    criteria = _grouped(batch["criteria"])
     return (
         scaler.z_hat(batch["z_hat_test"]),
-        scaler.lambdas(batch["lambdas"]),
-        scaler.extras(batch["sigma_n"], batch["x_test0"], batch["x0"]),
-        normalise_criteria(plant, batch["criteria"]),
+        scaler.lambdas(_grouped(batch["lambdas"])),
+        scaler.extras(batch["sigma_n"], batch["x_test0"], batch["x0"])[:, None],
+        normalise_criteria(plant, criteria),
+        criteria,
     )
 
 
-@functools.partial(jax.jit, static_argnames=("model", "plant", "scaler", "loss"), donate_argnums=0)
-def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, loss):
+def _predict_groups(model: PerformanceEstimator, params, z, lam, extras):
+    """Encode each ẑ once and run the head over its group: ``(B, K, 4)``."""
+    embedding = model.apply({"params": params}, z, method=PerformanceEstimator.encode)[:, None]
+    return model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
+
+
+def within_group_error(plant: str, pred, target):
+    """Mean square of each group's log errors ``(B, K, 4)`` about their mean over K.
+
+    What ranks the Λ of one experiment correctly; zero for groups of one.
+    """
+    d = _log_criteria(plant, pred) - _log_criteria(plant, target)
+    return jnp.mean((d - d.mean(axis=-2, keepdims=True)) ** 2)
+
+
+def _objective(plant, loss, rank_weight, pred, target):
+    value = _loss_fn(loss)(plant, pred, target)
+    if rank_weight:
+        value = value + rank_weight * within_group_error(plant, pred, target)
+    return value
+
+
+_STATIC = ("model", "plant", "scaler", "loss", "rank_weight")
+
+
+@functools.partial(jax.jit, static_argnames=_STATIC, donate_argnums=0)
+def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, loss, rank_weight=0.0):
     """One Adam step on a raw batch; pure: ``(state, batch) -> (state, loss)``."""
-    z, lam, extras, target = prepare_batch(plant, scaler, batch)
+    z, lam, extras, target, _ = prepare_batch(plant, scaler, batch)
 
     def objective(params):
-        return _loss_fn(loss)(plant, model.apply({"params": params}, z, lam, extras), target)
+        return _objective(plant, loss, rank_weight, _predict_groups(model, params, z, lam, extras), target)
 
     value, grads = jax.value_and_grad(objective)(state.params)
     return state.apply_gradients(grads=grads), value
 
 
-@functools.partial(jax.jit, static_argnames=("model", "plant", "scaler", "loss"))
-def eval_step(params, batch, *, model, plant, scaler, loss):
+@functools.partial(jax.jit, static_argnames=_STATIC)
+def eval_step(params, batch, *, model, plant, scaler, loss, rank_weight=0.0):
     """Loss and the summed relative error per criterion ``(4,)`` (original units) of a batch."""
-    z, lam, extras, target = prepare_batch(plant, scaler, batch)
-    pred = model.apply({"params": params}, z, lam, extras)
-    true = jnp.asarray(batch["criteria"], jnp.float32)
+    z, lam, extras, target, true = prepare_batch(plant, scaler, batch)
+    pred = _predict_groups(model, params, z, lam, extras)
     relative = jnp.abs(denormalise_criteria(plant, pred) - true) / jnp.abs(true)
-    return _loss_fn(loss)(plant, pred, target), relative.sum(axis=0)
+    return _objective(plant, loss, rank_weight, pred, target), relative.sum(axis=(0, 1))
 
 
-def evaluate_loss(params, arrays, *, model, plant, scaler, loss, batch_size=512) -> tuple[float, float]:
-    """Mean loss and mean MAPE (%, averaged over the four criteria) over a split."""
+def evaluate_loss(params, arrays, *, batch_size=512, **kw) -> tuple[float, float]:
+    """Mean loss and mean MAPE (%, averaged over the four criteria and every label) over a split.
+
+    ``kw``: ``eval_step``'s keywords.
+    """
     n = len(arrays["sigma_n"])
+    labels = n * (arrays["criteria"].shape[1] if arrays["criteria"].ndim == 3 else 1)
     total, relative = 0.0, np.zeros(4)
     for a in range(0, n, batch_size):
         batch = {k: np.asarray(v[a : a + batch_size]) for k, v in arrays.items()}
-        value, rel = eval_step(params, batch, model=model, plant=plant, scaler=scaler, loss=loss)
+        value, rel = eval_step(params, batch, **kw)
         total += float(value) * len(batch["sigma_n"])
         relative += np.asarray(rel, np.float64)
-    return total / n, float(100 * relative.mean() / n)
+    return total / n, float(100 * relative.mean() / labels)
 
 
 def _subset(arrays, limit):
@@ -208,7 +253,7 @@ def train(
         for step in best.all_steps():
             if step > record["epoch"]:  # saved by an epoch that will now run again
                 best.delete(step)
-        kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss)
+        kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss, rank_weight=cfg.rank_weight)
         metrics_path = out / "metrics.jsonl"
         for epoch in range(record["epoch"] + 1, cfg.epochs):
             start = time.perf_counter()

@@ -61,6 +61,35 @@ def test_sample_is_its_simulation(tmp_path):
     np.testing.assert_allclose(d["criteria"], final.criteria_array, rtol=1e-5)
 
 
+def test_grouped_sample_is_its_simulation(tmp_path):
+    quiet = dataclasses.replace(esojax.M1D, name="m1d_quiet", sigma_n_range=(0.0, 0.0))
+    out, manifest = make(tmp_path, "g", plant=quiet, n=5, group=3)
+    d = data.load(out, "train", verify=True)
+    assert d["lambdas"].shape == (5, 3, 3) and d["criteria"].shape == (5, 3, 4)
+    assert manifest["config"]["group"] == 3
+    assert len(np.unique(d["lambdas"].reshape(-1, 3), axis=0)) == 15  # K distinct Λ per sample
+    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0), d["x_test0"], n_steps=SHORT)
+    np.testing.assert_allclose(d["z_hat_test"], basic.z_hat, rtol=1e-5, atol=1e-5)
+    for k in range(3):
+        final = esojax.simulate(quiet, d["params"], d["lambdas"][:, k], d["x0"], n_steps=SHORT)
+        np.testing.assert_allclose(d["criteria"][:, k], final.criteria_array, rtol=1e-5)
+
+
+def test_a_group_shares_one_noise_realisation():
+    # With noise on, equal Λ within a group give equal criteria: one noise realisation, which is
+    # the one an ungrouped sample's final loop draws from the same key.
+    inputs = data.draw_inputs(esojax.M1D, 0, "train", np.arange(4), np.zeros(4), group=3)
+    inputs["lambdas"] = np.broadcast_to(inputs["lambdas"][:, :1], inputs["lambdas"].shape).copy()
+    inputs["sigma_n"] = np.full(4, 0.02, np.float32)
+    _, criteria, diverged = data.simulate_samples(esojax.M1D, inputs, SHORT, 64)
+    assert not diverged.any()
+    np.testing.assert_array_equal(criteria[:, 0], criteria[:, 1])
+    np.testing.assert_array_equal(criteria[:, 0], criteria[:, 2])
+    ungrouped = {k: v[:, 0] if k == "lambdas" else v for k, v in inputs.items()}
+    _, alone, _ = data.simulate_samples(esojax.M1D, ungrouped, SHORT, 64)
+    np.testing.assert_allclose(alone, criteria[:, 0], rtol=1e-5)
+
+
 def test_same_bytes_across_shard_and_chunk_sizes_and_prefix(tmp_path):
     a, _ = make(tmp_path, "a", n=150, shard_size=64, chunk_size=16_384)
     b, _ = make(tmp_path, "b", n=150, shard_size=150, chunk_size=64)
@@ -177,6 +206,7 @@ def test_same_bytes_on_one_and_two_host_devices(tmp_path):
         ({"n": 0}, "n must be"),
         ({"n": -5}, "n must be"),
         ({"split": "holdout"}, "split must be"),
+        ({"group": 0}, "group must be"),
     ],
 )
 def test_bad_arguments_write_nothing(tmp_path, kwargs, message):

@@ -6,6 +6,7 @@ import pytest
 
 from esojax import data
 from esojax.estimator import load_estimator
+from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
 
@@ -100,10 +101,74 @@ def test_log_loss_is_a_relative_error():
                                np.log(1.1) ** 2, rtol=1e-4)
 
 
+def test_within_group_error_sees_only_what_changes_a_ranking():
+    import jax.numpy as jnp
+
+    from esojax.estimator import normalise_criteria
+    from esojax.training import within_group_error
+
+    true = jnp.asarray(np.random.default_rng(0).uniform(0.5, 5.0, (6, 4, 4)))
+    target = normalise_criteria("m1d", true)
+    # One factor over a whole group (however it varies between groups) ranks the group's Λ right.
+    offsets = jnp.asarray([1.1, 0.8, 1.3, 1.0, 0.95, 1.2])[:, None, None]
+    error = lambda factor, k=4: float(  # noqa: E731
+        within_group_error("m1d", normalise_criteria("m1d", true[:, :k] * factor), target[:, :k]))
+    assert error(offsets) < 1e-10
+    assert error(1.3, k=1) == 0.0  # groups of one carry no ranking
+    # +10 % on two members, -10 % on the other two: centred log errors of ±log(1.1).
+    np.testing.assert_allclose(error(jnp.asarray([1.1, 1 / 1.1, 1.1, 1 / 1.1])[None, :, None]),
+                               np.log(1.1) ** 2, rtol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def grouped_dataset(tmp_path_factory):
+    """64 train and 32 validation M1D samples of 4 final experiments each, 1 s horizons."""
+    out = tmp_path_factory.mktemp("grouped")
+    for split, n in (("train", 64), ("validation", 32)):
+        data.generate("m1d", split, n, 0, out, n_steps=1000, shard_size=64, group=4, progress=False)
+    return out
+
+
+def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
+    # Encoding ẑ once per group changes the cost, not the loss: without the ranking term the
+    # grouped loss and MAPE are those of the same labels as ungrouped samples.
+    import jax
+
+    from esojax.estimator import InputScaler, build_model, init_params
+    from esojax.training import eval_step
+
+    d = {k: np.asarray(v[:8]) for k, v in data.load(grouped_dataset, "train").items()}
+    flat = {k: np.repeat(v, 4, axis=0) for k, v in d.items() if k not in ("lambdas", "criteria")}
+    flat |= {"lambdas": d["lambdas"].reshape(-1, 3), "criteria": d["criteria"].reshape(-1, 4)}
+    model = build_model("tiny")
+    scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
+    params = init_params(model, jax.random.key(0), 1000)
+    kw = dict(model=model, plant="m1d", scaler=scaler, loss="log_mse")
+    grouped_loss, grouped_rel = eval_step(params, d, **kw)
+    flat_loss, flat_rel = eval_step(params, flat, **kw)
+    np.testing.assert_allclose(float(grouped_loss), float(flat_loss), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(grouped_rel), np.asarray(flat_rel), rtol=1e-5)
+    ranked, _ = eval_step(params, d, **kw, rank_weight=1.0)
+    assert float(ranked) > float(grouped_loss)  # an untrained model mis-ranks
+
+
+def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_path):
+    cfg = TrainConfig(epochs=3, lr=3e-3, batch_size=16, loss="log_mse", rank_weight=1.0)
+    estimator = train("m1d", grouped_dataset, tmp_path / "g", "tiny", cfg, progress=False)
+    lines = [json.loads(x) for x in (tmp_path / "g" / "metrics.jsonl").read_text().splitlines()]
+    assert lines[-1]["train_loss"] < lines[0]["train_loss"]
+    assert estimator.info["train_config"]["rank_weight"] == 1.0
+    d = data.load(grouped_dataset, "validation")
+    pred = estimator.predict_from_embedding(estimator.embed(d["z_hat_test"][0]), d["lambdas"][0],
+                                            d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    assert pred.shape == (4, 4) and np.isfinite(pred).all()  # one experiment's K Λ
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [(dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(batch_size=0), "batch_size"),
-     (dict(epochs=0), "epochs"), (dict(loss="hinge"), "loss"), (dict(schedule="step"), "schedule")],
+     (dict(epochs=0), "epochs"), (dict(loss="hinge"), "loss"), (dict(schedule="step"), "schedule"),
+     (dict(rank_weight=-1.0), "rank_weight"), (dict(rank_weight=float("inf")), "rank_weight")],
 )
 def test_bad_train_config_names_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message):

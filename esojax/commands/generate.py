@@ -25,7 +25,7 @@ def run(cfg: DictConfig) -> list[dict]:
         manifest = data.generate(
             cfg.plant.name, split, n, option(cfg, "seed", int), cfg.out,
             shard_size=option(cfg, "shard_size", int), chunk_size=option(cfg, "chunk_size", int),
-            shard_range=shard_range,
+            shard_range=shard_range, group=option(cfg, "group", int, 1),
             progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int),
         )
         elapsed = time.perf_counter() - start

@@ -12,6 +12,7 @@ def run(cfg: DictConfig):
     config = TrainConfig(
         lr=option(cfg, "lr", float), batch_size=option(cfg, "batch_size", int),
         epochs=option(cfg, "epochs", int), seed=option(cfg, "seed", int), loss=cfg.loss,
+        rank_weight=option(cfg, "rank_weight", float, 0.0),
         schedule=cfg.schedule,
         max_train=option(cfg, "max_train", int, 1, optional=True),
         max_validation=option(cfg, "max_validation", int, 1, optional=True),
