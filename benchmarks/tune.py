@@ -1,6 +1,6 @@
 """Tuning benchmark: latency of whole-grid tuning and its quality against the ideal estimator.
 
-    python benchmarks/tune.py [--systems 100] [--checkpoint-m1d DIR] [--checkpoint-ns DIR]
+    python benchmarks/tune.py [--systems 100] [--checkpoint-m1d DIR] [--checkpoint-ns DIR] [--plants m1d ns]
 
 Prints
   * compiled ``esojax.tune`` latency over the 1 540 distinct candidates (goal <= 50 ms), beside
@@ -10,8 +10,9 @@ Prints
   * over ``--systems`` random systems per plant (SPEC ranges, the paper's weightings in turn):
     regret J_NN / J_ideal - 1 (median goal <= 1 %, 90th percentile <= 5 %) and the share of
     systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %); the same with
-    gradient refinement off the grid, and, as the peer, the share for the ideal grid choice
-    (random ω0 is continuous, so it can land between grid points nearer the optimum).
+    the blurred choice (``smooth=0.75``) and with gradient refinement off the grid, and, as the
+    peer, the share for the ideal grid choice (random ω0 is continuous, so it can land between
+    grid points nearer the optimum).
 
 The share is printed twice: with one ω0 draw per system (a 0/1 outcome each), and as its
 expectation over ω0 ~ U[1, 80] — the fraction of 400 evenly spaced ω0 the choice beats, per
@@ -43,6 +44,7 @@ WEIGHTINGS = {
            {"IAE": 50.0, "IADEE": 0.1}],
 }
 N_OMEGA0 = 400  # ω0 values for the expected share
+SMOOTH = 0.75  # grid steps: the blurred choice's σ
 REFERENCE = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
 
 
@@ -102,7 +104,7 @@ def quality(plant_name, estimator, n_systems, seed=0):
     rng = np.random.default_rng(seed)
     lo, hi = plant.param_bounds()
     omega0 = np.linspace(1.0, 80.0, 2 * N_OMEGA0 + 1)[1::2]  # midpoints: U[1, 80] in expectation
-    regrets, beats, expected = [], [], []  # columns: NN grid, NN refined, ideal grid
+    regrets, beats, expected = [], [], []  # columns: NN grid, NN blurred, NN refined, ideal grid
     for i in range(n_systems):
         weights = WEIGHTINGS[plant_name][i % len(WEIGHTINGS[plant_name])]
         params = rng.uniform(lo, hi)
@@ -110,23 +112,26 @@ def quality(plant_name, estimator, n_systems, seed=0):
         x_test0, x0 = rng.uniform(*plant.x0_range, 2), rng.uniform(*plant.x0_range, 2)
         z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma, seed=2 * i).z_hat
         nn = esojax.tune(estimator, z, sigma, x_test0, x0, weights)
+        smoothed = esojax.tune(estimator, z, sigma, x_test0, x0, weights, smooth=SMOOTH)
         refined = esojax.tune(estimator, z, sigma, x_test0, x0, weights, refine=True)
         ideal = esojax.ideal_tune(plant, params, sigma, x0, weights, seed=2 * i + 1)
-        choices = np.stack([nn.lambdas, refined.lambdas, ideal.lambdas,
+        choices = np.stack([nn.lambdas, smoothed.lambdas, refined.lambdas, ideal.lambdas,
                             esojax.bandwidth(tuning.random_omega0(rng))])
         final = esojax.simulate(plant, params, np.concatenate([choices, esojax.bandwidth(omega0)]), x0,
                                 sigma, seed=2 * i + 1, common_noise=True)
         j = np.asarray(cost(final.criteria, weights))
-        regrets.append(j[:3] / ideal.J - 1)
-        beats.append(j[:3] <= j[3])
-        expected.append((j[:3, None] <= j[None, 4:]).mean(axis=1))
+        regrets.append(j[:4] / ideal.J - 1)
+        beats.append(j[:4] <= j[4])
+        expected.append((j[:4, None] <= j[None, 5:]).mean(axis=1))
     r, b, e = 100 * np.array(regrets), 100 * np.mean(beats, axis=0), 100 * np.mean(expected, axis=0)
     print(f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
           f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
           f"NN beats random ω0 in {b[0]:5.1f} % of single draws, {e[0]:5.1f} % in expectation (goal >= 95 %)")
-    print(f"{plant_name}:   with refine=True: regret median {np.median(r[:, 1]):6.2f} %, 90th pct "
-          f"{np.percentile(r[:, 1], 90):6.2f} %, beats random ω0 in {b[1]:5.1f} % / {e[1]:5.1f} %;  "
-          f"peer: the ideal grid choice itself beats random ω0 in {b[2]:5.1f} % / {e[2]:5.1f} %")
+    for col, label in ((1, f"smooth={SMOOTH}"), (2, "refine=True")):
+        print(f"{plant_name}:   with {label}: regret median {np.median(r[:, col]):6.2f} %, 90th pct "
+              f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / {e[col]:5.1f} %")
+    print(f"{plant_name}:   peer: the ideal grid choice itself beats random ω0 in "
+          f"{b[3]:5.1f} % / {e[3]:5.1f} %")
 
 
 def main():
@@ -134,14 +139,16 @@ def main():
     p.add_argument("--systems", type=int, default=100)
     p.add_argument("--checkpoint-m1d", default=None)
     p.add_argument("--checkpoint-ns", default=None)
+    p.add_argument("--plants", nargs="+", choices=["m1d", "ns"], default=["m1d", "ns"])
     args = p.parse_args()
     print(f"devices: {jax.devices()}")
     m1d = esojax.load_estimator("m1d", args.checkpoint_m1d)
     z = latency(m1d)
     end_to_end(z, args.checkpoint_m1d)
     if args.systems:  # --systems 0: the timings only
-        quality("m1d", m1d, args.systems)
-        quality("ns", esojax.load_estimator("ns", args.checkpoint_ns), args.systems)
+        checkpoints = {"m1d": args.checkpoint_m1d, "ns": args.checkpoint_ns}
+        for plant in args.plants:
+            quality(plant, esojax.load_estimator(plant, checkpoints[plant]), args.systems)
 
 
 if __name__ == "__main__":

@@ -90,7 +90,8 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
 
 def tune(
     estimator: Estimator, z_hat_test, sigma_n, x_test0, x0, weights: Mapping[str, float], grid=None, *,
-    constraints: Mapping[str, float] | None = None, refine: bool = False, refine_steps: int = 200,
+    constraints: Mapping[str, float] | None = None, smooth: float = 0.0, refine: bool = False,
+    refine_steps: int = 200,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (SPEC §4, §5).
 
@@ -98,6 +99,12 @@ def tune(
     call. ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With
     ``refine`` the best feasible grid point is polished by projected gradient descent on
     the predicted J through the estimator, λ kept in [-80, -1].
+
+    ``smooth = s > 0`` chooses the arg-min of the predicted log J blurred by a Gaussian of
+    s grid steps along each λ axis (:func:`smoothed_landscape`), instead of the plain
+    arg-min. The estimator's errors vary from candidate to candidate, so the plain arg-min
+    tends to land where it underestimates J most; near-equal neighbours average that out.
+    ``J``, ``predicted`` and ``landscape`` stay the unblurred predictions.
 
     Args:
       z_hat_test: ``(1000, 3)`` ẑ of the basic experiment (ω0 = 25) at 100 Hz.
@@ -117,7 +124,14 @@ def tune(
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
         raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")
-    result = _result(cands, criteria, landscape)
+    smooth = float(validation.non_negative("smooth", smooth))
+    best = None
+    if smooth:
+        # Blurred without the constraints (an infeasible neighbour says nothing about a point's
+        # cost), then masked: the choice stays feasible.
+        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None), cands, smooth)
+        best = int(np.argmin(np.where(np.isfinite(landscape), blurred, np.inf)))
+    result = _result(cands, criteria, landscape, best=best)
     if not refine:
         return result
     lam = _refine(estimator, embedding, result.lambdas, sigma, xt, x0_, jnp.asarray(alpha, jnp.float32),
@@ -129,6 +143,37 @@ def tune(
     lam = np.sort(lam)
     return result.replace(lambdas=lam, gains=np.asarray(observer_gains(lam)), J=cost,
                           predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)})
+
+
+def smoothed_landscape(landscape: np.ndarray, cands: np.ndarray, sigma: float) -> np.ndarray:
+    """log J of distinct ``cands (M, 3)`` blurred by a Gaussian of ``sigma`` grid steps.
+
+    The blur runs over the ordered m³ grid (each distinct candidate stands for all its
+    permutations), one axis at a time, edges extended by their nearest value; the same
+    kernel on every axis keeps the result permutation-invariant. Returns ``(M,)``.
+    """
+    axis = np.unique(cands)
+    m = len(axis)
+    order = _ordered_index(m)
+    full = np.log(np.maximum(landscape, np.finfo(np.float64).tiny))[order].reshape(m, m, m)
+    kernel = _gaussian_matrix(m, sigma)
+    for dim in range(3):
+        full = np.moveaxis(np.tensordot(kernel, full, axes=(1, dim)), 0, dim)
+    i, j, k = np.searchsorted(axis, cands).T
+    return full[i, j, k]
+
+
+@functools.cache
+def _gaussian_matrix(m: int, sigma: float) -> np.ndarray:
+    """``(m, m)``: row i the Gaussian weights over grid positions, tails folded onto the edges."""
+    radius = int(np.ceil(4 * sigma))
+    offsets = np.arange(-radius, radius + 1)
+    weights = np.exp(-0.5 * (offsets / sigma) ** 2)
+    weights /= weights.sum()
+    matrix = np.zeros((m, m))
+    for i in range(m):
+        np.add.at(matrix[i], np.clip(i + offsets, 0, m - 1), weights)
+    return matrix
 
 
 def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps) -> np.ndarray:

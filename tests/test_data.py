@@ -231,12 +231,15 @@ def test_out_that_is_a_file_or_another_configs_data(tmp_path):
 
 
 def test_cli_generate_and_bad_input(tmp_path):
-    ok = esojax_cli("generate", "plant=ns", "split=test", "n=64", f"n_steps={SHORT}", f"out={tmp_path / 'd'}",
-                    "progress=false", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    ok = esojax_cli("generate", "plant=ns", "split=test", "n=64", "group=2", f"n_steps={SHORT}",
+                    f"out={tmp_path / 'd'}", "progress=false", stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                    text=True, cwd=tmp_path)
     stdout, stderr = ok.communicate()
     assert ok.returncode == 0, stderr
     assert "64 samples" in stdout
-    assert json.loads((tmp_path / "d" / "test" / "manifest.json").read_text())["config"]["plant"] == "ns"
+    config = json.loads((tmp_path / "d" / "test" / "manifest.json").read_text())["config"]
+    assert config["plant"] == "ns" and config["group"] == 2
+    assert data.load(tmp_path / "d", "test")["criteria"].shape == (64, 2, 4)
     bad = esojax_cli("generate", "n=-1", f"out={tmp_path / 'e'}", stdout=subprocess.PIPE,
                      stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     _, stderr = bad.communicate()

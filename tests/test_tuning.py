@@ -112,3 +112,48 @@ def test_full_landscape_is_symmetric():
     cube = tuning.full_landscape(result, m=4)
     np.testing.assert_array_equal(cube, cube.transpose(1, 0, 2))
     np.testing.assert_array_equal(cube, cube.transpose(2, 1, 0))
+
+
+def test_smoothed_landscape_is_a_gaussian_blur_of_log_j():
+    cands = tuning.candidates()
+    cube = np.exp(np.random.default_rng(0).normal(size=(20, 20, 20)))
+    cube = (cube + cube.transpose(1, 0, 2) + cube.transpose(2, 1, 0) + cube.transpose(0, 2, 1)
+            + cube.transpose(1, 2, 0) + cube.transpose(2, 0, 1)) / 6  # a symmetric landscape
+    i, j, k = np.searchsorted(tuning.default_axis(), cands).T
+    landscape = cube[i, j, k]
+    blurred = tuning.smoothed_landscape(landscape, cands, 1.5)
+    np.testing.assert_allclose(tuning.smoothed_landscape(np.full(1540, 3.0), cands, 2.0), np.log(3.0))
+    # The distinct candidates' values are the blur of the whole ordered cube (each standing for its
+    # permutations), edges extended.
+    from scipy.ndimage import gaussian_filter
+
+    expected = gaussian_filter(np.log(cube), 1.5, mode="nearest", truncate=4.0)[i, j, k]
+    np.testing.assert_allclose(blurred, expected, rtol=1e-12)
+    # Narrow blurs tend to the landscape itself.
+    narrow = tuning.smoothed_landscape(landscape, cands, 0.05)
+    np.testing.assert_allclose(narrow, np.log(landscape), rtol=1e-9)
+
+
+def test_smooth_prefers_a_broad_basin_to_an_isolated_dip(tiny_run, experiment, monkeypatch):
+    # A predicted landscape with a one-candidate dip far from a broad, slightly higher basin:
+    # the plain arg-min takes the dip, a blurred choice the basin's centre.
+    _, estimator = tiny_run
+    cands = tuning.candidates()
+    centre = np.array([-40.4, -40.4, -40.4])
+    basin = 1.0 + 0.02 * np.sum(((cands - centre) / 20.0) ** 2, axis=1)
+    dip = int(np.argmin(np.abs(cands - [-80.0, -80.0, -1.0]).sum(axis=1)))
+    basin[dip] = 0.99
+    criteria = np.zeros((len(cands), 4))
+    criteria[:, 0] = basin
+    monkeypatch.setattr(type(estimator), "predict_from_embedding", lambda self, *a: criteria)
+    plain = tuning.tune(estimator, weights={"IAE": 1.0}, **experiment)
+    smooth = tuning.tune(estimator, weights={"IAE": 1.0}, smooth=1.0, **experiment)
+    np.testing.assert_array_equal(plain.lambdas, cands[dip])
+    assert np.abs(smooth.lambdas - centre).max() < np.diff(tuning.default_axis())[0]  # within a grid step
+    assert smooth.J == basin[np.flatnonzero((cands == smooth.lambdas).all(axis=1))[0]]  # the unblurred J
+    np.testing.assert_array_equal(smooth.landscape, plain.landscape)
+    # Constraints still bind the blurred choice: leave only the dip feasible and it is the dip.
+    far = tuning.tune(estimator, weights={"IAE": 1.0}, smooth=1.0, constraints={"IAE": 0.995}, **experiment)
+    np.testing.assert_array_equal(far.lambdas, cands[dip])
+    with pytest.raises(ValueError, match="smooth"):
+        tuning.tune(estimator, weights={"IAE": 1.0}, smooth=-1.0, **experiment)

@@ -9,6 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting, recording
 from esojax.cli import UserError
+from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -26,14 +27,15 @@ def run(cfg: DictConfig) -> dict:
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
     estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
+    smooth = option(cfg, "smooth", float, 0.0)
     result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
-                  constraints=constraints, refine=bool(cfg.refine))
+                  constraints=constraints, smooth=smooth, refine=bool(cfg.refine))
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
     summary = {"plant": cfg.plant.name, "experiment": str(cfg.recording), "weights": weights,
-               "constraints": constraints or {}, "lambdas": result.lambdas.tolist(),
+               "constraints": constraints or {}, "smooth": smooth, "lambdas": result.lambdas.tolist(),
                "gains": result.gains.tolist(), "predicted": result.predicted, "J": result.J, **inputs}
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
     if cfg.plot:
