@@ -13,6 +13,7 @@ x_test0: null
 x0: null
 weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
+smooth: 0.0          # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps
 refine: false        # polish the best grid point by gradient descent through the estimator
 checkpoint: null     # an estimator directory; null: the pretrained one shipped for the plant
 out: tune_result.json

@@ -64,14 +64,15 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
                             esojax.bandwidth(25.0), [-0.5, -0.5], 0.01)
     recording.write_csv(tmp_path / "rec.csv", basic.z_hat, sigma_n=0.01, x_test0=[-0.5, -0.5])
     proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", "x0=[0.5,0.5]", "weights.IAE=1",
-                  "weights.IAC=2", f"checkpoint={run_dir / 'estimator'}", f"out={tmp_path / 'r.json'}",
-                  f"plot={tmp_path / 'l.png'}", cwd=tmp_path)
+                  "weights.IAC=2", "smooth=1.0", f"checkpoint={run_dir / 'estimator'}",
+                  f"out={tmp_path / 'r.json'}", f"plot={tmp_path / 'l.png'}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "r.json").read_text())
     assert len(result["lambdas"]) == 3 and all(-80 <= v <= -1 for v in result["lambdas"])
-    assert result["x0"] == [0.5, 0.5] and result["sigma_n"] == 0.01
+    assert result["x0"] == [0.5, 0.5] and result["sigma_n"] == 0.01 and result["smooth"] == 1.0
     estimator = esojax.load_estimator("m1d", run_dir / "estimator")
-    direct = esojax.tune(estimator, basic.z_hat, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2})
+    direct = esojax.tune(estimator, basic.z_hat, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2},
+                         smooth=1.0)
     np.testing.assert_allclose(result["lambdas"], direct.lambdas)
     assert "λ = " in proc.stdout and (tmp_path / "l.png").stat().st_size > 5000
 
