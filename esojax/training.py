@@ -228,7 +228,8 @@ def train(
     n_steps = train_arrays["z_hat_test"].shape[1] * 10
     resolved = _resolved_spec(spec)
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
-            "train_samples": len(train_arrays["sigma_n"])}
+            "train_samples": len(train_arrays["sigma_n"]),
+            "group": int(train_arrays["criteria"].shape[1]) if train_arrays["criteria"].ndim == 3 else 1}
     if init is None:
         scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
         params = init_params(model, jax.random.key(cfg.seed), n_steps)

@@ -10,7 +10,11 @@ from esojax import data
 @pytest.mark.parametrize("plant", ["m1d", "ns"])
 def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     estimator = esojax.load_estimator(plant)
-    assert estimator.plant == plant and estimator.info["train_samples"] >= 80_000  # paper size or more
+    stages, info = [], estimator.info
+    while isinstance(info, dict):  # the training stages, fine-tuning parents after their children
+        stages.append(info["train_samples"])
+        info = info.get("init", {}).get("info")
+    assert estimator.plant == plant and max(stages) >= 80_000  # paper size or more, at some stage
     # Fresh samples from a seed the training data never used.
     data.generate(plant, "test", 64, 12345, tmp_path, progress=False)
     d = data.load(tmp_path, "test")

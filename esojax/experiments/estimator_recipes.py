@@ -60,5 +60,8 @@ def run(cfg, out: Path) -> str:
 def _stages(info: dict) -> str:
     """How an estimator was trained, fine-tuning parents first."""
     stage = f"{info['train_config']['epochs']} epochs on {info['train_samples']} train samples"
+    if info.get("group", 1) > 1:
+        stage += (f" of {info['group']} final experiments each (rank_weight "
+                  f"{info['train_config']['rank_weight']:g})")
     parent = info.get("init")
     return f"{_stages(parent['info'])}, then {stage}" if isinstance(parent, dict) else stage
