@@ -57,14 +57,13 @@ def train_rate(model, batch, labels, steps, **kw):
 
 def measure(preset, steps, rng):
     model = build_model(preset)
-    scaler = SCALER
     params = init_params(model, jax.random.key(0))
     rate = train_rate(model, synthetic_batch(rng, 128), 128, steps, loss="mse")
 
     apply = jax.jit(lambda p, z, lam, ex: model.apply({"params": p}, z, lam, ex))
     big = synthetic_batch(rng, 512)
-    z, lam = scaler.z_hat(big["z_hat_test"]), scaler.lambdas(big["lambdas"])
-    ex = scaler.extras(big["sigma_n"], big["x_test0"], big["x0"])
+    z, lam = SCALER.z_hat(big["z_hat_test"]), SCALER.lambdas(big["lambdas"])
+    ex = SCALER.extras(big["sigma_n"], big["x_test0"], big["x0"])
     jax.block_until_ready(apply(params, z, lam, ex))
     start = time.perf_counter()
     for _ in range(max(steps // 5, 2)):

@@ -370,6 +370,12 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
     return arrays
 
 
+def group_size(arrays: Mapping[str, np.ndarray]) -> int:
+    """K, the final experiments per sample of loaded split ``arrays``: 1 when ungrouped."""
+    criteria = arrays["criteria"]
+    return int(criteria.shape[1]) if criteria.ndim == 3 else 1
+
+
 def manifest(path: str | os.PathLike, split: str) -> dict:
     return json.loads((Path(path) / split / "manifest.json").read_text())
 

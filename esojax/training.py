@@ -186,7 +186,7 @@ def evaluate_loss(params, arrays, *, batch_size=512, **kw) -> tuple[float, float
     ``kw``: ``eval_step``'s keywords.
     """
     n = len(arrays["sigma_n"])
-    labels = n * (arrays["criteria"].shape[1] if arrays["criteria"].ndim == 3 else 1)
+    labels = n * data.group_size(arrays)
     total, relative = 0.0, np.zeros(4)
     for a in range(0, n, batch_size):
         batch = {k: np.asarray(v[a : a + batch_size]) for k, v in arrays.items()}
@@ -229,7 +229,7 @@ def train(
     resolved = _resolved_spec(spec)
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
-            "group": int(train_arrays["criteria"].shape[1]) if train_arrays["criteria"].ndim == 3 else 1}
+            "group": data.group_size(train_arrays)}
     if init is None:
         scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
         params = init_params(model, jax.random.key(cfg.seed), n_steps)
