@@ -1,6 +1,7 @@
 """Tuning benchmark: latency of whole-grid tuning and its quality against the ideal estimator.
 
-    python benchmarks/tune.py [--systems 100] [--checkpoint-m1d DIR] [--checkpoint-ns DIR] [--plants m1d ns]
+    python benchmarks/tune.py [--systems 100] [--seed 0] [--checkpoint-m1d DIR] [--checkpoint-ns DIR]
+                              [--plants m1d ns]
 
 Prints
   * compiled ``esojax.tune`` latency over the 1 540 distinct candidates (goal <= 50 ms), beside
@@ -17,7 +18,9 @@ Prints
 The share is printed twice: with one ω0 draw per system (a 0/1 outcome each), and as its
 expectation over ω0 ~ U[1, 80] — the fraction of 400 evenly spaced ω0 the choice beats, per
 system, averaged. Both estimate the same probability; the second without the draw's noise
-(with 100 systems, one draw each, its standard error is about 2 points at 95 %).
+(with 100 systems, one draw each, its standard error is about 2 points at 95 %). The expected
+share is printed with its standard error over systems (std / sqrt(n)): the spread of which
+systems were drawn, which ``--seed`` changes (0 is the figure the README quotes).
 """
 
 from __future__ import annotations
@@ -123,20 +126,24 @@ def quality(plant_name, estimator, n_systems, seed=0):
         regrets.append(j[:4] / ideal.J - 1)
         beats.append(j[:4] <= j[4])
         expected.append((j[:4, None] <= j[None, 5:]).mean(axis=1))
-    r, b, e = 100 * np.array(regrets), 100 * np.mean(beats, axis=0), 100 * np.mean(expected, axis=0)
+    r, b = 100 * np.array(regrets), 100 * np.mean(beats, axis=0)
+    e, e_se = 100 * np.mean(expected, axis=0), 100 * np.std(expected, axis=0, ddof=1) / np.sqrt(n_systems)
     print(f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
           f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
-          f"NN beats random ω0 in {b[0]:5.1f} % of single draws, {e[0]:5.1f} % in expectation (goal >= 95 %)")
+          f"NN beats random ω0 in {b[0]:5.1f} % of single draws, "
+          f"{e[0]:5.1f} ± {e_se[0]:.1f} % in expectation (goal >= 95 %)")
     for col, label in ((1, f"smooth={SMOOTH}"), (2, "refine=True")):
         print(f"{plant_name}:   with {label}: regret median {np.median(r[:, col]):6.2f} %, 90th pct "
-              f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / {e[col]:5.1f} %")
+              f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / "
+              f"{e[col]:5.1f} ± {e_se[col]:.1f} %")
     print(f"{plant_name}:   peer: the ideal grid choice itself beats random ω0 in "
-          f"{b[3]:5.1f} % / {e[3]:5.1f} %")
+          f"{b[3]:5.1f} % / {e[3]:5.1f} ± {e_se[3]:.1f} %")
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--systems", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0, help="draws the systems of the quality figures")
     p.add_argument("--checkpoint-m1d", default=None)
     p.add_argument("--checkpoint-ns", default=None)
     p.add_argument("--plants", nargs="+", choices=["m1d", "ns"], default=["m1d", "ns"])
@@ -148,7 +155,7 @@ def main():
     if args.systems:  # --systems 0: the timings only
         checkpoints = {"m1d": args.checkpoint_m1d, "ns": args.checkpoint_ns}
         for plant in args.plants:
-            quality(plant, esojax.load_estimator(plant, checkpoints[plant]), args.systems)
+            quality(plant, esojax.load_estimator(plant, checkpoints[plant]), args.systems, args.seed)
 
 
 if __name__ == "__main__":
