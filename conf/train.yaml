@@ -7,6 +7,7 @@ defaults:
   - override hydra/hydra_logging: disabled
 
 data: ???           # dataset directory holding train/ and validation/
+validation: null    # another dataset directory to take validation/ from (fine-tuning on a fresh train split)
 out: runs/${plant.name}-${model.name}   # checkpoints, metrics.jsonl, estimator/
 lr: 1e-4
 batch_size: 128

@@ -202,7 +202,7 @@ def _subset(arrays, limit):
 
 def train(
     plant: str, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
-    *, init: str | Path | None = None, progress: bool = True,
+    *, init: str | Path | None = None, validation: str | Path | None = None, progress: bool = True,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
@@ -213,13 +213,23 @@ def train(
     ``"pretrained"``, the one shipped for the plant) whose weights start the run and whose
     input scaler it keeps, since those weights only make sense with it. Its model must be
     ``model_spec``. A run that has a latest checkpoint resumes from that instead.
+
+    ``validation`` takes the validation split from another dataset directory: a fine-tuning
+    stage on a fresh train split keeps the validation split of the stage before it, so their
+    losses compare.
     """
     plant = get_plant(plant).name
     out = Path(out).absolute()
+    val_path = data_path if validation is None else validation
     train_arrays = _subset(data.load(data_path, "train"), cfg.max_train)
-    val_arrays = _subset(data.load(data_path, "validation"), cfg.max_validation)
-    if data.manifest(data_path, "train")["config"]["plant"] != plant:
-        raise ValueError(f"data at {data_path} is not for plant {plant!r}")
+    val_arrays = _subset(data.load(val_path, "validation"), cfg.max_validation)
+    for path, split in ((data_path, "train"), (val_path, "validation")):
+        if data.manifest(path, split)["config"]["plant"] != plant:
+            raise ValueError(f"data at {path} is not for plant {plant!r}")
+    n_val, n_train = val_arrays["z_hat_test"].shape[1], train_arrays["z_hat_test"].shape[1]
+    if n_val != n_train:
+        raise ValueError(f"the validation split at {val_path} has another horizon than the train split "
+                         f"({n_val} vs {n_train} steps of ẑ)")
     model: PerformanceEstimator = build_model(model_spec)
     spec = model_spec if isinstance(model_spec, str) else dict(model_spec)
     steps_per_epoch = len(train_arrays["sigma_n"]) // cfg.batch_size
@@ -230,6 +240,8 @@ def train(
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
             "group": data.group_size(train_arrays)}
+    if validation is not None:
+        info["validation_data"] = str(validation)
     if init is None:
         scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
         params = init_params(model, jax.random.key(cfg.seed), n_steps)

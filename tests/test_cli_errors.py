@@ -59,6 +59,8 @@ CASES = {
     "train, data unset": (TRAIN, "data"),
     "train, missing data": ([*TRAIN, "data=nope"], "no dataset split 'train'"),
     "train, empty data dir": ([*TRAIN, "data=empty"], "no dataset split 'train'"),
+    "train, missing validation data": ([*TRAIN, "data=good", "validation=nope"],
+                                       "no dataset split 'validation' at nope"),
     "train, garbage manifest": ([*TRAIN, "data=garbage"], "not a valid esojax manifest"),
     "train, truncated array": ([*TRAIN, "data=truncated"], "missing or truncated"),
     "train, epochs 0": ([*TRAIN, "data=truncated", "epochs=0"], "epochs must be >= 1"),

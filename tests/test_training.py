@@ -164,6 +164,28 @@ def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_pat
     assert pred.shape == (4, 4) and np.isfinite(pred).all()  # one experiment's K Λ
 
 
+def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path):
+    # A fresh train split on its own, validated on the split of an earlier stage.
+    fresh = tmp_path / "fresh"
+    data.generate("m1d", "train", 32, 1, fresh, n_steps=1000, shard_size=32, group=4, progress=False)
+    cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=16, loss="log_mse")
+    with pytest.raises(data.DatasetError, match="no dataset split 'validation'"):
+        train("m1d", fresh, tmp_path / "a", "tiny", cfg, progress=False)
+    estimator = train("m1d", fresh, tmp_path / "b", "tiny", cfg, validation=grouped_dataset, progress=False)
+    assert estimator.info["validation_data"] == str(grouped_dataset)
+    assert estimator.info["train_samples"] == 32
+    # The loss recorded is that of the other dataset's validation split.
+    from esojax.estimator import build_model
+    from esojax.training import evaluate_loss
+
+    line = json.loads((tmp_path / "b" / "metrics.jsonl").read_text().splitlines()[0])
+    loss, _ = evaluate_loss(estimator.params, data.load(grouped_dataset, "validation"),
+                            model=build_model("tiny"), plant="m1d", scaler=estimator.scaler, loss="log_mse")
+    assert line["val_loss"] == pytest.approx(loss, rel=1e-5)
+    with pytest.raises(ValueError, match="another horizon"):
+        train("m1d", fresh, tmp_path / "d", "tiny", cfg, validation=tiny_dataset, progress=False)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [(dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(batch_size=0), "batch_size"),
