@@ -153,9 +153,9 @@ def main():
     z = latency(m1d)
     end_to_end(z, args.checkpoint_m1d)
     if args.systems:  # --systems 0: the timings only
-        checkpoints = {"m1d": args.checkpoint_m1d, "ns": args.checkpoint_ns}
         for plant in args.plants:
-            quality(plant, esojax.load_estimator(plant, checkpoints[plant]), args.systems, args.seed)
+            estimator = m1d if plant == "m1d" else esojax.load_estimator("ns", args.checkpoint_ns)
+            quality(plant, estimator, args.systems, args.seed)
 
 
 if __name__ == "__main__":
