@@ -22,6 +22,7 @@ import jax
 import numpy as np
 from flax.training import train_state
 
+import esojax
 from esojax.estimator import InputScaler, build_model, init_params
 from esojax.training import TrainConfig, make_optimizer, train_step
 
@@ -45,7 +46,7 @@ def train_rate(model, batch, labels, steps, **kw):
     """Labels per second of jitted Adam steps on one batch, compilation excluded."""
     state = train_state.TrainState.create(apply_fn=model.apply, params=init_params(model, jax.random.key(0)),
                                           tx=make_optimizer(TrainConfig(), 100))
-    kw = dict(model=model, plant="m1d", scaler=SCALER) | kw
+    kw = dict(model=model, normaliser=esojax.M1D.criteria_normaliser, scaler=SCALER) | kw
     state, loss = train_step(state, batch, **kw)
     jax.block_until_ready(loss)
     start = time.perf_counter()

@@ -39,7 +39,8 @@ import numpy as np
 import esojax
 from esojax import recording, tuning
 from esojax.criteria import cost
-from esojax.estimator import PerformanceEstimator, denormalise_criteria
+from esojax.design import Design
+from esojax.estimator import PerformanceEstimator
 
 WEIGHTINGS = {
     "m1d": [{"IAE": 1.0}, {"IAE": 1.0, "IAC": 1.0}, {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002}],
@@ -65,11 +66,12 @@ def latency(estimator):
     args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
     esojax.tune(*args)
     t_tune = timed(lambda: esojax.tune(*args).J, 30)
-    axis = tuning.default_axis()
+    axis = Design().grid_axis()
     ordered = np.array(list(itertools.product(axis, repeat=3)))
     s = estimator.scaler
     model: PerformanceEstimator = estimator.model
-    apply = jax.jit(lambda p, z, lam, ex: denormalise_criteria("m1d", model.apply({"params": p}, z, lam, ex)))
+    denormalise = esojax.M1D.criteria_normaliser.denormalise
+    apply = jax.jit(lambda p, z, lam, ex: denormalise(model.apply({"params": p}, z, lam, ex)))
     zs = np.broadcast_to(np.asarray(s.z_hat(z)), (len(ordered),) + z.shape)
     extras = np.broadcast_to(np.asarray(s.extras(0.01, [-0.5, -0.5], [0.5, 0.5])), (len(ordered), 5))
     lam = np.asarray(s.lambdas(ordered))

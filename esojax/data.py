@@ -1,9 +1,10 @@
 """Datasets of simulated closed loops: basic experiment -> criteria of the final one (SPEC §2, §5).
 
 Sample ``i`` of a split is a pure function of ``(seed, split, i)``: plant parameters,
-σn, ``x_test0``, ``x0`` and Λ drawn uniformly from the plant's ranges, the basic
-experiment (λ = -25 ×3 from ``x_test0``, its own noise) -> ``ẑ (1000, 3)``, and the
-final experiment (Λ from ``x0``, its own noise) -> the four criteria. A sample whose
+σn, ``x_test0``, ``x0`` and Λ drawn uniformly from the plant's ranges (Λ from its design's
+``lambda_bounds``), the basic experiment (every λ = -basic_omega0, from ``x_test0``, its own
+noise) -> ``ẑ (T, 3)``, and the final experiment (Λ from ``x0``, its own noise) -> the four
+criteria. At the paper's design ω0 = 25 and T = 1000. A sample whose
 basic or final experiment diverges is redrawn from ``(seed, split, i, attempt + 1)``
 and counted, so the first m samples of a split of size n > m equal a split of size m,
 whatever the shard size, chunk size or device count.
@@ -15,7 +16,8 @@ differences within a group are the effect of Λ alone. That is what tuning ranks
 what a train step can learn from while encoding ẑ once for K labels.
 
 On disk, ``PATH/<split>/`` holds one ``.npy`` per array (float32, memory-mappable) and
-``manifest.json`` (config, counts, per-file checksums, package versions), written last.
+``manifest.json`` (config, counts, per-file checksums, package versions, the experiment design
+and, for a train split, the criteria normaliser estimators trained on it use), written last.
 While a split is generated its shards live in ``PATH/<split>/shards/``: each is written
 to a temporary file and renamed, with a sidecar JSON holding its checksum, so a rerun
 after an interruption (SIGKILL included) redoes only the missing or corrupt shards and
@@ -34,16 +36,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from esojax.design import Design
 from esojax.io import atomic_write, sha256, write_json
+from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
-from esojax.simulation import DECIMATION, N_STEPS, run_batches
+from esojax.simulation import run_batches
 
 SPLITS = {"train": 0, "validation": 1, "test": 2}
 #: The paper's split sizes (SPEC §2).
 PAPER_SIZES = {"train": 80_000, "validation": 20_000, "test": 12_000}
-BASIC_OMEGA0 = 25.0
-LAMBDA_RANGE = (-80.0, -1.0)
 MAX_ATTEMPTS = 32
 FORMAT_VERSION = 1
 ARRAYS = ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0", "params", "criteria")
@@ -83,7 +85,7 @@ def draw_inputs(
             "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
             "x_test0": uniform(keys[2], (2,), plant.x0_range),
             "x0": uniform(keys[3], (2,), plant.x0_range),
-            "lambdas": uniform(keys[4], lambda_shape, LAMBDA_RANGE),
+            "lambdas": uniform(keys[4], lambda_shape, plant.design.lambda_bounds),
             "key_basic": jax.random.key_data(keys[5]),
             "key_final": jax.random.key_data(keys[6]),
         }
@@ -104,9 +106,11 @@ def simulate_samples(
     m = len(inputs["sigma_n"])
     grouped = inputs["lambdas"].ndim == 3
     group = inputs["lambdas"].shape[1] if grouped else 1
-    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(BASIC_OMEGA0), np.float32), (m, 3))
+    design = plant.design
+    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(design.basic_omega0), np.float32), (m, 3))
     final = lambda a: np.repeat(a, group, axis=0)  # noqa: E731  (sample-major, K loops each)
-    common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"], "k": np.full(m, 4.0, np.float32)}
+    common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"],
+              "k": np.full(m, design.k, np.float32)}
     both = {
         name: np.concatenate([a, final(a)]) for name, a in common.items()
     } | {
@@ -122,7 +126,7 @@ def simulate_samples(
 
 
 def generate_shard(
-    plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int = N_STEPS,
+    plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int | None = None,
     chunk_size: int = 16_384, min_loops: int = 1, group: int = 1,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
@@ -130,6 +134,7 @@ def generate_shard(
     The first pass simulates at least ``min_loops`` loops (padding), so every shard of a
     split, the shorter last one included, runs at one compiled size.
     """
+    n_steps = plant.design.n_steps if n_steps is None else n_steps
     indices = np.arange(start, stop)
     attempts = np.zeros(len(indices), np.int64)
     out: dict[str, np.ndarray] = {}
@@ -162,7 +167,7 @@ def generate_shard(
 def _shard_dtype(plant: Plant, n_steps: int, group: int) -> np.dtype:
     per_final = () if group == 1 else (group,)
     return np.dtype([
-        ("z_hat_test", np.float32, (n_steps // DECIMATION, 3)),
+        ("z_hat_test", np.float32, (n_steps // plant.design.decimation, 3)),
         ("lambdas", np.float32, per_final + (3,)),
         ("sigma_n", np.float32),
         ("x_test0", np.float32, (2,)),
@@ -185,8 +190,10 @@ def dataset_config(
         "format": FORMAT_VERSION, "plant": plant.name, "split": split, "n": n, "seed": seed,
         "n_steps": n_steps, "shard_size": shard_size, "param_names": list(plant.param_names),
     }
-    # Absent for ungrouped splits: those made before grouping existed keep their config.
-    return config | ({"group": group} if group > 1 else {})
+    # Absent where they have their first values (ungrouped, the paper's design): splits made
+    # before grouping and designs existed keep their config.
+    config |= {"group": group} if group > 1 else {}
+    return config | ({"design": plant.design.to_dict()} if plant.design != Design() else {})
 
 
 def _check_out_dir(out: Path, config: dict) -> None:
@@ -231,7 +238,7 @@ def _shard_done(shard_dir: Path, index: int) -> bool:
 
 def generate(
     plant: str | Plant, split: str, n: int, seed: int, out: str | os.PathLike, *,
-    n_steps: int = N_STEPS, shard_size: int = 4096, chunk_size: int = 16_384,
+    n_steps: int | None = None, shard_size: int = 4096, chunk_size: int = 16_384,
     shard_range: tuple[int, int] | None = None, group: int = 1, progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
@@ -252,8 +259,10 @@ def generate(
         raise ValueError(f"n must be a positive integer, got {n!r}")
     if not isinstance(group, (int, np.integer)) or group < 1:
         raise ValueError(f"group must be a positive integer, got {group!r}")
-    if shard_size <= 0 or n_steps <= 0 or n_steps % DECIMATION:
-        raise ValueError("shard_size must be > 0 and n_steps a positive multiple of 10")
+    n_steps = plant.design.n_steps if n_steps is None else n_steps
+    m = plant.design.decimation
+    if shard_size <= 0 or n_steps <= 0 or n_steps % m:
+        raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
     out = Path(out)
     config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group))
     _check_out_dir(out, config)
@@ -283,7 +292,7 @@ def generate(
         bar.update(b - a)
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
-        return _assemble(split_dir, config, len(ranges), dtype)
+        return _assemble(split_dir, config, len(ranges), dtype, plant)
     return {"config": config, "complete": False}
 
 
@@ -293,7 +302,7 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="sample", disable=not enabled or total == 0, smoothing=0.1)
 
 
-def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype) -> dict:
+def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, plant: Plant) -> dict:
     """Shards -> one memory-mappable ``.npy`` per array, then the manifest, then no shards."""
     shard_dir = split_dir / "shards"
     n = config["n"]
@@ -321,7 +330,12 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype) -> 
         "shards": [{"range": [i * config["shard_size"], min((i + 1) * config["shard_size"], n)],
                     "sha256": m["sha256"], "redraws": m["redraws"]} for i, m in enumerate(metas)],
         "versions": _versions(),
+        "design": plant.design.to_dict(),
     }
+    if config["split"] == "train":
+        normaliser = plant.criteria_normaliser or CriteriaNormaliser.fit(
+            np.load(split_dir / "criteria.npy", mmap_mode="r"))
+        manifest["criteria_normaliser"] = normaliser.to_dict()
     write_json(split_dir / "manifest.json", manifest)
     for path in shard_dir.iterdir():
         path.unlink()
@@ -378,6 +392,24 @@ def group_size(arrays: Mapping[str, np.ndarray]) -> int:
 
 def manifest(path: str | os.PathLike, split: str) -> dict:
     return json.loads((Path(path) / split / "manifest.json").read_text())
+
+
+def design_of(path: str | os.PathLike, split: str) -> Design:
+    """The experiment design split ``split`` at ``path`` was made with (the paper's for splits
+    older than designs)."""
+    m = manifest(path, split)
+    return Design.from_dict(m.get("design", m["config"].get("design")))
+
+
+def criteria_normaliser(path: str | os.PathLike, plant: Plant) -> CriteriaNormaliser:
+    """The normaliser recorded with the train split at ``path``; for a split older than that
+    record, the plant's declared one, else one fitted on the split's labels now."""
+    record = manifest(path, "train").get("criteria_normaliser")
+    if record is not None:
+        return CriteriaNormaliser.from_dict(record)
+    if plant.criteria_normaliser is not None:
+        return plant.criteria_normaliser
+    return CriteriaNormaliser.fit(load(path, "train")["criteria"])
 
 
 def batches(

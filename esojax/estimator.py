@@ -25,49 +25,24 @@ import numpy as np
 from flax import serialization
 
 from esojax.criteria import CRITERIA
+from esojax.design import Design
 from esojax.io import atomic_write
+from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
-
-LAMBDA_RANGE = (-80.0, -1.0)
-#: NS's IACD target is log(IACD - 4): floored here before the log (the clip to [0, 1]
-#: then maps everything below 4 + e³ to 0, and the inverse maps 0 back to 4 + e³).
-IACD_LOG_FLOOR = 1e-6
-
 
 # --------------------------------------------------------------------------- normalisation
 
 
-def normalise_criteria(plant: str, criteria):
-    """Criteria ``(..., 4)`` in original units -> targets in [0, 1] (SPEC §3, clipped)."""
-    c = jnp.asarray(criteria)
-    if plant == "ns":
-        iacd = (jnp.log(jnp.maximum(c[..., 2] - 4.0, IACD_LOG_FLOOR)) - 3.0) / 8.0
-        y = jnp.stack([c[..., 0] / 3.7, c[..., 1] / 80.0, iacd, c[..., 3] / 50.0], -1)
-    else:
-        y = c / jnp.asarray(_LINEAR_SCALES[plant])
-    return jnp.clip(y, 0.0, 1.0)
-
-
-def denormalise_criteria(plant: str, y):
-    """Inverse of :func:`normalise_criteria` on [0, 1] (a clipped target maps to its bound)."""
-    y = jnp.asarray(y)
-    if plant == "ns":
-        iacd = 4.0 + jnp.exp(8.0 * y[..., 2] + 3.0)
-        return jnp.stack([y[..., 0] * 3.7, y[..., 1] * 80.0, iacd, y[..., 3] * 50.0], -1)
-    return y * jnp.asarray(_LINEAR_SCALES[plant])
-
-
-_LINEAR_SCALES = {"m1d": (8.0, 10.0, 4000.0, 100.0)}
-
-
 @dataclasses.dataclass(frozen=True)
 class InputScaler:
-    """Linear maps of every input to about [0, 1]: SPEC ranges, ẑ by training statistics.
+    """Linear maps of every input to about [0, 1]: the family's ranges, ẑ by training statistics.
 
     Attributes:
       z_low, z_high: ``(3,)`` per-channel 0.1 % and 99.9 % quantiles of the training ẑ
         (quantiles rather than extremes: a few fast transients would squeeze the rest).
       sigma_max: top of the plant's σn range; x_low, x_high: its x0 range.
+      lambda_low, lambda_high: the design's λ bounds (absent from records older than designs:
+        the paper's).
     """
 
     z_low: tuple[float, float, float]
@@ -75,14 +50,17 @@ class InputScaler:
     sigma_max: float
     x_low: float
     x_high: float
+    lambda_low: float = -80.0
+    lambda_high: float = -1.0
 
     @classmethod
     def fit(cls, plant: Plant, z_hat_train: np.ndarray, max_rows: int = 20_000) -> InputScaler:
         rows = z_hat_train[: min(len(z_hat_train), max_rows)]
         flat = np.asarray(rows, np.float64).reshape(-1, 3)
         low, high = np.quantile(flat, [0.001, 0.999], axis=0)
+        lam_low, lam_high = plant.design.lambda_bounds
         return cls(tuple(low.tolist()), tuple(high.tolist()), float(plant.sigma_n_range[1]),
-                   float(plant.x0_range[0]), float(plant.x0_range[1]))
+                   float(plant.x0_range[0]), float(plant.x0_range[1]), lam_low, lam_high)
 
     @classmethod
     def from_dict(cls, d: Mapping) -> InputScaler:
@@ -94,7 +72,7 @@ class InputScaler:
         return (jnp.asarray(z, jnp.float32) - low) / (high - low)
 
     def lambdas(self, lam):
-        lo, hi = LAMBDA_RANGE
+        lo, hi = self.lambda_low, self.lambda_high
         return (jnp.asarray(lam, jnp.float32) - lo) / (hi - lo)
 
     def extras(self, sigma_n, x_test0, x0):
@@ -194,15 +172,23 @@ def build_model(spec: Mapping) -> PerformanceEstimator:
 
 @dataclasses.dataclass(frozen=True)
 class Estimator:
-    """A trained estimator for one plant: model, weights and normalisation.
+    """A trained estimator for one plant family: model, weights, normalisation and design.
 
     ``predict`` takes raw inputs in original units and returns criteria in original units.
+
+    Attributes:
+      plant: the family's name. model_spec: :class:`PerformanceEstimator` fields.
+      scaler: input scaling; criteria_normaliser: the output map (fitted on the training split).
+      design: the experiment design of the data it was trained on: it reads ẑ ``(T, 3)`` of
+        that design's basic experiment only.
     """
 
     plant: str
     model_spec: dict
     scaler: InputScaler
     params: dict
+    criteria_normaliser: CriteriaNormaliser
+    design: Design = Design()
     info: dict = dataclasses.field(default_factory=dict)
 
     @property
@@ -210,18 +196,19 @@ class Estimator:
         return build_model(self.model_spec)
 
     def embed(self, z_hat_test) -> jax.Array:
-        """ẑ ``(..., 1000, 3)`` -> embedding ``(..., E)``: the once-per-experiment part."""
+        """ẑ ``(..., T, 3)`` -> embedding ``(..., E)``: the once-per-experiment part."""
         return _embed(self.model, self.scaler, self.params, z_hat_test)
 
     def predict_from_embedding(self, embedding, lambdas, sigma_n, x_test0, x0) -> jax.Array:
         """Criteria ``(..., 4)`` in original units, broadcasting over the leading axes."""
         args = (embedding, lambdas, sigma_n, x_test0, x0)
-        return _predict(self.model, self.scaler, self.plant, self.params, *args)
+        return _predict(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
         """SPEC §5: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
 
-        ``z_hat_test (1000, 3)`` (or batched ``(..., 1000, 3)``), ``sigma_n`` scalar,
+        ``z_hat_test (T, 3)`` (or batched ``(..., T, 3)``; T = 1000 at the paper's design),
+        ``sigma_n`` scalar,
         ``x_test0``, ``x0`` ``(2,)``. Returns ``{criterion: (...)}``.
 
         Raises:
@@ -229,7 +216,7 @@ class Estimator:
         """
         from esojax import validation
 
-        z = validation.finite_array("z_hat_test", z_hat_test, (1000, 3))
+        z = validation.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, 3))
         lam = validation.hurwitz_lambdas(lambdas)
         sigma = validation.non_negative("sigma_n", sigma_n)
         xt = validation.finite_array("x_test0", x_test0, (2,))
@@ -242,6 +229,7 @@ class Estimator:
     def save(self, directory: str | Path) -> None:
         directory = Path(directory)
         meta = {"plant": self.plant, "model": self.model_spec, "scaler": dataclasses.asdict(self.scaler),
+                "criteria_normaliser": self.criteria_normaliser.to_dict(), "design": self.design.to_dict(),
                 "info": self.info}
         atomic_write(directory / "params.msgpack", lambda f: f.write(serialization.to_bytes(self.params)))
         atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
@@ -255,14 +243,15 @@ def _embed(model, scaler, params, z_hat):
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
-def _predict(model, scaler, plant, params, embedding, lambdas, sigma_n, x_test0, x0):
+def _predict(model, scaler, normaliser, params, embedding, lambdas, sigma_n, x_test0, x0):
     lam, extras = scaler.lambdas(lambdas), scaler.extras(sigma_n, x_test0, x0)
     y = model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
-    return denormalise_criteria(plant, y)
+    return normaliser.denormalise(y)
 
 
-def init_params(model: PerformanceEstimator, key, n_steps: int = 10_000) -> dict:
-    z = jnp.zeros((1, n_steps // 10, 3))
+def init_params(model: PerformanceEstimator, key, n_samples: int = Design().n_samples) -> dict:
+    """Fresh weights for ẑ of ``n_samples`` recorded samples (the design's T)."""
+    z = jnp.zeros((1, n_samples, 3))
     return model.init(key, z, jnp.zeros((1, 3)), jnp.zeros((1, 5)))["params"]
 
 
@@ -270,28 +259,61 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     """SPEC §5: the estimator saved at ``path``, or the pretrained one shipped for ``plant``.
 
     Raises:
-      ValueError: unknown plant, no shipped weights for it, or a missing/corrupt directory.
+      ValueError: unknown plant, no shipped weights for it, a missing/corrupt directory, an
+        estimator of another family, or one made with another experiment design than the
+        plant's (naming the fields that differ).
     """
-    name = get_plant(plant).name
+    plant = get_plant(plant)
+    name = plant.name
     if path is None:
         from importlib import resources
 
         path = resources.files("esojax") / "pretrained" / name
         if not (path / "estimator.json").is_file():
             raise ValueError(f"no pretrained estimator ships for plant {name!r}")
+    estimator = read_estimator(path, declared=plant.criteria_normaliser)
+    if estimator.plant != name:
+        raise ValueError(f"estimator at {path} is for plant {estimator.plant!r}, not {name!r}")
+    plant.design.require_same(estimator.design, f"the estimator at {path}", f"plant {name!r}")
+    return estimator
+
+
+def read_estimator(path: str | Path, declared: CriteriaNormaliser | None = None) -> Estimator:
+    """The estimator saved at ``path``, whatever its family (:func:`load_estimator` checks that).
+
+    ``declared``: the normaliser of a file saved before estimators recorded theirs (the
+    benchmark families'; by default looked up by the recorded family name).
+
+    Raises:
+      ValueError: a missing, incomplete or corrupt directory.
+    """
     path = Path(str(path))
     try:
         meta = json.loads((path / "estimator.json").read_text())
         blob = (path / "params.msgpack").read_bytes()
     except FileNotFoundError as exc:
         raise ValueError(f"estimator directory {path} is incomplete: {exc.filename} is missing") from None
+    except NotADirectoryError:
+        raise ValueError(f"estimator path {path} is not a directory") from None
     except ValueError:
         raise ValueError(f"{path / 'estimator.json'} is not valid JSON") from None
-    if meta.get("plant") != name:
-        raise ValueError(f"estimator at {path} is for plant {meta.get('plant')!r}, not {name!r}")
+    if not isinstance(meta, dict) or not {"plant", "model", "scaler"} <= set(meta):
+        raise ValueError(f"{path / 'estimator.json'} is not an esojax estimator record")
+    design = Design.from_dict(meta.get("design"))
+    if "criteria_normaliser" in meta:
+        normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
+    else:  # estimators saved before the record existed: the benchmark families' declared one
+        if declared is None:
+            try:
+                declared = get_plant(meta["plant"]).criteria_normaliser
+            except ValueError:
+                declared = None
+        if declared is None:
+            raise ValueError(f"{path / 'estimator.json'} records no criteria normaliser")
+        normaliser = declared
     model = build_model(meta["model"])
     # Shapes only: tracing init is cheap, running it (and compiling it) would not be.
-    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0)))
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples))
     try:
         params = serialization.msgpack_restore(blob)
     except Exception as exc:  # msgpack raises several types for a truncated/corrupt file
@@ -304,4 +326,5 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     if not same:
         raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
     params = jax.tree.map(jnp.asarray, params)
-    return Estimator(name, meta["model"], InputScaler.from_dict(meta["scaler"]), params, meta.get("info", {}))
+    return Estimator(meta["plant"], meta["model"], InputScaler.from_dict(meta["scaler"]), params, normaliser,
+                     design, meta.get("info", {}))

@@ -1,8 +1,9 @@
 """Measurement noise: ``n_k = σn ξ_k``, ξ standard normal truncated to [-3, 3] (SPEC §1.1).
 
-Noise is drawn per 100 Hz sample, 10 steps at a time, keyed by ``fold_in(loop_key, j)``
-for sample j, so the noise at step k depends on the loop's key and k alone (not on the
-horizon or the batch), and no array larger than ``(batch, 10)`` is ever materialised.
+Noise is drawn per recorded sample, ``decimation`` steps at a time (10 at the paper's design),
+keyed by ``fold_in(loop_key, j)`` for sample j, so the noise at step k depends on the loop's
+key, k and the design alone (not on the horizon or the batch), and no array larger than
+``(batch, decimation)`` is ever materialised.
 
 The bits come from threefry-2x32 with the classic counter layout (one hash yields two
 32-bit words), registered as a PRNG implementation of its own through
@@ -12,6 +13,7 @@ would be the largest single cost of a simulated step. The stream is the same gen
 JAX used by default until 0.5, and the choice does not depend on any global flag.
 """
 
+import functools
 import math
 
 import jax
@@ -43,14 +45,18 @@ PAIRED_THREEFRY = jex_random.define_prng_impl(
 )
 
 
-def unit_noise_block(key: jax.Array, index, dtype=jnp.float32) -> jax.Array:
-    """ξ ``(10,)`` for steps ``[10·index, 10·(index+1))`` of the loop with ``key``."""
+def unit_noise_block(key: jax.Array, index, dtype=jnp.float32, size: int = BLOCK) -> jax.Array:
+    """ξ ``(size,)`` for steps ``[size·index, size·(index+1))`` of the loop with ``key``.
+
+    ``size`` is the design's decimation (steps per recorded sample): 10 at the paper's.
+    """
     block_key = jax.random.fold_in(key, index)
     paired = jax.random.wrap_key_data(jax.random.key_data(block_key), impl=PAIRED_THREEFRY)
-    return jax.random.truncated_normal(paired, -BOUND, BOUND, (BLOCK,), dtype)
+    return jax.random.truncated_normal(paired, -BOUND, BOUND, (size,), dtype)
 
 
-def unit_noise(key: jax.Array, n_steps: int, dtype=jnp.float32) -> jax.Array:
-    """ξ ``(n_steps,)`` of the loop with ``key`` (``n_steps`` a multiple of 10)."""
-    blocks = jax.vmap(unit_noise_block, (None, 0, None))(key, jnp.arange(n_steps // BLOCK), dtype)
+def unit_noise(key: jax.Array, n_steps: int, dtype=jnp.float32, size: int = BLOCK) -> jax.Array:
+    """ξ ``(n_steps,)`` of the loop with ``key`` (``n_steps`` a multiple of ``size``)."""
+    block = functools.partial(unit_noise_block, dtype=dtype, size=size)
+    blocks = jax.vmap(block, (None, 0))(key, jnp.arange(n_steps // size))
     return blocks.reshape(-1)

@@ -42,7 +42,7 @@ def h_matrix(gains: Array) -> Array:
 PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 over the SPEC range: the series' tail is below 1e-17
 
 
-def zoh_integral(lambdas: Array, dt: float) -> Array:
+def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
     """``Ψ = ∫₀^dt exp(H s) ds`` for one observer, ``lambdas (3,)`` -> ``(3, 3)``.
 
     With inputs held over the step the exact ZOH update is
@@ -57,16 +57,31 @@ def zoh_integral(lambdas: Array, dt: float) -> Array:
     ``Ψ̃ = dt φ1(H̃ dt)``, ``φ1(A) = Σ Aⁿ/(n+1)!``, converges to working precision in
     :data:`PHI1_TERMS` Horner steps. (``jax.scipy.linalg.expm`` would do, but its
     LAPACK solve deadlocks XLA's CPU runtime when several host devices run it at once.)
+
+    A design with a larger ``dt · |λ|`` passes ``squarings = s > 0``: the series runs on
+    ``h = dt / 2^s`` and is doubled ``s`` times, ``Ψ(2h) = (I + E(h)) Ψ(h)``, ``E(2h) = E(h)²``
+    with ``E(h) = exp(H h) = I + Ψ(h) H``.
     """
     gains = observer_gains(lambdas)
     omega = jnp.exp2(jnp.round(jnp.log2(gains[2]) / 3.0))
     scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega, 1.0 / omega**2])  # T
     a = h_matrix(gains) * scale[:, None] / scale[None, :] * dt  # H̃ dt
+    if squarings:
+        a = a / 2**squarings
     eye = jnp.eye(3, dtype=a.dtype)
     phi1 = eye
     for n in range(PHI1_TERMS, 0, -1):
         phi1 = eye + (a @ phi1) / (n + 1)
-    return (phi1 * dt) * scale[None, :] / scale[:, None]
+    if not squarings:
+        return (phi1 * dt) * scale[None, :] / scale[:, None]
+    # In the balanced coordinates: Ψ̃(h) = h φ1(H̃ h), Ẽ(h) = I + Ψ̃(h) H̃.
+    h = dt / 2**squarings
+    psi = phi1 * h
+    h_tilde = a / h
+    for _ in range(squarings):
+        e = eye + psi @ h_tilde
+        psi = psi + e @ psi
+    return psi * scale[None, :] / scale[:, None]
 
 
 def eso_increment(psi: Array, gains: Array, g_hat: float, z: Array, u: Array, y: Array):

@@ -9,8 +9,6 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from esojax.simulation import DT
-
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple[Figure, object]:
     """``pyplot.subplots`` without pyplot: a ``Figure`` and its axes."""
@@ -18,9 +16,9 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def transient(record, title: str = "") -> Figure:
+def transient(record, title: str = "", dt: float = 1e-3) -> Figure:
     """x1, u, and the total disturbance d with its estimate d̂ of one loop's record."""
-    t = np.arange(record.x1.shape[-1]) * DT
+    t = np.arange(record.x1.shape[-1]) * dt
     fig, axes = subplots(3, 1, figsize=(8, 7), sharex=True)
     axes[0].plot(t, record.x1, lw=1)
     axes[0].set_ylabel("x1")
@@ -98,11 +96,11 @@ def _marker(res):
     return lam[0], lam[2]
 
 
-def compare_transients(records: dict, title: str = "") -> Figure:
+def compare_transients(records: dict, title: str = "", dt: float = 1e-3) -> Figure:
     """x1 and u of several loops (``{label: StepRecord}``), one colour each."""
     fig, axes = subplots(2, 1, figsize=(9, 6), sharex=True)
     for name, record in records.items():
-        t = np.arange(record.x1.shape[-1]) * DT
+        t = np.arange(record.x1.shape[-1]) * dt
         axes[0].plot(t, record.x1, lw=1, label=name)
         axes[1].plot(t, record.u, lw=0.5, alpha=0.8, label=name)
     axes[0].set_ylabel("x1")

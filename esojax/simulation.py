@@ -1,8 +1,9 @@
 """Closed-loop simulation of plant + ESO + ADRC controller (SPEC §1.1).
 
 One loop is a pure function of ``(plant, params, lambdas, x0, sigma_n, k, key)``: a
-``lax.scan`` over the 100 Hz samples of ``ẑ`` (the decimated record comes straight out
-of the scan), each running 10 unrolled 1 kHz steps. What does not depend on the loop
+``lax.scan`` over the recorded samples of ``ẑ`` (the decimated record comes straight out
+of the scan), each running ``decimation`` unrolled steps of ``dt`` — 10 steps of 1 ms at
+the paper's design; the plant's :class:`~esojax.design.Design` sets them. What does not depend on the loop
 state (the sample's noise, d*(t) at the RK4 stage times) is computed per sample as one
 vectorised op, outside the chain of steps. Batches are ``vmap`` of that function,
 padded and sharded over the local devices.
@@ -18,18 +19,13 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from esojax import noise, parallel, validation
-from esojax.controller import DEFAULT_K, control
+from esojax import parallel, validation
+from esojax.controller import control
 from esojax.criteria import CRITERIA, Accumulators
 from esojax.noise import unit_noise_block
 from esojax.observer import eso_increment, observer_gains, zoh_integral
 from esojax.plants import Plant, get_plant
 
-DT = 1e-3
-RATE = 1000  # samples per second; times are formed as k / RATE so 2.5 s etc. are exact
-N_STEPS = 10_000
-DECIMATION = noise.BLOCK  # ẑ is handed on at 100 Hz, noise drawn per sample
-DIVERGENCE_BOUND = 1e3
 DEFAULT_CHUNK = 16_384
 #: Steps unrolled per scan iteration. Measured on a 2-core x86 CPU: 5 beats 1, 2 and 10
 #: (at 10, XLA's fusion recomputes shared producers and throughput halves).
@@ -56,7 +52,7 @@ class StepRecord(NamedTuple):
     d_hat: jax.Array
 
 
-def _rk4(plant: Plant, params, x1, x2, u, e):
+def _rk4(plant: Plant, params, x1, x2, u, e, h):
     """One RK4 step of ``(x1, x2)`` with ``u`` held.
 
     ``e = (e(t), e(t + dt/2), e(t + dt))``, the plant's exogenous signals at the stage
@@ -66,7 +62,6 @@ def _rk4(plant: Plant, params, x1, x2, u, e):
     def accel(a1, a2, e):
         return plant.f(params, a1, a2, e) + plant.g(params, a1, a2, e) * u + plant.d_star(params, e)
 
-    h = DT
     e0, e_mid, e_end = e
     k1x, k1v = x2, accel(x1, x2, e0)
     k2x, k2v = x2 + 0.5 * h * k1v, accel(x1 + 0.5 * h * k1x, x2 + 0.5 * h * k1v, e_mid)
@@ -86,10 +81,10 @@ def rollout(
     k: jax.Array,
     key: jax.Array,
     *,
-    n_steps: int = N_STEPS,
+    n_steps: int | None = None,
     record: bool = False,
 ):
-    """One closed loop, pure and unbatched.
+    """One closed loop, pure and unbatched, on the plant's design (``dt``, decimation m).
 
     Args:
       plant: the plant (static).
@@ -99,27 +94,31 @@ def rollout(
       sigma_n: scalar noise standard deviation (of the untruncated normal).
       k: scalar controller gain.
       key: this loop's PRNG key.
-      n_steps: horizon in 1 ms steps, a multiple of 10.
+      n_steps: horizon in steps of ``dt``, a multiple of m; ``None``: the design's.
       record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
 
     Returns:
-      ``(criteria (4,), z_hat (n_steps // 10, 3), diverged ())`` and, with
+      ``(criteria (4,), z_hat (n_steps // m, 3), diverged ())`` and, with
       ``record``, the step record. Diverged loops are frozen at their last
       bounded state and report ``+inf`` criteria; nothing is NaN.
     """
+    design = plant.design
+    dt, m, bound = design.dt, design.decimation, design.divergence_bound
+    n_steps = design.n_steps if n_steps is None else n_steps
+    rate = design.steps_per_second
     dtype = x0.dtype
     g_hat = plant.g_hat
     gains = observer_gains(lambdas)
-    psi = zoh_integral(lambdas, DT)
+    psi = zoh_integral(lambdas, dt, design.zoh_squarings)
 
     def step(s: LoopState, inputs):
         noise, e = inputs
         y = s.x1 + noise
         u = control(s.z1, s.z2, s.z3, k, g_hat)
-        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, e)
+        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, e, dt)
         d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
         dz = eso_increment(psi, gains, g_hat, (s.z1, s.z2, s.z3), u, y)
-        bounded = (jnp.abs(x1n) <= DIVERGENCE_BOUND) & (jnp.abs(x2n) <= DIVERGENCE_BOUND)
+        bounded = (jnp.abs(x1n) <= bound) & (jnp.abs(x2n) <= bound)
         diverged = s.diverged | ~bounded  # ~(|x| <= bound) also catches NaN
         keep = lambda new, old: jnp.where(diverged, old, new)  # noqa: E731
         nxt = LoopState(
@@ -129,17 +128,19 @@ def rollout(
             z2=keep(s.z2 + dz[1], s.z2),
             z3=keep(s.z3 + dz[2], s.z3),
             u_prev=u,
-            acc=s.acc.add(s.x1, u, s.u_prev, d, s.z3, DT),
+            acc=s.acc.add(s.x1, u, s.u_prev, d, s.z3, dt),
             diverged=diverged,
         )
         return nxt, (StepRecord(s.x1, u, d, s.z3) if record else None)
 
     def sample(s: LoopState, index):
-        # What does not depend on the loop state, for the 10 steps of sample `index`.
-        measurement_noise = sigma_n * unit_noise_block(key, index, dtype)
-        half_steps = 2 * index * DECIMATION + jnp.arange(2 * DECIMATION + 1)
-        e_half = plant.exogenous(params, half_steps.astype(dtype) / (2 * RATE))
-        stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * DECIMATION : 2], e_half) for i in range(3))
+        # What does not depend on the loop state, for the m steps of sample `index`.
+        measurement_noise = sigma_n * unit_noise_block(key, index, dtype, m)
+        half_steps = (2 * index * m + jnp.arange(2 * m + 1)).astype(dtype)
+        # k / rate, with a whole rate, keeps boundary times such as 2.5 s exact.
+        times = half_steps / (2 * rate) if rate is not None else half_steps * (dt / 2)
+        e_half = plant.exogenous(params, times)
+        stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * m : 2], e_half) for i in range(3))
         z = jnp.stack([s.z1, s.z2, s.z3])
         s, rec = jax.lax.scan(step, s, (measurement_noise, stages), unroll=UNROLL)
         return s, (z, rec)
@@ -149,9 +150,9 @@ def rollout(
     init = LoopState(
         x1=x1, x2=x2, z1=x1, z2=x2, z3=jnp.zeros_like(x1), u_prev=u0,
         acc=Accumulators.zeros_like(x1),
-        diverged=~((jnp.abs(x1) <= DIVERGENCE_BOUND) & (jnp.abs(x2) <= DIVERGENCE_BOUND)),
+        diverged=~((jnp.abs(x1) <= bound) & (jnp.abs(x2) <= bound)),
     )
-    final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // DECIMATION))
+    final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
     out = (criteria, z_hat.reshape(-1, 3), final.diverged)
     if record:
@@ -160,11 +161,11 @@ def rollout(
 
 
 @functools.partial(jax.jit, static_argnames=("plant", "n_steps", "record"))
-def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=N_STEPS, record=False):
+def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=None, record=False):
     """:func:`rollout` over a leading batch axis ``B`` of every argument but ``plant``.
 
     Shapes: params leaves ``(B,)``, lambdas ``(B, 3)``, x0 ``(B, 2)``, sigma_n, k
-    ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat ``(B, n_steps//10, 3)``,
+    ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat ``(B, n_steps // m, 3)``,
     diverged ``(B,)``.
     """
     one = functools.partial(rollout, plant, n_steps=n_steps, record=record)
@@ -187,7 +188,8 @@ class Rollout:
 
     Attributes:
       criteria: ``{"IAE", "IAC", "IACD", "IADEE"} -> (*S,)``; ``+inf`` where diverged.
-      z_hat: ``(*S, 1000, 3)``: ``ẑ_k`` at 100 Hz (k = 0, 10, …, 9990).
+      z_hat: ``(*S, T, 3)``: ``ẑ_k`` at the record rate, k = 0, m, 2m, … (the paper's design:
+        T = 1000 samples at 100 Hz, k = 0, 10, …, 9990).
       diverged: ``(*S,)`` bool.
     """
 
@@ -208,10 +210,10 @@ def simulate(
     x0,
     sigma_n=0.0,
     seed: int = 0,
-    k=DEFAULT_K,
+    k=None,
     common_noise: bool = False,
     *,
-    n_steps: int = N_STEPS,
+    n_steps: int | None = None,
     chunk_size: int = DEFAULT_CHUNK,
 ) -> Rollout:
     """Simulate closed loops, batched over the broadcast leading axes ``S`` of the inputs.
@@ -224,8 +226,9 @@ def simulate(
       sigma_n: ``(...)`` measurement-noise standard deviation, ≥ 0.
       seed: loop ``i`` (row-major index in ``S``) draws its noise from ``(seed, i)``
         only; with ``common_noise`` every loop uses loop 0's noise.
-      k: ``(...)`` controller gain, > 0 (``k1 = k²``, ``k2 = 2k``).
-      n_steps: horizon in 1 ms steps (a positive multiple of 10; SPEC: 10 000).
+      k: ``(...)`` controller gain, > 0 (``k1 = k²``, ``k2 = 2k``); ``None``: the design's.
+      n_steps: horizon in steps of ``dt`` (a positive multiple of the design's decimation m);
+        ``None``: the design's (10 000 for the paper's).
       chunk_size: loops per compiled call (rounded up to whole SIMD lanes per device);
         bounds memory for large batches.
 
@@ -248,7 +251,7 @@ def simulate(
 
 
 def trajectory(
-    plant, params, lambdas, x0, sigma_n=0.0, seed: int = 0, k=DEFAULT_K, *, n_steps: int = N_STEPS
+    plant, params, lambdas, x0, sigma_n=0.0, seed: int = 0, k=None, *, n_steps: int | None = None
 ) -> tuple[Rollout, StepRecord]:
     """:func:`simulate` plus the full-rate signals ``x1, u, d, d̂`` of shape ``(*S, n_steps)``.
 
@@ -257,6 +260,7 @@ def trajectory(
     plant, flat, shape, key_data = _validated_batch(
         plant, params, lambdas, x0, sigma_n, seed, k, False, n_steps, DEFAULT_CHUNK
     )
+    n_steps = plant.design.n_steps if n_steps is None else n_steps
     criteria, z_hat, diverged, record = run_batches(
         plant, flat, key_data, n_steps, DEFAULT_CHUNK, record=True
     )
@@ -275,11 +279,12 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     lambdas = validation.hurwitz_lambdas(lambdas)
     x0 = validation.finite_array("x0", x0, (2,))
     sigma_n = validation.non_negative("sigma_n", sigma_n)
-    k = validation.positive("k", k)
+    k = validation.positive("k", plant.design.k if k is None else k)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    if n_steps <= 0 or n_steps % DECIMATION:
-        raise ValueError(f"n_steps must be a positive multiple of {DECIMATION}, got {n_steps}")
+    m = plant.design.decimation
+    if n_steps is not None and (n_steps <= 0 or n_steps % m):
+        raise ValueError(f"n_steps must be a positive multiple of {m}, got {n_steps}")
     if chunk_size <= 0:
         raise ValueError(f"chunk_size must be positive, got {chunk_size}")
     shape = validation.batch_shape(
@@ -308,12 +313,13 @@ def run_batches(
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
-    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps//10, 3)``, ``diverged (n,)``
+    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, 3)``, ``diverged (n,)``
     and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
     padded to at least ``min_size`` loops, so callers with ragged batches (the last shard of
     a dataset) reuse one compiled size instead of compiling another.
     """
     n = len(key_data)
+    n_steps = plant.design.n_steps if n_steps is None else n_steps
     size = parallel.padded_size(max(min(n, chunk_size), min(min_size, chunk_size)))
     outputs = []
     for start in range(0, n, size):

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import sys
 import time
 import warnings
 from collections.abc import Mapping
@@ -30,18 +31,19 @@ import orbax.checkpoint as ocp
 from flax.training import train_state
 
 from esojax import checkpointing, data
+from esojax.design import Design
 from esojax.estimator import (
     MODEL_PRESETS,
     Estimator,
     InputScaler,
     PerformanceEstimator,
     build_model,
-    denormalise_criteria,
     init_params,
     load_estimator,
-    normalise_criteria,
+    read_estimator,
 )
 from esojax.io import atomic_write, write_json
+from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import get_plant
 
 
@@ -56,6 +58,8 @@ class TrainConfig:
     schedule: str = "constant"  # constant | cosine
     max_train: int | None = None  # use only the first samples of the split (quick runs)
     max_validation: int | None = None
+    max_seconds: float | None = None  # stop after the epoch that takes the run past this time
+    patience: int | None = None  # stop after this many epochs without a better validation loss
 
     def __post_init__(self):
         if not (self.lr > 0 and np.isfinite(self.lr)):
@@ -65,6 +69,10 @@ class TrainConfig:
         for name in ("batch_size", "epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.max_seconds is not None and not self.max_seconds > 0:
+            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds!r}")
+        if self.patience is not None and self.patience < 1:
+            raise ValueError(f"patience must be >= 1, got {self.patience!r}")
         _loss_fn(self.loss)
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {self.schedule!r}")
@@ -75,24 +83,24 @@ class TrainConfig:
 LOG_FLOOR = 1e-5
 
 
-def _log_criteria(plant: str, y):
-    return jnp.log(denormalise_criteria(plant, jnp.maximum(y, LOG_FLOOR)))
+def _log_criteria(normaliser: CriteriaNormaliser, y):
+    return jnp.log(normaliser.denormalise(jnp.maximum(y, LOG_FLOOR)))
 
 
-def _mse(plant, pred, target):
+def _mse(normaliser, pred, target):
     return jnp.mean((pred - target) ** 2)
 
 
-def _mae(plant, pred, target):
+def _mae(normaliser, pred, target):
     return jnp.mean(jnp.abs(pred - target))
 
 
-def _log_mse(plant, pred, target):
+def _log_mse(normaliser, pred, target):
     # Squared log-ratio of the criteria in their own units: a relative error, as MAPE is.
-    return jnp.mean((_log_criteria(plant, pred) - _log_criteria(plant, target)) ** 2)
+    return jnp.mean((_log_criteria(normaliser, pred) - _log_criteria(normaliser, target)) ** 2)
 
 
-#: ``loss=`` choices, each ``(plant, pred, target) -> scalar`` on normalised criteria ``(B, 4)``:
+#: ``loss=`` choices, each ``(normaliser, pred, target) -> scalar`` on normalised criteria ``(B, 4)``:
 #: mse and mae on the [0, 1] targets (the paper: mse), log_mse on the log of the criteria in
 #: their own units.
 LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
@@ -121,7 +129,7 @@ def _grouped(a):
     return a[:, None] if a.ndim == 2 else a
 
 
-def prepare_batch(plant: str, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
+def prepare_batch(normaliser: CriteriaNormaliser, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
     """Raw dataset rows -> normalised ``z (B, T, 3)``, ``λ (B, K, 3)``, ``extras (B, 1, 5)``,
     ``targets (B, K, 4)`` and the true criteria ``(B, K, 4)``; K = 1 for ungrouped data."""
     criteria = _grouped(batch["criteria"])
@@ -129,7 +137,7 @@ def prepare_batch(plant: str, scaler: InputScaler, batch: Mapping[str, np.ndarra
         scaler.z_hat(batch["z_hat_test"]),
         scaler.lambdas(_grouped(batch["lambdas"])),
         scaler.extras(batch["sigma_n"], batch["x_test0"], batch["x0"])[:, None],
-        normalise_criteria(plant, criteria),
+        normaliser.normalise(criteria),
         criteria,
     )
 
@@ -140,44 +148,45 @@ def _predict_groups(model: PerformanceEstimator, params, z, lam, extras):
     return model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
 
 
-def within_group_error(plant: str, pred, target):
+def within_group_error(normaliser: CriteriaNormaliser, pred, target):
     """Mean square of each group's log errors ``(B, K, 4)`` about their mean over K.
 
     What ranks the Λ of one experiment correctly; zero for groups of one.
     """
-    d = _log_criteria(plant, pred) - _log_criteria(plant, target)
+    d = _log_criteria(normaliser, pred) - _log_criteria(normaliser, target)
     return jnp.mean((d - d.mean(axis=-2, keepdims=True)) ** 2)
 
 
-def _objective(plant, loss, rank_weight, pred, target):
-    value = _loss_fn(loss)(plant, pred, target)
+def _objective(normaliser, loss, rank_weight, pred, target):
+    value = _loss_fn(loss)(normaliser, pred, target)
     if rank_weight:
-        value = value + rank_weight * within_group_error(plant, pred, target)
+        value = value + rank_weight * within_group_error(normaliser, pred, target)
     return value
 
 
-_STATIC = ("model", "plant", "scaler", "loss", "rank_weight")
+_STATIC = ("model", "normaliser", "scaler", "loss", "rank_weight")
 
 
 @functools.partial(jax.jit, static_argnames=_STATIC, donate_argnums=0)
-def train_step(state: train_state.TrainState, batch, *, model, plant, scaler, loss, rank_weight=0.0):
+def train_step(state: train_state.TrainState, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
     """One Adam step on a raw batch; pure: ``(state, batch) -> (state, loss)``."""
-    z, lam, extras, target, _ = prepare_batch(plant, scaler, batch)
+    z, lam, extras, target, _ = prepare_batch(normaliser, scaler, batch)
 
     def objective(params):
-        return _objective(plant, loss, rank_weight, _predict_groups(model, params, z, lam, extras), target)
+        pred = _predict_groups(model, params, z, lam, extras)
+        return _objective(normaliser, loss, rank_weight, pred, target)
 
     value, grads = jax.value_and_grad(objective)(state.params)
     return state.apply_gradients(grads=grads), value
 
 
 @functools.partial(jax.jit, static_argnames=_STATIC)
-def eval_step(params, batch, *, model, plant, scaler, loss, rank_weight=0.0):
+def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
     """Loss and the summed relative error per criterion ``(4,)`` (original units) of a batch."""
-    z, lam, extras, target, true = prepare_batch(plant, scaler, batch)
+    z, lam, extras, target, true = prepare_batch(normaliser, scaler, batch)
     pred = _predict_groups(model, params, z, lam, extras)
-    relative = jnp.abs(denormalise_criteria(plant, pred) - true) / jnp.abs(true)
-    return _objective(plant, loss, rank_weight, pred, target), relative.sum(axis=(0, 1))
+    relative = jnp.abs(normaliser.denormalise(pred) - true) / jnp.abs(true)
+    return _objective(normaliser, loss, rank_weight, pred, target), relative.sum(axis=(0, 1))
 
 
 def evaluate_loss(params, arrays, *, batch_size=512, **kw) -> tuple[float, float]:
@@ -201,31 +210,42 @@ def _subset(arrays, limit):
 
 
 def train(
-    plant: str, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
+    plant, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
     *, init: str | Path | None = None, validation: str | Path | None = None, progress: bool = True,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
-    Writes ``out/latest``, ``out/best`` (Orbax), ``out/metrics.jsonl`` (one line per epoch)
-    and, at the end, ``out/estimator/`` (the best weights, loadable by ``load_estimator``).
+    ``plant``: a registered name, ``"module:attribute"`` or a :class:`~esojax.Plant`; the data
+    must be of that family and its design. Writes ``out/latest``, ``out/best`` (Orbax),
+    ``out/metrics.jsonl`` (one line per epoch) and, at the end, ``out/estimator/`` (the best
+    weights, loadable by ``load_estimator``). The criteria normaliser is the one recorded with
+    the train split.
 
     ``init`` fine-tunes instead of starting from random weights: an estimator directory (or
-    ``"pretrained"``, the one shipped for the plant) whose weights start the run and whose
-    input scaler it keeps, since those weights only make sense with it. Its model must be
-    ``model_spec``. A run that has a latest checkpoint resumes from that instead.
+    ``"pretrained"``, the one shipped for the plant) of the same experiment design and model,
+    whose weights start the run and whose input scaler it keeps, since those weights only make
+    sense with it. From the same family it keeps the criteria normaliser too; from another
+    family (a shipped estimator as the start of a user family's), the data's. A run that has
+    a latest checkpoint resumes from that instead.
 
     ``validation`` takes the validation split from another dataset directory: a fine-tuning
     stage on a fresh train split keeps the validation split of the stage before it, so their
     losses compare.
+
+    ``cfg.max_seconds`` and ``cfg.patience`` end the run early (a time budget, early stopping);
+    the time counts over resumptions.
     """
-    plant = get_plant(plant).name
+    plant = get_plant(plant)
+    name = plant.name
     out = Path(out).absolute()
     val_path = data_path if validation is None else validation
     train_arrays = _subset(data.load(data_path, "train"), cfg.max_train)
     val_arrays = _subset(data.load(val_path, "validation"), cfg.max_validation)
     for path, split in ((data_path, "train"), (val_path, "validation")):
-        if data.manifest(path, split)["config"]["plant"] != plant:
-            raise ValueError(f"data at {path} is not for plant {plant!r}")
+        if data.manifest(path, split)["config"]["plant"] != name:
+            raise ValueError(f"data at {path} is not for plant {name!r}")
+        plant.design.require_same(data.design_of(path, split), f"the {split} split at {path}",
+                                  f"plant {name!r}")
     n_val, n_train = val_arrays["z_hat_test"].shape[1], train_arrays["z_hat_test"].shape[1]
     if n_val != n_train:
         raise ValueError(f"the validation split at {val_path} has another horizon than the train split "
@@ -235,40 +255,47 @@ def train(
     steps_per_epoch = len(train_arrays["sigma_n"]) // cfg.batch_size
     if steps_per_epoch == 0:
         raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
-    n_steps = train_arrays["z_hat_test"].shape[1] * 10
     resolved = _resolved_spec(spec)
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
             "group": data.group_size(train_arrays)}
     if validation is not None:
         info["validation_data"] = str(validation)
+    normaliser = data.criteria_normaliser(data_path, plant)
     if init is None:
-        scaler = InputScaler.fit(get_plant(plant), train_arrays["z_hat_test"])
-        params = init_params(model, jax.random.key(cfg.seed), n_steps)
+        scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
+        params = init_params(model, jax.random.key(cfg.seed), n_train)
     else:
         start = _initial_estimator(plant, init, resolved)
         scaler, params = start.scaler, start.params
+        if start.plant == name:
+            normaliser = start.criteria_normaliser
         # The parent's own record too: "pretrained" names different weights once they are replaced.
-        info["init"] = {"from": str(init), "info": start.info}
-    write_json(out / "run.json", {"plant": plant, "model": resolved, "n_steps": n_steps,
-                                  "scaler": dataclasses.asdict(scaler), "info": info})
+        info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
+    write_json(out / "run.json", {"plant": name, "model": resolved, "n_samples": n_train,
+                                  "scaler": dataclasses.asdict(scaler),
+                                  "criteria_normaliser": normaliser.to_dict(),
+                                  "design": plant.design.to_dict(), "info": info})
     state = train_state.TrainState.create(apply_fn=model.apply, params=params,
                                           tx=make_optimizer(cfg, steps_per_epoch))
     # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
     # Closed on every exit, a failed resume or an interrupt included, as in export.
     with (checkpointing.manager(out / "latest", keep=2) as latest,
           checkpointing.manager(out / "best", keep=1) as best):
-        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1}
+        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0}
         restored = _resume(latest, _latest_item(state, record))
         if restored is not None:
             state = restored["state"]
-            record = {k: v.item() for k, v in restored["record"].items()}
+            record.update({k: v.item() for k, v in restored["record"].items()})
         for step in best.all_steps():
             if step > record["epoch"]:  # saved by an epoch that will now run again
                 best.delete(step)
-        kw = dict(model=model, plant=plant, scaler=scaler, loss=cfg.loss, rank_weight=cfg.rank_weight)
+        kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss=cfg.loss,
+                  rank_weight=cfg.rank_weight)
         metrics_path = out / "metrics.jsonl"
         for epoch in range(record["epoch"] + 1, cfg.epochs):
+            if _finished(cfg, record):
+                break
             start = time.perf_counter()
             losses = []
             batches = data.batches(train_arrays, cfg.batch_size, cfg.seed, epoch)
@@ -282,8 +309,10 @@ def train(
                 record.update(best_val=val_loss, best_epoch=epoch)
                 checkpointing.save(best, epoch, {"params": state.params})
             record["epoch"] = epoch
+            record["seconds"] += time.perf_counter() - start
             line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
                     "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
+                    "elapsed": record["seconds"],
                     "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
             # The metrics line is written before the checkpoint that makes the epoch final: a
             # kill in between repeats the epoch, so drop a stale line for it when resuming.
@@ -291,8 +320,16 @@ def train(
             checkpointing.save(latest, epoch, _latest_item(state, record))
             if progress:
                 print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
-                      f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)", flush=True)
+                      f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
+                      file=sys.stderr, flush=True)
     return export(out)
+
+
+def _finished(cfg: TrainConfig, record: dict) -> bool:
+    """The time budget is spent, or ``patience`` epochs passed without a better validation loss."""
+    if cfg.max_seconds is not None and record["seconds"] >= cfg.max_seconds:
+        return True
+    return cfg.patience is not None and record["epoch"] - record["best_epoch"] >= cfg.patience
 
 
 def export(out: str | Path) -> Estimator:
@@ -300,7 +337,9 @@ def export(out: str | Path) -> Estimator:
     out = Path(out).absolute()
     run = json.loads((out / "run.json").read_text())
     model = build_model(run["model"])
-    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), run["n_steps"]))
+    design = Design.from_dict(run.get("design"))
+    n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples))
     with ocp.CheckpointManager(out / "best") as best:
         step = best.latest_step()
         if step is None:
@@ -311,13 +350,24 @@ def export(out: str | Path) -> Estimator:
     info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
                 epochs_run=len(lines))
     scaler = InputScaler.from_dict(run["scaler"])
-    estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], info)
+    if "criteria_normaliser" in run:
+        normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
+    else:  # runs started before the record: the benchmark families' declared normalisers
+        normaliser = get_plant(run["plant"]).criteria_normaliser
+    estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], normaliser, design, info)
     estimator.save(out / "estimator")
     return estimator
 
 
-def _initial_estimator(plant: str, init: str | Path, spec: dict) -> Estimator:
-    start = load_estimator(plant, None if str(init) == "pretrained" else init)
+def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
+    if str(init) == "pretrained":
+        start = load_estimator(plant)
+    else:
+        start = read_estimator(init)
+        if start.plant == plant.name:
+            start = load_estimator(plant, init)  # the same family: every check of a load
+        else:
+            plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
     if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
         raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start

@@ -1,9 +1,9 @@
 """Choosing observer eigenvalues (SPEC §4): NN-based, ideal, and the bandwidth baselines.
 
-Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid puts
-each λi on ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to
-permutation, and since the criteria do not depend on the order of Λ only those are
-evaluated.
+Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid is the
+design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
+``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to permutation, and
+since the criteria do not depend on the order of Λ only those are evaluated.
 """
 
 from __future__ import annotations
@@ -20,25 +20,21 @@ from flax import struct
 
 from esojax import validation
 from esojax.criteria import CRITERIA, weight_vector
+from esojax.design import PAPER, Design
 from esojax.estimator import Estimator
 from esojax.observer import observer_gains
+from esojax.plants import get_plant
 from esojax.simulation import simulate
 
-LAMBDA_BOUNDS = (-80.0, -1.0)
 
-
-def default_axis() -> np.ndarray:
-    """The 20 grid values of each λi: ``linspace(-80, -1, 20)`` (SPEC §4)."""
-    return np.linspace(LAMBDA_BOUNDS[0], LAMBDA_BOUNDS[1], 20)
-
-
-def candidates(axis=None) -> np.ndarray:
+def candidates(axis=None, design: Design = PAPER) -> np.ndarray:
     """Distinct candidates up to permutation, ``(M, 3)`` sorted ascending within each row.
 
-    For an axis of m values, ``M = m (m + 1) (m + 2) / 6`` (1 540 for the default 20).
+    ``axis``: the values of each λi; ``None``: the design's grid axis. For an axis of m
+    values, ``M = m (m + 1) (m + 2) / 6`` (1 540 for the paper's 20).
     """
     if axis is None:
-        axis = default_axis()
+        axis = design.grid_axis()
     else:
         axis = np.asarray(axis, np.float64).ravel()
         validation.hurwitz_lambdas(np.repeat(axis[:, None], 3, axis=1), name="grid")
@@ -107,18 +103,20 @@ def tune(
     ``J``, ``predicted`` and ``landscape`` stay the unblurred predictions.
 
     Args:
-      z_hat_test: ``(1000, 3)`` ẑ of the basic experiment (ω0 = 25) at 100 Hz.
-      sigma_n: scalar; x_test0, x0: ``(2,)``; grid: the axis values (default 20 points).
+      z_hat_test: ``(T, 3)`` ẑ of the basic experiment at the record rate of the estimator's
+        design (the paper's: ω0 = 25, 1000 samples at 100 Hz).
+      sigma_n: scalar; x_test0, x0: ``(2,)``; grid: the axis values (default: the design's).
 
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
-    z = validation.exact_array("z_hat_test", z_hat_test, (1000, 3))
+    design = estimator.design
+    z = validation.exact_array("z_hat_test", z_hat_test, (design.n_samples, 3))
     sigma = float(validation.exact_array("sigma_n", validation.non_negative("sigma_n", sigma_n), ()))
     xt = validation.exact_array("x_test0", x_test0, (2,))
     x0_ = validation.exact_array("x0", x0, (2,))
     alpha = weight_vector(weights)
-    cands = candidates(grid)
+    cands = candidates(grid, design)
     embedding = estimator.embed(z)
     criteria = np.asarray(estimator.predict_from_embedding(embedding, cands, sigma, xt, x0_), np.float64)
     landscape = _constrained_cost(criteria, alpha, constraints)
@@ -135,7 +133,7 @@ def tune(
     if not refine:
         return result
     lam = _refine(estimator, embedding, result.lambdas, sigma, xt, x0_, jnp.asarray(alpha, jnp.float32),
-                  refine_steps)
+                  refine_steps, design.lambda_bounds)
     pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)
     cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
     if not cost < result.J:  # refinement must not make the choice worse or infeasible
@@ -176,8 +174,8 @@ def _gaussian_matrix(m: int, sigma: float) -> np.ndarray:
     return matrix
 
 
-def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps) -> np.ndarray:
-    lo, hi = LAMBDA_BOUNDS
+def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps, bounds) -> np.ndarray:
+    lo, hi = bounds
     opt = optax.adam(0.5)
 
     def cost(lam):
@@ -198,15 +196,18 @@ def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps) -> np.ndar
 
 
 def ideal_tune(
-    plant, params, sigma_n, x0, weights: Mapping[str, float], grid=None, seed: int = 0, *, k: float = 4.0,
+    plant, params, sigma_n, x0, weights: Mapping[str, float], grid=None, seed: int = 0, *,
+    k: float | None = None,
 ) -> TuneResult:
     """The ideal estimator (SPEC §4): every distinct candidate simulated on the true plant
     with common random numbers (``common_noise=True``, ``seed``); the true arg-min of J.
 
+    ``grid`` and ``k`` default to the plant's design.
     ``simulate(plant, params, result.lambdas, x0, sigma_n, seed=seed)`` reproduces ``.J``.
     """
     alpha = weight_vector(weights)
-    cands = candidates(grid)
+    plant = get_plant(plant)
+    cands = candidates(grid, plant.design)
     rollout = simulate(plant, params, cands, x0, sigma_n, seed=seed, k=k, common_noise=True)
     criteria = rollout.criteria_array.astype(np.float64)
     return _result(cands, criteria, _constrained_cost(criteria, alpha, None))
@@ -219,9 +220,10 @@ def bandwidth_choice(result: TuneResult) -> TuneResult:
     return _result(result.candidates, result.criteria, result.landscape, best=best)
 
 
-def random_omega0(rng: np.random.Generator) -> float:
-    """The random-ω0 baseline: ω0 ~ U[1, 80]."""
-    return float(rng.uniform(1.0, 80.0))
+def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:
+    """The random-ω0 baseline: ω0 ~ U over the design's λ range (U[1, 80] at the paper's)."""
+    low, high = design.lambda_bounds
+    return float(rng.uniform(-high, -low))
 
 
 @functools.cache

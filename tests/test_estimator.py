@@ -4,14 +4,7 @@ import numpy as np
 import pytest
 
 import esojax
-from esojax.estimator import (
-    MODEL_PRESETS,
-    build_model,
-    denormalise_criteria,
-    init_params,
-    load_estimator,
-    normalise_criteria,
-)
+from esojax.estimator import MODEL_PRESETS, build_model, init_params, load_estimator
 
 
 @pytest.mark.parametrize("preset", ["paper", "lean", "tiny"])
@@ -47,24 +40,6 @@ def test_permutation_invariance_is_exact():
     y = model.apply({"params": params}, z, lam, extras)
     for order in ([0, 2, 1], [1, 0, 2], [2, 1, 0], [1, 2, 0]):
         np.testing.assert_array_equal(model.apply({"params": params}, z, lam[:, order], extras), y)
-
-
-@pytest.mark.parametrize("plant", ["m1d", "ns"])
-def test_normalisation_round_trip(plant):
-    rng = np.random.default_rng(1)
-    if plant == "m1d":
-        c = rng.uniform([0.1, 0.1, 1, 0.1], [7.9, 9.9, 3999, 99], (100, 4))
-    else:
-        c = rng.uniform([0.1, 0.1, 25, 0.1], [3.6, 79, 4 + np.exp(10.9), 49], (100, 4))
-    y = normalise_criteria(plant, c)
-    assert ((y >= 0) & (y <= 1)).all()
-    np.testing.assert_allclose(denormalise_criteria(plant, y), c, rtol=2e-4)
-
-
-def test_ns_iacd_below_the_log_floor_maps_to_zero_and_back_consistently():
-    y = normalise_criteria("ns", jnp.array([[1.0, 1.0, 3.0, 1.0], [1.0, 1.0, 4.0, 1.0]]))
-    assert np.isfinite(y).all() and (y[:, 2] == 0).all()
-    np.testing.assert_allclose(denormalise_criteria("ns", y)[:, 2], 4 + np.exp(3.0), rtol=1e-6)
 
 
 def test_save_load_round_trip_gives_identical_predictions(tiny_run, tiny_dataset, tmp_path):

@@ -4,8 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import esojax
 from esojax import data
 from esojax.estimator import load_estimator
+from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
@@ -88,31 +90,31 @@ def test_same_config_and_seed_give_the_same_first_epoch_loss(tiny_dataset, tmp_p
 def test_log_loss_is_a_relative_error():
     import jax.numpy as jnp
 
-    from esojax.estimator import normalise_criteria
     from esojax.training import LOSSES
 
     true = jnp.asarray([[0.1, 1.0, 100.0, 5.0], [2.0, 5.0, 1000.0, 20.0]])
-    for plant in ("m1d", "ns"):
-        target = normalise_criteria(plant, true)
-        assert float(LOSSES["log_mse"](plant, target, target)) == 0.0
+    m1d = esojax.M1D.criteria_normaliser
+    for normaliser in (m1d, esojax.NS.criteria_normaliser, CriteriaNormaliser.fit(true)):
+        target = normaliser.normalise(true)
+        assert float(LOSSES["log_mse"](normaliser, target, target)) == 0.0
     # 10 % too high on every criterion costs log(1.1)^2 whatever the criterion's size.
-    pred = normalise_criteria("m1d", true * 1.1)
-    np.testing.assert_allclose(float(LOSSES["log_mse"]("m1d", pred, normalise_criteria("m1d", true))),
+    pred = m1d.normalise(true * 1.1)
+    np.testing.assert_allclose(float(LOSSES["log_mse"](m1d, pred, m1d.normalise(true))),
                                np.log(1.1) ** 2, rtol=1e-4)
 
 
 def test_within_group_error_sees_only_what_changes_a_ranking():
     import jax.numpy as jnp
 
-    from esojax.estimator import normalise_criteria
     from esojax.training import within_group_error
 
+    m1d = esojax.M1D.criteria_normaliser
     true = jnp.asarray(np.random.default_rng(0).uniform(0.5, 5.0, (6, 4, 4)))
-    target = normalise_criteria("m1d", true)
+    target = m1d.normalise(true)
     # One factor over a whole group (however it varies between groups) ranks the group's Λ right.
     offsets = jnp.asarray([1.1, 0.8, 1.3, 1.0, 0.95, 1.2])[:, None, None]
     error = lambda factor, k=4: float(  # noqa: E731
-        within_group_error("m1d", normalise_criteria("m1d", true[:, :k] * factor), target[:, :k]))
+        within_group_error(m1d, m1d.normalise(true[:, :k] * factor), target[:, :k]))
     assert error(offsets) < 1e-10
     assert error(1.3, k=1) == 0.0  # groups of one carry no ranking
     # +10 % on two members, -10 % on the other two: centred log errors of ±log(1.1).
@@ -142,8 +144,8 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
     flat |= {"lambdas": d["lambdas"].reshape(-1, 3), "criteria": d["criteria"].reshape(-1, 4)}
     model = build_model("tiny")
     scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
-    params = init_params(model, jax.random.key(0), 1000)
-    kw = dict(model=model, plant="m1d", scaler=scaler, loss="log_mse")
+    params = init_params(model, jax.random.key(0), 100)
+    kw = dict(model=model, normaliser=get_plant("m1d").criteria_normaliser, scaler=scaler, loss="log_mse")
     grouped_loss, grouped_rel = eval_step(params, d, **kw)
     flat_loss, flat_rel = eval_step(params, flat, **kw)
     np.testing.assert_allclose(float(grouped_loss), float(flat_loss), rtol=1e-5)
@@ -180,7 +182,8 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
 
     line = json.loads((tmp_path / "b" / "metrics.jsonl").read_text().splitlines()[0])
     loss, _ = evaluate_loss(estimator.params, data.load(grouped_dataset, "validation"),
-                            model=build_model("tiny"), plant="m1d", scaler=estimator.scaler, loss="log_mse")
+                            model=build_model("tiny"), normaliser=estimator.criteria_normaliser,
+                            scaler=estimator.scaler, loss="log_mse")
     assert line["val_loss"] == pytest.approx(loss, rel=1e-5)
     with pytest.raises(ValueError, match="another horizon"):
         train("m1d", fresh, tmp_path / "d", "tiny", cfg, validation=tiny_dataset, progress=False)
@@ -203,7 +206,7 @@ def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dat
     parent_dir = run_dir / "estimator"
     tuned = train("m1d", tiny_dataset, tmp_path / "ft", "tiny", cfg, init=parent_dir, progress=False)
     assert tuned.scaler == parent.scaler  # refitting on max_train rows would change it
-    assert tuned.info["init"] == {"from": str(parent_dir), "info": parent.info}
+    assert tuned.info["init"] == {"from": str(parent_dir), "plant": "m1d", "info": parent.info}
     d = data.load(tiny_dataset, "validation")
     args = (d["z_hat_test"][0], d["lambdas"][:8], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     # One epoch of small steps from the parent stays near the parent; from scratch it would not.
@@ -218,6 +221,14 @@ def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
     with pytest.raises(ValueError, match="init=.*model"):
         train("m1d", tiny_dataset, tmp_path / "x", "lean", TrainConfig(epochs=1), init=run_dir / "estimator",
               progress=False)
-    with pytest.raises(ValueError, match="is for plant 'ns', not 'm1d'"):
-        train("m1d", tiny_dataset, tmp_path / "y", "lean", TrainConfig(epochs=1),
-              init=Path(__file__).parents[1] / "esojax" / "pretrained" / "ns", progress=False)
+
+
+def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normaliser(tiny_dataset, tmp_path):
+    # A shipped estimator as the start of another family's: same design and model.
+    ns_dir = Path(__file__).parents[1] / "esojax" / "pretrained" / "ns"
+    ns = load_estimator("ns")
+    tuned = train("m1d", tiny_dataset, tmp_path / "y", "lean", TrainConfig(epochs=1, max_train=128),
+                  init=ns_dir, progress=False)
+    assert tuned.scaler == ns.scaler
+    assert tuned.criteria_normaliser == esojax.M1D.criteria_normaliser != ns.criteria_normaliser
+    assert tuned.info["init"]["plant"] == "ns"

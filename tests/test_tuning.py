@@ -5,13 +5,14 @@ import pytest
 
 import esojax
 from esojax import tuning
+from esojax.design import Design
 from esojax.estimator import PerformanceEstimator
 
 M1D_REF = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
 
 
 def test_default_grid_and_deduplication():
-    axis = tuning.default_axis()
+    axis = Design().grid_axis()
     assert len(axis) == 20 and axis[0] == -80 and axis[-1] == -1
     for value in (-13.5, -17.6, -25.9, -34.3, -38.4):  # values the paper's table reports
         assert np.min(np.abs(axis - value)) < 0.05
@@ -55,7 +56,7 @@ def test_factorised_evaluation_equals_the_full_model(tiny_run, experiment):
     extras = s.extras(experiment["sigma_n"], experiment["x_test0"], experiment["x0"])[None]
     for r in rows:
         y = model.apply({"params": estimator.params}, z, s.lambdas(result.candidates[r])[None], extras)
-        full = np.asarray(esojax.estimator.denormalise_criteria("m1d", y))[0]
+        full = np.asarray(estimator.criteria_normaliser.denormalise(y))[0]
         np.testing.assert_allclose(result.criteria[r], full, rtol=1e-5, atol=1e-6)
 
 
@@ -119,7 +120,7 @@ def test_smoothed_landscape_is_a_gaussian_blur_of_log_j():
     cube = np.exp(np.random.default_rng(0).normal(size=(20, 20, 20)))
     cube = (cube + cube.transpose(1, 0, 2) + cube.transpose(2, 1, 0) + cube.transpose(0, 2, 1)
             + cube.transpose(1, 2, 0) + cube.transpose(2, 0, 1)) / 6  # a symmetric landscape
-    i, j, k = np.searchsorted(tuning.default_axis(), cands).T
+    i, j, k = np.searchsorted(Design().grid_axis(), cands).T
     landscape = cube[i, j, k]
     blurred = tuning.smoothed_landscape(landscape, cands, 1.5)
     np.testing.assert_allclose(tuning.smoothed_landscape(np.full(1540, 3.0), cands, 2.0), np.log(3.0))
@@ -149,7 +150,7 @@ def test_smooth_prefers_a_broad_basin_to_an_isolated_dip(tiny_run, experiment, m
     plain = tuning.tune(estimator, weights={"IAE": 1.0}, **experiment)
     smooth = tuning.tune(estimator, weights={"IAE": 1.0}, smooth=1.0, **experiment)
     np.testing.assert_array_equal(plain.lambdas, cands[dip])
-    assert np.abs(smooth.lambdas - centre).max() < np.diff(tuning.default_axis())[0]  # within a grid step
+    assert np.abs(smooth.lambdas - centre).max() < np.diff(Design().grid_axis())[0]  # within a grid step
     assert smooth.J == basin[np.flatnonzero((cands == smooth.lambdas).all(axis=1))[0]]  # the unblurred J
     np.testing.assert_array_equal(smooth.landscape, plain.landscape)
     # Constraints still bind the blurred choice: leave only the dip feasible and it is the dip.

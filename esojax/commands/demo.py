@@ -13,6 +13,7 @@ from esojax.criteria import cost
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
+from esojax.plants import get_plant
 from esojax.simulation import simulate, trajectory
 from esojax.tuning import bandwidth_choice, ideal_tune, tune
 
@@ -23,9 +24,11 @@ def run(cfg: DictConfig) -> dict:
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     basic_seed = option(cfg, "seed", int)
     final_seed = basic_seed + 1
-    print(f"1. basic experiment on {plant} {params}: ω0 = 25 from x_test0 = {list(cfg.x_test0)}, "
+    design = get_plant(plant).design
+    omega0 = design.basic_omega0
+    print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {list(cfg.x_test0)}, "
           f"σn = {cfg.sigma_n}")
-    z_hat = simulate(plant, params, bandwidth(25.0), cfg.x_test0, cfg.sigma_n, seed=basic_seed).z_hat
+    z_hat = simulate(plant, params, bandwidth(omega0), cfg.x_test0, cfg.sigma_n, seed=basic_seed).z_hat
     estimator = load_estimator(plant, cfg.checkpoint)
     tune(estimator, z_hat, cfg.sigma_n, cfg.x_test0, cfg.x0, weights)  # compile once, then time
     start = time.perf_counter()
@@ -37,7 +40,7 @@ def run(cfg: DictConfig) -> dict:
     ideal = ideal_tune(plant, params, cfg.sigma_n, cfg.x0, weights, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
     choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
-               "ω0 = 25": np.asarray(bandwidth(25.0))}
+               f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0))}
     rows, records = [], {}
     for name, lam in choices.items():
         rollout, record = trajectory(plant, params, lam, cfg.x0, cfg.sigma_n, seed=final_seed)
@@ -53,7 +56,8 @@ def run(cfg: DictConfig) -> dict:
                  f"{nn.J:.5g} for its choice)")
     print("\n".join(table))
     if cfg.plot:
-        fig = plotting.compare_transients(records, title=f"{plant} reference case, J = IAE + IAC")
+        title = f"{plant} reference case, J = IAE + IAC"
+        fig = plotting.compare_transients(records, title=title, dt=design.dt)
         atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
         print(f"figure: {cfg.plot}")
     return {name: {"lambdas": lam.tolist(), "J": j} for name, lam, j in rows}

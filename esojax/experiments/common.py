@@ -42,7 +42,9 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
 
     Every final experiment uses the same noise realisation (``seed + 1``).
     """
-    z = simulate(plant, system.params, bandwidth(25.0), system.x_test0, system.sigma_n, seed=seed).z_hat
+    design = get_plant(plant).design
+    basic = bandwidth(design.basic_omega0)
+    z = simulate(plant, system.params, basic, system.x_test0, system.sigma_n, seed=seed).z_hat
     nn = tune(estimator, z, system.sigma_n, system.x_test0, system.x0, weights)
     out = {"nn": nn}
     choices = {"nn": nn.lambdas}
@@ -51,7 +53,7 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
         out["ideal"], out["bandwidth"] = truth, bandwidth_choice(truth)
         choices |= {"ideal": truth.lambdas, "bandwidth": out["bandwidth"].lambdas}
     if rng is not None:
-        choices["random"] = np.asarray(bandwidth(random_omega0(rng)))
+        choices["random"] = np.asarray(bandwidth(random_omega0(rng, design)))
     names = list(choices)
     final = simulate(
         plant,

@@ -22,6 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from esojax.design import Design
+from esojax.normalisation import CriteriaNormaliser
+
 Array = jax.Array
 #: ``f(p, x1, x2, e)``, ``g(p, x1, x2, e)``: per-loop scalars (vmapped by the simulator).
 StateFn = Callable[[object, Array, Array, object], Array]
@@ -48,6 +51,10 @@ class Plant:
       x0_range: ``(low, high)`` for each component of ``x_test0`` and ``x0``.
       sigma_n_range: ``(low, high)`` of the measurement-noise standard deviation.
       exogenous: ``(params, t) -> e``, the time-only signals ``f``, ``g`` and ``d*`` read.
+      design: the family's experiment protocol (time scale, basic experiment, λ range, grid);
+        the paper's by default.
+      criteria_normaliser: how the estimator maps this family's criteria to [0, 1]; ``None``
+        (the usual case) fits it on the training split (docs/method.md §6.2).
     """
 
     name: str
@@ -60,8 +67,13 @@ class Plant:
     x0_range: tuple[float, float]
     sigma_n_range: tuple[float, float]
     exogenous: TimeFn = time_itself
+    design: Design = Design()
+    criteria_normaliser: CriteriaNormaliser | None = None
 
     def __post_init__(self):
+        if not isinstance(self.design, Design):
+            raise ValueError(f"plant {self.name!r}: design must be an esojax.Design, "
+                             f"got {type(self.design).__name__}")
         names = tuple(f.name for f in dataclasses.fields(self.params_type))
         if tuple(self.param_ranges) != names:
             raise ValueError(

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from esojax.normalisation import CriteriaNormaliser
 from esojax.plants.base import Plant, register
 
 
@@ -70,5 +71,7 @@ M1D = register(
         },
         x0_range=(-math.pi, math.pi),
         sigma_n_range=(0.0, 0.02),
+        # The paper's (SPEC §3): IAE/8, IAC/10, IACD/4000, IADEE/100.
+        criteria_normaliser=CriteriaNormaliser.linear(8.0, 10.0, 4000.0, 100.0),
     )
 )

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from esojax.normalisation import CriteriaNormaliser, CriterionMap
 from esojax.plants.base import Plant, register
 
 
@@ -58,5 +59,11 @@ NS = register(
         },
         x0_range=(-1.0, 1.0),
         sigma_n_range=(0.0, 0.01),
+        # The paper's (SPEC §3): IAE/3.7, IAC/80, (log(IACD - 4) - 3)/8, IADEE/50; noise-free
+        # runs can have IACD near or below 4, hence the log map's floor.
+        criteria_normaliser=CriteriaNormaliser((
+            CriterionMap(scale=3.7), CriterionMap(scale=80.0),
+            CriterionMap(log=True, offset=4.0, shift=3.0, scale=8.0), CriterionMap(scale=50.0),
+        )),
     )
 )
