@@ -10,7 +10,8 @@ defaults:
 
 weights: {IAE: 1.0, IAC: 1.0, IACD: 0.0, IADEE: 0.0}
 seed: 0
-checkpoint: null    # null: the pretrained estimator shipped for the plant
+estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
+checkpoint: null    # the older name of estimator=
 plot: demo.png
 
 hydra:

@@ -6,7 +6,8 @@ defaults:
   - override hydra/hydra_logging: disabled
 
 data: ???
-checkpoint: null    # an estimator directory; null: the pretrained one shipped for the plant
+estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
+checkpoint: null    # the older name of estimator=
 out: evaluation/${plant.name}   # table.md, scatter.png, metrics.json
 max_test: null
 

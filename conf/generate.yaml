@@ -14,7 +14,7 @@ chunk_size: 16384   # loops per compiled simulation call
 shard_range: null   # [first, stop): only these shards (one job of a sweep)
 progress: true
 group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
-n_steps: 10000      # horizon in 1 ms steps (SPEC: 10 000; shorter only for quick tests)
+n_steps: null       # horizon in steps of dt; null: the family's design (10 000 for the paper's; shorter only for quick tests)
 
 hydra:
   output_subdir: null

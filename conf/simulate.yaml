@@ -8,7 +8,7 @@ defaults:
 
 lambdas: [-25.0, -25.0, -25.0]
 seed: 0
-k: 4.0
+k: null             # controller gain; null: the plant family's design (4 for the paper's)
 plot: simulate.png  # null: no figure
 
 hydra:

@@ -15,7 +15,8 @@ weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criteri
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: 0.0          # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps
 refine: false        # polish the best grid point by gradient descent through the estimator
-checkpoint: null     # an estimator directory; null: the pretrained one shipped for the plant
+estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
+checkpoint: null    # the older name of estimator=
 out: tune_result.json
 plot: tune_landscape.png  # null: no figure
 

@@ -24,6 +24,7 @@ COMMANDS = {
     "simulate": "esojax.commands.simulate:run",
     "generate": "esojax.commands.generate:run",
     "train": "esojax.commands.train:run",
+    "fit": "esojax.commands.fit:run",
     "evaluate": "esojax.commands.evaluate:run",
     "tune": "esojax.commands.tune:run",
     "demo": "esojax.commands.demo:run",
@@ -83,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
         # SPEC's `esojax tune experiment=FILE`: `experiment` is also the config group of
         # `esojax experiment`, so the file travels under the key `recording`.
         rest = [f"recording={a.partition('=')[2]}" if a.startswith("experiment=") else a for a in rest]
+    rest = _plant_paths(rest)
     if command not in COMMANDS:
         print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
         sys.exit(2)
@@ -101,6 +103,22 @@ def main(argv: list[str] | None = None) -> None:
     except HydraException as exc:
         print(f"esojax {command}: error: {_hydra_message(exc)}", file=sys.stderr)
         sys.exit(2)
+
+
+def _plant_paths(args: list[str]) -> list[str]:
+    """``plant=module:attribute`` -> ``plant=module plant.name=module:attribute``.
+
+    ``plant`` is a config group (``plant=m1d`` selects ``conf/plant/m1d.yaml``); a family
+    given by its import path selects the group's ``module`` entry and names the path.
+    """
+    out = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if sep and key == "plant" and ":" in value:
+            out += ["plant=module", f"plant.name={value}"]
+        else:
+            out.append(arg)
+    return out
 
 
 def _hydra_message(exc: Exception) -> str:

@@ -48,3 +48,71 @@ def scatter_figure(pred: np.ndarray, true: np.ndarray, title: str):
     from esojax import plotting
 
     return plotting.predicted_vs_true(pred, true, CRITERIA, title)
+
+
+def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int = 0, n_omega: int = 200,
+                 progress: bool = False) -> dict:
+    """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
+
+    Each system runs its basic experiment (noise from ``(seed, i)``), the estimator tunes it
+    for every weighting, and one noise realisation (common random numbers, ``seed + 1 + i``)
+    gives the true criteria of every grid candidate (so the ideal choice and the NN choice's
+    true J), of ``n_omega`` evenly spaced bandwidth observers over the design's ω range (the
+    random-ω0 baseline in expectation) and of the basic experiment's ω0.
+
+    Args:
+      systems: ``esojax.experiments.common.System`` s (``params (P,)``, ``sigma_n``,
+        ``x_test0 (2,)``, ``x0 (2,)``).
+
+    Returns:
+      ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice
+      beats), ``"beats_basic": (S, W)`` bool, ``"ideal_beats_random": (S, W)``}; regret is
+      ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged).
+    """
+    from tqdm.auto import tqdm
+
+    from esojax.criteria import cost
+    from esojax.observer import bandwidth
+    from esojax.plants import get_plant
+    from esojax.simulation import simulate
+    from esojax.tuning import candidates, tune
+
+    plant = get_plant(plant)
+    design = plant.design
+    cands = candidates(None, design)
+    low, high = design.lambda_bounds
+    omegas = np.linspace(-high, -low, n_omega)
+    truth_lambdas = np.concatenate([cands, np.asarray(bandwidth(omegas)),
+                                    np.asarray(bandwidth(design.basic_omega0))[None]])
+    params = np.stack([s.params for s in systems])
+    sigma = np.array([s.sigma_n for s in systems])
+    x_test0 = np.stack([s.x_test0 for s in systems])
+    basic = simulate(plant, params, bandwidth(design.basic_omega0), x_test0, sigma, seed=seed).z_hat
+    out = {k: np.zeros((len(systems), len(weightings))) for k in
+           ("regret", "beats_random", "beats_basic", "ideal_beats_random")}
+    for i, s in enumerate(tqdm(systems, desc="tuning study", unit="system", disable=not progress)):
+        truth = simulate(plant, s.params, truth_lambdas, s.x0, s.sigma_n, seed=seed + 1 + i,
+                         common_noise=True).criteria_array.astype(np.float64)
+        for w, weights in enumerate(weightings):
+            j = np.asarray(cost(truth, weights), np.float64)
+            j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
+            nn = tune(estimator, basic[i], s.sigma_n, s.x_test0, s.x0, weights)
+            j_nn = j_grid[int(np.argmin(np.abs(cands - nn.lambdas).sum(axis=1)))]
+            j_ideal = np.min(j_grid)
+            out["regret"][i, w] = j_nn / j_ideal - 1.0
+            out["beats_random"][i, w] = np.mean(j_nn < j_sweep)
+            out["beats_basic"][i, w] = j_nn < j_basic
+            out["ideal_beats_random"][i, w] = np.mean(j_ideal < j_sweep)
+    return out
+
+
+def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """Regret median and 90th percentile (%), and the shares (%), over systems and weightings."""
+    regret = study["regret"]
+    return {
+        "regret_median": float(100 * np.median(regret)),
+        "regret_p90": float(100 * np.percentile(regret, 90)),
+        "beats_random": float(100 * study["beats_random"].mean()),
+        "beats_basic": float(100 * study["beats_basic"].mean()),
+        "ideal_beats_random": float(100 * study["ideal_beats_random"].mean()),
+    }

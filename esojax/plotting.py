@@ -108,3 +108,31 @@ def compare_transients(records: dict, title: str = "", dt: float = 1e-3) -> Figu
     axes[1].set_xlabel("t [s]")
     axes[0].legend(loc="upper right", fontsize=8)
     return _finish(fig, axes, title)
+
+
+def regret_cdf(regret: np.ndarray, labels, title: str = "") -> Figure:
+    """Empirical CDF of the tuning regret ``(systems, weightings)``, one line per weighting."""
+    fig, ax = subplots(figsize=(8, 4.5))
+    floor = 1e-4  # %: a regret of exactly 0 (the ideal choice) is drawn at the left edge
+    for w, label in enumerate(labels):
+        r = np.sort(np.maximum(100 * regret[:, w], floor))
+        ax.step(r, np.arange(1, len(r) + 1) / len(r), where="post", label=label, lw=1)
+    ax.set_xscale("log")
+    ax.set_xlabel("regret J_NN / J_ideal − 1 [%]")
+    ax.set_ylabel("share of systems")
+    ax.axvline(1.0, color="k", lw=0.6, ls="--")
+    ax.axvline(5.0, color="k", lw=0.6, ls=":")
+    ax.legend(fontsize=7, loc="lower right")
+    return _finish(fig, [ax], title)
+
+
+def budget_curve(points, title: str = "") -> Figure:
+    """Validation mean MAPE against wall time since the start of the run, ``[(seconds, %), ...]``."""
+    fig, ax = subplots(figsize=(7, 4))
+    if points:
+        t, mape = np.asarray(points, np.float64).T
+        ax.plot(t / 60.0, mape, "o-", ms=3)
+        ax.set_yscale("log")
+    ax.set_xlabel("wall time [min]")
+    ax.set_ylabel("validation mean MAPE [%]")
+    return _finish(fig, [ax], title)

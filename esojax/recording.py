@@ -1,15 +1,18 @@
-"""Reading a recorded basic experiment from a file (for ``esojax tune``).
+"""Reading a recorded basic experiment from a file (for ``esojax tune``), docs/method.md §5.1, §6.3.
 
-Formats (SPEC §1.2: ẑ at 100 Hz for 10 s, i.e. 1000 rows of ``ẑ1, ẑ2, ẑ3``):
+A recording is ẑ of the basic experiment of the plant family's design (the paper's: ESO with
+every eigenvalue at −25, 10 s, ẑ at 100 Hz: 1000 rows of ``ẑ1, ẑ2, ẑ3``). Formats:
 
-* **NPZ**: key ``z_hat`` ``(1000, 3)``; optional scalars/arrays ``sigma_n``, ``x_test0 (2,)``,
-  ``x0 (2,)`` and ``t (1000,)``.
+* **NPZ**: key ``z_hat`` ``(rows, 3)``; optional ``t (rows,)`` and scalars/arrays ``sigma_n``,
+  ``x_test0 (2,)``, ``x0 (2,)``, and design fields ``basic_omega0``, ``k``.
 * **CSV**: a header row naming the columns ``z1, z2, z3`` (optionally ``t``, in seconds), then
-  1000 data rows; optional metadata as leading comment lines ``# sigma_n = 0.01``,
-  ``# x_test0 = -0.5, -0.5``, ``# x0 = 0.5, 0.5``.
+  the data rows; optional metadata as leading comment lines ``# sigma_n = 0.01``,
+  ``# x_test0 = -0.5, -0.5``, ``# x0 = 0.5, 0.5``, ``# basic_omega0 = 25``.
 
-A ``t`` column, when present, must start at 0 and step by 10 ms. Command-line overrides
-take precedence over metadata in the file.
+A ``t`` column must start at 0 and step evenly at the design's record rate or a whole multiple
+m of it (a rig logging at 1 kHz, say): the recording is then reduced to its samples 0, m, 2m,
+…, as the simulator samples ẑ, and must hold T samples after that. Design fields given in the
+file must equal the design's. Command-line overrides take precedence over metadata.
 """
 
 from __future__ import annotations
@@ -20,20 +23,28 @@ from pathlib import Path
 
 import numpy as np
 
-N_SAMPLES = 1000
-SAMPLE_PERIOD = 0.01
+from esojax.design import PAPER, Design
+
 METADATA = ("sigma_n", "x_test0", "x0")
+#: Design fields a recording may state; each must equal the design's.
+DESIGN_METADATA = ("basic_omega0", "k")
 
 
 class RecordingError(ValueError):
     """A recording that cannot be used: the message names the file and the problem."""
 
 
-def read(path: str | Path) -> tuple[np.ndarray, dict]:
-    """``(z_hat (1000, 3), metadata)`` from a CSV or NPZ file, validated."""
+def read(path: str | Path, design: Design = PAPER) -> tuple[np.ndarray, dict]:
+    """``(z_hat (T, 3), metadata)`` from a CSV or NPZ file of ``design``'s basic experiment.
+
+    Raises:
+      RecordingError: one line naming the file and the problem (format, columns, length,
+        rate, non-finite values, a design field that differs).
+    """
     path = Path(path)
     if not path.is_file():
-        raise RecordingError(f"experiment file {path} does not exist")
+        what = "is a directory, not a file" if path.is_dir() else "does not exist"
+        raise RecordingError(f"experiment file {path} {what}")
     suffix = path.suffix.lower()
     if suffix == ".npz":
         z, t, meta = _read_npz(path)
@@ -43,16 +54,38 @@ def read(path: str | Path) -> tuple[np.ndarray, dict]:
         raise RecordingError(f"experiment file {path}: unknown format {suffix!r} (use .csv or .npz)")
     if z.ndim != 2 or z.shape[1] != 3:
         raise RecordingError(f"{path}: z_hat must have 3 columns (z1, z2, z3), got shape {z.shape}")
-    if z.shape[0] != N_SAMPLES:
-        raise RecordingError(f"{path}: expected {N_SAMPLES} samples (10 s at 100 Hz), got {z.shape[0]}")
+    for name in DESIGN_METADATA:
+        stated = meta.pop(name, None)
+        if stated is not None and not np.isclose(stated, getattr(design, name), rtol=1e-9):
+            raise RecordingError(f"{path}: the recording states {name} = {stated:g}; the design's "
+                                 f"basic experiment has {name} = {getattr(design, name):g}")
+    if t is not None:
+        z = z[::_rate_multiple(path, t, len(z), design)]
+    if z.shape[0] != design.n_samples:
+        raise RecordingError(f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
+                             f"{design.record_rate:g} Hz), got {z.shape[0]}")
     if not np.isfinite(z).all():
         bad = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
         raise RecordingError(f"{path}: non-finite value in sample {bad}")
-    if t is not None:
-        expected = np.arange(N_SAMPLES) * SAMPLE_PERIOD
-        if t.shape != (N_SAMPLES,) or not np.allclose(t, expected, atol=1e-6):
-            raise RecordingError(f"{path}: column t must be 0, 0.01, ..., 9.99 s (100 Hz from 0)")
     return z, meta
+
+
+def _rate_multiple(path: Path, t: np.ndarray, rows: int, design: Design) -> int:
+    """m, where column ``t`` runs at ``m · record_rate`` from 0; else one line naming the rate."""
+    rate = design.record_rate
+    accepted = f"{rate:g} Hz or a whole multiple of it ({2 * rate:g}, {3 * rate:g}, … Hz)"
+    if t.shape != (rows,) or rows < 2 or not np.isfinite(t).all():
+        raise RecordingError(f"{path}: column t must hold one finite time per row")
+    step = (t[-1] - t[0]) / (rows - 1)
+    if abs(t[0]) > 1e-6 * max(step, 1e-12) + 1e-9:
+        raise RecordingError(f"{path}: column t must start at 0 s, it starts at {t[0]:g} s")
+    if not step > 0 or np.abs(np.diff(t) - step).max() > 1e-3 * step + 1e-9:
+        raise RecordingError(f"{path}: column t must step evenly (a constant sample period)")
+    found = 1.0 / step
+    m = round(found / rate)
+    if m < 1 or abs(found - m * rate) > 1e-4 * found:
+        raise RecordingError(f"{path}: t is sampled at {found:g} Hz; accepted: {accepted}")
+    return m
 
 
 def _read_npz(path: Path):
@@ -63,7 +96,7 @@ def _read_npz(path: Path):
         raise RecordingError(f"{path} is not a readable NPZ file: {exc}") from None
     if "z_hat" not in files:
         raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(files)})")
-    meta = {k: files[k].astype(np.float64).tolist() for k in METADATA if k in files}
+    meta = {k: files[k].astype(np.float64).tolist() for k in METADATA + DESIGN_METADATA if k in files}
     t = files["t"].astype(np.float64) if "t" in files else None
     return files["z_hat"].astype(np.float64), t, meta
 
@@ -79,13 +112,13 @@ def _read_csv(path: Path):
         if stripped.startswith("#"):
             key, sep, value = stripped.lstrip("#").partition("=")
             key = key.strip()
-            if sep and key in METADATA:
+            if sep and key in METADATA + DESIGN_METADATA:
                 try:
                     values = [float(v) for v in value.replace(",", " ").split()]
                 except ValueError:
                     message = f"{path}: metadata {key!r} is not numeric: {value.strip()!r}"
                     raise RecordingError(message) from None
-                meta[key] = values[0] if key == "sigma_n" else values
+                meta[key] = values if key in ("x_test0", "x0") else values[0]
         elif stripped:
             body.append(stripped)
     if not body:
@@ -104,13 +137,14 @@ def _read_csv(path: Path):
     return z, t, meta
 
 
-def write_csv(path: str | Path, z_hat: np.ndarray, **meta) -> None:
-    """Write a recording in the CSV format this module reads (``t, z1, z2, z3``)."""
+def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate, **meta) -> None:
+    """Write a recording in the CSV format this module reads (``t, z1, z2, z3``, one row every
+    ``period`` seconds)."""
     from esojax.io import atomic_write
 
     lines = [f"# {k} = {', '.join(map(repr, np.atleast_1d(v).tolist()))}" for k, v in meta.items()]
     lines.append("t,z1,z2,z3")
-    t = np.arange(len(z_hat)) * SAMPLE_PERIOD
-    lines += [f"{ti:.2f},{a!r},{b!r},{c!r}" for ti, (a, b, c) in zip(t, np.asarray(z_hat, float).tolist(),
-                                                                    strict=True)]
+    t = np.arange(len(z_hat)) * period
+    lines += [f"{ti!r},{a!r},{b!r},{c!r}" for ti, (a, b, c) in zip(t.tolist(), np.asarray(z_hat, float).tolist(),
+                                                                  strict=True)]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))

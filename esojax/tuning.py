@@ -26,6 +26,13 @@ from esojax.observer import observer_gains
 from esojax.plants import get_plant
 from esojax.simulation import simulate
 
+#: The weightings the paper tunes for (its Figs. 10-13 and NS table): M1D's three, then NS's four.
+PAPER_WEIGHTINGS = (
+    {"IAE": 1.0}, {"IAE": 1.0, "IAC": 1.0}, {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002},
+    {"IADEE": 1.0}, {"IAE": 10.0, "IAC": 1.0}, {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
+    {"IAE": 50.0, "IADEE": 0.1},
+)
+
 
 def candidates(axis=None, design: Design = PAPER) -> np.ndarray:
     """Distinct candidates up to permutation, ``(M, 3)`` sorted ascending within each row.

@@ -212,8 +212,9 @@ def simulate_ref(
     k: float = 4.0,
     n_steps: int = 10000,
     dt: float = 1e-3,
+    decimation: int = 10,
 ) -> dict:
-    """Closed-loop simulation of B independent loops, literally as SPEC 1.1.
+    """Closed-loop simulation of B independent loops, literally as SPEC 1.1 (and its 6.1 designs).
 
     Args:
         plant: a RefPlant (NS_REF, M1D_REF or user-defined).
@@ -224,11 +225,12 @@ def simulate_ref(
         k: controller gain, k1 = k², k2 = 2k.
         n_steps: N, number of samples.
         dt: sample period.
+        decimation: steps per recorded z_hat sample (10: 100 Hz at dt = 1 ms).
 
     Returns:
         dict with
           "criteria": dict "IAE", "IAC", "IACD", "IADEE" -> (B,) float64 (+inf when diverged),
-          "z_hat": (B, n_steps // 10, 3), z_hat_k for k = 0, 10, 20, ... (100 Hz at dt = 1 ms),
+          "z_hat": (B, n_steps // decimation, 3), z_hat_k for k = 0, m, 2m, ... (m = decimation),
           "diverged": (B,) bool,
           "x1": (B, n_steps), x1(t_k),
           "u": (B, n_steps), u_k.
@@ -279,7 +281,7 @@ def simulate_ref(
     x2 = np.where(diverged, 0.0, x2)
     z = np.where(diverged[:, None], 0.0, z)
 
-    n_rec = n_steps // 10
+    n_rec = n_steps // decimation
     z_rec = np.zeros((bsz, n_rec, 3))
     x1_rec = np.zeros((bsz, n_steps))
     u_rec = np.zeros((bsz, n_steps))
@@ -293,8 +295,8 @@ def simulate_ref(
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for step in range(n_steps):
             tk = t_at(step)
-            if step % 10 == 0 and step // 10 < n_rec:
-                z_rec[:, step // 10] = z
+            if step % decimation == 0 and step // decimation < n_rec:
+                z_rec[:, step // decimation] = z
             x1_rec[:, step] = x1
 
             # control from the estimate *before* this step's observer update

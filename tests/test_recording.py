@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from esojax import recording
+from esojax.design import Design
 
 
 def z():
@@ -64,3 +65,39 @@ def test_npz_without_z_hat_or_with_wrong_shape(tmp_path):
     np.savez(tmp_path / "b.npz", z_hat=z()[:, :2])
     with pytest.raises(recording.RecordingError, match="3 columns"):
         recording.read(tmp_path / "b.npz")
+
+
+def test_a_recording_at_a_whole_multiple_of_the_record_rate_keeps_every_mth_sample(tmp_path):
+    fine = np.random.default_rng(1).normal(size=(10_000, 3))  # a rig logging ẑ at 1 kHz
+    recording.write_csv(tmp_path / "khz.csv", fine, period=1e-3, sigma_n=0.01)
+    got, meta = recording.read(tmp_path / "khz.csv")
+    np.testing.assert_array_equal(got, fine[::10])
+    assert meta == {"sigma_n": 0.01}
+    np.savez(tmp_path / "khz.npz", z_hat=fine[:5000], t=np.arange(5000) / 500.0)  # 500 Hz
+    np.testing.assert_array_equal(recording.read(tmp_path / "khz.npz")[0], fine[:5000:5])
+
+
+def test_other_rates_lengths_and_designs_are_named(tmp_path):
+    rows = np.zeros((2500, 3))
+    recording.write_csv(tmp_path / "250.csv", rows, period=1 / 250)
+    with pytest.raises(recording.RecordingError, match=r"sampled at 250 Hz; accepted: 100 Hz or a whole multiple"):
+        recording.read(tmp_path / "250.csv")
+    recording.write_csv(tmp_path / "long.csv", np.zeros((10_001, 3)), period=1e-3)
+    with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 1001"):
+        recording.read(tmp_path / "long.csv")
+    recording.write_csv(tmp_path / "w0.csv", np.zeros((1000, 3)), basic_omega0=30.0)
+    with pytest.raises(recording.RecordingError, match="basic_omega0 = 30; the design's basic experiment has"):
+        recording.read(tmp_path / "w0.csv")
+    recording.write_csv(tmp_path / "w25.csv", np.zeros((1000, 3)), basic_omega0=25.0)
+    assert recording.read(tmp_path / "w25.csv")[1] == {}
+    with pytest.raises(recording.RecordingError, match="is a directory"):
+        recording.read(tmp_path)
+
+
+def test_a_recording_of_another_design(tmp_path):
+    design = Design(dt=5e-4, horizon=5.0, record_rate=200.0, lambda_bounds=(-200.0, -5.0))
+    rows = np.random.default_rng(2).normal(size=(1000, 3))
+    recording.write_csv(tmp_path / "r.csv", rows, period=1 / 200)
+    np.testing.assert_array_equal(recording.read(tmp_path / "r.csv", design)[0], rows)
+    with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 500"):
+        recording.read(tmp_path / "r.csv")  # 200 Hz is twice the paper's rate, but 5 s short

@@ -1,5 +1,6 @@
 """esojax.simulate against the independent float64 reference, and its properties."""
 
+import dataclasses
 import zlib
 
 import jax
@@ -52,6 +53,27 @@ def test_noise_free_runs_match_float64_reference(name):
     result = esojax.simulate(plant, params, lambdas, x0)
     ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0)
     assert_matches_reference(result, ref)
+
+
+def test_a_non_default_design_matches_the_float64_reference():
+    # Half the step, half the horizon, λ to -200 (so the ZOH integral is doubled once), a record
+    # rate of 200 Hz and another k and divergence bound: every field off the paper's.
+    design = esojax.Design(dt=5e-4, horizon=5.0, record_rate=200.0, basic_omega0=30.0, k=3.0,
+                           lambda_bounds=(-200.0, -5.0), divergence_bound=500.0)
+    assert design.zoh_squarings == 1
+    plant = dataclasses.replace(PENDULUM, design=design)
+    params, _, x0 = draw_cases(plant, 12, np.random.default_rng(11))
+    lambdas = np.random.default_rng(12).uniform(-200.0, -5.0, (12, 3))
+    lambdas[0] = -200.0
+    sigma = np.full(12, 0.01)
+    result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=4)
+    assert result.z_hat.shape == (12, 1000, 3)
+    m = design.decimation  # 10 steps of 0.5 ms per 200 Hz sample
+    xi = [np.asarray(unit_noise(key, 10_000, size=m), np.float64) for key in loop_keys(4, np.arange(12))]
+    named = dict(zip(plant.param_names, params.T, strict=True))
+    ref = simulate_ref(PENDULUM_REF, named, lambdas, x0, noise=sigma[:, None] * np.stack(xi), k=3.0,
+                       n_steps=10_000, dt=5e-4, decimation=m)
+    assert_matches_reference(result, ref, rtol=5e-3)
 
 
 def test_noisy_runs_match_reference_fed_the_same_noise():

@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting
-from esojax.commands import option
+from esojax.commands import estimator_path, option, reference_inputs
 from esojax.criteria import cost
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -19,31 +19,32 @@ from esojax.tuning import bandwidth_choice, ideal_tune, tune
 
 
 def run(cfg: DictConfig) -> dict:
-    plant = cfg.plant.name
-    params = OmegaConf.to_container(cfg.params)
+    family = get_plant(cfg.plant.name)
+    plant = family.name
+    params, sigma_n, x_test0, x0 = reference_inputs(family, cfg)
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     basic_seed = option(cfg, "seed", int)
     final_seed = basic_seed + 1
-    design = get_plant(plant).design
+    design = family.design
     omega0 = design.basic_omega0
-    print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {list(cfg.x_test0)}, "
-          f"σn = {cfg.sigma_n}")
-    z_hat = simulate(plant, params, bandwidth(omega0), cfg.x_test0, cfg.sigma_n, seed=basic_seed).z_hat
-    estimator = load_estimator(plant, cfg.checkpoint)
-    tune(estimator, z_hat, cfg.sigma_n, cfg.x_test0, cfg.x0, weights)  # compile once, then time
+    print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {x_test0}, "
+          f"σn = {sigma_n}")
+    z_hat = simulate(family, params, bandwidth(omega0), x_test0, sigma_n, seed=basic_seed).z_hat
+    estimator = load_estimator(family, estimator_path(cfg))
+    tune(estimator, z_hat, sigma_n, x_test0, x0, weights)  # compile once, then time
     start = time.perf_counter()
-    nn = tune(estimator, z_hat, cfg.sigma_n, cfg.x_test0, cfg.x0, weights)
+    nn = tune(estimator, z_hat, sigma_n, x_test0, x0, weights)
     latency = time.perf_counter() - start
     print(f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
           f"λ = {np.round(nn.lambdas, 2).tolist()}")
     print("3. ideal tuning: every candidate simulated on the true plant (the ground truth)")
-    ideal = ideal_tune(plant, params, cfg.sigma_n, cfg.x0, weights, seed=final_seed)
+    ideal = ideal_tune(family, params, sigma_n, x0, weights, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
     choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
                f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0))}
     rows, records = [], {}
     for name, lam in choices.items():
-        rollout, record = trajectory(plant, params, lam, cfg.x0, cfg.sigma_n, seed=final_seed)
+        rollout, record = trajectory(family, params, lam, x0, sigma_n, seed=final_seed)
         j = float(cost(rollout.criteria, weights))
         rows.append((name, lam, j))
         records[name] = record

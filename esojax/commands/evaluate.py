@@ -8,26 +8,30 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from esojax import data, evaluation
-from esojax.commands import option
+from esojax.commands import estimator_path, option
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
+from esojax.plants import get_plant
 
 
 def run(cfg: DictConfig) -> dict:
     max_test = option(cfg, "max_test", int, 1, optional=True)
-    estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
+    plant = get_plant(cfg.plant.name)
+    estimator = load_estimator(plant, estimator_path(cfg))
     arrays = data.load(cfg.data, "test")
+    plant.design.require_same(data.design_of(cfg.data, "test"), f"the test split at {cfg.data}",
+                              f"plant {plant.name!r}")
     if max_test is not None:
         arrays = {k: v[:max_test] for k, v in arrays.items()}
     true = arrays["criteria"][:]
     pred = evaluation.predict_split(estimator, arrays)
     table = evaluation.accuracy(pred, true)
-    markdown = evaluation.markdown_table(table, cfg.plant.name)
+    markdown = evaluation.markdown_table(table, plant.name)
     print(markdown)
     out = Path(cfg.out)
     atomic_write(out / "table.md", lambda f: f.write(markdown.encode()))
     atomic_write(out / "metrics.json", lambda f: f.write(json.dumps(table, indent=2).encode()))
-    fig = evaluation.scatter_figure(pred, true, f"{cfg.plant.name}: test split, n = {len(true)}")
+    fig = evaluation.scatter_figure(pred, true, f"{plant.name}: test split, n = {len(true)}")
     atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=110))
     print(f"written: {out}/table.md, {out}/scatter.png")
     return table

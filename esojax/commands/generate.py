@@ -9,6 +9,7 @@ from omegaconf import DictConfig
 from esojax import data
 from esojax.cli import UserError
 from esojax.commands import option
+from esojax.plants import get_plant
 
 
 def run(cfg: DictConfig) -> list[dict]:
@@ -18,22 +19,23 @@ def run(cfg: DictConfig) -> list[dict]:
     if cfg.split != "all" and cfg.split not in data.SPLITS:
         raise UserError(f"split must be one of {sorted(data.SPLITS)} or all, got {cfg.split!r}")
     shard_range = tuple(cfg.shard_range) if cfg.shard_range is not None else None
+    plant = get_plant(cfg.plant.name)
     manifests = []
     for split in splits:
         n = data.PAPER_SIZES[split] if cfg.n is None else option(cfg, "n", int)
         start = time.perf_counter()
         manifest = data.generate(
-            cfg.plant.name, split, n, option(cfg, "seed", int), cfg.out,
+            plant, split, n, option(cfg, "seed", int), cfg.out,
             shard_size=option(cfg, "shard_size", int), chunk_size=option(cfg, "chunk_size", int),
             shard_range=shard_range, group=option(cfg, "group", int, 1),
-            progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int),
+            progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )
         elapsed = time.perf_counter() - start
         if manifest.get("complete"):
-            print(f"{cfg.plant.name} {split}: {manifest['count']} samples in {cfg.out}/{split} "
+            print(f"{plant.name} {split}: {manifest['count']} samples in {cfg.out}/{split} "
                   f"({manifest['diverged_redrawn']} diverged and redrawn; {elapsed:.1f} s)")
         else:
-            print(f"{cfg.plant.name} {split}: shards {shard_range} done; the split is assembled "
+            print(f"{plant.name} {split}: shards {shard_range} done; the split is assembled "
                   "when every shard exists")
         manifests.append(manifest)
     return manifests

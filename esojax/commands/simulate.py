@@ -6,25 +6,27 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting
-from esojax.commands import option
+from esojax.commands import option, reference_inputs
 from esojax.criteria import CRITERIA
 from esojax.observer import observer_gains
+from esojax.plants import get_plant
 from esojax.simulation import trajectory
 
 
 def run(cfg: DictConfig) -> dict:
-    params = OmegaConf.to_container(cfg.params)
-    rollout, record = trajectory(
-        cfg.plant.name, params, cfg.lambdas, cfg.x0, cfg.sigma_n, seed=option(cfg, "seed", int), k=cfg.k
-    )
-    gains = np.asarray(observer_gains(np.asarray(cfg.lambdas, np.float64)))
-    print(f"plant {cfg.plant.name}  λ = {list(cfg.lambdas)}  l = {np.round(gains, 3).tolist()}")
+    plant = get_plant(cfg.plant.name)
+    params, sigma_n, _, x0 = reference_inputs(plant, cfg)
+    lambdas = OmegaConf.to_container(cfg.lambdas)
+    k = option(cfg, "k", float, optional=True)
+    rollout, record = trajectory(plant, params, lambdas, x0, sigma_n, seed=option(cfg, "seed", int), k=k)
+    gains = np.asarray(observer_gains(np.asarray(lambdas, np.float64)))
+    print(f"plant {plant.name}  λ = {lambdas}  l = {np.round(gains, 3).tolist()}")
     if rollout.diverged:
-        print("the loop DIVERGED (|x| > 1e3): criteria are +inf")
+        print(f"the loop DIVERGED (|x| > {plant.design.divergence_bound:g}): criteria are +inf")
     for name in CRITERIA:
         print(f"{name:>6} = {float(rollout.criteria[name]):.6g}")
     if cfg.plot:
-        plotting.transient(record, title=f"{cfg.plant.name}, λ = {list(cfg.lambdas)}").savefig(
+        plotting.transient(record, title=f"{plant.name}, λ = {lambdas}", dt=plant.design.dt).savefig(
             cfg.plot, dpi=120
         )
         print(f"figure: {cfg.plot}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from esojax.commands import option
+from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
 
@@ -17,7 +18,7 @@ def run(cfg: DictConfig):
         max_train=option(cfg, "max_train", int, 1, optional=True),
         max_validation=option(cfg, "max_validation", int, 1, optional=True),
     )
-    estimator = train(cfg.plant.name, cfg.data, cfg.out, cfg.model.name, config,
+    estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, cfg.model.name, config,
                       init=cfg.init, validation=cfg.validation, progress=option(cfg, "progress", bool))
     print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
           f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")

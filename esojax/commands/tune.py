@@ -9,15 +9,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting, recording
 from esojax.cli import UserError
-from esojax.commands import option
+from esojax.commands import estimator_path, option
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
+from esojax.plants import get_plant
 from esojax.tuning import tune
 
 
 def run(cfg: DictConfig) -> dict:
-    z_hat, meta = recording.read(cfg.recording)
+    plant = get_plant(cfg.plant.name)
+    # The estimator first: one of another design is named before the recording is read against it.
+    estimator = load_estimator(plant, estimator_path(cfg))
+    z_hat, meta = recording.read(cfg.recording, plant.design)
     inputs = {}
     for key in recording.METADATA:
         value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)
@@ -26,7 +30,6 @@ def run(cfg: DictConfig) -> dict:
         inputs[key] = value
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
-    estimator = load_estimator(cfg.plant.name, cfg.checkpoint)
     smooth = option(cfg, "smooth", float, 0.0)
     result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
                   constraints=constraints, smooth=smooth, refine=bool(cfg.refine))
@@ -34,11 +37,11 @@ def run(cfg: DictConfig) -> dict:
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
-    summary = {"plant": cfg.plant.name, "experiment": str(cfg.recording), "weights": weights,
+    summary = {"plant": plant.name, "experiment": str(cfg.recording), "weights": weights,
                "constraints": constraints or {}, "smooth": smooth, "lambdas": result.lambdas.tolist(),
                "gains": result.gains.tolist(), "predicted": result.predicted, "J": result.J, **inputs}
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
     if cfg.plot:
-        fig = plotting.landscape(result, title=f"{cfg.plant.name}: predicted J")
+        fig = plotting.landscape(result, title=f"{plant.name}: predicted J")
         atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
     return summary

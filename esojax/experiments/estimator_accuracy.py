@@ -22,12 +22,12 @@ def run(cfg, out: Path) -> str:
         path = Path(cfg.data_root) / plant
         data.generate(plant, "test", data.PAPER_SIZES["test"], option(cfg, "seed", int), path)
         arrays = data.load(path, "test")
-        estimator = load_estimator(plant, cfg.checkpoints[plant])
+        estimator = load_estimator(plant, cfg.checkpoints.get(plant))
         pred = evaluation.predict_split(estimator, arrays)
         true = arrays["criteria"][:]
         table = evaluation.accuracy(pred, true)
         cells = " | ".join(f"{table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} %" for n in CRITERIA)
-        paper = evaluation.PAPER_MEAN_MAPE[plant]
+        paper = evaluation.PAPER_MEAN_MAPE.get(plant, "—")
         rows.append(f"| {plant} | {cells} | {table['mean']['MAPE']:.2f} % | {paper} % |")
         fig = evaluation.scatter_figure(
             pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})"

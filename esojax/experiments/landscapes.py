@@ -22,7 +22,7 @@ def run(cfg, out: Path) -> str:
         "|---" * 9 + "|",
     ]
     for k, s in enumerate(cfg.setups):
-        estimator = load_estimator(s.estimator_plant, cfg.checkpoints[s.estimator_plant])
+        estimator = load_estimator(s.estimator_plant, cfg.checkpoints.get(s.estimator_plant))
         system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
         r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
         fig = landscape(r["nn"], title="predicted J", truth=r["ideal"])

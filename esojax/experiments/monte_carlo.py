@@ -23,7 +23,7 @@ def run(cfg, out: Path) -> str:
     for k, setup in enumerate(cfg.setups):
         plant = setup.plant
         est_plant = setup.get("estimator_plant", plant)
-        estimator = _load(est_plant, cfg.checkpoints[est_plant])
+        estimator = _load(est_plant, cfg.checkpoints.get(est_plant))
         weights = OmegaConf.to_container(setup.weights)
         systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + k)
         rng = np.random.default_rng([option(cfg, "seed", int), k])

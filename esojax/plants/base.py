@@ -15,7 +15,10 @@ fraction as much.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
+import os
+import sys
 from collections.abc import Callable, Mapping
 
 import jax
@@ -109,6 +112,44 @@ class Plant:
         return np.asarray(lo, np.float64), np.asarray(hi, np.float64)
 
 
+@functools.lru_cache(maxsize=64)
+def check_plant(plant: Plant) -> Plant:
+    """Evaluate ``f``, ``g``, ``d*`` at a few points of the plant's ranges: each must give one
+    finite value per loop. Catches a user's plant file that is wrong before any long job runs.
+
+    Raises:
+      ValueError: naming the plant, the function and what it returned.
+    """
+    n = 8
+    rng = np.random.default_rng(0)
+    lo, hi = plant.param_bounds()
+    params = plant.params_from_array(jnp.asarray(rng.uniform(lo, hi, (n, plant.n_params)), jnp.float32))
+    x = jnp.asarray(rng.uniform(*plant.x0_range, (n, 2)), jnp.float32)
+    t = jnp.asarray(rng.uniform(0.0, plant.design.horizon, n), jnp.float32)
+
+    def one(p, x1, x2, t):
+        e = plant.exogenous(p, t)
+        return [jnp.asarray(fn) for fn in (plant.f(p, x1, x2, e), plant.g(p, x1, x2, e), plant.d_star(p, e))]
+
+    try:
+        values = jax.vmap(one)(params, x[:, 0], x[:, 1], t)
+    except Exception as exc:  # whatever the user's code raises, named as the plant's
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"plant {plant.name!r}: evaluating f, g and d* failed: {first}") from None
+    for name, value in zip(("f", "g", "d_star"), values, strict=True):
+        if value.shape != (n,):
+            raise ValueError(f"plant {plant.name!r}: {name} must return one scalar per loop, "
+                             f"it returned shape {value.shape[1:]}")
+        bad = np.flatnonzero(~np.isfinite(np.asarray(value)))
+        if bad.size:
+            i = int(bad[0])
+            at = {k: round(float(v), 4) for k, v in zip(plant.param_names, np.asarray(
+                plant.params_to_array(params))[i], strict=True)}
+            raise ValueError(f"plant {plant.name!r}: {name} returned {float(value[i])} at params {at}, "
+                             f"x = {np.round(np.asarray(x[i]), 4).tolist()}, t = {float(t[i]):.4g}")
+    return plant
+
+
 _REGISTRY: dict[str, Plant] = {}
 
 
@@ -121,24 +162,30 @@ def register(plant: Plant) -> Plant:
 def get_plant(plant: str | Plant) -> Plant:
     """Resolve a registered name (``"ns"``), a ``"module:attribute"`` path, or a Plant.
 
+    A plant that is not a registered one is checked once (:func:`check_plant`).
+
     Raises:
-      ValueError: naming the plant when it is unknown.
+      ValueError: naming the plant when it is unknown, cannot be imported, or is wrong.
     """
     if isinstance(plant, Plant):
-        return plant
+        return plant if _REGISTRY.get(plant.name) is plant else check_plant(plant)
     if not isinstance(plant, str):
         raise ValueError(f"plant must be a name or a Plant, got {type(plant).__name__}")
     if plant in _REGISTRY:
         return _REGISTRY[plant]
     if ":" in plant:
         module_name, _, attr = plant.partition(":")
+        # A plant file in the working directory imports from the console script too (Python
+        # puts the working directory on the path for `python -m` and scripts only).
+        if os.getcwd() not in sys.path and "" not in sys.path:
+            sys.path.append(os.getcwd())
         try:
             found = getattr(importlib.import_module(module_name), attr)
         except (ImportError, AttributeError) as exc:
             raise ValueError(f"plant {plant!r} cannot be imported: {exc}") from None
         if not isinstance(found, Plant):
             raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
-        return found
+        return check_plant(found)
     known = ", ".join(sorted(_REGISTRY))
     raise ValueError(f"unknown plant {plant!r}; known plants: {known} (or 'module:attribute')")
 

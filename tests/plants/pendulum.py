@@ -5,10 +5,13 @@ a step load would switch at different samples in float32 and float64):
 ``x2' = -c1 sin(x1) - c2 x2 + c3 u + c4 sin(2π c5 t)``.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from flax import struct
 
+from esojax import Design
 from esojax.plants import Plant
 
 
@@ -38,3 +41,7 @@ PENDULUM = Plant(
     x0_range=(-1.0, 1.0),
     sigma_n_range=(0.0, 0.01),
 )
+
+#: The same family on a 2 s horizon: a design of its own, and five times cheaper to simulate
+#: (the fit and CLI tests use it).
+PENDULUM_SHORT = dataclasses.replace(PENDULUM, name="pendulum_short", design=Design(horizon=2.0))

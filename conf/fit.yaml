@@ -1,0 +1,19 @@
+# esojax fit: from a plant family to a validated estimator within a wall-time budget
+# (esojax.fit; docs/method.md §6.4). Rerun the same command after an interruption: it continues.
+defaults:
+  - plant: m1d
+  - model: lean
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+out: ???            # the fit's directory: estimator/, report.md and its figures, data/, train/
+minutes: 20         # wall-time budget of the whole command, data and report included
+seed: 0
+init: null          # start from another estimator: a directory, or a family whose estimator ships (m1d, ns)
+progress: true
+
+hydra:
+  output_subdir: null
+  run: {dir: .}
+  job: {chdir: false}

@@ -1,0 +1,367 @@
+"""``esojax fit``: from a plant family to a validated estimator within a CPU budget (docs/method.md §6.4).
+
+Four stages, each leaving its result on disk before the next starts, so a rerun of the same
+command after an interruption (SIGKILL included) continues where it stopped:
+
+1. **plan** — time the simulator and the train step on this machine for this family, and
+   size the splits, the epochs and the report so the whole command fits the budget
+   (``DIR/plan.json``);
+2. **data** — a grouped training split (K Λ per basic experiment, common noise), a grouped
+   validation split and an ungrouped test split (``DIR/data``; resumable shard by shard);
+3. **train** — the best recipe known here: the lean model, the log-ratio loss plus the
+   within-group term, a cosine schedule over the planned epochs, validation after every
+   epoch, best weights kept, stopped when the training budget is spent (``DIR/train``,
+   resumable epoch by epoch);
+4. **report** — test-split accuracy and a tuning study against ``ideal_tune`` on fresh
+   systems of the family (``DIR/report.md`` and its figures), and ``DIR/estimator/``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from esojax import data, evaluation
+from esojax.estimator import Estimator, load_estimator, read_estimator
+from esojax.io import atomic_write, write_json
+from esojax.observer import bandwidth
+from esojax.plants import Plant, get_plant
+from esojax.simulation import simulate
+from esojax.training import TrainConfig, make_optimizer, train, train_step
+from esojax.tuning import PAPER_WEIGHTINGS
+
+#: Final experiments per basic experiment in the training and validation splits.
+GROUP = 8
+#: Groups per train step.
+BATCH_GROUPS = 32
+#: Shares of the budget: data generation, and the report (training gets the rest).
+DATA_SHARE = 0.3
+REPORT_SHARE = 0.1
+#: Bounds on the sizes a budget buys (a tiny budget still gives a usable, if rough, estimator).
+MIN_TRAIN_GROUPS, MIN_SYSTEMS, MAX_SYSTEMS = 256, 8, 100
+#: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
+REPORT_SEED_OFFSET = 1_000_003
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a budget buys on this machine, fixed at the first run and reread on resumption."""
+
+    plant: str
+    minutes: float
+    seed: int
+    init: str | None
+    model: str
+    loops_per_s: float
+    groups_per_s: float
+    train_groups: int
+    validation_groups: int
+    test_samples: int
+    epochs: int
+    train_seconds: float
+    report_systems: int
+    lr: float
+    shard_size: int
+
+
+def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = None,
+        model: str = "lean", progress: bool = True) -> Estimator:
+    """Fit an estimator for ``plant``'s family in ``minutes`` of wall time, into ``out``.
+
+    Writes ``out/estimator/`` (``esojax.load_estimator(plant, out / "estimator")``),
+    ``out/report.md`` with ``out/scatter.png``, ``out/regret.png``, ``out/budget.png``, and
+    ``out/report.json``. Rerun with the same arguments after an interruption, it continues.
+
+    Args:
+      plant: a registered name, ``"module:attribute"`` or a :class:`~esojax.Plant`.
+      minutes: the wall-time budget of the whole command, data and report included.
+      init: start from another estimator's weights instead of random ones: a directory, or
+        the name of a family whose estimator ships (``"m1d"``); its design must be the plant's.
+
+    Raises:
+      ValueError: a bad budget, an ``out`` holding another fit, an ``init`` of another design
+        or model.
+    """
+    plant = get_plant(plant)
+    minutes = float(minutes)
+    if not (np.isfinite(minutes) and minutes > 0):
+        raise ValueError(f"minutes must be a positive number, got {minutes!r}")
+    out = Path(out).absolute()
+    started = time.perf_counter()
+    deadline = started + 60.0 * minutes
+    init_path = _init_path(plant, init)
+    plan = _plan(plant, out, minutes, int(seed), init, init_path, model, progress)
+
+    _stage(progress, 2, "data", f"{plan.train_groups} training groups of {GROUP}, "
+           f"{plan.validation_groups} validation groups, {plan.test_samples} test samples")
+    t0 = time.perf_counter()
+    data_dir = out / "data"
+    for split, n, group in (("train", plan.train_groups, GROUP), ("validation", plan.validation_groups, GROUP),
+                            ("test", plan.test_samples, 1)):
+        data.generate(plant, split, n, plan.seed, data_dir, shard_size=min(plan.shard_size, n),
+                      group=group, progress=progress)
+    _ledger(out, "data", time.perf_counter() - t0)
+
+    report_reserve = REPORT_SHARE * 60.0 * minutes
+    train_seconds = max(1.0, min(plan.train_seconds, deadline - time.perf_counter() - report_reserve))
+    _stage(progress, 3, "train", f"{plan.model} model, up to {plan.epochs} epochs or "
+           f"{train_seconds / 60:.1f} min, best validation loss kept")
+    t0 = time.perf_counter()
+    cfg = TrainConfig(lr=plan.lr, batch_size=BATCH_GROUPS, epochs=plan.epochs, seed=plan.seed,
+                      loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds)
+    estimator = train(plant, data_dir, out / "train", plan.model, cfg, init=init_path, progress=progress)
+    _ledger(out, "train", time.perf_counter() - t0)
+    _publish(out / "train" / "estimator", out / "estimator")
+
+    _stage(progress, 4, "report", f"test split and a tuning study on {plan.report_systems} fresh systems")
+    t0 = time.perf_counter()
+    report(plant, out, plan, estimator, progress=progress)
+    _ledger(out, "report", time.perf_counter() - t0)
+    if progress:
+        print(f"esojax fit: {plant.name} done in {(time.perf_counter() - started) / 60:.1f} min of "
+              f"{minutes:g}; estimator: {out / 'estimator'}; report: {out / 'report.md'}", file=sys.stderr)
+    return load_estimator(plant, out / "estimator")
+
+
+# --------------------------------------------------------------------------- plan
+
+
+def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progress) -> Plan:
+    path = out / "plan.json"
+    asked = {"plant": plant.name, "minutes": minutes, "seed": seed, "init": init, "model": model}
+    if path.exists():
+        try:
+            plan = Plan(**json.loads(path.read_text()))
+        except (ValueError, TypeError):
+            raise ValueError(f"{path} is not an esojax fit plan: remove it or use another out") from None
+        recorded = {k: getattr(plan, k) for k in asked}
+        if recorded != asked:
+            changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
+            raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out")
+        _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
+        return plan
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"out={out} is not empty and holds no fit plan: use another out")
+    _stage(progress, 1, "plan", "timing the simulator and the train step on this machine")
+    t0 = time.perf_counter()
+    loops_per_s = _simulator_rate(plant)
+    groups_per_s = _train_rate(plant, model)
+    budget = 60.0 * minutes
+    spent = time.perf_counter() - t0
+    # Compilation of the real shapes (generation, train and eval steps, the report's loops) and
+    # process overheads are paid once more; a fixed share of the budget covers them.
+    overhead = 3.0 * spent
+    data_seconds = DATA_SHARE * budget
+    train_seconds = (1.0 - DATA_SHARE - REPORT_SHARE) * budget - overhead
+    # Of the data time, the training split gets nine tenths; validation and test share the rest.
+    train_groups = max(MIN_TRAIN_GROUPS, int(0.9 * data_seconds * loops_per_s / (1 + GROUP)))
+    validation_groups = max(64, train_groups // 20)
+    test_samples = max(128, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
+    epochs = max(2, int(max(train_seconds, 1.0) * groups_per_s * 0.85 / train_groups))
+    per_system = (_n_candidates(plant) + 201 + 1) / loops_per_s + 0.05
+    systems = int(np.clip(0.7 * REPORT_SHARE * budget / per_system, MIN_SYSTEMS, MAX_SYSTEMS))
+    plan = Plan(plant=plant.name, minutes=minutes, seed=seed, init=init, model=model,
+                loops_per_s=loops_per_s, groups_per_s=groups_per_s, train_groups=train_groups,
+                validation_groups=validation_groups, test_samples=test_samples, epochs=epochs,
+                train_seconds=max(train_seconds, 1.0), report_systems=systems,
+                lr=3e-4 if init_path is not None else 1e-3, shard_size=_shard_size(train_groups))
+    write_json(path, dataclasses.asdict(plan))
+    _ledger(out, "plan", time.perf_counter() - t0)
+    if progress:
+        print(f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: {epochs} epochs "
+              f"of {train_groups} groups, a report on {systems} systems", file=sys.stderr)
+    return plan
+
+
+def _n_candidates(plant: Plant) -> int:
+    from esojax.tuning import candidates
+
+    return len(candidates(None, plant.design))
+
+
+def _shard_size(n: int) -> int:
+    """Shards of about a twentieth of the split: a kill loses little, a shard still fills the devices."""
+    return int(np.clip(n // 20, 64, 4096))
+
+
+def _simulator_rate(plant: Plant, loops: int = 256) -> float:
+    """Closed loops per second of the plant's design on this machine (compiled, full horizon)."""
+    rng = np.random.default_rng(0)
+    lo, hi = plant.param_bounds()
+    args = (rng.uniform(lo, hi, (loops, plant.n_params)), bandwidth(rng.uniform(5, 50, loops)),
+            rng.uniform(*plant.x0_range, (loops, 2)))
+    simulate(plant, *args)  # compile
+    t0 = time.perf_counter()
+    simulate(plant, *args)
+    return loops / (time.perf_counter() - t0)
+
+
+def _train_rate(plant: Plant, model_name: str, steps: int = 3) -> float:
+    """Groups of ``GROUP`` per second through the train step, on synthetic batches of the real shapes."""
+    from flax.training import train_state
+
+    from esojax.estimator import InputScaler, build_model, init_params
+    from esojax.normalisation import CriteriaNormaliser
+
+    t = plant.design.n_samples
+    rng = np.random.default_rng(0)
+    batch = {"z_hat_test": rng.normal(size=(BATCH_GROUPS, t, 3)).astype(np.float32),
+             "lambdas": rng.uniform(-80, -1, (BATCH_GROUPS, GROUP, 3)).astype(np.float32),
+             "sigma_n": np.zeros(BATCH_GROUPS, np.float32),
+             "x_test0": np.zeros((BATCH_GROUPS, 2), np.float32), "x0": np.zeros((BATCH_GROUPS, 2), np.float32),
+             "criteria": rng.uniform(1, 2, (BATCH_GROUPS, GROUP, 4)).astype(np.float32)}
+    model = build_model(model_name)
+    scaler = InputScaler.fit(plant, batch["z_hat_test"])
+    normaliser = CriteriaNormaliser.fit(batch["criteria"])
+    state = train_state.TrainState.create(apply_fn=model.apply, params=init_params(model, jax.random.key(0), t),
+                                          tx=make_optimizer(TrainConfig(), 1))
+    kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss="log_mse", rank_weight=2.0)
+    state, loss = train_step(state, batch, **kw)  # compile
+    jax.block_until_ready(loss)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        state, loss = train_step(state, batch, **kw)
+    jax.block_until_ready(loss)
+    return steps * BATCH_GROUPS / (time.perf_counter() - t0)
+
+
+def _init_path(plant: Plant, init) -> str | None:
+    """``init=`` as an estimator directory: a path, or a family name whose estimator ships."""
+    if init is None:
+        return None
+    from importlib import resources
+
+    shipped = resources.files("esojax") / "pretrained" / str(init)
+    path = Path(str(shipped)) if (shipped / "estimator.json").is_file() else Path(str(init))
+    start = read_estimator(path)  # a missing or corrupt init is named before any work starts
+    plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
+    return str(path)
+
+
+# --------------------------------------------------------------------------- report
+
+
+def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progress: bool = False) -> dict:
+    """Test accuracy and the tuning study; writes ``report.md``, ``report.json`` and figures."""
+    from esojax import plotting
+    from esojax.experiments.common import draw_systems
+
+    test = data.load(out / "data", "test")
+    true = np.asarray(test["criteria"])
+    pred = evaluation.predict_split(estimator, test)
+    accuracy = evaluation.accuracy(pred, true)
+    fig = evaluation.scatter_figure(pred, true, f"{plant.name}: test split, n = {len(true)}")
+    atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=100))
+
+    systems = draw_systems(plant, plan.report_systems, plan.seed + REPORT_SEED_OFFSET)
+    study = evaluation.tuning_study(estimator, plant, systems, PAPER_WEIGHTINGS,
+                                    seed=2 * (plan.seed + REPORT_SEED_OFFSET), progress=progress)
+    summary = evaluation.tuning_summary(study)
+    per_weighting = [evaluation.tuning_summary({k: v[:, [w]] for k, v in study.items()})
+                     for w in range(len(PAPER_WEIGHTINGS))]
+    fig = plotting.regret_cdf(study["regret"], [_weights_label(w) for w in PAPER_WEIGHTINGS],
+                              title=f"{plant.name}: tuning regret on {len(systems)} fresh systems")
+    atomic_write(out / "regret.png", lambda f: fig.savefig(f, format="png", dpi=100))
+
+    ledger = json.loads((out / "stages.json").read_text())
+    metrics = [json.loads(x) for x in (out / "train" / "metrics.jsonl").read_text().splitlines() if x.strip()]
+    offset = ledger.get("plan", 0.0) + ledger.get("data", 0.0)
+    curve = [(offset + m["elapsed"], m["val_mape"]) for m in metrics]
+    fig = plotting.budget_curve(curve, title=f"{plant.name}: validation MAPE over the fit's wall time")
+    atomic_write(out / "budget.png", lambda f: fig.savefig(f, format="png", dpi=100))
+
+    record = {"plant": plant.name, "design": plant.design.to_dict(), "plan": dataclasses.asdict(plan),
+              "stages_seconds": ledger, "test": accuracy, "tuning": summary,
+              "tuning_per_weighting": per_weighting, "budget_curve": curve,
+              "best_epoch": estimator.info.get("best_epoch"), "epochs_run": estimator.info.get("epochs_run")}
+    write_json(out / "report.json", record)
+    atomic_write(out / "report.md", lambda f: f.write(_markdown(record, len(systems)).encode()))
+    return record
+
+
+def _weights_label(weights: dict) -> str:
+    return " + ".join(f"{v:g} {k}" for k, v in weights.items())
+
+
+def _markdown(r: dict, n_systems: int) -> str:
+    plan, t, s = r["plan"], r["test"], r["tuning"]
+    lines = [
+        f"# esojax fit: {r['plant']}",
+        "",
+        f"Budget {plan['minutes']:g} min (seed {plan['seed']}, init {plan['init'] or 'none: random weights'}); "
+        "stage wall times: " + ", ".join(f"{k} {v:.0f} s" for k, v in r["stages_seconds"].items()) + ".",
+        f"Design: {', '.join(f'{k} = {v}' for k, v in r['design'].items())}.",
+        f"Data: {plan['train_groups']} training groups of {GROUP} Λ, {plan['validation_groups']} validation "
+        f"groups, {plan['test_samples']} test samples. Training: model {plan['model']}, log-ratio loss + "
+        f"within-group term (weight 2), lr {plan['lr']:g} cosine over {plan['epochs']} epochs, "
+        f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch']}.",
+        "",
+        "## Accuracy on the test split",
+        "",
+        "| criterion | MAE | MAPE [%] |",
+        "|---|---|---|",
+        *[f"| {n} | {t[n]['MAE']:.4g} | {t[n]['MAPE']:.2f} |" for n in ("IAE", "IAC", "IACD", "IADEE")],
+        f"| mean | | **{t['mean']['MAPE']:.2f}** |",
+        "",
+        "![predicted vs true](scatter.png)",
+        "",
+        f"## Tuning on {n_systems} fresh systems of the family",
+        "",
+        "Regret J_NN / J_ideal − 1 against `ideal_tune` (every grid candidate simulated on one noise "
+        "realisation); shares of systems where the NN choice beats a random ω0 (in expectation over "
+        "the design's ω range) and the basic experiment's ω0.",
+        "",
+        "| weighting | regret median | regret 90th pct | beats random ω0 | beats basic ω0 |",
+        "|---|---|---|---|---|",
+        *[f"| {_weights_label(w)} | {x['regret_median']:.2f} % | {x['regret_p90']:.2f} % | "
+          f"{x['beats_random']:.1f} % | {x['beats_basic']:.1f} % |"
+          for w, x in zip(PAPER_WEIGHTINGS, r["tuning_per_weighting"], strict=True)],
+        f"| **all** | **{s['regret_median']:.2f} %** | **{s['regret_p90']:.2f} %** | "
+        f"**{s['beats_random']:.1f} %** | **{s['beats_basic']:.1f} %** |",
+        "",
+        f"(The ideal choice itself beats a random ω0 in {s['ideal_beats_random']:.1f} %.)",
+        "",
+        "![regret](regret.png)",
+        "",
+        "## Budget curve",
+        "",
+        "![validation MAPE over wall time](budget.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- bookkeeping
+
+
+def _stage(progress: bool, i: int, name: str, what: str) -> None:
+    if progress:
+        print(f"esojax fit [{i}/4] {name}: {what}", file=sys.stderr, flush=True)
+
+
+def _ledger(out: Path, stage: str, seconds: float) -> None:
+    """Wall seconds per stage, summed over the runs of a resumed fit (``stages.json``)."""
+    path = out / "stages.json"
+    ledger = json.loads(path.read_text()) if path.exists() else {}
+    ledger[stage] = ledger.get(stage, 0.0) + seconds
+    write_json(path, ledger)
+
+
+def _publish(source: Path, target: Path) -> None:
+    """Copy the estimator directory to its final name in one rename."""
+    tmp = target.with_name(f".{target.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(source, tmp)
+    old = target.with_name(f".{target.name}.old")
+    shutil.rmtree(old, ignore_errors=True)
+    if target.exists():
+        target.rename(old)
+    tmp.rename(target)
+    shutil.rmtree(old, ignore_errors=True)
