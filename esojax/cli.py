@@ -112,10 +112,13 @@ def _plant_paths(args: list[str]) -> list[str]:
     given by its import path selects the group's ``module`` entry and names the path.
     """
     out = []
+    by_path = any(a.startswith("plant=") and ":" in a for a in args)
     for arg in args:
         key, sep, value = arg.partition("=")
         if sep and key == "plant" and ":" in value:
             out += ["plant=module", f"plant.name={value}"]
+        elif by_path and sep and key.startswith("params."):
+            out.append(f"+{arg}")  # the module case's params start empty: each one is added
         else:
             out.append(arg)
     return out

@@ -128,7 +128,9 @@ class PerformanceEstimator(nn.Module):
         batch = z_hat.shape[:-2]
         x = z_hat.reshape((-1,) + z_hat.shape[-2:])
         for conv in self.convs:
-            x = nn.max_pool(nn.relu(conv(x)), (2,), strides=(2,))
+            x = nn.relu(conv(x))
+            # A short record (a design with few samples) stops halving at length 1.
+            x = nn.max_pool(x, (2,), strides=(2,)) if x.shape[-2] >= 2 else x
         x = nn.relu(self.encoder_out(x.reshape(x.shape[0], -1)))
         return x.reshape(batch + x.shape[-1:])
 
@@ -271,21 +273,18 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
         path = resources.files("esojax") / "pretrained" / name
         if not (path / "estimator.json").is_file():
             raise ValueError(f"no pretrained estimator ships for plant {name!r}")
-    estimator = read_estimator(path, declared=plant.criteria_normaliser)
-    if estimator.plant != name:
-        raise ValueError(f"estimator at {path} is for plant {estimator.plant!r}, not {name!r}")
-    plant.design.require_same(estimator.design, f"the estimator at {path}", f"plant {name!r}")
-    return estimator
+    return read_estimator(path, of=plant)
 
 
-def read_estimator(path: str | Path, declared: CriteriaNormaliser | None = None) -> Estimator:
-    """The estimator saved at ``path``, whatever its family (:func:`load_estimator` checks that).
+def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
+    """The estimator saved at ``path``; with ``of``, it must be that family's, of its design.
 
-    ``declared``: the normaliser of a file saved before estimators recorded theirs (the
-    benchmark families'; by default looked up by the recorded family name).
+    A file saved before estimators recorded their criteria normaliser gets the family's
+    declared one (the benchmark families', looked up by the recorded name).
 
     Raises:
-      ValueError: a missing, incomplete or corrupt directory.
+      ValueError: a missing, incomplete or corrupt directory, or (with ``of``) an estimator of
+        another family or design.
     """
     path = Path(str(path))
     try:
@@ -300,10 +299,15 @@ def read_estimator(path: str | Path, declared: CriteriaNormaliser | None = None)
     if not isinstance(meta, dict) or not {"plant", "model", "scaler"} <= set(meta):
         raise ValueError(f"{path / 'estimator.json'} is not an esojax estimator record")
     design = Design.from_dict(meta.get("design"))
+    if of is not None:
+        if meta["plant"] != of.name:
+            raise ValueError(f"estimator at {path} is for plant {meta['plant']!r}, not {of.name!r}")
+        of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
     if "criteria_normaliser" in meta:
         normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
     else:  # estimators saved before the record existed: the benchmark families' declared one
-        if declared is None:
+        declared = of.criteria_normaliser if of is not None else None
+        if declared is None and of is None:
             try:
                 declared = get_plant(meta["plant"]).criteria_normaliser
             except ValueError:

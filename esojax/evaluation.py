@@ -14,20 +14,23 @@ PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 
 
 def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512):
-    """Predicted criteria ``(n, 4)`` for every sample of a split."""
+    """Predicted criteria for every label of a split: ``(n, 4)``, or ``(n, K, 4)`` when grouped."""
     n = len(arrays["sigma_n"])
+    grouped = arrays["lambdas"].ndim == 3
+    per_sample = (lambda a: a[:, None]) if grouped else (lambda a: a)  # noqa: E731  (broadcast over K)
     out = []
     for a in range(0, n, batch_size):
         sl = slice(a, a + batch_size)
         emb = estimator.embed(np.asarray(arrays["z_hat_test"][sl]))
         out.append(np.asarray(estimator.predict_from_embedding(
-            emb, np.asarray(arrays["lambdas"][sl]), np.asarray(arrays["sigma_n"][sl]),
-            np.asarray(arrays["x_test0"][sl]), np.asarray(arrays["x0"][sl]))))
+            per_sample(emb), np.asarray(arrays["lambdas"][sl]), per_sample(np.asarray(arrays["sigma_n"][sl])),
+            per_sample(np.asarray(arrays["x_test0"][sl])), per_sample(np.asarray(arrays["x0"][sl])))))
     return np.concatenate(out)
 
 
 def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
-    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %."""
+    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., 4)``."""
+    pred, true = np.reshape(pred, (-1, 4)), np.reshape(true, (-1, 4))
     err = np.abs(pred - true)
     relative = err / np.abs(true)
     table = {name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
@@ -89,7 +92,7 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
     x_test0 = np.stack([s.x_test0 for s in systems])
     basic = simulate(plant, params, bandwidth(design.basic_omega0), x_test0, sigma, seed=seed).z_hat
     out = {k: np.zeros((len(systems), len(weightings))) for k in
-           ("regret", "beats_random", "beats_basic", "ideal_beats_random")}
+           ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")}
     for i, s in enumerate(tqdm(systems, desc="tuning study", unit="system", disable=not progress)):
         truth = simulate(plant, s.params, truth_lambdas, s.x0, s.sigma_n, seed=seed + 1 + i,
                          common_noise=True).criteria_array.astype(np.float64)
@@ -103,6 +106,7 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
             out["beats_random"][i, w] = np.mean(j_nn < j_sweep)
             out["beats_basic"][i, w] = j_nn < j_basic
             out["ideal_beats_random"][i, w] = np.mean(j_ideal < j_sweep)
+            out["basic_regret"][i, w] = j_basic / j_ideal - 1.0
     return out
 
 
@@ -115,4 +119,5 @@ def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:
         "beats_random": float(100 * study["beats_random"].mean()),
         "beats_basic": float(100 * study["beats_basic"].mean()),
         "ideal_beats_random": float(100 * study["ideal_beats_random"].mean()),
+        "basic_regret_median": float(100 * np.median(study["basic_regret"])),
     }

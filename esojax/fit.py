@@ -103,8 +103,9 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
            f"{plan.validation_groups} validation groups, {plan.test_samples} test samples")
     t0 = time.perf_counter()
     data_dir = out / "data"
-    for split, n, group in (("train", plan.train_groups, GROUP), ("validation", plan.validation_groups, GROUP),
-                            ("test", plan.test_samples, 1)):
+    splits = (("train", plan.train_groups, GROUP), ("validation", plan.validation_groups, GROUP),
+              ("test", plan.test_samples, 1))
+    for split, n, group in splits:
         data.generate(plant, split, n, plan.seed, data_dir, shard_size=min(plan.shard_size, n),
                       group=group, progress=progress)
     _ledger(out, "data", time.perf_counter() - t0)
@@ -144,7 +145,8 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
         recorded = {k: getattr(plan, k) for k in asked}
         if recorded != asked:
             changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
-            raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out")
+            raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, "
+                             "or use another out")
         _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
         return plan
     if out.exists() and any(out.iterdir()):
@@ -215,13 +217,15 @@ def _train_rate(plant: Plant, model_name: str, steps: int = 3) -> float:
     batch = {"z_hat_test": rng.normal(size=(BATCH_GROUPS, t, 3)).astype(np.float32),
              "lambdas": rng.uniform(-80, -1, (BATCH_GROUPS, GROUP, 3)).astype(np.float32),
              "sigma_n": np.zeros(BATCH_GROUPS, np.float32),
-             "x_test0": np.zeros((BATCH_GROUPS, 2), np.float32), "x0": np.zeros((BATCH_GROUPS, 2), np.float32),
+             "x_test0": np.zeros((BATCH_GROUPS, 2), np.float32),
+             "x0": np.zeros((BATCH_GROUPS, 2), np.float32),
              "criteria": rng.uniform(1, 2, (BATCH_GROUPS, GROUP, 4)).astype(np.float32)}
     model = build_model(model_name)
     scaler = InputScaler.fit(plant, batch["z_hat_test"])
     normaliser = CriteriaNormaliser.fit(batch["criteria"])
-    state = train_state.TrainState.create(apply_fn=model.apply, params=init_params(model, jax.random.key(0), t),
-                                          tx=make_optimizer(TrainConfig(), 1))
+    params = init_params(model, jax.random.key(0), t)
+    tx = make_optimizer(TrainConfig(), 1)
+    state = train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
     kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss="log_mse", rank_weight=2.0)
     state, loss = train_step(state, batch, **kw)  # compile
     jax.block_until_ready(loss)
@@ -295,7 +299,8 @@ def _markdown(r: dict, n_systems: int) -> str:
     lines = [
         f"# esojax fit: {r['plant']}",
         "",
-        f"Budget {plan['minutes']:g} min (seed {plan['seed']}, init {plan['init'] or 'none: random weights'}); "
+        f"Budget {plan['minutes']:g} min (seed {plan['seed']}, "
+        f"init {plan['init'] or 'none: random weights'}); "
         "stage wall times: " + ", ".join(f"{k} {v:.0f} s" for k, v in r["stages_seconds"].items()) + ".",
         f"Design: {', '.join(f'{k} = {v}' for k, v in r['design'].items())}.",
         f"Data: {plan['train_groups']} training groups of {GROUP} Λ, {plan['validation_groups']} validation "

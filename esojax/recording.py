@@ -74,8 +74,10 @@ def _rate_multiple(path: Path, t: np.ndarray, rows: int, design: Design) -> int:
     """m, where column ``t`` runs at ``m · record_rate`` from 0; else one line naming the rate."""
     rate = design.record_rate
     accepted = f"{rate:g} Hz or a whole multiple of it ({2 * rate:g}, {3 * rate:g}, … Hz)"
-    if t.shape != (rows,) or rows < 2 or not np.isfinite(t).all():
+    if t.shape != (rows,) or not np.isfinite(t).all():
         raise RecordingError(f"{path}: column t must hold one finite time per row")
+    if rows < 2:
+        return 1  # no rate to read off: the length check names what is wrong
     step = (t[-1] - t[0]) / (rows - 1)
     if abs(t[0]) > 1e-6 * max(step, 1e-12) + 1e-9:
         raise RecordingError(f"{path}: column t must start at 0 s, it starts at {t[0]:g} s")
@@ -137,7 +139,8 @@ def _read_csv(path: Path):
     return z, t, meta
 
 
-def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate, **meta) -> None:
+def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate,
+              **meta) -> None:
     """Write a recording in the CSV format this module reads (``t, z1, z2, z3``, one row every
     ``period`` seconds)."""
     from esojax.io import atomic_write
@@ -145,6 +148,6 @@ def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPE
     lines = [f"# {k} = {', '.join(map(repr, np.atleast_1d(v).tolist()))}" for k, v in meta.items()]
     lines.append("t,z1,z2,z3")
     t = np.arange(len(z_hat)) * period
-    lines += [f"{ti!r},{a!r},{b!r},{c!r}" for ti, (a, b, c) in zip(t.tolist(), np.asarray(z_hat, float).tolist(),
-                                                                  strict=True)]
+    rows = zip(t.tolist(), np.asarray(z_hat, float).tolist(), strict=True)
+    lines += [f"{ti!r},{a!r},{b!r},{c!r}" for ti, (a, b, c) in rows]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))

@@ -117,3 +117,44 @@ def test_demo_runs_with_a_given_estimator(tmp_path, tiny_run):
         assert row in proc.stdout
     assert "   0.00%" in proc.stdout  # the ideal row
     assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
+def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
+    """plant=module:attribute, no config file: simulate, generate, train, evaluate, tune."""
+    import json
+
+    import numpy as np
+
+    import esojax
+    from esojax import recording
+
+    plant = "plant=tests.plants.pendulum:PENDULUM_SHORT"
+    proc = run_cli("simulate", plant, "plot=null", "params.c1=7.5", cwd=tmp_path)
+    assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr
+    for split, n in (("train", 128), ("validation", 64), ("test", 64)):
+        proc = run_cli("generate", plant, f"split={split}", f"n={n}", "group=2", "shard_size=64",
+                       "out=data", "progress=false", cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+    proc = run_cli("train", plant, "data=data", "model=tiny", "epochs=2", "batch_size=32", "lr=3e-3",
+                   "loss=log_mse", "rank_weight=1", "out=run", "progress=false", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    proc = run_cli("evaluate", plant, "data=data", "estimator=run/estimator", "out=eval", cwd=tmp_path)
+    assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
+    params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}
+    z = esojax.simulate("tests.plants.pendulum:PENDULUM_SHORT", params,
+                        esojax.bandwidth(25.0), [0.2, 0.0], 0.002, seed=1).z_hat
+    recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.2, 0.0], x0=[0.1, 0.0])
+    proc = run_cli("tune", plant, "estimator=run/estimator", "experiment=rec.csv", "weights.IAE=1",
+                   "plot=null", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "tune_result.json").read_text())
+    assert result["plant"] == "pendulum_short" and np.all(np.asarray(result["lambdas"]) < 0)
+
+
+def test_a_user_yaml_naming_a_missing_module_is_one_line(tmp_path):
+    proc = run_cli("generate", "plant=missing_module", f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
+                   "split=train", "n=8", "out=data", cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1
+    assert "No module named 'no_such_module_anywhere'" in lines[0]
+    assert not (tmp_path / "data").exists()

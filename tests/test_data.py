@@ -14,6 +14,7 @@ import pytest
 
 import esojax
 from esojax import data
+from esojax.normalisation import CriteriaNormaliser
 
 REPO = Path(__file__).resolve().parents[1]
 SHORT = 1000  # 1 s horizons: the data path is the same, ten times faster
@@ -245,3 +246,46 @@ def test_cli_generate_and_bad_input(tmp_path):
     _, stderr = bad.communicate()
     assert bad.returncode == 2 and len(stderr.strip().splitlines()) == 1 and "n must be" in stderr
     assert not (tmp_path / "e").exists()
+
+
+#: sha256 (first 16 hex digits) of every array of small splits made before experiment designs
+#: existed: with the paper's design the bytes must not move.
+PINNED_DIGESTS = {
+    "m1d-g1": {"criteria.npy": "a0e185603a388dfe", "lambdas.npy": "82924c3e670ff44d",
+               "params.npy": "9ba4275d1e1dc1f4", "sigma_n.npy": "f8402ee40b7c8aec",
+               "x0.npy": "18919f5368b79037", "x_test0.npy": "ac7d95d8b4c295fe",
+               "z_hat_test.npy": "058a5bfba811e3ef"},
+    "m1d-g4": {"criteria.npy": "812e41054e706c8b", "lambdas.npy": "0b1d861a81fcf72f",
+               "z_hat_test.npy": "058a5bfba811e3ef"},
+    "ns-g1": {"criteria.npy": "0539e826e5b27ef8", "params.npy": "c1bf634378f7a02b",
+              "z_hat_test.npy": "45fcea63495c1327"},
+    "ns-g4": {"criteria.npy": "b68c7251a1e2ec18", "lambdas.npy": "0b1d861a81fcf72f",
+              "z_hat_test.npy": "45fcea63495c1327"},
+}
+
+
+@pytest.mark.parametrize("case", sorted(PINNED_DIGESTS))
+def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
+    import hashlib
+
+    plant, group = case.split("-g")
+    data.generate(plant, "train", 40, 3, tmp_path, n_steps=2000, shard_size=16, group=int(group),
+                  progress=False)
+    for name, digest in PINNED_DIGESTS[case].items():
+        assert hashlib.sha256((tmp_path / "train" / name).read_bytes()).hexdigest()[:16] == digest, name
+    manifest = data.manifest(tmp_path, "train")
+    assert "design" not in manifest["config"]  # so configs of older splits still match
+    assert data.design_of(tmp_path, "train") == esojax.Design()
+    family = esojax.get_plant(plant)
+    assert data.criteria_normaliser(tmp_path, family) == family.criteria_normaliser
+
+
+def test_a_user_family_gets_its_normaliser_fitted_and_recorded_with_the_train_split(tmp_path):
+    from tests.plants.pendulum import PENDULUM_SHORT
+
+    data.generate(PENDULUM_SHORT, "train", 64, 0, tmp_path, shard_size=64, progress=False)
+    manifest = data.manifest(tmp_path, "train")
+    assert manifest["config"]["design"]["horizon"] == 2.0 and manifest["design"]["horizon"] == 2.0
+    normaliser = data.criteria_normaliser(tmp_path, PENDULUM_SHORT)
+    assert normaliser == CriteriaNormaliser.fit(data.load(tmp_path, "train")["criteria"])
+    assert data.load(tmp_path, "train")["z_hat_test"].shape == (64, 200, 3)

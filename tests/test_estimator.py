@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -91,3 +93,47 @@ def test_load_estimator_errors(tiny_run, tmp_path):
         load_estimator("m1d", tmp_path / "broken")
     with pytest.raises(ValueError, match="unknown plant"):
         load_estimator("cartpole")
+
+
+#: Predictions of the shipped estimators before criteria normalisers became data (the mid-range
+#: system of each family, candidates 0, 500 and 1539 of the default grid): they must not move.
+SHIPPED_PREDICTIONS = {
+    "m1d": [[0.13174156844615936, 2.8382480144500732, 1309.9921875, 32.839542388916016],
+            [0.20782260596752167, 2.06282114982605, 202.673828125, 7.873817443847656],
+            [4.2449951171875, 1.4660214185714722, 0.9025065898895264, 11.25992202758789]],
+    "ns": [[0.07115912437438965, 40.12718200683594, 24953.451171875, 30.285818099975586],
+           [0.0811813697218895, 8.918754577636719, 4094.230712890625, 4.700533390045166],
+           [2.065897226333618, 5.679142475128174, 24.20149040222168, 6.151795387268066]],
+}
+
+
+@pytest.mark.parametrize("plant", sorted(SHIPPED_PREDICTIONS))
+def test_shipped_estimators_predict_what_they_did(plant):
+    from esojax.tuning import candidates
+
+    family = esojax.get_plant(plant)
+    params = {n: (lo + hi) / 2 for n, (lo, hi) in family.param_ranges.items()}
+    z = esojax.simulate(plant, params, esojax.bandwidth(25.0), [0.3, -0.2], 0.005).z_hat
+    pred = load_estimator(plant).predict(z, candidates()[[0, 500, 1539]], 0.005, [0.3, -0.2], [0.1, 0.2])
+    np.testing.assert_allclose(np.stack([pred[k] for k in esojax.CRITERIA], -1), SHIPPED_PREDICTIONS[plant],
+                               rtol=1e-6)
+
+
+def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_path):
+    import json
+    import shutil
+
+    from tests.plants.pendulum import PENDULUM
+
+    src = Path(esojax.__file__).parent / "pretrained" / "m1d"
+    shutil.copytree(src, tmp_path / "e")
+    meta = json.loads((tmp_path / "e" / "estimator.json").read_text())
+    meta["design"] = esojax.Design(horizon=5.0).to_dict()
+    (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="another experiment design than plant 'm1d': horizon is 5.0"):
+        load_estimator("m1d", tmp_path / "e")
+    meta.pop("design")
+    meta["plant"] = "pendulum"
+    (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="records no criteria normaliser"):
+        load_estimator(PENDULUM, tmp_path / "e")

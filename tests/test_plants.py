@@ -5,7 +5,8 @@ from esojax.plants import get_plant
 
 
 @pytest.mark.parametrize("path, message", [
-    ("tests.plants.broken:WRONG_SHAPE", "plant 'wrong_shape': f must return one scalar per loop, it returned shape (2,)"),
+    ("tests.plants.broken:WRONG_SHAPE",
+     "plant 'wrong_shape': f must return one scalar per loop, it returned shape (2,)"),
     ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
     ("tests.plants.broken:NOT_A_PLANT", "is a dict, not a Plant"),
     ("tests.plants.broken:MISSING", "cannot be imported"),

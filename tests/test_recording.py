@@ -80,13 +80,13 @@ def test_a_recording_at_a_whole_multiple_of_the_record_rate_keeps_every_mth_samp
 def test_other_rates_lengths_and_designs_are_named(tmp_path):
     rows = np.zeros((2500, 3))
     recording.write_csv(tmp_path / "250.csv", rows, period=1 / 250)
-    with pytest.raises(recording.RecordingError, match=r"sampled at 250 Hz; accepted: 100 Hz or a whole multiple"):
+    with pytest.raises(recording.RecordingError, match=r"sampled at 250 Hz; accepted: 100 Hz or a whole"):
         recording.read(tmp_path / "250.csv")
     recording.write_csv(tmp_path / "long.csv", np.zeros((10_001, 3)), period=1e-3)
     with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 1001"):
         recording.read(tmp_path / "long.csv")
     recording.write_csv(tmp_path / "w0.csv", np.zeros((1000, 3)), basic_omega0=30.0)
-    with pytest.raises(recording.RecordingError, match="basic_omega0 = 30; the design's basic experiment has"):
+    with pytest.raises(recording.RecordingError, match="basic_omega0 = 30; the design's basic experiment"):
         recording.read(tmp_path / "w0.csv")
     recording.write_csv(tmp_path / "w25.csv", np.zeros((1000, 3)), basic_omega0=25.0)
     assert recording.read(tmp_path / "w25.csv")[1] == {}

@@ -1,0 +1,106 @@
+"""``esojax fit`` benchmark: what a budget buys on this machine, for families that are not the paper's.
+
+    python benchmarks/fit.py [--plants P ...] [--minutes 5 10 20] [--systems 100] [--root runs/bench-fit]
+
+For each plant family and budget it runs ``esojax fit plant=P out=ROOT/NAME-Mmin minutes=M`` as a
+user does (a fresh process; the wall time printed is from its start), then tunes ``--systems``
+fresh systems of the family (a stream the fit never saw) for the paper's seven weightings and
+prints: the fit's test mean MAPE, the regret J_NN / J_ideal − 1 (median, 90th percentile) against
+``ideal_tune``, the shares of systems where the NN choice beats a random ω0 (in expectation over
+the design's ω range) and the basic experiment's ω0 = 25. The peer, measured on the same systems
+in the same run: the regret of keeping ω0 = 25 (what the engineer has without esojax) and, for
+m1d and ns, the shipped estimators. Finished entries are kept in ``ROOT/results.json`` and a rerun
+skips them (and resumes an interrupted fit).
+
+Goal at 20 minutes: median regret ≤ 1 %, 90th percentile ≤ 5 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_PLANTS = ["tests.plants.pendulum:PENDULUM", "benchmarks.plants.friction_arm:FRICTION_ARM"]
+
+
+def run_fit(plant: str, out: Path, minutes: float) -> float:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "esojax", "fit", f"plant={plant}", f"out={out}",
+                           f"minutes={minutes:g}", "progress=false"], cwd=REPO, env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"esojax fit failed for {plant}: {proc.stderr.strip()}")
+    return time.perf_counter() - start
+
+
+def study(estimator, plant, systems: int) -> dict:
+    from esojax import evaluation
+    from esojax.experiments.common import draw_systems
+    from esojax.tuning import PAPER_WEIGHTINGS
+
+    drawn = draw_systems(plant, systems, seed=7_777)
+    result = evaluation.tuning_study(estimator, plant, drawn, PAPER_WEIGHTINGS, seed=15_554)
+    return evaluation.tuning_summary(result)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--plants", nargs="+", default=DEFAULT_PLANTS)
+    parser.add_argument("--minutes", nargs="+", type=float, default=[5, 10, 20])
+    parser.add_argument("--systems", type=int, default=100)
+    parser.add_argument("--root", type=Path, default=REPO / "runs" / "bench-fit")
+    args = parser.parse_args()
+    sys.path.insert(0, str(REPO))
+    import esojax
+    from esojax import data, evaluation
+
+    results_path = args.root / "results.json"
+    results = json.loads(results_path.read_text()) if results_path.exists() else {}
+    for plant_arg in args.plants:
+        plant = esojax.get_plant(plant_arg)
+        for minutes in args.minutes:
+            key = f"{plant.name}-{minutes:g}min"
+            if key not in results:
+                out = args.root / key
+                wall = run_fit(plant_arg, out, minutes)
+                report = json.loads((out / "report.json").read_text())
+                estimator = esojax.load_estimator(plant, out / "estimator")
+                entry = {"plant": plant.name, "minutes": minutes, "wall_s": wall,
+                         "test_mape": report["test"]["mean"]["MAPE"], **study(estimator, plant, args.systems)}
+                if plant.name in ("m1d", "ns"):
+                    shipped = esojax.load_estimator(plant)
+                    test = data.load(out / "data", "test")
+                    pred = evaluation.predict_split(shipped, test)
+                    mape = evaluation.accuracy(pred, test["criteria"])["mean"]["MAPE"]
+                    entry["shipped"] = {"test_mape": mape,
+                                        **study(shipped, plant, args.systems)}
+                results[key] = entry
+                args.root.mkdir(parents=True, exist_ok=True)
+                results_path.write_text(json.dumps(results, indent=2))
+            print_row(results[key])
+
+
+def print_row(e: dict) -> None:
+    budget = 60 * e["minutes"]
+    print(f"{e['plant']:>14s} {e['minutes']:4g} min: wall {e['wall_s']:6.0f} s "
+          f"({e['wall_s'] / budget:.2f}x budget), "
+          f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
+          f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats ω0 = 25 "
+          f"{e['beats_basic']:5.1f} %; peer ω0 = 25 regret median {e['basic_regret_median']:.2f} % "
+          f"({e['basic_regret_median'] / max(e['regret_median'], 1e-9):.0f}x the fit's)", flush=True)
+    if "shipped" in e:
+        s = e["shipped"]
+        print(f"{'':>14s} shipped estimator on the same systems: test MAPE {s['test_mape']:5.2f} %, regret "
+              f"median {s['regret_median']:5.2f} % / 90th {s['regret_p90']:6.2f} %, beats random ω0 "
+              f"{s['beats_random']:5.1f} %, beats ω0 = 25 {s['beats_basic']:5.1f} %", flush=True)
+
+
+if __name__ == "__main__":
+    main()
