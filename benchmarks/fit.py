@@ -1,6 +1,7 @@
 """``esojax fit`` benchmark: what a budget buys on this machine, for families that are not the paper's.
 
     python benchmarks/fit.py [--plants P ...] [--minutes 5 10 20] [--systems 100] [--root runs/bench-fit]
+                             [--init m1d]
 
 For each plant family and budget it runs ``esojax fit plant=P out=ROOT/NAME-Mmin minutes=M`` as a
 user does (a fresh process; the wall time printed is from its start), then tunes ``--systems``
@@ -29,11 +30,12 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_PLANTS = ["tests.plants.pendulum:PENDULUM", "benchmarks.plants.friction_arm:FRICTION_ARM"]
 
 
-def run_fit(plant: str, out: Path, minutes: float) -> float:
+def run_fit(plant: str, out: Path, minutes: float, init: str | None) -> float:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     start = time.perf_counter()
+    extra = [f"init={init}"] if init else []
     proc = subprocess.run([sys.executable, "-m", "esojax", "fit", f"plant={plant}", f"out={out}",
-                           f"minutes={minutes:g}", "progress=false"], cwd=REPO, env=env,
+                           f"minutes={minutes:g}", "progress=false", *extra], cwd=REPO, env=env,
                           capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"esojax fit failed for {plant}: {proc.stderr.strip()}")
@@ -56,6 +58,7 @@ def main() -> None:
     parser.add_argument("--minutes", nargs="+", type=float, default=[5, 10, 20])
     parser.add_argument("--systems", type=int, default=100)
     parser.add_argument("--root", type=Path, default=REPO / "runs" / "bench-fit")
+    parser.add_argument("--init", default=None, help="start every fit from this estimator (e.g. m1d)")
     args = parser.parse_args()
     sys.path.insert(0, str(REPO))
     import esojax
@@ -66,13 +69,13 @@ def main() -> None:
     for plant_arg in args.plants:
         plant = esojax.get_plant(plant_arg)
         for minutes in args.minutes:
-            key = f"{plant.name}-{minutes:g}min"
+            key = f"{plant.name}-{minutes:g}min" + (f"-init-{Path(args.init).name}" if args.init else "")
             if key not in results:
                 out = args.root / key
-                wall = run_fit(plant_arg, out, minutes)
+                wall = run_fit(plant_arg, out, minutes, args.init)
                 report = json.loads((out / "report.json").read_text())
                 estimator = esojax.load_estimator(plant, out / "estimator")
-                entry = {"plant": plant.name, "minutes": minutes, "wall_s": wall,
+                entry = {"plant": plant.name, "minutes": minutes, "init": args.init, "wall_s": wall,
                          "test_mape": report["test"]["mean"]["MAPE"], **study(estimator, plant, args.systems)}
                 if plant.name in ("m1d", "ns"):
                     shipped = esojax.load_estimator(plant)
@@ -89,7 +92,8 @@ def main() -> None:
 
 def print_row(e: dict) -> None:
     budget = 60 * e["minutes"]
-    print(f"{e['plant']:>14s} {e['minutes']:4g} min: wall {e['wall_s']:6.0f} s "
+    init = f" init={e['init']}" if e.get("init") else ""
+    print(f"{e['plant']:>14s} {e['minutes']:4g} min{init}: wall {e['wall_s']:6.0f} s "
           f"({e['wall_s'] / budget:.2f}x budget), "
           f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
           f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats ω0 = 25 "

@@ -4,11 +4,11 @@
     python benchmarks/simulate.py --paper-dataset
 
 The job timed is the whole of ``esojax.simulate``'s: N noisy loops of each plant, 10 s at
-1 kHz (10 000 steps), inputs drawn uniformly from the SPEC §2 ranges (σn from each plant's
-own range, λ from [-80, -1]), observer discretisation, noise, the four criteria and the 100 Hz
-ẑ record, results handed back as NumPy arrays. Compilation is excluded for all three: esojax
-is called once on the full batch first (it compiles per padded chunk size), Numba compiles its
-kernels on a tiny batch, NumPy runs a short pilot on the full batch.
+1 kHz (10 000 steps), inputs drawn uniformly from the sampling ranges of docs/method.md §2.3
+(σn from each plant's own range, λ from [-80, -1]), observer discretisation, noise, the four
+criteria and the 100 Hz ẑ record, results handed back as NumPy arrays. Compilation is excluded
+for all three: esojax is called once on the full batch first (it compiles per padded chunk
+size), Numba compiles its kernels on a tiny batch, NumPy runs a short pilot on the full batch.
 
 Before timing, each peer is checked against esojax on noise-free loops
 (:func:`benchmarks.peers.check_against_esojax`). Then runs alternate esojax, Numba, NumPy
@@ -77,7 +77,7 @@ def cpu_model() -> str:
 
 
 def inputs(plant: str, n: int, seed: int = 1):
-    """n noisy loops from the SPEC ranges (σn uniform over the plant's range)."""
+    """n noisy loops from the sampling ranges (docs/method.md §2.3; σn uniform over the plant's range)."""
     return sample_inputs(plant, n, seed=seed, noisy=True)
 
 

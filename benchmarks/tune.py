@@ -8,12 +8,12 @@ Prints
     the peer it replaces: the full model applied to all 8 000 ordered candidates, re-encoding ẑ
     for each (the same answer, no factorisation, no deduplication);
   * ``esojax tune`` end to end from process start (goal <= 5 s);
-  * over ``--systems`` random systems per plant (SPEC ranges, the paper's weightings in turn):
-    regret J_NN / J_ideal - 1 (median goal <= 1 %, 90th percentile <= 5 %) and the share of
-    systems where the NN choice beats a random ω0 ~ U[1, 80] (goal >= 95 %); the same with
-    the blurred choice (``smooth=0.75``) and with gradient refinement off the grid, and, as the
-    peer, the share for the ideal grid choice (random ω0 is continuous, so it can land between
-    grid points nearer the optimum).
+  * over ``--systems`` random systems per plant (sampling ranges of docs/method.md §2.3, the
+    paper's weightings in turn): regret J_NN / J_ideal - 1 (median goal <= 1 %, 90th percentile
+    <= 5 %) and the share of systems where the NN choice beats a random ω0 ~ U[1, 80] (goal
+    >= 95 %); the same with the blurred choice (``smooth=0.75``) and with gradient refinement
+    off the grid, and, as the peer, the share for the ideal grid choice (random ω0 is continuous,
+    so it can land between grid points nearer the optimum).
 
 The share is printed twice: with one ω0 draw per system (a 0/1 outcome each), and as its
 expectation over ω0 ~ U[1, 80] — the fraction of 400 evenly spaced ω0 the choice beats, per

@@ -1,5 +1,5 @@
 # esojax demo: the main job on its embedded default. The paper's reference M1D system
-# (SPEC §4) runs its basic experiment; the shipped estimator tunes the ESO for
+# (docs/method.md §4.4) runs its basic experiment; the shipped estimator tunes the ESO for
 # J = IAE + IAC; then NN-tuned, ideal, best-bandwidth and ω0 = 25 are simulated and compared.
 defaults:
   - plant: m1d

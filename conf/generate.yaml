@@ -1,4 +1,4 @@
-# esojax generate: a dataset split of simulated closed loops (SPEC §2, §5).
+# esojax generate: a dataset split of simulated closed loops (docs/method.md §2.3, §3.1, §5.2).
 defaults:
   - plant: m1d
   - _self_

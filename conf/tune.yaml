@@ -1,4 +1,4 @@
-# esojax tune: observer eigenvalues from one recorded basic experiment (ω0 = 25, SPEC §1.2).
+# esojax tune: observer eigenvalues from one recorded basic experiment (ω0 = 25, docs/method.md §1.8).
 defaults:
   - plant: m1d
   - _self_

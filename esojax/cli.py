@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     if command == "experiment" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
         rest = [f"experiment={rest[0]}", *rest[1:]]  # `esojax experiment NAME ...`
     if command == "tune":
-        # SPEC's `esojax tune experiment=FILE`: `experiment` is also the config group of
+        # `esojax tune experiment=FILE` (docs/method.md §5.1): `experiment` is also the config group of
         # `esojax experiment`, so the file travels under the key `recording`.
         rest = [f"recording={a.partition('=')[2]}" if a.startswith("experiment=") else a for a in rest]
     rest = _plant_paths(rest)

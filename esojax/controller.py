@@ -1,4 +1,4 @@
-"""The ADRC feedback controller (SPEC §1): cancel the estimated total disturbance.
+"""The ADRC feedback controller (docs/method.md §1.3): cancel the estimated total disturbance.
 
 ``u = (-k1 ẑ1 - k2 ẑ2 - ẑ3) / g_hat`` with ``k1 = k²``, ``k2 = 2k``: the
 compensated loop ``x1'' ≈ -k2 x1' - k1 x1`` has a double pole at ``-k``.

@@ -1,4 +1,4 @@
-"""The four integral performance criteria (SPEC §1.1) and the tuning cost built on them."""
+"""The four integral performance criteria (docs/method.md §1.5) and the tuning cost built on them."""
 
 from collections.abc import Mapping
 from typing import NamedTuple

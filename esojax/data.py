@@ -1,4 +1,4 @@
-"""Datasets of simulated closed loops: basic experiment -> criteria of the final one (SPEC §2, §5).
+"""Datasets of simulated closed loops: basic experiment -> final one's criteria (docs/method.md §3.1, §5.2).
 
 Sample ``i`` of a split is a pure function of ``(seed, split, i)``: plant parameters,
 σn, ``x_test0``, ``x0`` and Λ drawn uniformly from the plant's ranges (Λ from its design's
@@ -44,7 +44,7 @@ from esojax.plants import Plant, get_plant
 from esojax.simulation import run_batches
 
 SPLITS = {"train": 0, "validation": 1, "test": 2}
-#: The paper's split sizes (SPEC §2).
+#: The paper's split sizes (docs/method.md §3.1).
 PAPER_SIZES = {"train": 80_000, "validation": 20_000, "test": 12_000}
 MAX_ATTEMPTS = 32
 FORMAT_VERSION = 1
@@ -142,7 +142,10 @@ def generate_shard(
     redraws = 0
     while len(pending):
         if attempts[pending].max() >= MAX_ATTEMPTS:
-            raise RuntimeError(f"samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} times")
+            raise DatasetError(
+                f"plant {plant.name!r}: samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} "
+                f"draws in a row (|x| > {plant.design.divergence_bound:g}): check g_hat against g "
+                "(g / g_hat must stay in (0, 3)) and the family's ranges")
         inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group)
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)

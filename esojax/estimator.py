@@ -1,4 +1,4 @@
-"""The neural performance estimator (SPEC §3): basic experiment + Λ -> four criteria.
+"""The neural performance estimator (docs/method.md §3): basic experiment + Λ -> four criteria.
 
 The model is factorised so tuning can run the expensive convolutional encoder once per
 basic experiment and the cheap head over thousands of candidate Λ:
@@ -58,6 +58,7 @@ class InputScaler:
         rows = z_hat_train[: min(len(z_hat_train), max_rows)]
         flat = np.asarray(rows, np.float64).reshape(-1, 3)
         low, high = np.quantile(flat, [0.001, 0.999], axis=0)
+        high = np.where(high - low > 1e-12 * np.maximum(np.abs(low), 1.0), high, low + 1.0)  # a flat channel
         lam_low, lam_high = plant.design.lambda_bounds
         return cls(tuple(low.tolist()), tuple(high.tolist()), float(plant.sigma_n_range[1]),
                    float(plant.x0_range[0]), float(plant.x0_range[1]), lam_low, lam_high)
@@ -100,7 +101,7 @@ class Mlp(nn.Module):
 
 
 class PerformanceEstimator(nn.Module):
-    """SPEC §3 architecture, sizes configurable (``model=paper`` is the paper's).
+    """The docs/method.md §3.2 architecture, sizes configurable (``model=paper`` is the paper's).
 
     Attributes:
       conv_features: filters of the Conv1D(kernel 3) + ReLU + MaxPool(2) stages.
@@ -207,7 +208,7 @@ class Estimator:
         return _predict(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
-        """SPEC §5: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
+        """docs/method.md §3.2: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
 
         ``z_hat_test (T, 3)`` (or batched ``(..., T, 3)``; T = 1000 at the paper's design),
         ``sigma_n`` scalar,
@@ -258,7 +259,7 @@ def init_params(model: PerformanceEstimator, key, n_samples: int = Design().n_sa
 
 
 def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estimator:
-    """SPEC §5: the estimator saved at ``path``, or the pretrained one shipped for ``plant``.
+    """docs/method.md §5.3: the estimator saved at ``path``, or the pretrained one shipped for ``plant``.
 
     Raises:
       ValueError: unknown plant, no shipped weights for it, a missing/corrupt directory, an

@@ -1,4 +1,4 @@
-"""Accuracy of an estimator on a dataset split, in the criteria's own units (SPEC §3)."""
+"""Accuracy of an estimator on a dataset split, in the criteria's own units (docs/method.md §3.6)."""
 
 from __future__ import annotations
 

@@ -1,9 +1,12 @@
-"""Measurement noise: ``n_k = σn ξ_k``, ξ standard normal truncated to [-3, 3] (SPEC §1.1).
+"""Measurement noise: ``n_k = σn ξ_k``, ξ standard normal truncated to [-3, 3] (docs/method.md §1.6).
 
 Noise is drawn per recorded sample, ``decimation`` steps at a time (10 at the paper's design),
 keyed by ``fold_in(loop_key, j)`` for sample j, so the noise at step k depends on the loop's
 key, k and the design alone (not on the horizon or the batch), and no array larger than
 ``(batch, decimation)`` is ever materialised.
+
+In float64 (``jax_enable_x64``) each draw takes a 64-bit word, two 32-bit words of the same
+stream: the same truncated normal distribution, other numbers than float32's draws.
 
 The bits come from threefry-2x32 with the classic counter layout (one hash yields two
 32-bit words), registered as a PRNG implementation of its own through
@@ -26,11 +29,17 @@ BOUND = 3.0
 
 
 def _paired_bits(key: jax.Array, bit_width: int, shape: tuple[int, ...]) -> jax.Array:
-    if bit_width != 32:
-        raise NotImplementedError("esojax's noise generator draws 32-bit words only")
-    size = math.prod(shape)
+    """``shape`` words of ``bit_width`` bits; a 64-bit word (float64 noise, ``jax_enable_x64``)
+    is two consecutive 32-bit words of the same stream, high then low."""
+    if bit_width not in (32, 64):
+        raise ValueError(f"esojax's noise generator draws 32- or 64-bit words, not {bit_width}-bit ones")
+    size = math.prod(shape) * (bit_width // 32)
     counts = lax.iota(jnp.uint32, size + size % 2)  # threefry_2x32 hashes counts in pairs
-    return jex_random.threefry_2x32(key, counts)[:size].reshape(shape)
+    words = jex_random.threefry_2x32(key, counts)[:size]
+    if bit_width == 32:
+        return words.reshape(shape)
+    pairs = words.reshape(-1, 2).astype(jnp.uint64)
+    return ((pairs[:, 0] << 32) | pairs[:, 1]).reshape(shape)
 
 
 _THREEFRY = jex_random.threefry_prng_impl

@@ -1,6 +1,6 @@
 """The linear extended state observer (ESO): pole placement and exact discretisation.
 
-Continuous ESO (SPEC §1):  ``ż = H z + b u + l y``, ``H = A3 - l c3ᵀ``,
+Continuous ESO (docs/method.md §1.2):  ``ż = H z + b u + l y``, ``H = A3 - l c3ᵀ``,
 ``b = [0, g_hat, 0]``. Inputs ``(u, y)`` are held over each sample period.
 """
 
@@ -39,7 +39,7 @@ def h_matrix(gains: Array) -> Array:
     return jnp.stack(rows, axis=-2)
 
 
-PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 over the SPEC range: the series' tail is below 1e-17
+PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 at the default design (docs/method.md §1.4): tail < 1e-17
 
 
 def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:

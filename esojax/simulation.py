@@ -1,4 +1,4 @@
-"""Closed-loop simulation of plant + ESO + ADRC controller (SPEC §1.1).
+"""Closed-loop simulation of plant + ESO + ADRC controller (docs/method.md §1.4–§1.7).
 
 One loop is a pure function of ``(plant, params, lambdas, x0, sigma_n, k, key)``: a
 ``lax.scan`` over the recorded samples of ``ẑ`` (the decimated record comes straight out

@@ -1,4 +1,4 @@
-"""Choosing observer eigenvalues (SPEC §4): NN-based, ideal, and the bandwidth baselines.
+"""Choosing observer eigenvalues (docs/method.md §4): NN-based, ideal, and the bandwidth baselines.
 
 Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid is the
 design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
@@ -96,7 +96,7 @@ def tune(
     constraints: Mapping[str, float] | None = None, smooth: float = 0.0, refine: bool = False,
     refine_steps: int = 200,
 ) -> TuneResult:
-    """NN-based tuning from one basic experiment (SPEC §4, §5).
+    """NN-based tuning from one basic experiment (docs/method.md §4.2).
 
     The encoder runs once; the head evaluates every distinct grid candidate in one jitted
     call. ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With
@@ -206,7 +206,7 @@ def ideal_tune(
     plant, params, sigma_n, x0, weights: Mapping[str, float], grid=None, seed: int = 0, *,
     k: float | None = None,
 ) -> TuneResult:
-    """The ideal estimator (SPEC §4): every distinct candidate simulated on the true plant
+    """The ideal estimator (docs/method.md §4.3): every distinct candidate simulated on the true plant
     with common random numbers (``common_noise=True``, ``seed``); the true arg-min of J.
 
     ``grid`` and ``k`` default to the plant's design.

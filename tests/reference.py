@@ -1,10 +1,10 @@
-"""Independent float64 NumPy reference of the closed loop (SPEC.md sections 1, 1.1, 1.2, 2).
+"""Independent float64 NumPy reference of the closed loop (docs/method.md §1 and §2).
 
-This module is a test oracle: it is written from the specification alone, on purpose without
+This module is a test oracle: it is written from docs/method.md alone, on purpose without
 importing anything from ``esojax``, so that agreement between the two is evidence that both read
-the spec the same way. It favours literal transcription of SPEC 1.1 over speed.
+docs/method.md the same way. It favours literal transcription of its §1.4–§1.7 over speed.
 
-Choices the spec leaves open, made here and written down so a mismatch can be diagnosed:
+Choices docs/method.md leaves open, made here and written down so a mismatch can be diagnosed:
 
 - Divergence is checked on the initial state x(t_0) and on every new state x(t_{k+1}) produced
   by the RK4 step, k = 0..N-1 (so x(t_N) counts too). A non-finite observer state or control
@@ -49,7 +49,7 @@ Params = Mapping[str, Array]
 
 
 def observer_gains_ref(lambdas) -> Array:
-    """ESO gains from the eigenvalues of H (pole placement, SPEC 1).
+    """ESO gains from the eigenvalues of H (pole placement, docs/method.md §1.2).
 
     Args:
         lambdas: array (..., 3) of eigenvalues λ1, λ2, λ3.
@@ -79,7 +79,7 @@ def _eso_matrices(lambdas, g_hat: float) -> tuple[Array, Array, Array]:
 
 
 def discretise_ref(lambdas, g_hat: float, dt: float = 1e-3) -> tuple[Array, Array, Array]:
-    """Exact zero-order-hold discretisation of the ESO for one loop (SPEC 1.1).
+    """Exact zero-order-hold discretisation of the ESO for one loop (docs/method.md §1.4).
 
     The augmented matrix M = [[H, b, l], [0, 0, 0]] (5x5) treats u and y as constant states over
     the step, so expm(M dt) holds Φ = e^{H dt} and the two input integrals ∫ e^{H s} ds · (b, l)
@@ -109,11 +109,11 @@ def discretise_ref(lambdas, g_hat: float, dt: float = 1e-3) -> tuple[Array, Arra
 
 @dataclass(frozen=True)
 class RefPlant:
-    """A benchmark plant x1' = x2, x2' = f + g u + d*  (SPEC 1, 2).
+    """A benchmark plant x1' = x2, x2' = f + g u + d*  (docs/method.md §1.1, §2).
 
     Attributes:
         name: short name ("ns", "m1d").
-        param_names: parameter names in the spec's order.
+        param_names: parameter names in the order of docs/method.md §2.
         g_hat: nominal input gain ĝ used by the ESO and controller.
         f: f(p, x1, x2, t) -> (B,), p a dict name -> (B,), x1, x2 (B,), t a float.
         g: g(p, x1, x2, t) -> (B,).
@@ -140,7 +140,7 @@ def _ns_d(p, t):
     return p["a2"] * np.cos(p["a3"] * t)
 
 
-# SPEC 2: ĝ = +1, not the paper's -1 (which violates Assumption 5 and diverges).
+# docs/method.md §2.1: ĝ = +1, not the paper's -1 (which violates Assumption 5 and diverges).
 NS_REF = RefPlant(
     name="ns",
     param_names=("a1", "a2", "a3", "a4", "a5", "a6"),
@@ -214,7 +214,7 @@ def simulate_ref(
     dt: float = 1e-3,
     decimation: int = 10,
 ) -> dict:
-    """Closed-loop simulation of B independent loops, literally as SPEC 1.1 (and its 6.1 designs).
+    """Closed-loop simulation of B independent loops, literally as docs/method.md §1.4–§1.7 (and §6.1).
 
     Args:
         plant: a RefPlant (NS_REF, M1D_REF or user-defined).
@@ -357,7 +357,7 @@ def simulate_ref(
 
 
 def truncnorm_std_factor(a: float = 3.0) -> float:
-    """Standard deviation of a standard normal truncated to [-a, a] (a = 3 by SPEC 1.1).
+    """Standard deviation of a standard normal truncated to [-a, a] (a = 3 by docs/method.md §1.6).
 
     Var = 1 - 2 a φ(a) / (2 Φ(a) - 1) for the symmetric truncation; ≈ 0.98658 at a = 3.
     """

@@ -158,3 +158,14 @@ def test_a_user_yaml_naming_a_missing_module_is_one_line(tmp_path):
     assert proc.returncode == 2 and len(lines) == 1
     assert "No module named 'no_such_module_anywhere'" in lines[0]
     assert not (tmp_path / "data").exists()
+
+
+@pytest.mark.parametrize("plant, message", [
+    ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
+    ("tests.plants.broken:WRONG_SHAPE", "f must return one scalar per loop, it returned shape (2,)"),
+])
+def test_a_wrong_plant_file_is_one_line_and_nothing_is_written(tmp_path, plant, message):
+    proc = run_cli("generate", f"plant={plant}", "split=train", "n=8", "out=data", cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
+    assert not (tmp_path / "data").exists()

@@ -112,3 +112,18 @@ def test_fit_refuses_an_out_holding_another_fit_and_a_bad_budget(fitted, tmp_pat
     with pytest.raises(ValueError, match="another experiment design"):
         esojax.fit("tests.plants.pendulum:PENDULUM", tmp_path / "y", init=out / "estimator")
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_path):
+    from omegaconf import OmegaConf
+
+    from esojax.experiments import monte_carlo
+
+    cfg = OmegaConf.create({
+        "name": "monte_carlo", "systems": 2, "seed": 0, "checkpoints": {},
+        "setups": [{"plant": PLANT, "checkpoint": str(fitted[0] / "estimator"), "weights": {"IAE": 1.0},
+                    "label": "short pendulum, J = IAE"}],
+    })
+    table = monte_carlo.run(cfg, tmp_path)
+    assert "| short pendulum, J = IAE | 2 |" in table
+    assert (tmp_path / "transients_0_pendulum_short.png").exists()

@@ -43,7 +43,8 @@ def test_eigenvalues_of_h_are_lambdas(lambdas):
     "lambdas", [(-80.0, -80.0, -80.0), (-1.0, -1.0, -1.0), (-80.0, -1.0, -1.0), (-3.0, -40.0, -77.0)]
 )
 def test_zoh_increment_reproduces_exact_discretisation(lambdas):
-    # The increment form Ψ·ż must equal SPEC's Φ, Γu, Γy: Φ = I + ΨH, Γu = Ψb, Γy = Ψl.
+    # The increment form Ψ·ż must equal the exact ZOH map Φ, Γu, Γy of docs/method.md §1.4:
+    # Φ = I + ΨH, Γu = Ψb, Γy = Ψl.
     g_hat = -20.0
     phi, gamma_u, gamma_y = discretise_ref(np.array(lambdas), g_hat)
     psi = np.asarray(zoh_integral(np.array(lambdas, np.float32), 1e-3), np.float64)

@@ -27,7 +27,10 @@ M1D_REFERENCE_CASE = dict(b1=-8.8255, b2=-20.169, b3=0.25, b4=0.25, b5=2.0, b6=1
 
 
 def draw_cases(plant, n, rng):
-    """n loops from the plant's SPEC ranges; the first has the highest gains (λ = -80 ×3)."""
+    """n loops from the plant's sampling ranges (docs/method.md §2.3).
+
+    The first has the highest gains (λ = -80 ×3).
+    """
     lo, hi = plant.param_bounds()
     params = rng.uniform(lo, hi, (n, plant.n_params))
     lambdas = rng.uniform(-80.0, -1.0, (n, 3))
@@ -90,7 +93,7 @@ def test_noisy_runs_match_reference_fed_the_same_noise():
 
 
 def test_reference_case_values():
-    # SPEC §4's criteria-vs-ω0 case at ω0 = 25, noise-free: pinned against the reference.
+    # The criteria-vs-ω0 case of docs/method.md §4.4 at ω0 = 25, noise-free: pinned against the reference.
     r = esojax.simulate("m1d", M1D_REFERENCE_CASE, esojax.bandwidth(25.0), [1.0, 0.0])
     np.testing.assert_allclose(r.criteria_array, [0.99122, 3.22508, 11.5467, 18.7682], rtol=1e-4)
 
@@ -162,7 +165,7 @@ def test_divergence_is_flagged_with_inf_and_no_nan():
 
 
 def test_wrong_sign_g_hat_diverges_as_spec_says():
-    # The paper's NS table prints g_hat = -1; SPEC §2: that loop diverges.
+    # The paper's NS table prints g_hat = -1; docs/method.md §2.1: that loop diverges.
     import dataclasses
     paper_ns = dataclasses.replace(esojax.NS, name="ns_paper", g_hat=-1.0)
     r = esojax.simulate(paper_ns, np.array([1.0, 0.5, 1.0, 1.0, 0.15, 1.0]), [-25.0] * 3, [0.2, 0.1])

@@ -1,4 +1,7 @@
-"""Property: any one corrupted argument of the public API raises ValueError naming it (SPEC §5)."""
+"""Property: any one corrupted argument of the public API raises ValueError naming it.
+
+See README.md, "Bad input".
+"""
 
 import numpy as np
 import pytest

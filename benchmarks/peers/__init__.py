@@ -1,4 +1,4 @@
-"""Peer implementations of the esojax closed loop (SPEC 1.1) for the throughput benchmark.
+"""Peer implementations of the esojax closed loop (docs/method.md §1.4–§1.7) for the throughput benchmark.
 
 Each peer module (:mod:`benchmarks.peers.numpy_peer`, :mod:`benchmarks.peers.numba_peer`)
 exposes ``simulate(plant_name, params (B, P), lambdas (B, 3), x0 (B, 2), sigma_n (B,), seed,
@@ -22,7 +22,7 @@ NOISE_BOUND = 3.0
 DIVERGENCE_BOUND = 1e3
 K_DEFAULT = 4.0
 
-#: plant name -> (number of parameters, g_hat)  (SPEC 2; NS uses g_hat = +1, not the paper's -1)
+#: plant name -> (number of parameters, g_hat)  (docs/method.md §2; NS uses g_hat = +1, not the paper's -1)
 PLANTS = {"ns": (6, 1.0), "m1d": (7, -20.0)}
 
 
@@ -119,7 +119,9 @@ def eso_coefficients(lambdas: np.ndarray, g_hat: float, k: float = K_DEFAULT):
 
 
 def sample_inputs(plant_name: str, n: int, seed: int = 0, noisy: bool = False):
-    """``n`` loops drawn uniformly from the SPEC 2 ranges, λ from [-80, -1]; σn = 0 unless noisy.
+    """``n`` loops drawn uniformly from the sampling ranges (docs/method.md §2.3), λ from [-80, -1].
+
+    σn = 0 unless noisy.
 
     Returns ``params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,)``, float64.
     """
@@ -139,8 +141,8 @@ def sample_inputs(plant_name: str, n: int, seed: int = 0, noisy: bool = False):
 def check_against_esojax(module, n: int = 64, seed: int = 0, strict: bool = True) -> dict:
     """Compare a peer with ``esojax.simulate`` on ``n`` noise-free loops of each plant.
 
-    Parameters are drawn uniformly from the SPEC 2 ranges, λ from [-80, -1], σn = 0. Criteria
-    must agree within 0.5 % relative; ``z_hat`` within 0.5 % of each loop's channel max |·|;
+    Parameters are drawn uniformly from the sampling ranges (docs/method.md §2.3), λ from [-80, -1], σn = 0.
+    Criteria must agree within 0.5 % relative; ``z_hat`` within 0.5 % of each loop's channel max |·|;
     divergence flags must match.
 
     Returns ``{plant: {"criteria_rel": worst relative error per criterion (4,),

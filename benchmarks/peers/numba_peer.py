@@ -1,7 +1,7 @@
 """Numba peer: one compiled kernel per plant, ``prange`` over the loops (all cores).
 
 Each loop's whole horizon runs inside one iteration of the parallel loop, in registers:
-SPEC 1.1 exactly (classical RK4 with u held and time-varying terms at t_k, t_k + dt/2,
+docs/method.md §1.4–§1.7 exactly (classical RK4 with u held and time-varying terms at t_k, t_k + dt/2,
 t_k + dt; exact ZOH observer in esojax's increment form; rectangle-rule criteria; 100 Hz ẑ
 record; divergence freezes the loop and gives +inf criteria), float64,
 ``@njit(parallel=True, fastmath=False)``.

@@ -1,6 +1,6 @@
 """NumPy peer: a Python loop over the time steps, each step vectorised over the B loops.
 
-SPEC 1.1 exactly (classical RK4 with u held and time-varying terms at t_k, t_k + dt/2,
+docs/method.md §1.4–§1.7 exactly (classical RK4 with u held and time-varying terms at t_k, t_k + dt/2,
 t_k + dt; exact ZOH observer in esojax's increment form; rectangle-rule criteria; 100 Hz ẑ
 record; divergence freezes a loop and gives +inf criteria), float64 throughout.
 

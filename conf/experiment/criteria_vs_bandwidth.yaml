@@ -1,4 +1,4 @@
-# Paper Fig. 2: the four criteria of the SPEC §4 M1D case against the bandwidth ω0 ∈ [1, 80].
+# Paper Fig. 2: the four criteria of the M1D case of docs/method.md §4.4 against the bandwidth ω0 ∈ [1, 80].
 name: criteria_vs_bandwidth
 plant: m1d
 params: {b1: -8.8255, b2: -20.169, b3: 0.25, b4: 0.25, b5: 2.0, b6: 1.0, b7: 1.0}

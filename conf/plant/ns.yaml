@@ -1,2 +1,2 @@
-# The nonlinear benchmark system of SPEC §2 (g_hat = +1, see SPEC).
+# The nonlinear benchmark system of docs/method.md §2.1 (g_hat = +1, see there).
 name: ns

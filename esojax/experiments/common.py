@@ -22,7 +22,7 @@ class System:
 
 
 def draw_systems(plant: str, n: int, seed: int) -> list[System]:
-    """``n`` systems from the plant's SPEC ranges (a stream of its own per seed)."""
+    """``n`` systems from the plant's sampling ranges (docs/method.md §2.3; a stream of its own per seed)."""
     p = get_plant(plant)
     rng = np.random.default_rng(seed)
     lo, hi = p.param_bounds()

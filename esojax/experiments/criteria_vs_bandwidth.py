@@ -1,4 +1,4 @@
-"""Paper Fig. 2: criteria against ω0 for the SPEC §4 M1D case."""
+"""Paper Fig. 2: criteria against ω0 for the M1D case of docs/method.md §4.4."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def run(cfg, out: Path) -> str:
         ax.set_xlabel("ω0")
         ax.set_title(name)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"M1D (SPEC §4), σn = {cfg.sigma_n}: mean ± std over {seeds} noise realisations")
+    fig.suptitle(f"M1D (docs/method.md §4.4), σn = {cfg.sigma_n}: mean ± std over {seeds} noise realisations")
     fig.tight_layout()
     atomic_write(out / "criteria_vs_bandwidth.png", lambda f: fig.savefig(f, format="png", dpi=110))
     pick = [0, 4, 9, 24, 39, 59, 79]

@@ -1,4 +1,4 @@
-"""M1D: a DC-motor driven one-degree-of-freedom manipulator, SPEC §2.
+"""M1D: a DC-motor driven one-degree-of-freedom manipulator, docs/method.md §2.2.
 
 ``f = b1 x2``, ``g = b2`` (``b2 = -K_I/(JR)``) and a piecewise external
 disturbance: nothing, a step, a sawtooth and a sine, 2.5 s each.
@@ -71,7 +71,7 @@ M1D = register(
         },
         x0_range=(-math.pi, math.pi),
         sigma_n_range=(0.0, 0.02),
-        # The paper's (SPEC §3): IAE/8, IAC/10, IACD/4000, IADEE/100.
+        # The paper's normaliser (docs/method.md §3.4): IAE/8, IAC/10, IACD/4000, IADEE/100.
         criteria_normaliser=CriteriaNormaliser.linear(8.0, 10.0, 4000.0, 100.0),
     )
 )

@@ -1,8 +1,8 @@
-"""NS: the nonlinear benchmark system of the paper (Xue & Huang), SPEC §2.
+"""NS: the nonlinear benchmark system of the paper (Xue & Huang), docs/method.md §2.1.
 
 ``f = sin(a1 t) x1 + x2²``, ``g = a4 + a5 sin(a6 x2)``, ``d* = a2 cos(a3 t)``.
 The paper's table prints ``g_hat = -1``; with ``g > 0`` over the whole range that
-violates its own Assumption 5 and the loop diverges, so SPEC fixes ``g_hat = +1``.
+violates its own Assumption 5 and the loop diverges, so docs/method.md §2.1 fixes ``g_hat = +1``.
 """
 
 import jax
@@ -59,8 +59,8 @@ NS = register(
         },
         x0_range=(-1.0, 1.0),
         sigma_n_range=(0.0, 0.01),
-        # The paper's (SPEC §3): IAE/3.7, IAC/80, (log(IACD - 4) - 3)/8, IADEE/50; noise-free
-        # runs can have IACD near or below 4, hence the log map's floor.
+        # The paper's normaliser (docs/method.md §3.4): IAE/3.7, IAC/80, (log(IACD - 4) - 3)/8, IADEE/50;
+        # noise-free runs can have IACD near or below 4, hence the log map's floor.
         criteria_normaliser=CriteriaNormaliser((
             CriterionMap(scale=3.7), CriterionMap(scale=80.0),
             CriterionMap(log=True, offset=4.0, shift=3.0, scale=8.0), CriterionMap(scale=50.0),
