@@ -20,11 +20,10 @@ import time
 
 import jax
 import numpy as np
-from flax.training import train_state
 
 import esojax
 from esojax.estimator import InputScaler, build_model, init_params
-from esojax.training import TrainConfig, make_optimizer, train_step
+from esojax.training import step_rate
 
 
 def synthetic_batch(rng, n, group=1):
@@ -44,16 +43,8 @@ SCALER = InputScaler((-5.0, -5.0, -50.0), (5.0, 5.0, 50.0), 0.02, -np.pi, np.pi)
 
 def train_rate(model, batch, labels, steps, **kw):
     """Labels per second of jitted Adam steps on one batch, compilation excluded."""
-    state = train_state.TrainState.create(apply_fn=model.apply, params=init_params(model, jax.random.key(0)),
-                                          tx=make_optimizer(TrainConfig(), 100))
-    kw = dict(model=model, normaliser=esojax.M1D.criteria_normaliser, scaler=SCALER) | kw
-    state, loss = train_step(state, batch, **kw)
-    jax.block_until_ready(loss)
-    start = time.perf_counter()
-    for _ in range(steps):
-        state, loss = train_step(state, batch, **kw)
-    jax.block_until_ready(loss)
-    return steps * labels / (time.perf_counter() - start)
+    kw = dict(normaliser=esojax.M1D.criteria_normaliser, scaler=SCALER) | kw
+    return labels * step_rate(model, batch, steps=steps, **kw)
 
 
 def measure(preset, steps, rng):

@@ -25,7 +25,6 @@ import sys
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from esojax import data, evaluation
@@ -34,7 +33,7 @@ from esojax.io import atomic_write, write_json
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
-from esojax.training import TrainConfig, make_optimizer, train, train_step
+from esojax.training import TrainConfig, step_rate, train
 from esojax.tuning import PAPER_WEIGHTINGS
 
 #: Final experiments per basic experiment in the training and validation splits.
@@ -205,35 +204,21 @@ def _simulator_rate(plant: Plant, loops: int = 256) -> float:
     return loops / (time.perf_counter() - t0)
 
 
-def _train_rate(plant: Plant, model_name: str, steps: int = 3) -> float:
+def _train_rate(plant: Plant, model_name: str) -> float:
     """Groups of ``GROUP`` per second through the train step, on synthetic batches of the real shapes."""
-    from flax.training import train_state
-
-    from esojax.estimator import InputScaler, build_model, init_params
+    from esojax.estimator import InputScaler, build_model
     from esojax.normalisation import CriteriaNormaliser
 
-    t = plant.design.n_samples
     rng = np.random.default_rng(0)
-    batch = {"z_hat_test": rng.normal(size=(BATCH_GROUPS, t, 3)).astype(np.float32),
-             "lambdas": rng.uniform(-80, -1, (BATCH_GROUPS, GROUP, 3)).astype(np.float32),
-             "sigma_n": np.zeros(BATCH_GROUPS, np.float32),
-             "x_test0": np.zeros((BATCH_GROUPS, 2), np.float32),
-             "x0": np.zeros((BATCH_GROUPS, 2), np.float32),
-             "criteria": rng.uniform(1, 2, (BATCH_GROUPS, GROUP, 4)).astype(np.float32)}
-    model = build_model(model_name)
-    scaler = InputScaler.fit(plant, batch["z_hat_test"])
-    normaliser = CriteriaNormaliser.fit(batch["criteria"])
-    params = init_params(model, jax.random.key(0), t)
-    tx = make_optimizer(TrainConfig(), 1)
-    state = train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
-    kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss="log_mse", rank_weight=2.0)
-    state, loss = train_step(state, batch, **kw)  # compile
-    jax.block_until_ready(loss)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        state, loss = train_step(state, batch, **kw)
-    jax.block_until_ready(loss)
-    return steps * BATCH_GROUPS / (time.perf_counter() - t0)
+    n = BATCH_GROUPS
+    batch = {"z_hat_test": rng.normal(size=(n, plant.design.n_samples, 3)).astype(np.float32),
+             "lambdas": rng.uniform(-80, -1, (n, GROUP, 3)).astype(np.float32),
+             "sigma_n": np.zeros(n, np.float32), "x_test0": np.zeros((n, 2), np.float32),
+             "x0": np.zeros((n, 2), np.float32),
+             "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32)}
+    kw = dict(normaliser=CriteriaNormaliser.fit(batch["criteria"]),
+              scaler=InputScaler.fit(plant, batch["z_hat_test"]), loss="log_mse", rank_weight=2.0)
+    return n * step_rate(build_model(model_name), batch, **kw)
 
 
 def _init_path(plant: Plant, init) -> str | None:

@@ -189,6 +189,23 @@ def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0
     return _objective(normaliser, loss, rank_weight, pred, target), relative.sum(axis=(0, 1))
 
 
+def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, **kw) -> float:
+    """Train steps per second of :func:`train_step` on one raw batch, compilation excluded.
+
+    ``kw``: ``train_step``'s keywords but ``model``. For planning a budget and for benchmarks.
+    """
+    params = init_params(model, jax.random.key(0), batch["z_hat_test"].shape[1])
+    state = train_state.TrainState.create(apply_fn=model.apply, params=params,
+                                          tx=make_optimizer(TrainConfig(), 100))
+    state, loss = train_step(state, batch, model=model, **kw)  # compile
+    jax.block_until_ready(loss)
+    start = time.perf_counter()
+    for _ in range(steps):
+        state, loss = train_step(state, batch, model=model, **kw)
+    jax.block_until_ready(loss)
+    return steps / (time.perf_counter() - start)
+
+
 def evaluate_loss(params, arrays, *, batch_size=512, **kw) -> tuple[float, float]:
     """Mean loss and mean MAPE (%, averaged over the four criteria and every label) over a split.
 
