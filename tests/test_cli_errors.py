@@ -94,6 +94,9 @@ CASES = {
     "experiment, malformed override": (["experiment", "tuning_table", "experiment.seed=[1", "out_root=ex"],
                                        "malformed override"),
     "simulate, unknown key": (["simulate", "nokey=3", "plot=null"], "Could not override 'nokey'"),
+    "evaluate, another plant's data": (["evaluate", "plant=ns", "data=good", "out=ev"],
+                                       "data at good is not for plant 'ns'"),
+    "fit, zero budget": (["fit", "out=f", "minutes=0"], "minutes must be a positive number"),
 }
 
 

@@ -19,6 +19,8 @@ def run(cfg: DictConfig) -> dict:
     plant = get_plant(cfg.plant.name)
     estimator = load_estimator(plant, estimator_path(cfg))
     arrays = data.load(cfg.data, "test")
+    if data.manifest(cfg.data, "test")["config"]["plant"] != plant.name:
+        raise ValueError(f"data at {cfg.data} is not for plant {plant.name!r}")
     plant.design.require_same(data.design_of(cfg.data, "test"), f"the test split at {cfg.data}",
                               f"plant {plant.name!r}")
     if max_test is not None:

@@ -32,7 +32,7 @@ def run(cfg: DictConfig) -> dict:
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
     smooth = option(cfg, "smooth", float, 0.0)
     result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
-                  constraints=constraints, smooth=smooth, refine=bool(cfg.refine))
+                  constraints=constraints, smooth=smooth, refine=option(cfg, "refine", bool))
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
