@@ -111,6 +111,12 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
 
     report_reserve = REPORT_SHARE * 60.0 * minutes
     train_seconds = max(1.0, min(plan.train_seconds, deadline - time.perf_counter() - report_reserve))
+    if not (out / "train" / "run.json").exists():
+        # Training starts now: fit the epochs (and so the cosine schedule) to the time actually
+        # left, which the data stage may have used more or less of than planned. Written to the
+        # plan first, so a resumed run keeps the schedule it started with.
+        plan = dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))
+        write_json(out / "plan.json", dataclasses.asdict(plan))
     _stage(progress, 3, "train", f"{plan.model} model, up to {plan.epochs} epochs or "
            f"{train_seconds / 60:.1f} min, best validation loss kept")
     t0 = time.perf_counter()
@@ -165,7 +171,7 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
     train_groups = max(MIN_TRAIN_GROUPS, int(0.9 * data_seconds * loops_per_s / (1 + GROUP)))
     validation_groups = max(64, train_groups // 20)
     test_samples = max(128, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
-    epochs = max(2, int(max(train_seconds, 1.0) * groups_per_s * 0.85 / train_groups))
+    epochs = 2  # sized when training starts (_epochs), from the time then left
     per_system = (_n_candidates(plant) + 201 + 1) / loops_per_s + 0.05
     systems = int(np.clip(0.7 * REPORT_SHARE * budget / per_system, MIN_SYSTEMS, MAX_SYSTEMS))
     plan = Plan(plant=plant.name, minutes=minutes, seed=seed, init=init, model=model,
@@ -176,9 +182,16 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
     write_json(path, dataclasses.asdict(plan))
     _ledger(out, "plan", time.perf_counter() - t0)
     if progress:
-        print(f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: {epochs} epochs "
-              f"of {train_groups} groups, a report on {systems} systems", file=sys.stderr)
+        print(f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: about "
+              f"{_epochs(plan, plan.train_seconds)} epochs of {train_groups} groups, a report on "
+              f"{systems} systems", file=sys.stderr)
     return plan
+
+
+def _epochs(plan: Plan, seconds: float) -> int:
+    """Whole epochs of training and validation that ``seconds`` buy at the measured step rate."""
+    per_epoch = (plan.train_groups + plan.validation_groups / 3) / plan.groups_per_s + 1.5  # + checkpoints
+    return max(2, int(seconds / per_epoch))
 
 
 def _n_candidates(plant: Plant) -> int:
