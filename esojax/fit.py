@@ -205,7 +205,7 @@ def _shard_size(n: int) -> int:
     return int(np.clip(n // 20, 64, 4096))
 
 
-def _simulator_rate(plant: Plant, loops: int = 256) -> float:
+def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
     """Closed loops per second of the plant's design on this machine (compiled, full horizon)."""
     rng = np.random.default_rng(0)
     lo, hi = plant.param_bounds()
@@ -231,7 +231,8 @@ def _train_rate(plant: Plant, model_name: str) -> float:
              "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32)}
     kw = dict(normaliser=CriteriaNormaliser.fit(batch["criteria"]),
               scaler=InputScaler.fit(plant, batch["z_hat_test"]), loss="log_mse", rank_weight=2.0)
-    return n * step_rate(build_model(model_name), batch, **kw)
+    # A dozen steps: three read 20 % slow on a friction_arm plan (925 groups/s planned, 1 140 run).
+    return n * step_rate(build_model(model_name), batch, steps=12, **kw)
 
 
 def _init_path(plant: Plant, init) -> str | None:
