@@ -133,6 +133,7 @@ def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_p
     with pytest.raises(ValueError, match="another experiment design than plant 'm1d': horizon is 5.0"):
         load_estimator("m1d", tmp_path / "e")
     meta.pop("design")
+    meta.pop("criteria_normaliser")
     meta["plant"] = "pendulum"
     (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="records no criteria normaliser"):

@@ -23,7 +23,7 @@ def run(cfg, out: Path) -> str:
     ]
     for k, setup in enumerate(cfg.setups):
         plant = setup.plant
-        name = get_plant(plant).name  # a family given as module:attribute names its files
+        family = get_plant(plant).name  # a family given as module:attribute names its files
         est_plant = setup.get("estimator_plant", plant)
         # A setup may name its estimator directory (a user family's fit); else the table's, or shipped.
         estimator = _load(est_plant, setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
@@ -44,7 +44,7 @@ def run(cfg, out: Path) -> str:
         )
         fig = _transients_figure(records, setup.label)
         atomic_write(
-            out / f"transients_{k}_{name}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
+            out / f"transients_{k}_{family}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
         )
         fig, ax = subplots(figsize=(5, 3.2))
         ax.hist(reg, bins=30)
@@ -53,7 +53,7 @@ def run(cfg, out: Path) -> str:
         ax.set_title(setup.label, fontsize=8)
         fig.tight_layout()
         atomic_write(
-            out / f"regret_{k}_{name}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
+            out / f"regret_{k}_{family}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
         )
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
