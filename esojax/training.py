@@ -379,12 +379,9 @@ def export(out: str | Path) -> Estimator:
 def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
     if str(init) == "pretrained":
         start = load_estimator(plant)
-    else:
+    else:  # this family's estimator or another's: one read, and the design must be the plant's
         start = read_estimator(init)
-        if start.plant == plant.name:
-            start = load_estimator(plant, init)  # the same family: every check of a load
-        else:
-            plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
+        plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
     if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
         raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start
