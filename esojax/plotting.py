@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from esojax.design import PAPER
+
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple[Figure, object]:
     """``pyplot.subplots`` without pyplot: a ``Figure`` and its axes."""
@@ -16,7 +18,7 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def transient(record, title: str = "", dt: float = 1e-3) -> Figure:
+def transient(record, title: str = "", dt: float = PAPER.dt) -> Figure:
     """x1, u, and the total disturbance d with its estimate d̂ of one loop's record."""
     t = np.arange(record.x1.shape[-1]) * dt
     fig, axes = subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -96,7 +98,7 @@ def _marker(res):
     return lam[0], lam[2]
 
 
-def compare_transients(records: dict, title: str = "", dt: float = 1e-3) -> Figure:
+def compare_transients(records: dict, title: str = "", dt: float = PAPER.dt) -> Figure:
     """x1 and u of several loops (``{label: StepRecord}``), one colour each."""
     fig, axes = subplots(2, 1, figsize=(9, 6), sharex=True)
     for name, record in records.items():

@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from esojax.commands import option
-from esojax.design import Design
+from esojax.design import PAPER
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare, draw_systems, transients
 from esojax.io import atomic_write
@@ -68,7 +68,7 @@ def _transients_figure(records, title):
     fig, axes = subplots(2, 2, figsize=(12, 6), sharex=True, sharey="col")
     for row, name in enumerate(("nn", "random")):
         for rec in records[name]:
-            t = np.arange(rec.x1.shape[-1]) * Design().dt
+            t = np.arange(rec.x1.shape[-1]) * PAPER.dt
             axes[row, 0].plot(t, rec.x1, lw=0.4, alpha=0.5)
             axes[row, 1].plot(t, rec.u, lw=0.3, alpha=0.4)
         axes[row, 0].set_ylabel(("NN-tuned" if name == "nn" else "random ω0") + "\nx1")
