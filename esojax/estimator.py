@@ -90,14 +90,50 @@ class InputScaler:
 # --------------------------------------------------------------------------- model
 
 
+class PartsDense(nn.Module):
+    """``nn.Dense`` of the concatenation of ``parts``, computed part by part.
+
+    Same parameters (kernel ``(Σ d_i, features)``, bias) and initialisation as ``nn.Dense``
+    on the concatenated input, but each part is multiplied at its own leading shape before
+    the results broadcast together: a part shared by K rows (an experiment's embedding over
+    its K candidate Λ) is multiplied once, not K times.
+    """
+
+    features: int
+
+    @nn.compact
+    def __call__(self, *parts):
+        sizes = [p.shape[-1] for p in parts]
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (sum(sizes), self.features))
+        bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
+        offsets = np.cumsum([0] + sizes)
+        out = bias
+        for part, a, b in zip(parts, offsets[:-1], offsets[1:]):
+            out = out + part @ kernel[a:b]
+        return out
+
+
 class Mlp(nn.Module):
+    """Dense + ReLU layers; several inputs are concatenated (see :class:`PartsDense`)."""
+
     features: Sequence[int]
 
     @nn.compact
-    def __call__(self, x):
-        for width in self.features:
-            x = nn.relu(nn.Dense(width)(x))
+    def __call__(self, *parts):
+        x = nn.relu(PartsDense(self.features[0], name="Dense_0")(*parts))
+        for i, width in enumerate(self.features[1:], start=1):
+            x = nn.relu(nn.Dense(width, name=f"Dense_{i}")(x))
         return x
+
+
+def _max_pool_2(x):
+    """Max over adjacent pairs along the time axis of ``(B, T, C)``, a trailing odd sample dropped.
+
+    The values of ``nn.max_pool(x, (2,), strides=(2,))``; as a reshape and a max its gradient
+    is a compare and select, far cheaper on a CPU than the windowed op's select-and-scatter.
+    """
+    t = x.shape[-2] // 2 * 2
+    return x[:, :t].reshape(x.shape[0], t // 2, 2, x.shape[-1]).max(axis=2)
 
 
 class PerformanceEstimator(nn.Module):
@@ -131,7 +167,7 @@ class PerformanceEstimator(nn.Module):
         for conv in self.convs:
             x = nn.relu(conv(x))
             # A short record (a design with few samples) stops halving at length 1.
-            x = nn.max_pool(x, (2,), strides=(2,)) if x.shape[-2] >= 2 else x
+            x = _max_pool_2(x) if x.shape[-2] >= 2 else x
         x = nn.relu(self.encoder_out(x.reshape(x.shape[0], -1)))
         return x.reshape(batch + x.shape[-1:])
 
@@ -143,10 +179,19 @@ class PerformanceEstimator(nn.Module):
         # Shared over λi and summed; sorting first makes the sum's rounding order-free too,
         # so the output is exactly (bit for bit) invariant to permuting Λ.
         lam = self.lambda_block(jnp.sort(lambdas, axis=-1)[..., None]).sum(axis=-2)
-        shape = jnp.broadcast_shapes(embedding.shape[:-1], lam.shape[:-1], extras.shape[:-1])
-        parts = [embedding, lam, self.extras_block(extras)]
-        h = jnp.concatenate([jnp.broadcast_to(p, shape + p.shape[-1:]) for p in parts], axis=-1)
-        return nn.sigmoid(self.head_out(self.head_hidden(h)))
+        return self._decode(embedding, lam, extras)
+
+    def head_on_grid(self, embedding, axis, index, extras):
+        """:meth:`head` for the candidates ``axis[index]``: ``axis (m,)`` normalised values,
+        ``index (M, 3)`` ascending positions in it -> ``(M, 4)``.
+
+        The λ block runs on the m values once instead of on 3 M eigenvalues.
+        """
+        lam = self.lambda_block(axis[:, None])[index].sum(axis=-2)
+        return self._decode(embedding, lam, extras)
+
+    def _decode(self, embedding, lam, extras):
+        return nn.sigmoid(self.head_out(self.head_hidden(embedding, lam, self.extras_block(extras))))
 
     def __call__(self, z_hat, lambdas, extras):
         return self.head(self.encode(z_hat), lambdas, extras)
@@ -207,6 +252,13 @@ class Estimator:
         args = (embedding, lambdas, sigma_n, x_test0, x0)
         return _predict(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
+    def predict_on_grid(self, embedding, axis, index, sigma_n, x_test0, x0) -> jax.Array:
+        """Criteria ``(M, 4)`` of the candidates ``axis[index]`` (``axis (m,)`` λ values, ``index
+        (M, 3)`` ascending positions): :meth:`predict_from_embedding` with the λ block run once
+        per axis value."""
+        args = (embedding, axis, index, sigma_n, x_test0, x0)
+        return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
+
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
         """docs/method.md §3.2: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
 
@@ -249,6 +301,14 @@ def _embed(model, scaler, params, z_hat):
 def _predict(model, scaler, normaliser, params, embedding, lambdas, sigma_n, x_test0, x0):
     lam, extras = scaler.lambdas(lambdas), scaler.extras(sigma_n, x_test0, x0)
     y = model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
+    return normaliser.denormalise(y)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _predict_on_grid(model, scaler, normaliser, params, embedding, axis, index, sigma_n, x_test0, x0):
+    extras = scaler.extras(sigma_n, x_test0, x0)
+    y = model.apply({"params": params}, embedding, scaler.lambdas(axis), index, extras,
+                    method=PerformanceEstimator.head_on_grid)
     return normaliser.denormalise(y)
 
 

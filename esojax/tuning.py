@@ -40,13 +40,26 @@ def candidates(axis=None, design: Design = PAPER) -> np.ndarray:
     ``axis``: the values of each λi; ``None``: the design's grid axis. For an axis of m
     values, ``M = m (m + 1) (m + 2) / 6`` (1 540 for the paper's 20).
     """
+    axis, index = _grid(axis, design)
+    return axis[index]
+
+
+def _grid(axis, design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, 3)``."""
     if axis is None:
         axis = design.grid_axis()
     else:
         axis = np.asarray(axis, np.float64).ravel()
         validation.hurwitz_lambdas(np.repeat(axis[:, None], 3, axis=1), name="grid")
     axis = np.unique(axis)
-    return np.array(list(itertools.combinations_with_replacement(axis, 3)), np.float64)
+    return axis, _ascending_triples(len(axis))
+
+
+@functools.cache
+def _ascending_triples(m: int) -> np.ndarray:
+    index = np.array(list(itertools.combinations_with_replacement(range(m), 3)), np.int32)
+    index.flags.writeable = False  # cached and shared between calls
+    return index
 
 
 @struct.dataclass
@@ -123,9 +136,10 @@ def tune(
     xt = validation.exact_array("x_test0", x_test0, (2,))
     x0_ = validation.exact_array("x0", x0, (2,))
     alpha = weight_vector(weights)
-    cands = candidates(grid, design)
+    axis, index = _grid(grid, design)
+    cands = axis[index]
     embedding = estimator.embed(z)
-    criteria = np.asarray(estimator.predict_from_embedding(embedding, cands, sigma, xt, x0_), np.float64)
+    criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
         raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")

@@ -97,6 +97,39 @@ def test_load_estimator_errors(tiny_run, tmp_path):
 
 #: Predictions of the shipped estimators before criteria normalisers became data (the mid-range
 #: system of each family, candidates 0, 500 and 1539 of the default grid): they must not move.
+def test_parts_dense_and_pooling_compute_the_textbook_layers():
+    import flax.linen as nn
+
+    from esojax.estimator import PartsDense, _max_pool_2
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(6, 1, 5)).astype(np.float32), rng.normal(size=(6, 4, 3)).astype(np.float32)
+    params = PartsDense(7).init(jax.random.key(0), a, b)
+    dense = nn.Dense(7).init(jax.random.key(0), np.zeros((1, 8), np.float32))
+    assert jax.tree.map(np.shape, params) == jax.tree.map(np.shape, dense)
+    np.testing.assert_array_equal(params["params"]["kernel"], dense["params"]["kernel"])  # same init
+    concat = np.concatenate([np.broadcast_to(a, (6, 4, 5)), b], axis=-1)
+    np.testing.assert_allclose(PartsDense(7).apply(params, a, b), nn.Dense(7).apply(params, concat),
+                               rtol=1e-5, atol=1e-6)
+    for t in (8, 7):  # an odd length drops its last sample, as the windowed max pool does
+        x = rng.normal(size=(3, t, 4)).astype(np.float32)
+        np.testing.assert_array_equal(_max_pool_2(x), nn.max_pool(x, (2,), strides=(2,)))
+
+
+def test_the_grid_path_predicts_what_the_candidates_do():
+    from esojax.tuning import _grid
+
+    estimator = load_estimator("m1d")
+    z = esojax.simulate("m1d", {n: (lo + hi) / 2 for n, (lo, hi) in esojax.M1D.param_ranges.items()},
+                        esojax.bandwidth(25.0), [0.3, -0.2], 0.005).z_hat
+    axis, index = _grid(None, estimator.design)
+    e = estimator.embed(z)
+    grid = estimator.predict_on_grid(e, axis, index, 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
+    direct = estimator.predict_from_embedding(e, axis[index], 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
+    assert grid.shape == (1540, 4)
+    np.testing.assert_allclose(grid, direct, rtol=1e-5)
+
+
 SHIPPED_PREDICTIONS = {
     "m1d": [[0.13174156844615936, 2.8382480144500732, 1309.9921875, 32.839542388916016],
             [0.20782260596752167, 2.06282114982605, 202.673828125, 7.873817443847656],

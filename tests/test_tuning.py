@@ -146,7 +146,7 @@ def test_smooth_prefers_a_broad_basin_to_an_isolated_dip(tiny_run, experiment, m
     basin[dip] = 0.99
     criteria = np.zeros((len(cands), 4))
     criteria[:, 0] = basin
-    monkeypatch.setattr(type(estimator), "predict_from_embedding", lambda self, *a: criteria)
+    monkeypatch.setattr(type(estimator), "predict_on_grid", lambda self, *a: criteria)
     plain = tuning.tune(estimator, weights={"IAE": 1.0}, **experiment)
     smooth = tuning.tune(estimator, weights={"IAE": 1.0}, smooth=1.0, **experiment)
     np.testing.assert_array_equal(plain.lambdas, cands[dip])
