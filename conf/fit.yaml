@@ -12,6 +12,13 @@ minutes: 20         # wall-time budget of the whole command, data and report inc
 seed: 0
 init: null          # start from another estimator: a directory, or a family whose estimator ships (m1d, ns)
 progress: true
+# Several processes (hosts): auto joins under Slurm or Open MPI; true always; false never.
+# Without a cluster manager give all three of coordinator (process 0's host:port),
+# num_processes and process_id.
+distributed: auto
+coordinator: null
+num_processes: null
+process_id: null
 
 hydra:
   output_subdir: null

@@ -13,7 +13,9 @@ import json
 import warnings
 from pathlib import Path
 
+import jax
 import orbax.checkpoint as ocp
+from jax.experimental import multihost_utils
 
 from esojax.io import sha256, write_json
 
@@ -41,11 +43,14 @@ def save(manager: ocp.CheckpointManager, step: int, item) -> None:
     """Save ``item`` (a pytree) as ``step``, wait for it, then record its digest."""
     manager.save(step, args=ocp.args.StandardSave(item))
     manager.wait_until_finished()
-    write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(_step_dir(manager, step)))
-    kept = {str(s) for s in manager.all_steps()}
-    for stale in _digest_dir(manager).glob("*.json"):
-        if stale.stem not in kept:
-            stale.unlink(missing_ok=True)
+    if jax.process_index() == 0:  # Orbax saved collectively; the digest is written once
+        write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(_step_dir(manager, step)))
+        kept = {str(s) for s in manager.all_steps()}
+        for stale in _digest_dir(manager).glob("*.json"):
+            if stale.stem not in kept:
+                stale.unlink(missing_ok=True)
+    if jax.process_count() > 1:  # no process reads the digest before it exists
+        multihost_utils.sync_global_devices(f"esojax checkpoint digest {manager.directory} {step}")
 
 
 def status(manager: ocp.CheckpointManager, step: int) -> str:

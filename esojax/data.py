@@ -420,15 +420,25 @@ def batches(
 ) -> Iterator[dict[str, np.ndarray]]:
     """Shuffled minibatches of a split, read from its memory maps one batch at a time.
 
-    The order is a pure function of ``(seed, epoch)``; each batch is a fresh in-memory
-    copy of ``batch_size`` rows (rows gathered in ascending order for locality, then
-    permuted), so the split itself is never copied.
+    The order is a pure function of ``(seed, epoch)`` (:func:`batch_rows`); each batch is a
+    fresh in-memory copy of ``batch_size`` rows (:func:`gather`), so the split itself is
+    never copied.
     """
-    n = len(arrays["sigma_n"])
+    for rows in batch_rows(len(arrays["sigma_n"]), batch_size, seed, epoch, drop_last=drop_last):
+        yield gather(arrays, rows)
+
+
+def batch_rows(n: int, batch_size: int, seed: int, epoch: int, *, drop_last: bool = True) -> Iterator[np.ndarray]:
+    """The row indices of each shuffled minibatch of a split of ``n`` rows, epoch ``epoch``."""
     order = np.random.default_rng([seed, epoch]).permutation(n)
     stop = n - n % batch_size if drop_last else n
     for a in range(0, stop, batch_size):
-        rows = order[a : a + batch_size]
-        sorted_rows = np.sort(rows)
-        undo = np.argsort(np.argsort(rows))
-        yield {name: np.asarray(arr[sorted_rows])[undo] for name, arr in arrays.items()}
+        yield order[a : a + batch_size]
+
+
+def gather(arrays: Mapping[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+    """``rows`` of every array, in their order, read in ascending order (memory-map locality)."""
+    rows = np.asarray(rows)
+    sorted_rows = np.sort(rows)
+    undo = np.argsort(np.argsort(rows, kind="stable"), kind="stable")
+    return {name: np.asarray(arr[sorted_rows])[undo] for name, arr in arrays.items()}

@@ -25,7 +25,9 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
+from jax.experimental import multihost_utils
 
 from esojax import data, evaluation
 from esojax.estimator import Estimator, load_estimator, read_estimator
@@ -96,6 +98,8 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
     started = time.perf_counter()
     deadline = started + 60.0 * minutes
     init_path = _init_path(plant, init)
+    if jax.process_index() != 0:  # a multi-host fit: process 0 plans and makes the data
+        return _train_with_lead(plant, out, init_path)
     plan = _plan(plant, out, minutes, int(seed), init, init_path, model, progress)
 
     _stage(progress, 2, "data", f"{plan.train_groups} training groups of {GROUP}, "
@@ -108,6 +112,7 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
         data.generate(plant, split, n, plan.seed, data_dir, shard_size=min(plan.shard_size, n),
                       group=group, progress=progress)
     _ledger(out, "data", time.perf_counter() - t0)
+    _sync("data")
 
     report_reserve = REPORT_SHARE * 60.0 * minutes
     train_seconds = max(1.0, min(plan.train_seconds, deadline - time.perf_counter() - report_reserve))
@@ -117,12 +122,12 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
         # plan first, so a resumed run keeps the schedule it started with.
         plan = dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))
         write_json(out / "plan.json", dataclasses.asdict(plan))
+    _sync("plan", train_seconds)
     _stage(progress, 3, "train", f"{plan.model} model, up to {plan.epochs} epochs or "
            f"{train_seconds / 60:.1f} min, best validation loss kept")
     t0 = time.perf_counter()
-    cfg = TrainConfig(lr=plan.lr, batch_size=BATCH_GROUPS, epochs=plan.epochs, seed=plan.seed,
-                      loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds)
-    estimator = train(plant, data_dir, out / "train", plan.model, cfg, init=init_path, progress=progress)
+    estimator = train(plant, data_dir, out / "train", plan.model, _train_config(plan, train_seconds),
+                      init=init_path, progress=progress)
     _ledger(out, "train", time.perf_counter() - t0)
     _publish(out / "train" / "estimator", out / "estimator")
 
@@ -134,6 +139,27 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
         print(f"esojax fit: {plant.name} done in {(time.perf_counter() - started) / 60:.1f} min of "
               f"{minutes:g}; estimator: {out / 'estimator'}; report: {out / 'report.md'}", file=sys.stderr)
     return load_estimator(plant, out / "estimator")
+
+
+def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
+    return TrainConfig(lr=plan.lr, batch_size=BATCH_GROUPS, epochs=plan.epochs, seed=plan.seed,
+                       loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds)
+
+
+def _sync(stage: str, value: float = 0.0) -> float:
+    """In a multi-host fit, wait for process 0 to finish ``stage``; every process gets its ``value``."""
+    if jax.process_count() == 1:
+        return value
+    return float(multihost_utils.broadcast_one_to_all(np.asarray(value, np.float64)))
+
+
+def _train_with_lead(plant: Plant, out: Path, init_path) -> Estimator:
+    """A process other than 0 of a multi-host fit: train on the data and plan process 0 made."""
+    _sync("data")
+    train_seconds = _sync("plan")
+    plan = Plan(**json.loads((out / "plan.json").read_text()))
+    return train(plant, out / "data", out / "train", plan.model, _train_config(plan, train_seconds),
+                 init=init_path, progress=False)
 
 
 # --------------------------------------------------------------------------- plan

@@ -1,10 +1,14 @@
-"""Spreading a batch of independent loops over this process's devices with ``jax.sharding``.
+"""Spreading a batch over devices with ``jax.sharding``: loops over this process's, training over all.
 
 The same code path serves two CPU "devices" (both cores of a laptop, see
 ``JAX_NUM_CPU_DEVICES``) or several GPUs. Loops never communicate, so several hosts need
-no collective runtime: each process (a Slurm task, say) simulates its own part of the
-work on its local devices, e.g. its ``shard_range`` of a dataset. The mesh is built from
-``jax.local_devices()``, so this holds after ``jax.distributed.initialize()`` as well.
+no collective runtime to simulate: each process (a Slurm task, say) simulates its own part
+of the work on its local devices (:func:`batch_mesh`), e.g. its ``shard_range`` of a dataset.
+
+Training is data parallel over every device of every process (:func:`data_mesh`, after
+``jax.distributed.initialize()``): parameters replicated, each batch split along its leading
+axis, each process reading only its own rows (:func:`global_batch`); XLA inserts the
+gradient all-reduce.
 """
 
 import jax
@@ -56,3 +60,43 @@ def shard_batch(tree):
     if jax.local_device_count() == 1:
         return tree
     return jax.device_put(tree, batch_sharding())
+
+
+def data_mesh() -> jax.sharding.Mesh:
+    """A 1-D ``"batch"`` mesh over every device of every process, in process order."""
+    return Mesh(np.array(jax.devices()), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
+
+
+def replicate(tree, mesh: jax.sharding.Mesh):
+    """Every leaf as a global array held whole by each device of ``mesh``.
+
+    Each process passes the same values (parameters initialised from the same key, or
+    restored from the same checkpoint); built from callbacks so that this holds across hosts.
+    """
+    sharding = NamedSharding(mesh, PartitionSpec())
+
+    def put(x):
+        x = np.asarray(x)
+        return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
+
+    return jax.tree.map(put, tree)
+
+
+def global_batch(read, rows: np.ndarray, mesh: jax.sharding.Mesh, size: int | None = None) -> dict:
+    """One batch of ``rows`` split over ``mesh``, this process reading only its own rows.
+
+    ``read(rows) -> {name: (len(rows), ...)}`` gathers rows of a split. The batch is padded to
+    ``size`` (default ``len(rows)``) rounded up to a whole number of rows per device, by
+    repeating the last row; ``"weight"`` ``(N,)`` is 1 for the real rows and 0 for the padding,
+    so a weighted mean over it is the mean over ``rows``, whatever the device count.
+    """
+    n = len(rows)
+    size = -(-max(n, size or n) // mesh.size) * mesh.size
+    padded = np.concatenate([rows, np.repeat(rows[-1:], size - n)])
+    weight = (np.arange(size) < n).astype(np.float32)
+    per_process = size // jax.process_count()
+    mine = slice(jax.process_index() * per_process, (jax.process_index() + 1) * per_process)
+    local = dict(read(padded[mine]), weight=weight[mine])
+    sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+    return {name: jax.make_array_from_process_local_data(sharding, np.asarray(x), (size,) + np.shape(x)[1:])
+            for name, x in local.items()}

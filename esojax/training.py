@@ -29,8 +29,9 @@ import numpy as np
 import optax
 import orbax.checkpoint as ocp
 from flax.training import train_state
+from jax.experimental import multihost_utils
 
-from esojax import checkpointing, data
+from esojax import checkpointing, data, parallel
 from esojax.design import Design
 from esojax.estimator import (
     MODEL_PRESETS,
@@ -87,22 +88,26 @@ def _log_criteria(normaliser: CriteriaNormaliser, y):
     return jnp.log(normaliser.denormalise(jnp.maximum(y, LOG_FLOOR)))
 
 
+def _per_row(x):
+    return jnp.mean(x, axis=tuple(range(1, x.ndim)))
+
+
 def _mse(normaliser, pred, target):
-    return jnp.mean((pred - target) ** 2)
+    return _per_row((pred - target) ** 2)
 
 
 def _mae(normaliser, pred, target):
-    return jnp.mean(jnp.abs(pred - target))
+    return _per_row(jnp.abs(pred - target))
 
 
 def _log_mse(normaliser, pred, target):
     # Squared log-ratio of the criteria in their own units: a relative error, as MAPE is.
-    return jnp.mean((_log_criteria(normaliser, pred) - _log_criteria(normaliser, target)) ** 2)
+    return _per_row((_log_criteria(normaliser, pred) - _log_criteria(normaliser, target)) ** 2)
 
 
-#: ``loss=`` choices, each ``(normaliser, pred, target) -> scalar`` on normalised criteria ``(B, 4)``:
-#: mse and mae on the [0, 1] targets (the paper: mse), log_mse on the log of the criteria in
-#: their own units.
+#: ``loss=`` choices, each ``(normaliser, pred, target) -> (B,)`` per row of normalised criteria
+#: ``(B, K, 4)`` (or ``(B, 4)``): mse and mae on the [0, 1] targets (the paper: mse), log_mse on the
+#: log of the criteria in their own units. A batch's loss is their mean over its rows.
 LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
 
 
@@ -149,32 +154,45 @@ def _predict_groups(model: PerformanceEstimator, params, z, lam, extras):
 
 
 def within_group_error(normaliser: CriteriaNormaliser, pred, target):
-    """Mean square of each group's log errors ``(B, K, 4)`` about their mean over K.
+    """Per group ``(B,)``: the mean square of its log errors ``(B, K, 4)`` about their mean over K.
 
     What ranks the Λ of one experiment correctly; zero for groups of one.
     """
     d = _log_criteria(normaliser, pred) - _log_criteria(normaliser, target)
-    return jnp.mean((d - d.mean(axis=-2, keepdims=True)) ** 2)
+    return _per_row((d - d.mean(axis=-2, keepdims=True)) ** 2)
 
 
-def _objective(normaliser, loss, rank_weight, pred, target):
+def _row_objective(normaliser, loss, rank_weight, pred, target):
     value = _loss_fn(loss)(normaliser, pred, target)
     if rank_weight:
         value = value + rank_weight * within_group_error(normaliser, pred, target)
     return value
 
 
+def _weighted_mean(value, weight):
+    return jnp.sum(weight * value) / jnp.sum(weight)
+
+
 _STATIC = ("model", "normaliser", "scaler", "loss", "rank_weight")
+
+
+def _batch_weight(batch):
+    return batch["weight"] if "weight" in batch else jnp.ones(batch["sigma_n"].shape[:1], jnp.float32)
 
 
 @functools.partial(jax.jit, static_argnames=_STATIC, donate_argnums=0)
 def train_step(state: train_state.TrainState, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
-    """One Adam step on a raw batch; pure: ``(state, batch) -> (state, loss)``."""
+    """One Adam step on a raw batch; pure: ``(state, batch) -> (state, loss)``.
+
+    ``batch`` may carry ``"weight"`` ``(B,)`` (0 for rows that only pad it to the device
+    count): the loss is the weighted mean over rows. Sharded along its leading axis, with the
+    state replicated, the step runs data parallel (:func:`esojax.parallel.global_batch`).
+    """
     z, lam, extras, target, _ = prepare_batch(normaliser, scaler, batch)
 
     def objective(params):
         pred = _predict_groups(model, params, z, lam, extras)
-        return _objective(normaliser, loss, rank_weight, pred, target)
+        return _weighted_mean(_row_objective(normaliser, loss, rank_weight, pred, target), _batch_weight(batch))
 
     value, grads = jax.value_and_grad(objective)(state.params)
     return state.apply_gradients(grads=grads), value
@@ -182,44 +200,67 @@ def train_step(state: train_state.TrainState, batch, *, model, normaliser, scale
 
 @functools.partial(jax.jit, static_argnames=_STATIC)
 def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
-    """Loss and the summed relative error per criterion ``(4,)`` (original units) of a batch."""
+    """Of a batch's (weighted) rows: the summed loss, the summed relative error per criterion
+    ``(4,)`` (original units) and the number of rows."""
     z, lam, extras, target, true = prepare_batch(normaliser, scaler, batch)
+    weight = _batch_weight(batch)
     pred = _predict_groups(model, params, z, lam, extras)
     relative = jnp.abs(normaliser.denormalise(pred) - true) / jnp.abs(true)
-    return _objective(normaliser, loss, rank_weight, pred, target), relative.sum(axis=(0, 1))
+    value = _row_objective(normaliser, loss, rank_weight, pred, target)
+    return jnp.sum(weight * value), jnp.einsum("b,bkc->c", weight, relative), jnp.sum(weight)
+
+
+def create_train_state(model: PerformanceEstimator, params, tx: optax.GradientTransformation,
+                       mesh: jax.sharding.Mesh) -> train_state.TrainState:
+    """A train state replicated over ``mesh``."""
+    return parallel.replicate(train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx), mesh)
 
 
 def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, **kw) -> float:
-    """Train steps per second of :func:`train_step` on one raw batch, compilation excluded.
+    """Train steps per second of :func:`train_step` on one raw batch, data parallel over every
+    device as in :func:`train`, compilation excluded.
 
     ``kw``: ``train_step``'s keywords but ``model``. For planning a budget and for benchmarks.
     """
+    mesh = parallel.data_mesh()
     params = init_params(model, jax.random.key(0), batch["z_hat_test"].shape[1])
-    state = train_state.TrainState.create(apply_fn=model.apply, params=params,
-                                          tx=make_optimizer(TrainConfig(), 100))
-    state, loss = train_step(state, batch, model=model, **kw)  # compile
+    state = create_train_state(model, params, make_optimizer(TrainConfig(), 100), mesh)
+    rows = np.arange(len(batch["sigma_n"]))
+
+    def step(state):
+        return train_step(state, parallel.global_batch(lambda r: data.gather(batch, r), rows, mesh),
+                          model=model, **kw)
+
+    state, loss = step(state)  # compile
     jax.block_until_ready(loss)
     start = time.perf_counter()
     for _ in range(steps):
-        state, loss = train_step(state, batch, model=model, **kw)
+        state, loss = step(state)
     jax.block_until_ready(loss)
     return steps / (time.perf_counter() - start)
 
 
-def evaluate_loss(params, arrays, *, batch_size=512, **kw) -> tuple[float, float]:
+def evaluate_loss(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float, float]:
     """Mean loss and mean MAPE (%, averaged over the four criteria and every label) over a split.
 
+    Data parallel over ``mesh``, where ``params`` are replicated already (default: every device,
+    ``params`` replicated here); the last batch is padded: one compilation.
     ``kw``: ``eval_step``'s keywords.
     """
+    if mesh is None:
+        mesh = parallel.data_mesh()
+        params = parallel.replicate(params, mesh)
     n = len(arrays["sigma_n"])
-    labels = n * data.group_size(arrays)
-    total, relative = 0.0, np.zeros(4)
+    batch_size = min(batch_size, n)
+    total, relative, rows = 0.0, np.zeros(4), 0.0
     for a in range(0, n, batch_size):
-        batch = {k: np.asarray(v[a : a + batch_size]) for k, v in arrays.items()}
-        value, rel = eval_step(params, batch, **kw)
-        total += float(value) * len(batch["sigma_n"])
+        batch = parallel.global_batch(lambda r: data.gather(arrays, r), np.arange(a, min(a + batch_size, n)),
+                                      mesh, size=batch_size)
+        value, rel, count = eval_step(params, batch, **kw)
+        total += float(value)
         relative += np.asarray(rel, np.float64)
-    return total / n, float(100 * relative.mean() / labels)
+        rows += float(count)
+    return total / rows, float(100 * relative.mean() / (rows * data.group_size(arrays)))
 
 
 def _subset(arrays, limit):
@@ -275,7 +316,8 @@ def train(
     resolved = _resolved_spec(spec)
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
-            "group": data.group_size(train_arrays)}
+            "group": data.group_size(train_arrays),
+            "devices": jax.device_count(), "processes": jax.process_count()}  # of the latest start
     if validation is not None:
         info["validation_data"] = str(validation)
     normaliser = data.criteria_normaliser(data_path, plant)
@@ -289,12 +331,14 @@ def train(
             normaliser = start.criteria_normaliser
         # The parent's own record too: "pretrained" names different weights once they are replaced.
         info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
-    write_json(out / "run.json", {"plant": name, "model": resolved, "n_samples": n_train,
-                                  "scaler": dataclasses.asdict(scaler),
-                                  "criteria_normaliser": normaliser.to_dict(),
-                                  "design": plant.design.to_dict(), "info": info})
-    state = train_state.TrainState.create(apply_fn=model.apply, params=params,
-                                          tx=make_optimizer(cfg, steps_per_epoch))
+    lead = jax.process_index() == 0  # one process writes what is not a collective checkpoint
+    if lead:
+        write_json(out / "run.json", {"plant": name, "model": resolved, "n_samples": n_train,
+                                      "scaler": dataclasses.asdict(scaler),
+                                      "criteria_normaliser": normaliser.to_dict(),
+                                      "design": plant.design.to_dict(), "info": info})
+    mesh = parallel.data_mesh()
+    state = create_train_state(model, params, make_optimizer(cfg, steps_per_epoch), mesh)
     # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
     # Closed on every exit, a failed resume or an interrupt included, as in export.
     with (checkpointing.manager(out / "latest", keep=2) as latest,
@@ -311,17 +355,18 @@ def train(
                   rank_weight=cfg.rank_weight)
         metrics_path = out / "metrics.jsonl"
         for epoch in range(record["epoch"] + 1, cfg.epochs):
-            if _finished(cfg, record):
+            if _collective(_finished(cfg, record)):
                 break
             start = time.perf_counter()
             losses = []
-            batches = data.batches(train_arrays, cfg.batch_size, cfg.seed, epoch)
-            for batch in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress):
+            batches = data.batch_rows(len(train_arrays["sigma_n"]), cfg.batch_size, cfg.seed, epoch)
+            for rows in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress and lead):
+                batch = parallel.global_batch(lambda r: data.gather(train_arrays, r), rows, mesh)
                 state, value = train_step(state, batch, **kw)
                 losses.append(value)
-            train_loss = float(np.mean(jax.device_get(losses)))
+            train_loss = float(np.mean([float(x) for x in losses]))
             elapsed = time.perf_counter() - start
-            val_loss, val_mape = evaluate_loss(state.params, val_arrays, **kw)
+            val_loss, val_mape = evaluate_loss(state.params, val_arrays, mesh=mesh, **kw)
             if val_loss < record["best_val"]:
                 record.update(best_val=val_loss, best_epoch=epoch)
                 checkpointing.save(best, epoch, {"params": state.params})
@@ -333,13 +378,21 @@ def train(
                     "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
             # The metrics line is written before the checkpoint that makes the epoch final: a
             # kill in between repeats the epoch, so drop a stale line for it when resuming.
-            _append_metrics(metrics_path, line)
+            if lead:
+                _append_metrics(metrics_path, line)
             checkpointing.save(latest, epoch, _latest_item(state, record))
-            if progress:
+            if progress and lead:
                 print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
                       f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
                       file=sys.stderr, flush=True)
-    return export(out)
+    return export(out, write=lead)
+
+
+def _collective(flag: bool) -> bool:
+    """Process 0's ``flag`` on every process: their clocks differ, their epochs must not."""
+    if jax.process_count() == 1:
+        return flag
+    return bool(multihost_utils.broadcast_one_to_all(np.asarray(flag)))
 
 
 def _finished(cfg: TrainConfig, record: dict) -> bool:
@@ -349,14 +402,20 @@ def _finished(cfg: TrainConfig, record: dict) -> bool:
     return cfg.patience is not None and record["epoch"] - record["best_epoch"] >= cfg.patience
 
 
-def export(out: str | Path) -> Estimator:
-    """Write ``out/estimator/`` from the run's best checkpoint (also while it still trains)."""
+def export(out: str | Path, *, write: bool = True) -> Estimator:
+    """Write ``out/estimator/`` from the run's best checkpoint (also while it still trains).
+
+    Every process of a multi-host run restores; only the one with ``write`` saves.
+    """
     out = Path(out).absolute()
     run = json.loads((out / "run.json").read_text())
     model = build_model(run["model"])
     design = Design.from_dict(run.get("design"))
     n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
-    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples))
+    # Restored onto this process's first device: the estimator is a local object.
+    local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    template = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=local),
+                            jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples)))
     with ocp.CheckpointManager(out / "best") as best:
         step = best.latest_step()
         if step is None:
@@ -372,7 +431,8 @@ def export(out: str | Path) -> Estimator:
     else:  # runs started before the record: the benchmark families' declared normalisers
         normaliser = get_plant(run["plant"]).criteria_normaliser
     estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], normaliser, design, info)
-    estimator.save(out / "estimator")
+    if write:
+        estimator.save(out / "estimator")
     return estimator
 
 

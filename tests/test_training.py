@@ -96,11 +96,11 @@ def test_log_loss_is_a_relative_error():
     m1d = esojax.M1D.criteria_normaliser
     for normaliser in (m1d, esojax.NS.criteria_normaliser, CriteriaNormaliser.fit(true)):
         target = normaliser.normalise(true)
-        assert float(LOSSES["log_mse"](normaliser, target, target)) == 0.0
+        assert (np.asarray(LOSSES["log_mse"](normaliser, target, target)) == 0.0).all()
     # 10 % too high on every criterion costs log(1.1)^2 whatever the criterion's size.
     pred = m1d.normalise(true * 1.1)
-    np.testing.assert_allclose(float(LOSSES["log_mse"](m1d, pred, m1d.normalise(true))),
-                               np.log(1.1) ** 2, rtol=1e-4)
+    np.testing.assert_allclose(LOSSES["log_mse"](m1d, pred, m1d.normalise(true)),  # per row
+                               [np.log(1.1) ** 2] * 2, rtol=1e-4)
 
 
 def test_within_group_error_sees_only_what_changes_a_ranking():
@@ -113,8 +113,8 @@ def test_within_group_error_sees_only_what_changes_a_ranking():
     target = m1d.normalise(true)
     # One factor over a whole group (however it varies between groups) ranks the group's Λ right.
     offsets = jnp.asarray([1.1, 0.8, 1.3, 1.0, 0.95, 1.2])[:, None, None]
-    error = lambda factor, k=4: float(  # noqa: E731
-        within_group_error(m1d, m1d.normalise(true[:, :k] * factor), target[:, :k]))
+    error = lambda factor, k=4: float(jnp.mean(  # noqa: E731
+        within_group_error(m1d, m1d.normalise(true[:, :k] * factor), target[:, :k])))
     assert error(offsets) < 1e-10
     assert error(1.3, k=1) == 0.0  # groups of one carry no ranking
     # +10 % on two members, -10 % on the other two: centred log errors of ±log(1.1).
@@ -146,11 +146,12 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
     scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
     params = init_params(model, jax.random.key(0), 100)
     kw = dict(model=model, normaliser=get_plant("m1d").criteria_normaliser, scaler=scaler, loss="log_mse")
-    grouped_loss, grouped_rel = eval_step(params, d, **kw)
-    flat_loss, flat_rel = eval_step(params, flat, **kw)
-    np.testing.assert_allclose(float(grouped_loss), float(flat_loss), rtol=1e-5)
+    grouped_loss, grouped_rel, groups = eval_step(params, d, **kw)
+    flat_loss, flat_rel, rows = eval_step(params, flat, **kw)
+    assert (float(groups), float(rows)) == (8, 32)
+    np.testing.assert_allclose(float(grouped_loss) / 8, float(flat_loss) / 32, rtol=1e-5)
     np.testing.assert_allclose(np.asarray(grouped_rel), np.asarray(flat_rel), rtol=1e-5)
-    ranked, _ = eval_step(params, d, **kw, rank_weight=1.0)
+    ranked, _, _ = eval_step(params, d, **kw, rank_weight=1.0)
     assert float(ranked) > float(grouped_loss)  # an untrained model mis-ranks
 
 

@@ -59,3 +59,16 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
 def estimator_path(cfg: DictConfig):
     """``estimator=DIR`` (or its older name ``checkpoint=DIR``); ``None``: the shipped one."""
     return cfg.get("estimator") or cfg.get("checkpoint")
+
+
+def join_distributed(cfg: DictConfig) -> bool:
+    """``distributed=``, ``coordinator=``, ``num_processes=``, ``process_id=`` (see
+    :func:`esojax.distributed.initialize`): join a multi-process run before JAX starts."""
+    from esojax import distributed
+
+    mode = cfg.get("distributed", "auto")
+    mode = {True: "true", False: "false"}.get(mode, mode)
+    return distributed.initialize(
+        mode, coordinator=cfg.get("coordinator"),
+        num_processes=option(cfg, "num_processes", int, 1, optional=True),
+        process_id=option(cfg, "process_id", int, 0, optional=True))

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from esojax.commands import option
+from esojax.commands import join_distributed, option
 from esojax.fit import fit
 
 
 def run(cfg: DictConfig):
+    join_distributed(cfg)
     estimator = fit(cfg.plant.name, cfg.out, minutes=option(cfg, "minutes", float),
                     seed=option(cfg, "seed", int), init=cfg.init, model=cfg.model.name,
                     progress=option(cfg, "progress", bool))

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from esojax.commands import option
+from esojax.commands import join_distributed, option
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
 
 def run(cfg: DictConfig):
+    join_distributed(cfg)
     config = TrainConfig(
         lr=option(cfg, "lr", float), batch_size=option(cfg, "batch_size", int),
         epochs=option(cfg, "epochs", int), seed=option(cfg, "seed", int), loss=cfg.loss,
