@@ -1,29 +1,39 @@
-"""Estimator throughput: training and inference samples per second, per architecture.
+"""Estimator throughput on 1 and on all CPU devices in one run: training, inference, tuning, GFLOP/s.
 
-    python benchmarks/train.py [--steps 30] [--presets paper lean]
+    python benchmarks/train.py [--steps 20] [--presets lean paper] [--group 16] [--devices 1 2]
 
-Synthetic batches of the real shapes (ẑ (128, 1000, 3)), so it runs from a clean checkout.
-Training: jitted Adam steps at batch 128 (the paper's recipe). Inference: the full model
-on batches of 512, and the tuning path (encoder once, head over the 1 540 grid candidates),
-each as samples (or candidates) per second. The ratio column compares each preset with
-the paper's architecture measured in the same run.
+Each device count runs in a fresh subprocess (``JAX_NUM_CPU_DEVICES`` is fixed when JAX
+starts) on synthetic batches of the real shapes (ẑ ``(·, 1000, 3)``), so it runs from a clean
+checkout. For each model preset it prints:
 
-Grouped training (``--group K``, default 16; a split made with ``esojax generate group=K``):
-32 groups of K labels a step, ẑ encoded once per group, with the ranking term on; printed as
-labels per second against the same model's ungrouped batch-128 steps.
+* grouped training: 32 groups of ``--group`` labels a step, ẑ encoded once per group, log-ratio
+  loss plus the within-group term, data parallel over the devices as ``esojax train`` runs it;
+  labels per second;
+* ungrouped training: batch 128 (the paper's recipe), labels (= samples) per second;
+* inference: :meth:`Estimator.predict_rows` on batches of 512 experiments (split over the
+  devices), samples per second;
+* the achieved GFLOP/s of the grouped train step (XLA's own count of the step's flops over its
+  time) beside a same-run peak: a 2048² float32 matmul split over the same devices;
+
+and, once, the whole-grid ``esojax.tune`` latency with the shipped M1D estimator (1 540
+candidates; median of 50), and the same grid split over the devices (:meth:`predict_on_grid`
+on a sharded index: the peer that shows whether splitting it pays). Ratios: each figure
+against the same figure on one device, measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 
-import jax
 import numpy as np
 
-import esojax
-from esojax.estimator import InputScaler, build_model, init_params
-from esojax.training import step_rate
+SCALER_RANGES = dict(z_low=(-5.0, -5.0, -50.0), z_high=(5.0, 5.0, 50.0), sigma_max=0.02, x_low=-np.pi,
+                     x_high=np.pi)
 
 
 def synthetic_batch(rng, n, group=1):
@@ -38,60 +48,118 @@ def synthetic_batch(rng, n, group=1):
     }
 
 
-SCALER = InputScaler((-5.0, -5.0, -50.0), (5.0, 5.0, 50.0), 0.02, -np.pi, np.pi)
+def median_time(fn, repeats):
+    import jax
+
+    jax.block_until_ready(fn())
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
 
 
-def train_rate(model, batch, labels, steps, **kw):
-    """Labels per second of jitted Adam steps on one batch, compilation excluded."""
-    kw = dict(normaliser=esojax.M1D.criteria_normaliser, scaler=SCALER) | kw
-    return labels * step_rate(model, batch, steps=steps, **kw)
+def worker(args) -> dict:
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec
 
+    import esojax
+    from esojax import parallel, tuning
+    from esojax.estimator import Estimator, InputScaler, build_model, init_params
+    from flax.training import train_state
 
-def measure(preset, steps, rng):
-    model = build_model(preset)
-    params = init_params(model, jax.random.key(0))
-    rate = train_rate(model, synthetic_batch(rng, 128), 128, steps, loss="mse")
+    from esojax.estimator import _predict_on_grid
+    from esojax.training import TrainConfig, make_optimizer, step_rate, train_step
 
-    apply = jax.jit(lambda p, z, lam, ex: model.apply({"params": p}, z, lam, ex))
-    big = synthetic_batch(rng, 512)
-    z, lam = SCALER.z_hat(big["z_hat_test"]), SCALER.lambdas(big["lambdas"])
-    ex = SCALER.extras(big["sigma_n"], big["x_test0"], big["x0"])
-    jax.block_until_ready(apply(params, z, lam, ex))
-    start = time.perf_counter()
-    for _ in range(max(steps // 5, 2)):
-        out = apply(params, z, lam, ex)
-    jax.block_until_ready(out)
-    infer_rate = max(steps // 5, 2) * 512 / (time.perf_counter() - start)
-    return rate, infer_rate
+    rng = np.random.default_rng(0)
+    scaler = InputScaler(**SCALER_RANGES)
+    normaliser = esojax.M1D.criteria_normaliser
+    out = {"devices": jax.device_count()}
+    for preset in args.presets:
+        model = build_model(preset)
+        kw = dict(normaliser=normaliser, scaler=scaler)
+        grouped_batch = synthetic_batch(rng, 32, args.group)
+        grouped = 32 * args.group * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse",
+                                              rank_weight=2.0, **kw)
+        ungrouped = 128 * step_rate(model, synthetic_batch(rng, 128), steps=args.steps, loss="mse", **kw)
+        # XLA's flop count of the same grouped step, compiled for one device.
+        params = init_params(model, jax.random.key(0))
+        state = train_state.TrainState.create(apply_fn=model.apply, params=params,
+                                              tx=make_optimizer(TrainConfig(), 100))
+        cost = train_step.lower(state, grouped_batch, model=model, loss="log_mse", rank_weight=2.0,
+                                **kw).compile().cost_analysis()
+        cost = cost[0] if isinstance(cost, list) else cost
+        step_flops = float(cost["flops"])
+        estimator = Estimator("m1d", preset, scaler, params, normaliser)
+        big = synthetic_batch(rng, 512)
+        rows = (big["z_hat_test"], big["lambdas"], big["sigma_n"], big["x_test0"], big["x0"])
+        inference = 512 / median_time(lambda: estimator.predict_rows(*rows), max(args.steps // 4, 3))
+        out[preset] = {"grouped": grouped, "ungrouped": ungrouped, "inference": inference,
+                       "gflops": step_flops * grouped / (32 * args.group) / 1e9}
+    mesh = parallel.batch_mesh()
+    a = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec("batch")))
+    b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec()))
+    matmul = jax.jit(lambda a, b: a @ b)
+    out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
 
+    estimator = esojax.load_estimator("m1d")
+    reference = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+    z = esojax.simulate("m1d", reference, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
+    tune_args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
+    out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args).J, 50)
+    axis, index = tuning._grid(None, estimator.design)
+    embedding = estimator.embed(z)
+    xt, x0 = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
+    split = NamedSharding(mesh, PartitionSpec("batch"))
+    local = estimator._local_params
 
-def measure_grouped(preset, steps, rng, group):
-    model = build_model(preset)
-    grouped = train_rate(model, synthetic_batch(rng, 32, group), 32 * group, steps, loss="log_mse",
-                         rank_weight=2.0)
-    ungrouped = train_rate(model, synthetic_batch(rng, 128), 128, steps, loss="log_mse")
-    return grouped, ungrouped
+    def sharded_grid():
+        idx = jax.device_put(index, split)
+        return _predict_on_grid(estimator.model, estimator.scaler, estimator.criteria_normaliser, local,
+                                embedding, axis, idx, 0.01, xt, x0)
+
+    out["grid_ms"] = 1e3 * median_time(lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50)
+    out["grid_sharded_ms"] = 1e3 * median_time(sharded_grid, 50)
+    return out
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=30)
-    p.add_argument("--presets", nargs="+", default=["paper", "lean"])
+    p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--presets", nargs="+", default=["lean", "paper"])
     p.add_argument("--group", type=int, default=16)
+    p.add_argument("--devices", type=int, nargs="+", default=[1, len(os.sched_getaffinity(0))])
+    p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
-    rng = np.random.default_rng(0)
-    print(f"devices: {jax.devices()}")
-    results = {preset: measure(preset, args.steps, rng) for preset in args.presets}
-    base = results.get("paper")
-    print(f"{'model':8s} {'train samples/s':>16s} {'inference samples/s':>20s} {'train ratio vs paper':>21s}")
-    for preset, (tr, inf) in results.items():
-        ratio = f"{tr / base[0]:.2f}x" if base else "-"
-        print(f"{preset:8s} {tr:16.0f} {inf:20.0f} {ratio:>21s}")
-    print(f"grouped training, 32 groups x {args.group} labels a step (ẑ encoded once per group):")
+    if args.worker:
+        print(json.dumps(worker(args)))
+        return
+    results = {}
+    for n in args.devices:
+        env = dict(os.environ, JAX_NUM_CPU_DEVICES=str(n))
+        command = [sys.executable, __file__, "--worker", "--steps", str(args.steps), "--group", str(args.group),
+                   "--presets", *args.presets]
+        run = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+        results[n] = json.loads(run.stdout.strip().splitlines()[-1])
+    base = results[args.devices[0]]
+    print(f"CPU devices: {', '.join(map(str, args.devices))} (cores: {len(os.sched_getaffinity(0))}); "
+          f"ratio: against {args.devices[0]} device(s) in this run")
     for preset in args.presets:
-        grouped, ungrouped = measure_grouped(preset, args.steps, rng, args.group)
-        print(f"{preset:8s} {grouped:10.0f} labels/s   peer, ungrouped batch 128: {ungrouped:8.0f} labels/s"
-              f"   -> {grouped / ungrouped:.1f}x")
+        print(f"model={preset}")
+        for key, label, unit in (("grouped", f"grouped training (32 x {args.group})", "labels/s"),
+                                 ("ungrouped", "ungrouped training (batch 128)", "labels/s"),
+                                 ("inference", "inference (predict_rows, 512)", "samples/s"),
+                                 ("gflops", "grouped train step", "GFLOP/s")):
+            cells = "  ".join(f"{n} dev: {r[preset][key]:9.0f}" if key != "gflops" else
+                              f"{n} dev: {r[preset][key]:6.1f} of {r['peak_gflops']:5.0f} peak"
+                              for n, r in results.items())
+            ratio = results[args.devices[-1]][preset][key] / base[preset][key]
+            print(f"  {label:34s} {unit:9s} {cells}   -> {ratio:.2f}x")
+    for key, label in (("tune_ms", "whole-grid esojax.tune (1 540)"), ("grid_ms", "  its head pass, one device"),
+                       ("grid_sharded_ms", "  the head pass split over devices")):
+        cells = "  ".join(f"{n} dev: {r[key]:6.2f} ms" for n, r in results.items())
+        print(f"{label:44s} {cells}")
 
 
 if __name__ == "__main__":

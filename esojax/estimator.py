@@ -259,6 +259,32 @@ class Estimator:
         args = (embedding, axis, index, sigma_n, x_test0, x0)
         return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
+    def predict_rows(self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None) -> np.ndarray:
+        """Criteria (original units) of N experiments, each with its Λ or a group of K Λ.
+
+        ``z_hat_test (N, T, 3)``, ``lambdas (N, 3)`` or ``(N, K, 3)``, ``sigma_n (N,)``,
+        ``x_test0``, ``x0`` ``(N, 2)`` -> ``(N, 4)`` or ``(N, K, 4)``; ẑ is encoded once per row.
+        The rows are split over this process's devices, padded to ``size`` (default N) rounded
+        up to a whole number per device: batches padded to one size compile once.
+        """
+        from esojax import parallel
+
+        n = len(sigma_n)
+        per = jax.local_device_count()
+        padded = parallel.pad_batch((z_hat_test, lambdas, sigma_n, x_test0, x0), -(-max(n, size or n) // per) * per)
+        args = parallel.shard_batch(padded)
+        out = _predict_rows(self.model, self.scaler, self.criteria_normaliser, self._local_params, *args)
+        return np.asarray(out)[:n]
+
+    @functools.cached_property
+    def _local_params(self):
+        """The weights held by each of this process's devices (one copy per estimator)."""
+        from esojax import parallel
+
+        if jax.local_device_count() == 1:
+            return self.params
+        return jax.device_put(self.params, jax.sharding.NamedSharding(parallel.batch_mesh(), jax.sharding.PartitionSpec()))
+
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
         """docs/method.md §3.2: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
 
@@ -301,6 +327,16 @@ def _embed(model, scaler, params, z_hat):
 def _predict(model, scaler, normaliser, params, embedding, lambdas, sigma_n, x_test0, x0):
     lam, extras = scaler.lambdas(lambdas), scaler.extras(sigma_n, x_test0, x0)
     y = model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
+    return normaliser.denormalise(y)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _predict_rows(model, scaler, normaliser, params, z_hat, lambdas, sigma_n, x_test0, x0):
+    embedding = model.apply({"params": params}, scaler.z_hat(z_hat), method=PerformanceEstimator.encode)
+    extras = scaler.extras(sigma_n, x_test0, x0)
+    if lambdas.ndim == 3:  # a group of Λ per row
+        embedding, extras = embedding[:, None], extras[:, None]
+    y = model.apply({"params": params}, embedding, scaler.lambdas(lambdas), extras, method=PerformanceEstimator.head)
     return normaliser.denormalise(y)
 
 

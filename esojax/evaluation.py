@@ -14,17 +14,15 @@ PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 
 
 def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512):
-    """Predicted criteria for every label of a split: ``(n, 4)``, or ``(n, K, 4)`` when grouped."""
+    """Predicted criteria for every label of a split: ``(n, 4)``, or ``(n, K, 4)`` when grouped.
+
+    Batches of ``batch_size`` rows split over the devices (:meth:`Estimator.predict_rows`).
+    """
     n = len(arrays["sigma_n"])
-    grouped = arrays["lambdas"].ndim == 3
-    per_sample = (lambda a: a[:, None]) if grouped else (lambda a: a)  # noqa: E731  (broadcast over K)
-    out = []
-    for a in range(0, n, batch_size):
-        sl = slice(a, a + batch_size)
-        emb = estimator.embed(np.asarray(arrays["z_hat_test"][sl]))
-        out.append(np.asarray(estimator.predict_from_embedding(
-            per_sample(emb), np.asarray(arrays["lambdas"][sl]), per_sample(np.asarray(arrays["sigma_n"][sl])),
-            per_sample(np.asarray(arrays["x_test0"][sl])), per_sample(np.asarray(arrays["x0"][sl])))))
+    names = ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0")
+    out = [estimator.predict_rows(*(np.asarray(arrays[k][a : a + batch_size]) for k in names),
+                                  size=min(batch_size, n))
+           for a in range(0, n, batch_size)]
     return np.concatenate(out)
 
 

@@ -171,3 +171,21 @@ def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_p
     (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="records no criteria normaliser"):
         load_estimator(PENDULUM, tmp_path / "e")
+
+
+def test_predict_rows_is_predict_row_by_row_grouped_or_not(tiny_run, tiny_dataset):
+    from esojax import data
+    from esojax.evaluation import predict_split
+
+    _, estimator = tiny_run
+    d = {k: np.asarray(v[:7]) for k, v in data.load(tiny_dataset, "test").items()}  # 7: padded on 2 devices
+    one = lambda i, lam: np.stack(list(estimator.predict(  # noqa: E731
+        d["z_hat_test"][i], lam, d["sigma_n"][i], d["x_test0"][i], d["x0"][i]).values()), -1)
+    rows = estimator.predict_rows(d["z_hat_test"], d["lambdas"], d["sigma_n"], d["x_test0"], d["x0"])
+    np.testing.assert_allclose(rows, [one(i, d["lambdas"][i]) for i in range(7)], rtol=1e-5)
+    groups = np.stack([d["lambdas"], d["lambdas"][::-1]], axis=1)  # (7, 2, 3)
+    grouped = estimator.predict_rows(d["z_hat_test"], groups, d["sigma_n"], d["x_test0"], d["x0"], size=16)
+    assert grouped.shape == (7, 2, 4)
+    np.testing.assert_allclose(grouped[:, 0], rows, rtol=1e-5)
+    np.testing.assert_allclose(grouped[:, 1], [one(i, d["lambdas"][6 - i]) for i in range(7)], rtol=1e-5)
+    np.testing.assert_allclose(predict_split(estimator, d, batch_size=4), rows, rtol=1e-5)
