@@ -1,10 +1,13 @@
 """Estimator throughput on 1 and on all CPU devices in one run: training, inference, tuning, GFLOP/s.
 
-    python benchmarks/train.py [--steps 20] [--presets lean paper] [--group 16] [--devices 1 2]
+    python benchmarks/train.py [--steps 20] [--presets lean paper] [--group 16]
 
-Each device count runs in a fresh subprocess (``JAX_NUM_CPU_DEVICES`` is fixed when JAX
-starts) on synthetic batches of the real shapes (ẑ ``(·, 1000, 3)``), so it runs from a clean
-checkout. For each model preset it prints:
+Three layouts, each in a fresh subprocess (``JAX_NUM_CPU_DEVICES`` is fixed when JAX starts):
+one CPU device (``JAX_NUM_CPU_DEVICES=1``); one device per core, as ``import esojax`` sets up,
+with training and inference on ``devices=auto`` (one device per process on CPUs, what
+``esojax train`` does); and the same devices with the work split over all of them
+(``devices=all``). Synthetic batches of the real shapes (ẑ ``(·, 1000, 3)``), so it runs from
+a clean checkout. For each model preset it prints:
 
 * grouped training: 32 groups of ``--group`` labels a step, ẑ encoded once per group, log-ratio
   loss plus the within-group term, data parallel over the devices as ``esojax train`` runs it;
@@ -61,105 +64,120 @@ def median_time(fn, repeats):
 
 
 def worker(args) -> dict:
+    """Every figure for each split this process has (``auto``, and ``all`` with several devices),
+    the splits alternating over ``--repeats`` rounds; medians."""
     import jax
+    from flax.training import train_state
     from jax.sharding import NamedSharding, PartitionSpec
 
     import esojax
     from esojax import parallel, tuning
-    from esojax.estimator import Estimator, InputScaler, build_model, init_params
-    from flax.training import train_state
-
-    from esojax.estimator import _predict_on_grid
+    from esojax.estimator import Estimator, InputScaler, _predict_on_grid, build_model, init_params
     from esojax.training import TrainConfig, make_optimizer, step_rate, train_step
 
     rng = np.random.default_rng(0)
     scaler = InputScaler(**SCALER_RANGES)
     normaliser = esojax.M1D.criteria_normaliser
-    out = {"devices": jax.device_count()}
-    for preset in args.presets:
-        model = build_model(preset)
-        kw = dict(normaliser=normaliser, scaler=scaler)
-        grouped_batch = synthetic_batch(rng, 32, args.group)
-        grouped = 32 * args.group * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse",
-                                              rank_weight=2.0, **kw)
-        ungrouped = 128 * step_rate(model, synthetic_batch(rng, 128), steps=args.steps, loss="mse", **kw)
-        # XLA's flop count of the same grouped step, compiled for one device.
-        params = init_params(model, jax.random.key(0))
-        state = train_state.TrainState.create(apply_fn=model.apply, params=params,
-                                              tx=make_optimizer(TrainConfig(), 100))
-        cost = train_step.lower(state, grouped_batch, model=model, loss="log_mse", rank_weight=2.0,
-                                **kw).compile().cost_analysis()
-        cost = cost[0] if isinstance(cost, list) else cost
-        step_flops = float(cost["flops"])
-        estimator = Estimator("m1d", preset, scaler, params, normaliser)
-        big = synthetic_batch(rng, 512)
-        rows = (big["z_hat_test"], big["lambdas"], big["sigma_n"], big["x_test0"], big["x0"])
-        inference = 512 / median_time(lambda: estimator.predict_rows(*rows), max(args.steps // 4, 3))
-        out[preset] = {"grouped": grouped, "ungrouped": ungrouped, "inference": inference,
-                       "gflops": step_flops * grouped / (32 * args.group) / 1e9}
-    mesh = parallel.batch_mesh()
-    a = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec("batch")))
-    b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec()))
-    matmul = jax.jit(lambda a, b: a @ b)
-    out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
+    splits = ["auto", "all"] if jax.device_count() > 1 else ["auto"]
+    rounds = {split: [] for split in splits}
 
     estimator = esojax.load_estimator("m1d")
     reference = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
     z = esojax.simulate("m1d", reference, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
     tune_args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
-    out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args).J, 50)
     axis, index = tuning._grid(None, estimator.design)
     embedding = estimator.embed(z)
     xt, x0 = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
-    split = NamedSharding(mesh, PartitionSpec("batch"))
-    local = estimator._local_params
 
-    def sharded_grid():
-        idx = jax.device_put(index, split)
-        return _predict_on_grid(estimator.model, estimator.scaler, estimator.criteria_normaliser, local,
-                                embedding, axis, idx, 0.01, xt, x0)
+    def measure(split) -> dict:
+        mesh = parallel.data_mesh(split, local=True)
+        out = {"devices": mesh.size}
+        for preset in args.presets:
+            model = build_model(preset)
+            kw = dict(normaliser=normaliser, scaler=scaler, devices=split)
+            grouped_batch = synthetic_batch(rng, 32, args.group)
+            grouped = 32 * args.group * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse",
+                                                  rank_weight=2.0, **kw)
+            ungrouped = 128 * step_rate(model, synthetic_batch(rng, 128), steps=args.steps, loss="mse", **kw)
+            params = init_params(model, jax.random.key(0))
+            # XLA's flop count of the same grouped step, compiled for one device.
+            state = train_state.TrainState.create(apply_fn=model.apply, params=params,
+                                                  tx=make_optimizer(TrainConfig(), 100))
+            cost = train_step.lower(state, grouped_batch, model=model, loss="log_mse", rank_weight=2.0,
+                                    normaliser=normaliser, scaler=scaler).compile().cost_analysis()
+            cost = cost[0] if isinstance(cost, list) else cost
+            rows = synthetic_batch(rng, 512)
+            rows = tuple(rows[k] for k in ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0"))
+            untrained = Estimator("m1d", preset, scaler, params, normaliser)
+            inference = 512 / median_time(lambda: untrained.predict_rows(*rows, devices=split), 10)
+            out[preset] = {"grouped": grouped, "ungrouped": ungrouped, "inference": inference,
+                           "gflops": float(cost["flops"]) * grouped / (32 * args.group) / 1e9}
+        a = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32),
+                           NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS)))
+        b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec()))
+        matmul = jax.jit(lambda a, b: a @ b)
+        out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
+        if split == "auto":  # what esojax.tune does: the grid on one device
+            out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args).J, 50)
+            out["grid_ms"] = 1e3 * median_time(
+                lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50)
+        else:  # the peer: the grid's candidates split over the devices
+            params = estimator._replicated_params(mesh)
+            e = jax.device_put(embedding, NamedSharding(mesh, PartitionSpec()))
+            split_index = NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS))
+            out["grid_ms"] = 1e3 * median_time(lambda: _predict_on_grid(
+                estimator.model, estimator.scaler, estimator.criteria_normaliser, params, e, axis,
+                jax.device_put(index, split_index), 0.01, xt, x0), 50)
+        return out
 
-    out["grid_ms"] = 1e3 * median_time(lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50)
-    out["grid_sharded_ms"] = 1e3 * median_time(sharded_grid, 50)
-    return out
+    for _ in range(args.repeats):
+        for split in splits:
+            rounds[split].append(measure(split))
+    return {split: jax.tree.map(lambda *x: float(np.median(x)), *r) for split, r in rounds.items()}
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--presets", nargs="+", default=["lean", "paper"])
     p.add_argument("--group", type=int, default=16)
-    p.add_argument("--devices", type=int, nargs="+", default=[1, len(os.sched_getaffinity(0))])
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
         print(json.dumps(worker(args)))
         return
+    cores = len(os.sched_getaffinity(0))
     results = {}
-    for n in args.devices:
+    for n in (1, cores):
         env = dict(os.environ, JAX_NUM_CPU_DEVICES=str(n))
         command = [sys.executable, __file__, "--worker", "--steps", str(args.steps), "--group", str(args.group),
-                   "--presets", *args.presets]
+                   "--repeats", str(args.repeats), "--presets", *args.presets]
         run = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
-        results[n] = json.loads(run.stdout.strip().splitlines()[-1])
-    base = results[args.devices[0]]
-    print(f"CPU devices: {', '.join(map(str, args.devices))} (cores: {len(os.sched_getaffinity(0))}); "
-          f"ratio: against {args.devices[0]} device(s) in this run")
+        found = json.loads(run.stdout.strip().splitlines()[-1])
+        results["1 device" if n == 1 else f"{n} dev, auto"] = found["auto"]
+        if "all" in found:
+            results[f"{n} dev, all"] = found["all"]
+    base, default = results["1 device"], results[f"{cores} dev, auto"]
+    print(f"cores: {cores}; medians of {args.repeats} rounds; '{cores} dev' = one CPU device per core as "
+          "import esojax sets up, training on devices=auto (one per process on CPUs), inference on all; "
+          "'all' = everything split over the devices (peer); ratio: esojax's default against 1 device")
+    best = {"grouped": "auto", "ungrouped": "auto", "gflops": "auto", "inference": "all"}
     for preset in args.presets:
         print(f"model={preset}")
         for key, label, unit in (("grouped", f"grouped training (32 x {args.group})", "labels/s"),
                                  ("ungrouped", "ungrouped training (batch 128)", "labels/s"),
                                  ("inference", "inference (predict_rows, 512)", "samples/s"),
                                  ("gflops", "grouped train step", "GFLOP/s")):
-            cells = "  ".join(f"{n} dev: {r[preset][key]:9.0f}" if key != "gflops" else
-                              f"{n} dev: {r[preset][key]:6.1f} of {r['peak_gflops']:5.0f} peak"
+            cells = "  ".join(f"{n}: {r[preset][key]:7.0f}" if key != "gflops" else
+                              f"{n}: {r[preset][key]:4.0f} of {r['peak_gflops']:3.0f}"
                               for n, r in results.items())
-            ratio = results[args.devices[-1]][preset][key] / base[preset][key]
-            print(f"  {label:34s} {unit:9s} {cells}   -> {ratio:.2f}x")
-    for key, label in (("tune_ms", "whole-grid esojax.tune (1 540)"), ("grid_ms", "  its head pass, one device"),
-                       ("grid_sharded_ms", "  the head pass split over devices")):
-        cells = "  ".join(f"{n} dev: {r[key]:6.2f} ms" for n, r in results.items())
-        print(f"{label:44s} {cells}")
+            mine = results.get(f"{cores} dev, {best[key]}", default)[preset][key]
+            print(f"  {label:32s} {unit:9s} {cells}   -> {mine / base[preset][key]:.2f}x")
+    print(f"whole-grid esojax.tune (1 540 candidates)  1 device: {base['tune_ms']:5.2f} ms  "
+          f"{cores} dev: {default['tune_ms']:5.2f} ms")
+    cells = "  ".join(f"{n}: {r['grid_ms']:5.2f} ms" for n, r in results.items())
+    print(f"  its head pass                           {cells}")
 
 
 if __name__ == "__main__":

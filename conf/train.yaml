@@ -20,6 +20,7 @@ init: null          # fine-tune: an estimator directory, or pretrained (the ship
 max_train: null     # first samples only (quick runs)
 max_validation: null
 progress: true
+devices: auto      # split steps over: auto (all; one per process on CPUs) | all
 # Several processes (hosts): auto joins under Slurm or Open MPI; true always; false never.
 # Without a cluster manager give all three of coordinator (process 0's host:port),
 # num_processes and process_id.

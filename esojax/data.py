@@ -196,7 +196,17 @@ def dataset_config(
     # Absent where they have their first values (ungrouped, the paper's design): splits made
     # before grouping and designs existed keep their config.
     config |= {"group": group} if group > 1 else {}
+    config |= {"precision": "float64"} if precision() == "float64" else {}
     return config | ({"design": plant.design.to_dict()} if plant.design != Design() else {})
+
+
+def precision() -> str:
+    """What this process simulates in: ``"float64"`` with ``jax_enable_x64``, else ``"float32"``.
+
+    Recorded with every split (stored arrays are float32 either way): the noise draws, and so
+    the bytes, differ between the two (docs/method.md §1.6).
+    """
+    return "float64" if jax.config.jax_enable_x64 else "float32"
 
 
 def _check_out_dir(out: Path, config: dict) -> None:
@@ -216,6 +226,12 @@ def _check_out_dir(out: Path, config: dict) -> None:
                 f"out={out} holds {other.get('plant')!r} data with seed {other.get('seed')} "
                 f"({owner.name}); this run is {config['plant']!r} with seed {config['seed']}"
             )
+        made_in, now = other.get("precision", "float32"), config.get("precision", "float32")
+        if same_split and made_in != now:
+            raise DatasetError(
+                f"split {config['split']!r} at {out} was made in {made_in}; this process simulates in {now} "
+                f"(jax_enable_x64 is {'on' if now == 'float64' else 'off'}): finish it in {made_in}, "
+                f"or use another out")
         if same_split and other != config:
             changed = sorted(k for k in config if other.get(k) != config[k])
             raise DatasetError(
@@ -334,6 +350,7 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, pla
                     "sha256": m["sha256"], "redraws": m["redraws"]} for i, m in enumerate(metas)],
         "versions": _versions(),
         "design": plant.design.to_dict(),
+        "precision": config.get("precision", "float32"),
     }
     if config["split"] == "train":
         normaliser = plant.criteria_normaliser or CriteriaNormaliser.fit(

@@ -259,31 +259,37 @@ class Estimator:
         args = (embedding, axis, index, sigma_n, x_test0, x0)
         return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
-    def predict_rows(self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None) -> np.ndarray:
+    def predict_rows(self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None,
+                     devices: str = "all") -> np.ndarray:
         """Criteria (original units) of N experiments, each with its Λ or a group of K Λ.
 
         ``z_hat_test (N, T, 3)``, ``lambdas (N, 3)`` or ``(N, K, 3)``, ``sigma_n (N,)``,
         ``x_test0``, ``x0`` ``(N, 2)`` -> ``(N, 4)`` or ``(N, K, 4)``; ẑ is encoded once per row.
-        The rows are split over this process's devices, padded to ``size`` (default N) rounded
-        up to a whole number per device: batches padded to one size compile once.
+        The rows are split over this process's :func:`esojax.parallel.compute_devices`
+        (``devices``; by default all: a forward pass does gain from both CPU devices of a
+        2-core machine, 1.2-1.3x, where a train step loses), padded to ``size`` (default N)
+        rounded up to a whole number per device: batches padded to one size compile once.
         """
         from esojax import parallel
 
+        mesh = parallel.data_mesh(devices, local=True)
         n = len(sigma_n)
-        per = jax.local_device_count()
-        padded = parallel.pad_batch((z_hat_test, lambdas, sigma_n, x_test0, x0), -(-max(n, size or n) // per) * per)
-        args = parallel.shard_batch(padded)
-        out = _predict_rows(self.model, self.scaler, self.criteria_normaliser, self._local_params, *args)
+        rows = parallel.pad_batch((z_hat_test, lambdas, sigma_n, x_test0, x0),
+                                  -(-max(n, size or n) // mesh.size) * mesh.size)
+        params = self.params
+        if mesh.size > 1:
+            rows = jax.device_put(rows, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(parallel.BATCH_AXIS)))
+            params = self._replicated_params(mesh)
+        out = _predict_rows(self.model, self.scaler, self.criteria_normaliser, params, *rows)
         return np.asarray(out)[:n]
 
-    @functools.cached_property
-    def _local_params(self):
-        """The weights held by each of this process's devices (one copy per estimator)."""
-        from esojax import parallel
-
-        if jax.local_device_count() == 1:
-            return self.params
-        return jax.device_put(self.params, jax.sharding.NamedSharding(parallel.batch_mesh(), jax.sharding.PartitionSpec()))
+    def _replicated_params(self, mesh: jax.sharding.Mesh):
+        """The weights held whole by each device of ``mesh``, made once per device set."""
+        replicas = self.__dict__.setdefault("_replicas", {})  # a cache, not state: bypasses frozen
+        key = tuple(d.id for d in mesh.devices.flat)
+        if key not in replicas:
+            replicas[key] = jax.device_put(self.params, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec()))
+        return replicas[key]
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
         """docs/method.md §3.2: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.

@@ -41,7 +41,8 @@ def markdown_table(table: Mapping, plant: str) -> str:
     rows = ["| criterion | MAE | MAPE [%] |", "|---|---|---|"]
     rows += [f"| {n} | {table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} |" for n in CRITERIA]
     paper = PAPER_MEAN_MAPE.get(plant)
-    rows.append(f"| mean | | {table['mean']['MAPE']:.2f} (paper: {paper}) |")
+    beside = f" (paper: {paper})" if paper is not None else ""  # the paper's families only
+    rows.append(f"| mean | | {table['mean']['MAPE']:.2f}{beside} |")
     return "\n".join(rows) + "\n"
 
 

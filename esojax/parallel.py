@@ -5,10 +5,15 @@ The same code path serves two CPU "devices" (both cores of a laptop, see
 no collective runtime to simulate: each process (a Slurm task, say) simulates its own part
 of the work on its local devices (:func:`batch_mesh`), e.g. its ``shard_range`` of a dataset.
 
-Training is data parallel over every device of every process (:func:`data_mesh`, after
+Training is data parallel over the devices of every process (:func:`data_mesh`, after
 ``jax.distributed.initialize()``): parameters replicated, each batch split along its leading
 axis, each process reading only its own rows (:func:`global_batch`); XLA inserts the
-gradient all-reduce.
+gradient all-reduce. Which devices (:func:`compute_devices`): all of them, except on a CPU,
+where one device per process trains faster: XLA already spreads one CPU device's
+convolutions and matrix products over every core, and a train step split over the two CPU
+devices of a 2-core machine ran at 0.6-0.8x the one-device step (``benchmarks/train.py``). A
+forward pass alone (inference) and a loop's scan (one thread per device) do gain from the
+split, so predictions and the simulator use every device.
 """
 
 import jax
@@ -62,9 +67,30 @@ def shard_batch(tree):
     return jax.device_put(tree, batch_sharding())
 
 
-def data_mesh() -> jax.sharding.Mesh:
-    """A 1-D ``"batch"`` mesh over every device of every process, in process order."""
-    return Mesh(np.array(jax.devices()), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
+#: ``devices=`` choices for training and inference (see :func:`compute_devices`).
+DEVICE_CHOICES = ("auto", "all")
+
+
+def compute_devices(devices: str = "auto", *, local: bool = False) -> list:
+    """The devices a train step or a batch of predictions is split over, in process order.
+
+    ``"all"``: every device (of this process with ``local``). ``"auto"``: the same, but one
+    device per process where the devices are CPUs (see the module docstring).
+    """
+    if devices not in DEVICE_CHOICES:
+        raise ValueError(f"devices must be one of {list(DEVICE_CHOICES)}, got {devices!r}")
+    found = jax.local_devices() if local else jax.devices()
+    if devices == "all" or found[0].platform != "cpu":
+        return list(found)
+    first = {}
+    for device in found:
+        first.setdefault(device.process_index, device)
+    return [first[p] for p in sorted(first)]
+
+
+def data_mesh(devices: str = "auto", *, local: bool = False) -> jax.sharding.Mesh:
+    """A 1-D ``"batch"`` mesh over :func:`compute_devices`."""
+    return Mesh(np.array(compute_devices(devices, local=local)), (BATCH_AXIS,), axis_types=(AxisType.Auto,))
 
 
 def replicate(tree, mesh: jax.sharding.Mesh):

@@ -216,13 +216,13 @@ def create_train_state(model: PerformanceEstimator, params, tx: optax.GradientTr
     return parallel.replicate(train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx), mesh)
 
 
-def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, **kw) -> float:
-    """Train steps per second of :func:`train_step` on one raw batch, data parallel over every
-    device as in :func:`train`, compilation excluded.
+def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: str = "auto", **kw) -> float:
+    """Train steps per second of :func:`train_step` on one raw batch, data parallel over
+    ``devices`` as in :func:`train`, compilation excluded.
 
     ``kw``: ``train_step``'s keywords but ``model``. For planning a budget and for benchmarks.
     """
-    mesh = parallel.data_mesh()
+    mesh = parallel.data_mesh(devices)
     params = init_params(model, jax.random.key(0), batch["z_hat_test"].shape[1])
     state = create_train_state(model, params, make_optimizer(TrainConfig(), 100), mesh)
     rows = np.arange(len(batch["sigma_n"]))
@@ -270,6 +270,7 @@ def _subset(arrays, limit):
 def train(
     plant, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
     *, init: str | Path | None = None, validation: str | Path | None = None, progress: bool = True,
+    devices: str = "auto",
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
@@ -292,6 +293,9 @@ def train(
 
     ``cfg.max_seconds`` and ``cfg.patience`` end the run early (a time budget, early stopping);
     the time counts over resumptions.
+
+    Steps and validation are data parallel over :func:`esojax.parallel.compute_devices`
+    (``devices="auto"``: every device, one per process on CPUs; ``"all"``: every device).
     """
     plant = get_plant(plant)
     name = plant.name
@@ -317,7 +321,8 @@ def train(
     info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
             "group": data.group_size(train_arrays),
-            "devices": jax.device_count(), "processes": jax.process_count()}  # of the latest start
+            "devices": len(parallel.compute_devices(devices)),  # of the latest start
+            "processes": jax.process_count()}
     if validation is not None:
         info["validation_data"] = str(validation)
     normaliser = data.criteria_normaliser(data_path, plant)
@@ -337,7 +342,7 @@ def train(
                                       "scaler": dataclasses.asdict(scaler),
                                       "criteria_normaliser": normaliser.to_dict(),
                                       "design": plant.design.to_dict(), "info": info})
-    mesh = parallel.data_mesh()
+    mesh = parallel.data_mesh(devices)
     state = create_train_state(model, params, make_optimizer(cfg, steps_per_epoch), mesh)
     # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
     # Closed on every exit, a failed resume or an interrupt included, as in export.

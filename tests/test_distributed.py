@@ -39,6 +39,8 @@ def train(dataset, out, epochs, layout):
             f"epochs={epochs}", *TRAIN]
     env = dict(os.environ, PYTHONPATH=str(REPO), JAX_NUM_CPU_DEVICES="2" if layout == "2 devices" else "1")
     env.pop("SLURM_NTASKS", None), env.pop("OMPI_COMM_WORLD_SIZE", None)
+    if layout == "2 devices":  # on CPUs one device per process is the default; split anyway
+        args.append("devices=all")
     if layout != "2 processes":
         run = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stderr

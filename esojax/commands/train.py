@@ -20,7 +20,8 @@ def run(cfg: DictConfig):
         max_validation=option(cfg, "max_validation", int, 1, optional=True),
     )
     estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, cfg.model.name, config,
-                      init=cfg.init, validation=cfg.validation, progress=option(cfg, "progress", bool))
+                      init=cfg.init, validation=cfg.validation, progress=option(cfg, "progress", bool),
+                      devices=cfg.get("devices", "auto"))
     print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
           f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")
     return estimator
