@@ -6,10 +6,13 @@ import os
 def _one_cpu_device_per_core() -> None:
     # XLA runs one CPU device's loop on one core: a device per core lets sharded batches
     # use them all. Only possible before JAX starts its backends, and never against an
-    # explicit choice (JAX_NUM_CPU_DEVICES or XLA_FLAGS).
+    # explicit choice (JAX_NUM_CPU_DEVICES, XLA_FLAGS, or jax.config.update before the import).
     if "JAX_NUM_CPU_DEVICES" in os.environ or "host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return
     import jax
+
+    if jax.config.jax_num_cpu_devices != -1:  # -1: JAX's "not set"
+        return
 
     try:
         jax.config.update("jax_num_cpu_devices", len(os.sched_getaffinity(0)))

@@ -282,7 +282,7 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     from esojax import plotting
     from esojax.experiments.common import draw_systems
 
-    test = data.load(out / "data", "test")
+    test = data.load(out / "data", "test", verify=True)
     true = np.asarray(test["criteria"])
     pred = evaluation.predict_split(estimator, test)
     accuracy = evaluation.accuracy(pred, true)

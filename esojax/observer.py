@@ -6,25 +6,50 @@ Continuous ESO (docs/method.md §1.2):  ``ż = H z + b u + l y``, ``H = A3 - l c
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 Array = jax.Array
 
 
 def observer_gains(lambdas: Array) -> Array:
-    """Gains ``l (..., 3)`` placing the eigenvalues of ``H`` at ``lambdas (..., 3)``.
+    """Gains ``l (..., 3)`` (float64 NumPy) placing the eigenvalues of ``H`` at ``lambdas (..., 3)``.
 
     ``l1 = -(λ1+λ2+λ3)``, ``l2 = λ1λ2 + λ1λ3 + λ2λ3``, ``l3 = -λ1λ2λ3``: the
     characteristic polynomial of ``H`` is ``s³ + l1 s² + l2 s + l3``.
+
+    Raises:
+      ValueError: naming ``lambdas``, unless it is a non-empty ``(..., 3)`` array of finite,
+        strictly negative values (a stable observer).
     """
-    lambdas = jnp.asarray(lambdas)
+    from esojax import validation
+
+    return _gains(validation.hurwitz_lambdas(lambdas), np)  # float64, whatever JAX's precision
+
+
+def gains_of(lambdas: Array) -> Array:
+    """:func:`observer_gains` without the checks, for traced values inside jitted code."""
+    return _gains(jnp.asarray(lambdas), jnp)
+
+
+def _gains(lambdas, xp):
     l1, l2, l3 = lambdas[..., 0], lambdas[..., 1], lambdas[..., 2]
-    return jnp.stack([-(l1 + l2 + l3), l1 * l2 + l1 * l3 + l2 * l3, -(l1 * l2 * l3)], axis=-1)
+    return xp.stack([-(l1 + l2 + l3), l1 * l2 + l1 * l3 + l2 * l3, -(l1 * l2 * l3)], axis=-1)
 
 
 def bandwidth(omega0: Array) -> Array:
-    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., 3) = -omega0``."""
-    omega0 = jnp.asarray(omega0)
-    return jnp.repeat(-omega0[..., None], 3, axis=-1)
+    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., 3) = -omega0``.
+
+    Raises:
+      ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0.
+    """
+    from esojax import validation
+
+    omega0 = validation.finite_array("omega0", omega0)
+    if omega0.size == 0:
+        raise ValueError(f"omega0 is empty: shape {omega0.shape}")
+    if np.any(omega0 <= 0):
+        raise ValueError(f"omega0 must be > 0 (the observer's bandwidth, rad/s), got {omega0[omega0 <= 0].ravel()[:3].tolist()}")
+    return jnp.repeat(-jnp.asarray(omega0)[..., None], 3, axis=-1)
 
 
 def h_matrix(gains: Array) -> Array:
@@ -62,7 +87,7 @@ def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
     ``h = dt / 2^s`` and is doubled ``s`` times, ``Ψ(2h) = (I + E(h)) Ψ(h)``, ``E(2h) = E(h)²``
     with ``E(h) = exp(H h) = I + Ψ(h) H``.
     """
-    gains = observer_gains(lambdas)
+    gains = gains_of(lambdas)
     omega = jnp.exp2(jnp.round(jnp.log2(gains[2]) / 3.0))
     scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega, 1.0 / omega**2])  # T
     a = h_matrix(gains) * scale[:, None] / scale[None, :] * dt  # H̃ dt

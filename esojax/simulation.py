@@ -23,7 +23,7 @@ from esojax import parallel, validation
 from esojax.controller import control
 from esojax.criteria import CRITERIA, Accumulators
 from esojax.noise import unit_noise_block
-from esojax.observer import eso_increment, observer_gains, zoh_integral
+from esojax.observer import eso_increment, gains_of, zoh_integral
 from esojax.plants import Plant, get_plant
 
 DEFAULT_CHUNK = 16_384
@@ -108,7 +108,7 @@ def rollout(
     rate = design.steps_per_second
     dtype = x0.dtype
     g_hat = plant.g_hat
-    gains = observer_gains(lambdas)
+    gains = gains_of(lambdas)
     psi = zoh_integral(lambdas, dt, design.zoh_squarings)
 
     def step(s: LoopState, inputs):

@@ -301,8 +301,9 @@ def train(
     name = plant.name
     out = Path(out).absolute()
     val_path = data_path if validation is None else validation
-    train_arrays = _subset(data.load(data_path, "train"), cfg.max_train)
-    val_arrays = _subset(data.load(val_path, "validation"), cfg.max_validation)
+    # Every checksum, once per start: a flipped byte in a split would otherwise train silently.
+    train_arrays = _subset(data.load(data_path, "train", verify=True), cfg.max_train)
+    val_arrays = _subset(data.load(val_path, "validation", verify=True), cfg.max_validation)
     for path, split in ((data_path, "train"), (val_path, "validation")):
         if data.manifest(path, split)["config"]["plant"] != name:
             raise ValueError(f"data at {path} is not for plant {name!r}")

@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import esojax
-from esojax.observer import h_matrix, zoh_integral
+from esojax.observer import bandwidth, h_matrix, observer_gains, zoh_integral
 from tests.reference import discretise_ref
 
 eigenvalue = st.floats(-80.0, -1.0)
@@ -53,3 +53,27 @@ def test_zoh_increment_reproduces_exact_discretisation(lambdas):
     np.testing.assert_allclose(np.eye(3) + psi @ h, phi, atol=1e-5 * np.abs(phi).max())
     np.testing.assert_allclose(psi @ np.array([0, g_hat, 0]), gamma_u, rtol=1e-4)
     np.testing.assert_allclose(psi @ gains, gamma_y, rtol=1e-4)
+
+
+@pytest.mark.parametrize("lambdas, problem", [
+    ([1.0, -2.0, -3.0], "must all be < 0"), ([np.nan, -2.0, -3.0], "NaN or inf"),
+    ([-1.0, -2.0], r"shape \(\.\.\., 3\)"), (np.zeros((0, 3)), "empty"), ("fast", "numeric"),
+])
+def test_observer_gains_refuses_what_is_not_a_stable_observer(lambdas, problem):
+    with pytest.raises(ValueError, match=problem) as info:
+        observer_gains(lambdas)
+    assert "lambdas" in str(info.value)
+
+
+@pytest.mark.parametrize("omega0, problem", [(-5.0, "must be > 0"), (0.0, "must be > 0"), (np.nan, "NaN or inf"),
+                                             ([], "empty")])
+def test_bandwidth_refuses_what_is_not_a_bandwidth(omega0, problem):
+    with pytest.raises(ValueError, match=problem) as info:
+        bandwidth(omega0)
+    assert "omega0" in str(info.value)
+
+
+def test_public_gains_are_float64_whatever_jax_computes_in():
+    gains = observer_gains([-25.3, -25.3, -25.3])
+    assert isinstance(gains, np.ndarray) and gains.dtype == np.float64
+    np.testing.assert_allclose(gains, [3 * 25.3, 3 * 25.3**2, 25.3**3], rtol=1e-15)

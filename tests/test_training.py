@@ -233,3 +233,17 @@ def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normalise
     assert tuned.scaler == ns.scaler
     assert tuned.criteria_normaliser == esojax.M1D.criteria_normaliser != ns.criteria_normaliser
     assert tuned.info["init"]["plant"] == "ns"
+
+
+def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp_path):
+    import shutil
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(tiny_dataset, damaged)
+    path = damaged / "train" / "criteria.npy"
+    raw = bytearray(path.read_bytes())
+    raw[-7:-5] = b"\x00\x7f"  # two bytes of one label: shapes and headers all still fine
+    path.write_bytes(bytes(raw))
+    with pytest.raises(data.DatasetError, match="criteria.npy"):
+        train("m1d", damaged, tmp_path / "run", "tiny", TrainConfig(epochs=1, batch_size=32), progress=False)
+    assert not (tmp_path / "run").exists()  # nothing written

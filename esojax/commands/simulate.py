@@ -17,6 +17,9 @@ def run(cfg: DictConfig) -> dict:
     plant = get_plant(cfg.plant.name)
     params, sigma_n, _, x0 = reference_inputs(plant, cfg)
     lambdas = OmegaConf.to_container(cfg.lambdas)
+    if np.ndim(lambdas) != 1:  # one loop, traced and plotted; batches are esojax.simulate's
+        raise ValueError(f"lambdas must be one triple [λ1, λ2, λ3], got {lambdas}; "
+                         "to simulate many loops at once call esojax.simulate")
     k = option(cfg, "k", float, optional=True)
     rollout, record = trajectory(plant, params, lambdas, x0, sigma_n, seed=option(cfg, "seed", int), k=k)
     gains = np.asarray(observer_gains(np.asarray(lambdas, np.float64)))
