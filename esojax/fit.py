@@ -143,7 +143,8 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
 
 def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
     return TrainConfig(lr=plan.lr, batch_size=BATCH_GROUPS, epochs=plan.epochs, seed=plan.seed,
-                       loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds)
+                       loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds,
+                       fill_budget=True)
 
 
 def _sync(stage: str, value: float = 0.0) -> float:

@@ -60,6 +60,9 @@ class TrainConfig:
     max_train: int | None = None  # use only the first samples of the split (quick runs)
     max_validation: int | None = None
     max_seconds: float | None = None  # stop after the epoch that takes the run past this time
+    # With max_seconds: after the second epoch, re-size the epochs (and the schedule over them)
+    # to the time left at the rate measured, instead of trusting a planned step rate.
+    fill_budget: bool = False
     patience: int | None = None  # stop after this many epochs without a better validation loss
 
     def __post_init__(self):
@@ -124,8 +127,11 @@ SCHEDULES = {
 }
 
 
-def make_optimizer(cfg: TrainConfig, steps_per_epoch: int) -> optax.GradientTransformation:
-    return optax.adam(SCHEDULES[cfg.schedule](cfg.lr, cfg.epochs * steps_per_epoch))
+def make_optimizer(cfg: TrainConfig, steps_per_epoch: int, epochs: int | None = None) -> optax.GradientTransformation:
+    """Adam over the schedule of ``epochs`` (default ``cfg.epochs``); the state's structure does
+    not depend on ``epochs``, so a re-sized run swaps the optimiser and keeps its state."""
+    total = (cfg.epochs if epochs is None else epochs) * steps_per_epoch
+    return optax.adam(SCHEDULES[cfg.schedule](cfg.lr, total))
 
 
 def _grouped(a):
@@ -349,18 +355,26 @@ def train(
     # Closed on every exit, a failed resume or an interrupt included, as in export.
     with (checkpointing.manager(out / "latest", keep=2) as latest,
           checkpointing.manager(out / "best", keep=1) as best):
-        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0}
-        restored = _resume(latest, _latest_item(state, record))
+        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0, "resized_epochs": 0}
+        try:
+            restored = _resume(latest, _latest_item(state, record))
+        except ValueError:  # a run checkpointed before its record held the epochs
+            restored = _resume(latest, _latest_item(state, {k: v for k, v in record.items() if k != "resized_epochs"}))
         if restored is not None:
             state = restored["state"]
             record.update({k: v.item() for k, v in restored["record"].items()})
+        # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
+        epochs = record["resized_epochs"] if cfg.fill_budget and record["resized_epochs"] else cfg.epochs
+        if epochs != cfg.epochs:
+            state = state.replace(tx=make_optimizer(cfg, steps_per_epoch, epochs))
         for step in best.all_steps():
             if step > record["epoch"]:  # saved by an epoch that will now run again
                 best.delete(step)
         kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss=cfg.loss,
                   rank_weight=cfg.rank_weight)
         metrics_path = out / "metrics.jsonl"
-        for epoch in range(record["epoch"] + 1, cfg.epochs):
+        epoch = record["epoch"]
+        while (epoch := epoch + 1) < epochs:
             if _collective(_finished(cfg, record)):
                 break
             start = time.perf_counter()
@@ -378,6 +392,12 @@ def train(
                 checkpointing.save(best, epoch, {"params": state.params})
             record["epoch"] = epoch
             record["seconds"] += time.perf_counter() - start
+            if cfg.fill_budget and cfg.max_seconds is not None and epoch == 1:
+                # Epoch 1 runs compiled and warm: its time is the rate for the rest.
+                left = cfg.max_seconds - record["seconds"]
+                epochs = int(_collective_value(epoch + 1 + max(0, int(left / (time.perf_counter() - start)))))
+                record["resized_epochs"] = epochs
+                state = state.replace(tx=make_optimizer(cfg, steps_per_epoch, epochs))
             line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
                     "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
                     "elapsed": record["seconds"],
@@ -392,6 +412,13 @@ def train(
                       f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
                       file=sys.stderr, flush=True)
     return export(out, write=lead)
+
+
+def _collective_value(value: float) -> float:
+    """Process 0's ``value`` on every process."""
+    if jax.process_count() == 1:
+        return value
+    return float(multihost_utils.broadcast_one_to_all(np.asarray(value, np.float64)))
 
 
 def _collective(flag: bool) -> bool:

@@ -247,3 +247,15 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
     with pytest.raises(data.DatasetError, match="criteria.npy"):
         train("m1d", damaged, tmp_path / "run", "tiny", TrainConfig(epochs=1, batch_size=32), progress=False)
     assert not (tmp_path / "run").exists()  # nothing written
+
+
+def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path):
+    # Planned for 2 epochs, but the budget buys more: after epoch 1 the run re-sizes itself.
+    cfg = TrainConfig(epochs=2, batch_size=32, lr=3e-3, max_seconds=4.0, fill_budget=True)
+    train("m1d", tiny_dataset, tmp_path / "f", "tiny", cfg, progress=False)
+    lines = [json.loads(x) for x in (tmp_path / "f" / "metrics.jsonl").read_text().splitlines()]
+    assert len(lines) > 2
+    assert lines[-1]["elapsed"] < 4.0 + 2 * max(x["seconds"] for x in lines[1:])
+    # The re-sized count is part of the run: rerun, it is finished, nothing more is trained.
+    train("m1d", tiny_dataset, tmp_path / "f", "tiny", cfg, progress=False)
+    assert len((tmp_path / "f" / "metrics.jsonl").read_text().splitlines()) == len(lines)
