@@ -31,7 +31,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -52,15 +51,12 @@ def synthetic_batch(rng, n, group=1):
 
 
 def median_time(fn, repeats):
+    """Median seconds of ``fn`` after one warm-up call (compilation excluded)."""
     import jax
+    from tune import timed  # this folder's tune.py: the same timer as the tune benchmark
 
     jax.block_until_ready(fn())
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+    return timed(fn, repeats)
 
 
 def worker(args) -> dict:
@@ -82,8 +78,9 @@ def worker(args) -> dict:
     rounds = {split: [] for split in splits}
 
     estimator = esojax.load_estimator("m1d")
-    reference = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
-    z = esojax.simulate("m1d", reference, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
+    from tune import REFERENCE
+
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
     tune_args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
     axis, index = tuning._grid(None, estimator.design)
     embedding = estimator.embed(z)
@@ -109,12 +106,13 @@ def worker(args) -> dict:
             rows = synthetic_batch(rng, 512)
             rows = tuple(rows[k] for k in ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0"))
             untrained = Estimator("m1d", preset, scaler, params, normaliser)
-            inference = 512 / median_time(lambda: untrained.predict_rows(*rows, devices=split), 10)
+            inference = 512 / median_time(lambda e=untrained, r=rows: e.predict_rows(*r, devices=split), 10)
             out[preset] = {"grouped": grouped, "ungrouped": ungrouped, "inference": inference,
                            "gflops": float(cost["flops"]) * grouped / (32 * args.group) / 1e9}
         a = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32),
                            NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS)))
-        b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec()))
+        b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32),
+                           NamedSharding(mesh, PartitionSpec()))
         matmul = jax.jit(lambda a, b: a @ b)
         out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
         if split == "auto":  # what esojax.tune does: the grid on one device
@@ -151,7 +149,8 @@ def main():
     results = {}
     for n in (1, cores):
         env = dict(os.environ, JAX_NUM_CPU_DEVICES=str(n))
-        command = [sys.executable, __file__, "--worker", "--steps", str(args.steps), "--group", str(args.group),
+        command = [sys.executable, __file__, "--worker", "--steps", str(args.steps),
+                   "--group", str(args.group),
                    "--repeats", str(args.repeats), "--presets", *args.presets]
         run = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
         found = json.loads(run.stdout.strip().splitlines()[-1])

@@ -41,6 +41,10 @@ def _report_errors(command: str, run):
     def wrapped(cfg: DictConfig):
         try:
             return run(cfg)
+        except BrokenPipeError:  # `esojax tune ... | head -1`: the reader has what it wanted
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout
+            sys.exit(0)
         except (UserError, ValueError, OSError) as exc:
             print(f"esojax {command}: error: {exc}", file=sys.stderr)
             sys.exit(2)
@@ -94,15 +98,23 @@ def main(argv: list[str] | None = None) -> None:
     app = hydra.main(config_path=CONFIG_PATH, config_name=command, version_base="1.3")(
         _report_errors(command, run)
     )
-    sys.argv = [f"esojax {command}", *rest]
+    # hydra.main reads its overrides from sys.argv; both globals are restored when it returns.
     # Hydra reports its own errors (an unknown config option, a malformed override) over many
     # lines and exits 1; asked to raise instead, they are reported here like any other bad input.
+    saved_argv, saved_full_error = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
+    sys.argv = [f"esojax {command}", *rest]
     os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
         app()
     except HydraException as exc:
         print(f"esojax {command}: error: {_hydra_message(exc)}", file=sys.stderr)
         sys.exit(2)
+    finally:
+        sys.argv = saved_argv
+        if saved_full_error is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_full_error
 
 
 def _plant_paths(args: list[str]) -> list[str]:

@@ -282,6 +282,16 @@ def generate(
     m = plant.design.decimation
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
         raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
+    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer (loops simulated at once), "
+                         f"got {chunk_size!r}")
+    n_shards = -(-int(n) // shard_size)
+    if shard_range is not None:
+        if len(shard_range) != 2 or not all(isinstance(i, (int, np.integer)) for i in shard_range):
+            raise ValueError(f"shard_range must be two shard indices [first, stop), got {list(shard_range)}")
+        if not 0 <= shard_range[0] < shard_range[1] <= n_shards:
+            raise ValueError(f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
+                             f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}")
     out = Path(out)
     config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group))
     _check_out_dir(out, config)
@@ -445,7 +455,9 @@ def batches(
         yield gather(arrays, rows)
 
 
-def batch_rows(n: int, batch_size: int, seed: int, epoch: int, *, drop_last: bool = True) -> Iterator[np.ndarray]:
+def batch_rows(
+    n: int, batch_size: int, seed: int, epoch: int, *, drop_last: bool = True
+) -> Iterator[np.ndarray]:
     """The row indices of each shuffled minibatch of a split of ``n`` rows, epoch ``epoch``."""
     order = np.random.default_rng([seed, epoch]).permutation(n)
     stop = n - n % batch_size if drop_last else n

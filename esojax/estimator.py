@@ -108,7 +108,7 @@ class PartsDense(nn.Module):
         bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
         offsets = np.cumsum([0] + sizes)
         out = bias
-        for part, a, b in zip(parts, offsets[:-1], offsets[1:]):
+        for part, a, b in zip(parts, offsets[:-1], offsets[1:], strict=True):
             out = out + part @ kernel[a:b]
         return out
 
@@ -278,7 +278,8 @@ class Estimator:
                                   -(-max(n, size or n) // mesh.size) * mesh.size)
         params = self.params
         if mesh.size > 1:
-            rows = jax.device_put(rows, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(parallel.BATCH_AXIS)))
+            split = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(parallel.BATCH_AXIS))
+            rows = jax.device_put(rows, split)
             params = self._replicated_params(mesh)
         out = _predict_rows(self.model, self.scaler, self.criteria_normaliser, params, *rows)
         return np.asarray(out)[:n]
@@ -288,7 +289,8 @@ class Estimator:
         replicas = self.__dict__.setdefault("_replicas", {})  # a cache, not state: bypasses frozen
         key = tuple(d.id for d in mesh.devices.flat)
         if key not in replicas:
-            replicas[key] = jax.device_put(self.params, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec()))
+            whole = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
+            replicas[key] = jax.device_put(self.params, whole)
         return replicas[key]
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
@@ -342,7 +344,8 @@ def _predict_rows(model, scaler, normaliser, params, z_hat, lambdas, sigma_n, x_
     extras = scaler.extras(sigma_n, x_test0, x0)
     if lambdas.ndim == 3:  # a group of Λ per row
         embedding, extras = embedding[:, None], extras[:, None]
-    y = model.apply({"params": params}, embedding, scaler.lambdas(lambdas), extras, method=PerformanceEstimator.head)
+    y = model.apply({"params": params}, embedding, scaler.lambdas(lambdas), extras,
+                    method=PerformanceEstimator.head)
     return normaliser.denormalise(y)
 
 

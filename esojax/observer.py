@@ -48,7 +48,8 @@ def bandwidth(omega0: Array) -> Array:
     if omega0.size == 0:
         raise ValueError(f"omega0 is empty: shape {omega0.shape}")
     if np.any(omega0 <= 0):
-        raise ValueError(f"omega0 must be > 0 (the observer's bandwidth, rad/s), got {omega0[omega0 <= 0].ravel()[:3].tolist()}")
+        bad = omega0[omega0 <= 0].ravel()[:3].tolist()
+        raise ValueError(f"omega0 must be > 0 (the observer's bandwidth, rad/s), got {bad}")
     return jnp.repeat(-jnp.asarray(omega0)[..., None], 3, axis=-1)
 
 

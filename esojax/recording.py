@@ -17,7 +17,6 @@ file must equal the design's. Command-line overrides take precedence over metada
 
 from __future__ import annotations
 
-import io
 import zipfile
 from pathlib import Path
 
@@ -43,7 +42,8 @@ def read(path: str | Path, design: Design = PAPER) -> tuple[np.ndarray, dict]:
     """
     path = Path(path)
     if not path.is_file():
-        what = "is a directory, not a file" if path.is_dir() else "does not exist"
+        what = ("is a directory, not a file" if path.is_dir() else
+                "is not a regular file" if path.exists() else "does not exist")
         raise RecordingError(f"experiment file {path} {what}")
     suffix = path.suffix.lower()
     if suffix == ".npz":
@@ -94,8 +94,9 @@ def _read_npz(path: Path):
     try:
         with np.load(path, allow_pickle=False) as f:
             files = {k: f[k] for k in f.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
-        raise RecordingError(f"{path} is not a readable NPZ file: {exc}") from None
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError):
+        raise RecordingError(f"{path} is not an NPZ archive (a zip of .npy arrays, as numpy.savez "
+                             "writes); a text recording needs the .csv suffix") from None
     if "z_hat" not in files:
         raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(files)})")
     meta = {k: files[k].astype(np.float64).tolist() for k in METADATA + DESIGN_METADATA if k in files}
@@ -128,12 +129,18 @@ def _read_csv(path: Path):
     header = [h.strip().lower() for h in body[0].split(",")]
     if not {"z1", "z2", "z3"} <= set(header):
         raise RecordingError(f"{path}: the header must name columns z1, z2, z3 (got {body[0]!r})")
+    rows = [line.split(",") for line in body[1:]]
+    for number, row in enumerate(rows, start=1):  # data row 1 is the line after the header
+        if len(row) != len(header):
+            raise RecordingError(f"{path}: data row {number} has {len(row)} values; the header names "
+                                 f"{len(header)} columns ({', '.join(header)}) — a truncated file?")
     try:
-        table = np.loadtxt(io.StringIO("\n".join(body[1:])), delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise RecordingError(f"{path}: malformed CSV data: {exc}") from None
-    if table.size == 0 or table.shape[1] != len(header):
-        raise RecordingError(f"{path}: rows must have {len(header)} columns like the header")
+        table = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
+    except ValueError:
+        number, value = next((i, v) for i, row in enumerate(rows, start=1) for v in row if not _is_number(v))
+        raise RecordingError(f"{path}: data row {number}: {value.strip()!r} is not a number") from None
+    if table.size == 0:
+        raise RecordingError(f"{path}: no data rows after the header")
     z = table[:, [header.index(c) for c in ("z1", "z2", "z3")]]
     t = table[:, header.index("t")] if "t" in header else None
     return z, t, meta
@@ -151,3 +158,11 @@ def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPE
     rows = zip(t.tolist(), np.asarray(z_hat, float).tolist(), strict=True)
     lines += [f"{ti!r},{a!r},{b!r},{c!r}" for ti, (a, b, c) in rows]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

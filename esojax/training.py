@@ -127,7 +127,9 @@ SCHEDULES = {
 }
 
 
-def make_optimizer(cfg: TrainConfig, steps_per_epoch: int, epochs: int | None = None) -> optax.GradientTransformation:
+def make_optimizer(
+    cfg: TrainConfig, steps_per_epoch: int, epochs: int | None = None
+) -> optax.GradientTransformation:
     """Adam over the schedule of ``epochs`` (default ``cfg.epochs``); the state's structure does
     not depend on ``epochs``, so a re-sized run swaps the optimiser and keeps its state."""
     total = (cfg.epochs if epochs is None else epochs) * steps_per_epoch
@@ -198,7 +200,8 @@ def train_step(state: train_state.TrainState, batch, *, model, normaliser, scale
 
     def objective(params):
         pred = _predict_groups(model, params, z, lam, extras)
-        return _weighted_mean(_row_objective(normaliser, loss, rank_weight, pred, target), _batch_weight(batch))
+        rows = _row_objective(normaliser, loss, rank_weight, pred, target)
+        return _weighted_mean(rows, _batch_weight(batch))
 
     value, grads = jax.value_and_grad(objective)(state.params)
     return state.apply_gradients(grads=grads), value
@@ -355,11 +358,13 @@ def train(
     # Closed on every exit, a failed resume or an interrupt included, as in export.
     with (checkpointing.manager(out / "latest", keep=2) as latest,
           checkpointing.manager(out / "best", keep=1) as best):
-        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0, "resized_epochs": 0}
+        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0,
+                  "resized_epochs": 0}
         try:
             restored = _resume(latest, _latest_item(state, record))
         except ValueError:  # a run checkpointed before its record held the epochs
-            restored = _resume(latest, _latest_item(state, {k: v for k, v in record.items() if k != "resized_epochs"}))
+            legacy = {k: v for k, v in record.items() if k != "resized_epochs"}
+            restored = _resume(latest, _latest_item(state, legacy))
         if restored is not None:
             state = restored["state"]
             record.update({k: v.item() for k, v in restored["record"].items()})

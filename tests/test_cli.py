@@ -169,3 +169,16 @@ def test_a_wrong_plant_file_is_one_line_and_nothing_is_written(tmp_path, plant, 
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
     assert not (tmp_path / "data").exists()
+
+
+def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
+    # `esojax simulate ... | head -1`: the pipe closes before esojax writes.
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "esojax", "simulate", "plant=m1d", "plot=null"],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 0, err
+    assert "Broken pipe" not in err and "BrokenPipeError" not in err

@@ -50,7 +50,7 @@ def train(dataset, out, epochs, layout):
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(2)]
     results = [p.communicate(timeout=300) for p in procs]
-    for p, (_, err) in zip(procs, results):
+    for p, (_, err) in zip(procs, results, strict=True):
         assert p.returncode == 0, err
     return results
 
@@ -64,7 +64,8 @@ def losses(out):
 
 
 def test_the_same_losses_on_one_device_two_devices_and_two_processes(dataset, tmp_path):
-    runs = {layout: tmp_path / layout.replace(" ", "_") for layout in ("1 device", "2 devices", "2 processes")}
+    layouts = ("1 device", "2 devices", "2 processes")
+    runs = {layout: tmp_path / layout.replace(" ", "_") for layout in layouts}
     for layout, out in runs.items():
         train(dataset, out, 2, layout)
     reference = losses(runs["1 device"])

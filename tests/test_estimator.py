@@ -125,7 +125,8 @@ def test_the_grid_path_predicts_what_the_candidates_do():
     axis, index = _grid(None, estimator.design)
     e = estimator.embed(z)
     grid = estimator.predict_on_grid(e, axis, index, 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
-    direct = estimator.predict_from_embedding(e, axis[index], 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
+    direct = estimator.predict_from_embedding(e, axis[index], 0.005, np.array([0.3, -0.2]),
+                                              np.array([0.1, 0.2]))
     assert grid.shape == (1540, 4)
     np.testing.assert_allclose(grid, direct, rtol=1e-5)
 

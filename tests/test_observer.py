@@ -65,8 +65,9 @@ def test_observer_gains_refuses_what_is_not_a_stable_observer(lambdas, problem):
     assert "lambdas" in str(info.value)
 
 
-@pytest.mark.parametrize("omega0, problem", [(-5.0, "must be > 0"), (0.0, "must be > 0"), (np.nan, "NaN or inf"),
-                                             ([], "empty")])
+@pytest.mark.parametrize("omega0, problem", [
+    (-5.0, "must be > 0"), (0.0, "must be > 0"), (np.nan, "NaN or inf"), ([], "empty"),
+])
 def test_bandwidth_refuses_what_is_not_a_bandwidth(omega0, problem):
     with pytest.raises(ValueError, match=problem) as info:
         bandwidth(omega0)

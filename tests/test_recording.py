@@ -39,11 +39,13 @@ GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
         ("cols.csv", csv_text([r[:3] for r in GOOD_ROWS], "t,z1,z2"), "header must name"),
         ("nan.csv", csv_text(GOOD_ROWS[:10] + [[0.1, "nan", 0, 0]] + GOOD_ROWS[11:]),
          "non-finite value in sample 10"),
-        ("garbage.csv", "t,z1,z2,z3\nhello,world,1,2\n", "malformed CSV"),
-        ("ragged.csv", "t,z1,z2,z3\n0,1,2\n", "columns like the header"),
+        ("garbage.csv", "t,z1,z2,z3\nhello,world,1,2\n", "data row 1: 'hello' is not a number"),
+        ("ragged.csv", "t,z1,z2,z3\n0,1,2\n", "data row 1 has 3 values; the header names 4 columns"),
+        ("truncated.csv", csv_text(GOOD_ROWS)[:-9], "data row 1000 has 2 values.*truncated"),
         ("rate.csv", csv_text([[i / 1000, 0.1, 0.2, 0.3] for i in range(1000)]), "100 Hz"),
         ("meta.csv", "# sigma_n = abc\n" + csv_text(GOOD_ROWS), "not numeric"),
-        ("bad.npz", b"PK\x03\x04 definitely not a zip", "not a readable NPZ"),
+        ("bad.npz", b"PK\x03\x04 definitely not a zip", "not an NPZ archive"),
+        ("text.npz", csv_text(GOOD_ROWS), "not an NPZ archive .* needs the .csv suffix"),
         ("data.parquet", "x", "unknown format"),
         ("binary.csv", b"\xff\xfe\x00\x81" * 10, "not a text CSV"),
     ],
@@ -54,8 +56,17 @@ def test_bad_files_are_rejected_with_one_clear_message(tmp_path, name, content, 
         path.write_bytes(content)
     elif content is not None:
         path.write_text(content)
-    with pytest.raises(recording.RecordingError, match=message):
+    with pytest.raises(recording.RecordingError, match=message) as info:
         recording.read(path)
+    for foreign in ("pickle", "usecols", "allow_pickle"):  # no other library's words
+        assert foreign not in str(info.value)
+
+
+def test_a_directory_or_a_device_is_not_a_recording(tmp_path):
+    with pytest.raises(recording.RecordingError, match="is a directory, not a file"):
+        recording.read(tmp_path)
+    with pytest.raises(recording.RecordingError, match="is not a regular file"):
+        recording.read("/dev/null")
 
 
 def test_npz_without_z_hat_or_with_wrong_shape(tmp_path):

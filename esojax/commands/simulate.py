@@ -8,6 +8,7 @@ from omegaconf import DictConfig, OmegaConf
 from esojax import plotting
 from esojax.commands import option, reference_inputs
 from esojax.criteria import CRITERIA
+from esojax.io import atomic_write
 from esojax.observer import observer_gains
 from esojax.plants import get_plant
 from esojax.simulation import trajectory
@@ -22,15 +23,14 @@ def run(cfg: DictConfig) -> dict:
                          "to simulate many loops at once call esojax.simulate")
     k = option(cfg, "k", float, optional=True)
     rollout, record = trajectory(plant, params, lambdas, x0, sigma_n, seed=option(cfg, "seed", int), k=k)
-    gains = np.asarray(observer_gains(np.asarray(lambdas, np.float64)))
-    print(f"plant {plant.name}  λ = {lambdas}  l = {np.round(gains, 3).tolist()}")
+    gains = observer_gains(lambdas)  # float64, from the λ as given
+    print(f"plant {plant.name}  λ = {lambdas}  l = {[float(f'{g:.10g}') for g in gains]}")
     if rollout.diverged:
         print(f"the loop DIVERGED (|x| > {plant.design.divergence_bound:g}): criteria are +inf")
     for name in CRITERIA:
         print(f"{name:>6} = {float(rollout.criteria[name]):.6g}")
-    if cfg.plot:
-        plotting.transient(record, title=f"{plant.name}, λ = {lambdas}", dt=plant.design.dt).savefig(
-            cfg.plot, dpi=120
-        )
+    if cfg.plot:  # missing folders are made, as for tune and evaluate
+        fig = plotting.transient(record, title=f"{plant.name}, λ = {lambdas}", dt=plant.design.dt)
+        atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=120))
         print(f"figure: {cfg.plot}")
     return {name: float(rollout.criteria[name]) for name in CRITERIA}
