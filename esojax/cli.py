@@ -81,6 +81,11 @@ def main(argv: list[str] | None = None) -> None:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         sys.exit(0 if argv else 2)
+    if argv[0] in ("-V", "--version"):
+        from importlib import metadata
+
+        print(f"esojax {metadata.version('esojax')}")
+        sys.exit(0)
     command, rest = argv[0], argv[1:]
     if command == "experiment" and rest and "=" not in rest[0] and not rest[0].startswith("-"):
         rest = [f"experiment={rest[0]}", *rest[1:]]  # `esojax experiment NAME ...`

@@ -72,6 +72,10 @@ def cost(criteria, weights: Mapping[str, float]):
     alpha = weight_vector(weights)
     if isinstance(criteria, Mapping):
         criteria = jnp.stack([jnp.asarray(criteria[n]) for n in CRITERIA], axis=-1)
-    # 0 · inf would be NaN for a diverged loop with an unweighted criterion.
-    terms = jnp.where(alpha > 0, jnp.asarray(criteria), 0.0) * alpha
-    return terms.sum(axis=-1)
+    return weighted_sum(jnp.asarray(criteria), alpha, jnp)
+
+
+def weighted_sum(criteria, alpha, xp=np):
+    """``Σ α_i · criteria[..., i]``; an unweighted criterion counts 0 even where it is ``inf``
+    (0 · inf would be NaN for a diverged loop). ``xp``: ``numpy`` or ``jax.numpy``."""
+    return (xp.where(alpha > 0, criteria, 0.0) * alpha).sum(axis=-1)

@@ -26,6 +26,7 @@ ends with the same bytes.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Iterator, Mapping
@@ -58,8 +59,8 @@ class DatasetError(ValueError):
 # --------------------------------------------------------------------------- sampling
 
 
-def _sample_key(seed: int, split: str, index, attempt) -> jax.Array:
-    key = jax.random.fold_in(jax.random.key(seed), SPLITS[split])
+def _sample_key(seed, split_id, index, attempt) -> jax.Array:
+    key = jax.random.fold_in(jax.random.key(seed), split_id)
     return jax.random.fold_in(jax.random.fold_in(key, index), attempt)
 
 
@@ -72,11 +73,18 @@ def draw_inputs(
     ``lambdas (m, 3)`` (``(m, group, 3)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
     """
+    drawn = _draw_inputs(plant, group, seed, SPLITS[split], jnp.asarray(indices, jnp.uint32),
+                         jnp.asarray(attempts, jnp.uint32))
+    return jax.tree.map(np.asarray, drawn)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _draw_inputs(plant: Plant, group: int, seed, split_id, indices, attempts):
     lambda_shape = (3,) if group == 1 else (group, 3)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
 
     def one(index, attempt):
-        keys = jax.random.split(_sample_key(seed, split, index, attempt), 7)
+        keys = jax.random.split(_sample_key(seed, split_id, index, attempt), 7)
         uniform = lambda k, shape, bounds: jax.random.uniform(  # noqa: E731
             k, shape, jnp.float32, bounds[0], bounds[1]
         )
@@ -90,9 +98,7 @@ def draw_inputs(
             "key_final": jax.random.key_data(keys[6]),
         }
 
-    indices = jnp.asarray(indices, jnp.uint32)
-    attempts = jnp.asarray(attempts, jnp.uint32)
-    return jax.tree.map(np.asarray, jax.jit(jax.vmap(one))(indices, attempts))
+    return jax.vmap(one)(indices, attempts)
 
 
 def simulate_samples(

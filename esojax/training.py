@@ -279,7 +279,7 @@ def _subset(arrays, limit):
 def train(
     plant, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
     *, init: str | Path | None = None, validation: str | Path | None = None, progress: bool = True,
-    devices: str = "auto",
+    devices: str = "auto", log: bool | None = None,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
@@ -302,6 +302,9 @@ def train(
 
     ``cfg.max_seconds`` and ``cfg.patience`` end the run early (a time budget, early stopping);
     the time counts over resumptions.
+
+    ``progress`` shows a bar per epoch and ``log`` (default: ``progress``) a summary line per
+    epoch on stderr.
 
     Steps and validation are data parallel over :func:`esojax.parallel.compute_devices`
     (``devices="auto"``: every device, one per process on CPUs; ``"all"``: every device).
@@ -412,7 +415,7 @@ def train(
             if lead:
                 _append_metrics(metrics_path, line)
             checkpointing.save(latest, epoch, _latest_item(state, record))
-            if progress and lead:
+            if (progress if log is None else log) and lead:
                 print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
                       f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
                       file=sys.stderr, flush=True)

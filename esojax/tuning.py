@@ -19,7 +19,7 @@ import optax
 from flax import struct
 
 from esojax import validation
-from esojax.criteria import CRITERIA, weight_vector
+from esojax.criteria import CRITERIA, weight_vector, weighted_sum
 from esojax.design import PAPER, Design
 from esojax.estimator import Estimator
 from esojax.observer import observer_gains
@@ -94,8 +94,7 @@ def _result(cands, criteria, landscape, best=None) -> TuneResult:
 
 
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
-    terms = np.where(alpha > 0, criteria, 0.0) * alpha  # 0 · inf would be NaN
-    cost = terms.sum(axis=-1)
+    cost = weighted_sum(criteria, alpha)
     cost = np.where(np.isfinite(criteria).all(axis=-1), cost, np.inf)
     for name, bound in (constraints or {}).items():
         if name not in CRITERIA:
@@ -196,24 +195,30 @@ def _gaussian_matrix(m: int, sigma: float) -> np.ndarray:
 
 
 def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps, bounds) -> np.ndarray:
+    lam = _refine_run(estimator.model, estimator.scaler, estimator.criteria_normaliser, estimator.params,
+                      embedding, jnp.asarray(start, jnp.float32), sigma, xt, x0, alpha,
+                      steps=int(steps), bounds=tuple(map(float, bounds)))
+    return np.asarray(lam, np.float64)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2), static_argnames=("steps", "bounds"))
+def _refine_run(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0, alpha, *, steps, bounds):
+    """Projected Adam on the predicted J over Λ, compiled once per model and step count."""
+    from esojax.estimator import _predict
+
     lo, hi = bounds
     opt = optax.adam(0.5)
 
     def cost(lam):
-        return jnp.dot(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0), alpha)
+        return jnp.dot(_predict(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0), alpha)
 
-    @jax.jit
-    def run(lam):
-        def body(carry, _):
-            lam, state = carry
-            grad = jax.grad(cost)(lam)
-            updates, state = opt.update(grad, state)
-            return (jnp.clip(optax.apply_updates(lam, updates), lo, hi), state), None
+    def body(carry, _):
+        lam, state = carry
+        updates, state = opt.update(jax.grad(cost)(lam), state)
+        return (jnp.clip(optax.apply_updates(lam, updates), lo, hi), state), None
 
-        (lam, _), _ = jax.lax.scan(body, (lam, opt.init(lam)), None, length=steps)
-        return lam
-
-    return np.asarray(run(jnp.asarray(start, jnp.float32)), np.float64)
+    (lam, _), _ = jax.lax.scan(body, (lam, opt.init(lam)), None, length=steps)
+    return lam
 
 
 def ideal_tune(

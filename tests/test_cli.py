@@ -138,6 +138,8 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     proc = run_cli("train", plant, "data=data", "model=tiny", "epochs=2", "batch_size=32", "lr=3e-3",
                    "loss=log_mse", "rank_weight=1", "out=run", "progress=false", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    # progress=false hides the bars, not the epoch summaries.
+    assert "epoch 1: train" in proc.stderr and "batch/s" not in proc.stderr
     proc = run_cli("evaluate", plant, "data=data", "estimator=run/estimator", "out=eval", cwd=tmp_path)
     assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
     params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}
@@ -182,3 +184,13 @@ def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == 0, err
     assert "Broken pipe" not in err and "BrokenPipeError" not in err
+
+
+def test_version_prints_the_installed_version(capsys):
+    from importlib import metadata
+
+    from esojax import cli
+
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert capsys.readouterr().out.strip() == f"esojax {metadata.version('esojax')}"

@@ -100,6 +100,10 @@ CASES = {
     "evaluate, another plant's data": (["evaluate", "plant=ns", "data=good", "out=ev"],
                                        "data at good is not for plant 'ns'"),
     "fit, zero budget": (["fit", "out=f", "minutes=0"], "minutes must be a positive number"),
+    "generate, zero chunk": (["generate", "split=test", "n=64", "out=g", "chunk_size=0"],
+                             "chunk_size must be a positive integer"),
+    "generate, reversed shard range": (["generate", "split=test", "n=64", "shard_size=16", "out=g",
+                                        "shard_range=[5,2]"], r"0 <= first < stop <= 4"),
 }
 
 

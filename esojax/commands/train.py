@@ -21,7 +21,7 @@ def run(cfg: DictConfig):
     )
     estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, cfg.model.name, config,
                       init=cfg.init, validation=cfg.validation, progress=option(cfg, "progress", bool),
-                      devices=cfg.get("devices", "auto"))
+                      devices=cfg.get("devices", "auto"), log=True)  # progress=false hides the bars only
     print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
           f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")
     return estimator
