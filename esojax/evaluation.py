@@ -53,7 +53,7 @@ def scatter_figure(pred: np.ndarray, true: np.ndarray, title: str):
 
 
 def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int = 0, n_omega: int = 200,
-                 progress: bool = False) -> dict:
+                 smooth: float = 0.0, progress: bool = False) -> dict:
     """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
 
     Each system runs its basic experiment (noise from ``(seed, i)``), the estimator tunes it
@@ -65,6 +65,7 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
     Args:
       systems: ``esojax.experiments.common.System`` s (``params (P,)``, ``sigma_n``,
         ``x_test0 (2,)``, ``x0 (2,)``).
+      smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min.
 
     Returns:
       ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice
@@ -98,7 +99,7 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
         for w, weights in enumerate(weightings):
             j = np.asarray(cost(truth, weights), np.float64)
             j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
-            nn = tune(estimator, basic[i], s.sigma_n, s.x_test0, s.x0, weights)
+            nn = tune(estimator, basic[i], s.sigma_n, s.x_test0, s.x0, weights, smooth=smooth)
             j_nn = j_grid[int(np.argmin(np.abs(cands - nn.lambdas).sum(axis=1)))]
             j_ideal = np.min(j_grid)
             out["regret"][i, w] = j_nn / j_ideal - 1.0

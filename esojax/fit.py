@@ -114,8 +114,12 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
     _ledger(out, "data", time.perf_counter() - t0)
     _sync("data")
 
-    report_reserve = REPORT_SHARE * 60.0 * minutes
-    train_seconds = max(1.0, min(plan.train_seconds, deadline - time.perf_counter() - report_reserve))
+    # Training gets all the time the report does not need: what a faster data stage saved too.
+    # The ledger (summed over resumptions) bounds a resumed fit to the one budget.
+    budget, report_reserve = 60.0 * minutes, REPORT_SHARE * 60.0 * minutes
+    spent = sum(json.loads((out / "stages.json").read_text()).values())
+    left = deadline - time.perf_counter() - report_reserve
+    train_seconds = max(1.0, min(budget - report_reserve - spent, left))
     if not (out / "train" / "run.json").exists():
         # Training starts now: fit the epochs (and so the cosine schedule) to the time actually
         # left, which the data stage may have used more or less of than planned. Written to the
