@@ -8,11 +8,11 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-weights: {IAE: 1.0, IAC: 1.0, IACD: 0.0, IADEE: 0.0}
-seed: 0
+weights: {IAE: 1.0, IAC: 1.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
+seed: 0             # noise of the basic and final experiments
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
-plot: demo.png
+plot: demo.png      # the four observers' transients; null: no figure
 
 hydra:
   output_subdir: null

@@ -5,11 +5,11 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-data: ???
+data: ???           # dataset directory holding test/ (made by esojax generate or fit)
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
 out: evaluation/${plant.name}   # table.md, scatter.png, metrics.json
-max_test: null
+max_test: null      # first samples of the test split only (quick runs)
 
 hydra:
   output_subdir: null

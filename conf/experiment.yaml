@@ -5,7 +5,7 @@ defaults:
   - override hydra/job_logging: disabled
   - override hydra/hydra_logging: disabled
 
-out_root: experiments
+out_root: experiments  # each experiment writes under out_root/NAME/
 
 hydra:
   output_subdir: null

@@ -7,12 +7,12 @@ defaults:
 
 split: train        # train | validation | test | all (all: the three paper-size splits)
 n: null             # samples; null: the paper's size for the split (80 000 / 20 000 / 12 000)
-seed: 0
+seed: 0             # the dataset's stream: sample i depends on (seed, split, i) only
 out: ???            # dataset directory (one sub-directory per split)
 shard_size: 4096    # samples per atomically written shard (the unit of resumption)
 chunk_size: 16384   # loops per compiled simulation call
 shard_range: null   # [first, stop): only these shards (one job of a sweep)
-progress: true
+progress: true      # a progress bar on stderr
 group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
 n_steps: null       # horizon in steps of dt; null: the family's design (10 000 for the paper's; shorter only for quick tests)
 

@@ -7,17 +7,17 @@ defaults:
 
 # `experiment=FILE` on the command line: a CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz),
 # see esojax.recording. (Stored as `recording`: `experiment` names a config group too.)
-recording: ???
+recording: ???       # FILE: a CSV or NPZ of the basic experiment's ẑ (docs/method.md §5.1)
 sigma_n: null       # null: taken from the file's metadata
-x_test0: null
-x0: null
+x_test0: null       # the basic experiment's initial state [x1, x2]; null: from the file
+x0: null            # the final experiment's initial state [x1, x2]; null: from the file
 weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: 0.0          # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps
 refine: false        # polish the best grid point by gradient descent through the estimator
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
-out: tune_result.json
+out: tune_result.json  # λ, gains, predicted criteria and J, as JSON
 plot: tune_landscape.png  # null: no figure
 
 hydra:

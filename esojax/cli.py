@@ -11,6 +11,7 @@ import functools
 import importlib
 import os
 import sys
+import warnings
 
 import hydra
 from hydra.errors import HydraException, OverrideParseException
@@ -30,6 +31,92 @@ COMMANDS = {
     "demo": "esojax.commands.demo:run",
     "experiment": "esojax.commands.experiment:run",
 }
+
+
+#: Two examples per command, shown by ``esojax <command> --help`` (the first also by ``esojax --help``).
+EXAMPLES = {
+    "simulate": ["esojax simulate plant=ns lambdas=[-40,-30,-20] plot=loop.png",
+                 "esojax simulate plant=my_plant:PLANT params.c1=2.0 sigma_n=0.01"],
+    "generate": ["esojax generate plant=m1d split=train n=20000 out=data/m1d group=8",
+                 "esojax generate -m hydra/launcher=slurm split=train out=/shared/m1d "
+                 "shard_range=[0,5],[5,10]"],
+    "train": ["esojax train plant=m1d data=data/m1d model=lean loss=log_mse epochs=30",
+              "esojax train -m hydra/launcher=slurm_train hydra.launcher.nodes=4 plant=ns data=/shared/ns "
+              "model=lean init=pretrained lr=3e-4"],
+    "fit": ["esojax fit plant=my_plant:PLANT out=fits/my_plant minutes=20",
+            "esojax fit plant=my_plant:PLANT out=fits/quick minutes=5 init=m1d"],
+    "evaluate": ["esojax evaluate plant=m1d data=data/m1d",
+                 "esojax evaluate plant=my_plant:PLANT data=fits/my_plant/data "
+                 "estimator=fits/my_plant/estimator"],
+    "tune": ["esojax tune experiment=rec.csv weights.IAE=1 weights.IAC=1",
+             "esojax tune plant=my_plant:PLANT estimator=fits/my_plant/estimator experiment=rig.csv "
+             "weights.IAE=1 constraints.IAC=5"],
+    "demo": ["esojax demo", "esojax demo weights.IADEE=1 weights.IAE=0 weights.IAC=0 plot=demo_iadee.png"],
+    "experiment": ["esojax experiment criteria_vs_bandwidth",
+                   "esojax experiment tuning_table out_root=results"],
+}
+
+
+#: Keys a command's config stores under another name than the one users type (cli.main maps them).
+DISPLAYED_KEYS = {("tune", "recording"): "experiment"}
+
+
+def _config_text(name: str) -> str:
+    from importlib import resources
+
+    return (resources.files("esojax.conf") / f"{name}.yaml").read_text()
+
+
+def _summary(command: str) -> str:
+    """The first comment line of the command's config, without the ``# esojax NAME:`` prefix."""
+    first = _config_text(command).splitlines()[0].lstrip("# ")
+    return first.split(":", 1)[1].strip() if ":" in first else first
+
+
+def _group_options(group: str) -> list[str]:
+    from importlib import resources
+
+    folder = resources.files("esojax.conf") / group
+    names = sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    return [n for n in names if n not in ("module", "module_reference")]  # plant=module:ATTRIBUTE's
+
+
+def _command_help(command: str) -> str:
+    """``esojax <command> --help``: every option of the command's config with its default and
+    meaning (the config's own comments), the config groups and their choices, two examples."""
+    lines = [f"esojax {command}: {_summary(command)}", "", "options (key=value; default, then what it is):"]
+    groups = []
+    for raw in _config_text(command).splitlines():
+        if raw.startswith("  - ") and ":" in raw and not raw.strip().startswith("- override"):
+            group = raw.strip()[2:].split(":")[0].strip()
+            if group != "_self_":
+                groups.append(group)
+            continue
+        if not raw or raw[0] in " #\t" or raw.startswith(("defaults:", "hydra:")):
+            continue
+        key, _, rest = raw.partition(":")
+        value, _, comment = rest.partition("#")
+        key = DISPLAYED_KEYS.get((command, key), key)
+        lines.append(f"  {key:<14s} {value.strip():<28s} {comment.strip()}")
+    if groups:
+        lines += ["", "groups (group=choice):"]
+        for g in groups:
+            lines.append(f"  {g:<14s} {' | '.join(_group_options(g))}")
+            if g == "plant":
+                lines.append(f"  {'':<14s} or plant=module:ATTRIBUTE, your own family (an esojax.Plant)")
+    lines += ["", "examples:", *(f"  {e}" for e in EXAMPLES[command]),
+              "", "A `???` default must be given. Hydra's own options: esojax " + command + " --hydra-help."]
+    return "\n".join(lines)
+
+
+def _overview() -> str:
+    """``esojax --help``: each command with what it does and an example."""
+    lines = ["usage: esojax <command> [key=value ...]   (esojax <command> --help for its options)", "",
+             "commands:"]
+    for command in COMMANDS:
+        lines += [f"  {command:<11s} {_summary(command)}", f"  {'':<11s}   e.g. {EXAMPLES[command][0]}"]
+    lines += ["", "esojax --version: the installed version"]
+    return "\n".join(lines)
 
 
 class UserError(Exception):
@@ -79,7 +166,7 @@ def _persistent_compilation_cache() -> None:
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
-        print(_usage())
+        print(_overview() if argv else _usage(), file=sys.stdout if argv else sys.stderr)
         sys.exit(0 if argv else 2)
     if argv[0] in ("-V", "--version"):
         from importlib import metadata
@@ -97,6 +184,9 @@ def main(argv: list[str] | None = None) -> None:
     if command not in COMMANDS:
         print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
         sys.exit(2)
+    if any(a in ("-h", "--help") for a in rest):
+        print(_command_help(command))
+        sys.exit(0)
     _persistent_compilation_cache()
     module_name, _, function = COMMANDS[command].partition(":")
     run = getattr(importlib.import_module(module_name), function)
@@ -110,7 +200,9 @@ def main(argv: list[str] | None = None) -> None:
     sys.argv = [f"esojax {command}", *rest]
     os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
-        app()
+        with warnings.catch_warnings():  # restores the hook on return
+            warnings.showwarning = functools.partial(_one_line_warning, command)
+            app()
     except HydraException as exc:
         print(f"esojax {command}: error: {_hydra_message(exc)}", file=sys.stderr)
         sys.exit(2)
@@ -120,6 +212,11 @@ def main(argv: list[str] | None = None) -> None:
             os.environ.pop("HYDRA_FULL_ERROR", None)
         else:
             os.environ["HYDRA_FULL_ERROR"] = saved_full_error
+
+
+def _one_line_warning(command, message, category, filename, lineno, file=None, line=None):
+    """A warning as one line in the project's words, without Python's source line."""
+    print(f"esojax {command}: warning: {message}", file=sys.stderr)
 
 
 def _plant_paths(args: list[str]) -> list[str]:

@@ -194,3 +194,32 @@ def test_version_prints_the_installed_version(capsys):
     with pytest.raises(SystemExit):
         cli.main(["--version"])
     assert capsys.readouterr().out.strip() == f"esojax {metadata.version('esojax')}"
+
+
+def test_help_lists_every_command_with_an_example(capsys):
+    from esojax import cli
+
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for command in cli.COMMANDS:
+        assert f"  {command} " in out and cli.EXAMPLES[command][0] in out
+
+
+@pytest.mark.parametrize("command", ["tune", "train", "generate", "fit", "simulate", "evaluate", "demo",
+                                     "experiment"])
+def test_command_help_is_in_the_projects_words(command, capsys):
+    from esojax import cli
+
+    with pytest.raises(SystemExit) as info:
+        cli.main([command, "--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"esojax {command}: ") and "examples:" in out
+    assert all(example in out for example in cli.EXAMPLES[command])
+    if command == "tune":  # the key users type, its meaning, and the choices of a group
+        assert "experiment     ???" in out and "a CSV or NPZ" in out and "recording" not in out
+        assert "m1d | ns" in out and "plant=module:ATTRIBUTE" in out
+    if command == "train":
+        assert "log_mse" in out and "model          lean | paper | tiny" in out
