@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import importlib
 import os
+import re
 import sys
 import warnings
 
@@ -204,7 +205,8 @@ def main(argv: list[str] | None = None) -> None:
             warnings.showwarning = functools.partial(_one_line_warning, command)
             app()
     except HydraException as exc:
-        print(f"esojax {command}: error: {_hydra_message(exc)}", file=sys.stderr)
+        message = _in_our_words(command, exc) or _hydra_message(exc)
+        print(f"esojax {command}: error: {message}", file=sys.stderr)
         sys.exit(2)
     finally:
         sys.argv = saved_argv
@@ -236,6 +238,41 @@ def _plant_paths(args: list[str]) -> list[str]:
         else:
             out.append(arg)
     return out
+
+
+def _options(command: str) -> list[str]:
+    """The top-level keys of a command's config, as users type them."""
+    keys = []
+    for raw in _config_text(command).splitlines():
+        if raw and raw[0] not in " #\t" and not raw.startswith(("defaults:", "hydra:")):
+            key = raw.partition(":")[0]
+            keys.append(DISPLAYED_KEYS.get((command, key), key))
+    return keys
+
+
+def _in_our_words(command: str, exc: Exception) -> str | None:
+    """An unknown key or config choice, said in the project's words; None for anything else."""
+    text = str(exc)
+    unknown_key = re.search(r"Could not override '([^']+)'", text)
+    if unknown_key:
+        key = unknown_key.group(1)
+        head, _, leaf = key.partition(".")
+        if head in ("weights", "constraints") and leaf:
+            from esojax.criteria import CRITERIA
+
+            return f"{head}: unknown criterion {leaf!r}; known: {', '.join(CRITERIA)}"
+        if head == "params" and leaf:
+            return (f"params: unknown parameter {leaf!r} for this plant family "
+                    "(esojax simulate --cfg job lists its parameters)")
+        return (f"unknown option {key!r}; esojax {command} takes: {', '.join(_options(command))} "
+                f"(esojax {command} --help says what each is)")
+    missing_choice = re.search(r"Could not find '([^'/]+)/([^']+)'", text)
+    if missing_choice:
+        group, name = missing_choice.groups()
+        choices = " | ".join(_group_options(group))
+        extra = ", or plant=module:ATTRIBUTE for your own family" if group == "plant" else ""
+        return f"unknown {group} {name!r}; choices: {choices}{extra}"
+    return None
 
 
 def _hydra_message(exc: Exception) -> str:
