@@ -138,3 +138,22 @@ def budget_curve(points, title: str = "") -> Figure:
     ax.set_xlabel("wall time [min]")
     ax.set_ylabel("validation mean MAPE [%]")
     return _finish(fig, [ax], title)
+
+
+def cost_ratios(labels, ratios: dict, reference: dict | None = None, title: str = "") -> Figure:
+    """Grouped bars of J / J_ideal per weighting: ``ratios {method: (W,)}`` beside ``labels (W,)``;
+    ``reference {name: (W,)}`` (a paper's ratios, say) as markers over the bars."""
+    fig, ax = subplots(figsize=(8, 4))
+    x = np.arange(len(labels))
+    width = 0.8 / max(len(ratios), 1)
+    for i, (name, values) in enumerate(ratios.items()):
+        offset = (i - (len(ratios) - 1) / 2) * width
+        ax.bar(x + offset, np.asarray(values) - 1.0, width, bottom=1.0, label=name)
+    for name, values in (reference or {}).items():
+        ax.plot(x, values, "k_", ms=18, mew=2, label=name)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylabel("J / J_ideal")
+    ax.legend(fontsize=8)
+    return _finish(fig, [ax], title)
+

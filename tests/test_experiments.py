@@ -1,5 +1,7 @@
 """Experiments run end to end on tiny settings (the paper-size runs live in experiments/)."""
 
+from pathlib import Path
+
 from omegaconf import OmegaConf
 
 from esojax.experiments import estimator_recipes
@@ -20,3 +22,17 @@ def test_estimator_recipes_table(tiny_dataset, tmp_path):
     assert "Shipped m1d estimator" in text and "on the whole validation split (64 samples)" in text
     assert (tmp_path / "out" / "table.md").read_text() == text
     assert (tmp_path / "out" / "m1d_validation_mape.png").stat().st_size > 5000
+
+
+def test_tuning_table_writes_its_table_and_figure(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    command = [sys.executable, "-m", "esojax", "experiment", "tuning_table", f"out_root={tmp_path}"]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "tuning_table"
+    assert (out / "table.md").read_text().count("\n| (") == 3  # the paper's three weightings
+    assert (out / "tuning_table.png").stat().st_size > 10_000

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from esojax import plotting
 from esojax.commands import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import System, compare
@@ -26,11 +27,16 @@ def run(cfg, out: Path) -> str:
         "| paper: NN J / ideal J / bandwidth J (NN regret) |",
         "|---" * 9 + "|",
     ]
+    labels, ratios, paper_ratios = [], {"NN": [], "best bandwidth": []}, []
     for weights, paper in zip(cfg.weightings, cfg.paper, strict=True):
         w = OmegaConf.to_container(weights)
         r = compare(cfg.plant, estimator, system, w, option(cfg, "seed", int))
         j = r["J"]
         alpha = tuple(w.get(k, 0) for k in ("IAE", "IAC", "IACD", "IADEE"))
+        labels.append(str(alpha))
+        ratios["NN"].append(j["nn"] / j["ideal"])
+        ratios["best bandwidth"].append(j["bandwidth"] / j["ideal"])
+        paper_ratios.append(paper.nn / paper.ideal)
         rows.append(
             f"| {alpha} | {j['nn']:.4g} | {_fmt(r['lambdas']['nn'])} | {j['ideal']:.4g} | "
             f"{_fmt(r['lambdas']['ideal'])} | {j['bandwidth']:.4g} | {-r['lambdas']['bandwidth'][0]:.1f} | "
@@ -39,4 +45,7 @@ def run(cfg, out: Path) -> str:
         )
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
+    fig = plotting.cost_ratios(labels, ratios, {"paper: NN": paper_ratios},
+                               title=f"{cfg.plant}: true J of each choice over the ideal's, per weighting α")
+    atomic_write(out / "tuning_table.png", lambda f: fig.savefig(f, format="png", dpi=110))
     return table
