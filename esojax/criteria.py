@@ -79,3 +79,10 @@ def weighted_sum(criteria, alpha, xp=np):
     """``Σ α_i · criteria[..., i]``; an unweighted criterion counts 0 even where it is ``inf``
     (0 · inf would be NaN for a diverged loop). ``xp``: ``numpy`` or ``jax.numpy``."""
     return (xp.where(alpha > 0, criteria, 0.0) * alpha).sum(axis=-1)
+
+
+def relative_error(pred, true, xp=np):
+    """``|pred - true| / |true|``, elementwise: what a MAPE averages (training's validation and
+    ``esojax evaluate`` both). ``xp``: ``numpy`` or ``jax.numpy``."""
+    return xp.abs(pred - true) / xp.abs(true)
+

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from esojax.criteria import CRITERIA
+from esojax.criteria import CRITERIA, relative_error
 from esojax.estimator import Estimator
 
 #: The paper's Table 3 (test split): mean MAPE in % per plant.
@@ -30,7 +30,7 @@ def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
     """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., 4)``."""
     pred, true = np.reshape(pred, (-1, 4)), np.reshape(true, (-1, 4))
     err = np.abs(pred - true)
-    relative = err / np.abs(true)
+    relative = relative_error(pred, true)
     table = {name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
              for i, name in enumerate(CRITERIA)}
     table["mean"] = {"MAPE": float(np.mean([table[n]["MAPE"] for n in CRITERIA]))}

@@ -32,6 +32,7 @@ from flax.training import train_state
 from jax.experimental import multihost_utils
 
 from esojax import checkpointing, data, parallel
+from esojax.criteria import relative_error
 from esojax.design import Design
 from esojax.estimator import (
     MODEL_PRESETS,
@@ -214,7 +215,7 @@ def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0
     z, lam, extras, target, true = prepare_batch(normaliser, scaler, batch)
     weight = _batch_weight(batch)
     pred = _predict_groups(model, params, z, lam, extras)
-    relative = jnp.abs(normaliser.denormalise(pred) - true) / jnp.abs(true)
+    relative = relative_error(normaliser.denormalise(pred), true, jnp)
     value = _row_objective(normaliser, loss, rank_weight, pred, target)
     return jnp.sum(weight * value), jnp.einsum("b,bkc->c", weight, relative), jnp.sum(weight)
 
