@@ -124,7 +124,7 @@ def simulate_samples(
         "x0": np.concatenate([inputs["x_test0"], final(inputs["x0"])]),
     }
     keys = np.concatenate([inputs["key_basic"], final(inputs["key_final"])])
-    criteria, z_hat, diverged = run_batches(plant, both, keys, n_steps, chunk_size, min_size=min_size)
+    criteria, z_hat, diverged, _ = run_batches(plant, both, keys, n_steps, chunk_size, min_size=min_size)
     criteria, diverged_final = criteria[m:], diverged[m:].reshape(m, group).any(axis=1)
     if grouped:
         criteria = criteria.reshape(m, group, 4)

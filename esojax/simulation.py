@@ -52,6 +52,17 @@ class StepRecord(NamedTuple):
     d_hat: jax.Array
 
 
+class LoopResult(NamedTuple):
+    """What :func:`rollout` returns, whether or not it records: ``criteria (4,)``, ``z_hat
+    (T, 3)``, ``diverged ()`` and ``record`` (a :class:`StepRecord`, or ``None``); batched,
+    each gains the leading axes."""
+
+    criteria: jax.Array
+    z_hat: jax.Array
+    diverged: jax.Array
+    record: StepRecord | None = None
+
+
 def _rk4(plant: Plant, params, x1, x2, u, e, h):
     """One RK4 step of ``(x1, x2)`` with ``u`` held.
 
@@ -98,8 +109,8 @@ def rollout(
       record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
 
     Returns:
-      ``(criteria (4,), z_hat (n_steps // m, 3), diverged ())`` and, with
-      ``record``, the step record. Diverged loops are frozen at their last
+      :class:`LoopResult`: ``criteria (4,)``, ``z_hat (n_steps // m, 3)``, ``diverged ()`` and,
+      with ``record``, the step record. Diverged loops are frozen at their last
       bounded state and report ``+inf`` criteria; nothing is NaN.
     """
     design = plant.design
@@ -154,10 +165,8 @@ def rollout(
     )
     final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
-    out = (criteria, z_hat.reshape(-1, 3), final.diverged)
-    if record:
-        out += (jax.tree.map(lambda r: r.reshape(-1), rec),)
-    return out
+    steps = jax.tree.map(lambda r: r.reshape(-1), rec) if record else None
+    return LoopResult(criteria, z_hat.reshape(-1, 3), final.diverged, steps)
 
 
 @functools.partial(jax.jit, static_argnames=("plant", "n_steps", "record"))
@@ -242,12 +251,7 @@ def simulate(
     plant, flat, shape, key_data = _validated_batch(
         plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size
     )
-    criteria, z_hat, diverged = run_batches(plant, flat, key_data, n_steps, chunk_size)
-    return Rollout(
-        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
-        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
-        diverged=diverged.reshape(shape),
-    )
+    return _rollout(run_batches(plant, flat, key_data, n_steps, chunk_size), shape)
 
 
 def trajectory(
@@ -261,15 +265,17 @@ def trajectory(
         plant, params, lambdas, x0, sigma_n, seed, k, False, n_steps, DEFAULT_CHUNK
     )
     n_steps = plant.design.n_steps if n_steps is None else n_steps
-    criteria, z_hat, diverged, record = run_batches(
-        plant, flat, key_data, n_steps, DEFAULT_CHUNK, record=True
+    result = run_batches(plant, flat, key_data, n_steps, DEFAULT_CHUNK, record=True)
+    return _rollout(result, shape), StepRecord(*(r.reshape(shape + (n_steps,)) for r in result.record))
+
+
+def _rollout(result: LoopResult, shape: tuple[int, ...]) -> Rollout:
+    """Flat batch results ``(n, ...)`` -> a :class:`Rollout` of batch shape ``shape``."""
+    return Rollout(
+        criteria={name: result.criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
+        z_hat=result.z_hat.reshape(shape + result.z_hat.shape[1:]),
+        diverged=result.diverged.reshape(shape),
     )
-    rollout = Rollout(
-        criteria={name: criteria[:, i].reshape(shape) for i, name in enumerate(CRITERIA)},
-        z_hat=z_hat.reshape(shape + z_hat.shape[1:]),
-        diverged=diverged.reshape(shape),
-    )
-    return rollout, StepRecord(*(r.reshape(shape + (n_steps,)) for r in record))
 
 
 def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size):
@@ -313,8 +319,8 @@ def run_batches(
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
-    Returns NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, 3)``, ``diverged (n,)``
-    and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
+    Returns a :class:`LoopResult` of NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, 3)``,
+    ``diverged (n,)`` and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
     padded to at least ``min_size`` loops, so callers with ragged batches (the last shard of
     a dataset) reuse one compiled size instead of compiling another.
     """
