@@ -13,6 +13,8 @@ from __future__ import annotations
 import os
 
 import jax
+import numpy as np
+from jax.experimental import multihost_utils
 
 #: ``distributed=`` choices: ``auto`` joins a run only under a cluster manager that started
 #: several processes; ``true`` always (the cluster manager or the explicit arguments say how).
@@ -57,3 +59,13 @@ def initialize(mode: str | bool = "auto", *, coordinator: str | None = None, num
             jax.distributed.initialize(coordinator_address=coordinator, num_processes=int(num_processes),
                                        process_id=int(process_id))
     return jax.process_count() > 1
+
+
+def from_process_0(value):
+    """Process 0's ``value`` (a bool or a number) on every process of a multi-process run, as
+    the same type; ``value`` itself in a single process. Every process must call it: it is a
+    collective, so it also waits for process 0 to get there."""
+    if jax.process_count() == 1:
+        return value
+    return type(value)(multihost_utils.broadcast_one_to_all(np.asarray(value)))
+

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from jax.experimental import multihost_utils
 
 from esojax import data, evaluation
+from esojax.distributed import from_process_0
 from esojax.estimator import Estimator, load_estimator, read_estimator
 from esojax.io import atomic_write, write_json
 from esojax.observer import bandwidth
@@ -153,9 +153,7 @@ def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
 
 def _sync(stage: str, value: float = 0.0) -> float:
     """In a multi-host fit, wait for process 0 to finish ``stage``; every process gets its ``value``."""
-    if jax.process_count() == 1:
-        return value
-    return float(multihost_utils.broadcast_one_to_all(np.asarray(value, np.float64)))
+    return from_process_0(float(value))
 
 
 def _train_with_lead(plant: Plant, out: Path, init_path) -> Estimator:

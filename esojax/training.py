@@ -29,11 +29,11 @@ import numpy as np
 import optax
 import orbax.checkpoint as ocp
 from flax.training import train_state
-from jax.experimental import multihost_utils
 
 from esojax import checkpointing, data, parallel
 from esojax.criteria import relative_error
 from esojax.design import Design
+from esojax.distributed import from_process_0
 from esojax.estimator import (
     MODEL_PRESETS,
     Estimator,
@@ -384,7 +384,8 @@ def train(
         metrics_path = out / "metrics.jsonl"
         epoch = record["epoch"]
         while (epoch := epoch + 1) < epochs:
-            if _collective(_finished(cfg, record)):
+            # Process 0's decision: the processes' clocks differ, their epochs must not.
+            if from_process_0(_finished(cfg, record)):
                 break
             start = time.perf_counter()
             losses = []
@@ -404,7 +405,7 @@ def train(
             if cfg.fill_budget and cfg.max_seconds is not None and epoch == 1:
                 # Epoch 1 runs compiled and warm: its time is the rate for the rest.
                 left = cfg.max_seconds - record["seconds"]
-                epochs = int(_collective_value(epoch + 1 + max(0, int(left / (time.perf_counter() - start)))))
+                epochs = from_process_0(epoch + 1 + max(0, int(left / (time.perf_counter() - start))))
                 record["resized_epochs"] = epochs
                 state = state.replace(tx=make_optimizer(cfg, steps_per_epoch, epochs))
             line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
@@ -421,20 +422,6 @@ def train(
                       f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
                       file=sys.stderr, flush=True)
     return export(out, write=lead)
-
-
-def _collective_value(value: float) -> float:
-    """Process 0's ``value`` on every process."""
-    if jax.process_count() == 1:
-        return value
-    return float(multihost_utils.broadcast_one_to_all(np.asarray(value, np.float64)))
-
-
-def _collective(flag: bool) -> bool:
-    """Process 0's ``flag`` on every process: their clocks differ, their epochs must not."""
-    if jax.process_count() == 1:
-        return flag
-    return bool(multihost_utils.broadcast_one_to_all(np.asarray(flag)))
 
 
 def _finished(cfg: TrainConfig, record: dict) -> bool:
