@@ -8,10 +8,10 @@ user does (a fresh process; the wall time printed is from its start), then tunes
 fresh systems of the family (a stream the fit never saw) for the paper's seven weightings and
 prints: the fit's test mean MAPE, the regret J_NN / J_ideal − 1 (median, 90th percentile) against
 ``ideal_tune``, the shares of systems where the NN choice beats a random ω0 (in expectation over
-the design's ω range) and the basic experiment's ω0 = 25. The peer, measured on the same systems
-in the same run: the regret of keeping ω0 = 25 (what the engineer has without esojax) and, for
-m1d and ns, the shipped estimators. Finished entries are kept in ``ROOT/results.json`` and a rerun
-skips them (and resumes an interrupted fit).
+the design's ω range) and the basic experiment's ω0 (25 at the paper's design). The peer,
+measured on the same systems in the same run: the regret of keeping the basic ω0 (what the
+engineer has without esojax) and, for m1d and ns, the shipped estimators. Finished entries are
+kept in ``ROOT/results.json`` and a rerun skips them (and resumes an interrupted fit).
 
 Goal at 20 minutes: median regret ≤ 1 %, 90th percentile ≤ 5 %.
 """
@@ -96,14 +96,14 @@ def print_row(e: dict) -> None:
     print(f"{e['plant']:>14s} {e['minutes']:4g} min{init}: wall {e['wall_s']:6.0f} s "
           f"({e['wall_s'] / budget:.2f}x budget), "
           f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
-          f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats ω0 = 25 "
-          f"{e['beats_basic']:5.1f} %; peer ω0 = 25 regret median {e['basic_regret_median']:.2f} % "
+          f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats the basic ω0 "
+          f"{e['beats_basic']:5.1f} %; peer basic-ω0 regret median {e['basic_regret_median']:.2f} % "
           f"({e['basic_regret_median'] / max(e['regret_median'], 1e-9):.0f}x the fit's)", flush=True)
     if "shipped" in e:
         s = e["shipped"]
         print(f"{'':>14s} shipped estimator on the same systems: test MAPE {s['test_mape']:5.2f} %, regret "
               f"median {s['regret_median']:5.2f} % / 90th {s['regret_p90']:6.2f} %, beats random ω0 "
-              f"{s['beats_random']:5.1f} %, beats ω0 = 25 {s['beats_basic']:5.1f} %", flush=True)
+              f"{s['beats_random']:5.1f} %, beats the basic ω0 {s['beats_basic']:5.1f} %", flush=True)
 
 
 if __name__ == "__main__":

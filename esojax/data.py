@@ -3,14 +3,15 @@
 Sample ``i`` of a split is a pure function of ``(seed, split, i)``: plant parameters,
 σn, ``x_test0``, ``x0`` and Λ drawn uniformly from the plant's ranges (Λ from its design's
 ``lambda_bounds``), the basic experiment (every λ = -basic_omega0, from ``x_test0``, its own
-noise) -> ``ẑ (T, 3)``, and the final experiment (Λ from ``x0``, its own noise) -> the four
-criteria. At the paper's design ω0 = 25 and T = 1000. A sample whose
+noise) -> ``ẑ (T, n + 1)``, and the final experiment (Λ from ``x0``, its own noise) -> the four
+criteria. At the paper's design ω0 = 25, T = 1000 and (order n = 2) ẑ has 3 channels; x_test0
+and x0 are ``(n,)``, Λ ``(n + 1,)``. A sample whose
 basic or final experiment diverges is redrawn from ``(seed, split, i, attempt + 1)``
 and counted, so the first m samples of a split of size n > m equal a split of size m,
 whatever the shard size, chunk size or device count.
 
 A split made with ``group = K > 1`` holds K final experiments per basic experiment: sample
-``i`` draws K Λ, ``lambdas (K, 3)`` and ``criteria (K, 4)``, the K loops sharing one
+``i`` draws K Λ, ``lambdas (K, n + 1)`` and ``criteria (K, 4)``, the K loops sharing one
 noise realisation (common random numbers, as :func:`esojax.ideal_tune` uses), so the
 differences within a group are the effect of Λ alone. That is what tuning ranks, and
 what a train step can learn from while encoding ẑ once for K labels.
@@ -69,8 +70,8 @@ def draw_inputs(
 ) -> dict[str, np.ndarray]:
     """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
 
-    Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, 2)``, ``x0 (m, 2)``,
-    ``lambdas (m, 3)`` (``(m, group, 3)`` when ``group > 1``) and uint32 noise keys
+    Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, n)``, ``x0 (m, n)``,
+    ``lambdas (m, n + 1)`` (``(m, group, n + 1)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
     """
     drawn = _draw_inputs(plant, group, seed, SPLITS[split], jnp.asarray(indices, jnp.uint32),
@@ -80,7 +81,7 @@ def draw_inputs(
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
 def _draw_inputs(plant: Plant, group: int, seed, split_id, indices, attempts):
-    lambda_shape = (3,) if group == 1 else (group, 3)
+    lambda_shape = (plant.n_lambdas,) if group == 1 else (group, plant.n_lambdas)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
 
     def one(index, attempt):
@@ -91,8 +92,8 @@ def _draw_inputs(plant: Plant, group: int, seed, split_id, indices, attempts):
         return {
             "params": jax.random.uniform(keys[0], lo.shape, jnp.float32, lo, hi),
             "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
-            "x_test0": uniform(keys[2], (2,), plant.x0_range),
-            "x0": uniform(keys[3], (2,), plant.x0_range),
+            "x_test0": uniform(keys[2], (plant.order,), plant.x0_range),
+            "x0": uniform(keys[3], (plant.order,), plant.x0_range),
             "lambdas": uniform(keys[4], lambda_shape, plant.design.lambda_bounds),
             "key_basic": jax.random.key_data(keys[5]),
             "key_final": jax.random.key_data(keys[6]),
@@ -106,21 +107,23 @@ def simulate_samples(
 ):
     """Basic and final experiment(s) of each sample -> ``(z_hat_test, criteria, diverged)``.
 
-    ``criteria`` is ``(m, 4)``, or ``(m, K, 4)`` for grouped ``lambdas (m, K, 3)``; a sample
+    ``criteria`` is ``(m, 4)``, or ``(m, K, 4)`` for grouped ``lambdas (m, K, n + 1)``; a sample
     diverged if its basic or any of its final experiments did.
     """
     m = len(inputs["sigma_n"])
     grouped = inputs["lambdas"].ndim == 3
     group = inputs["lambdas"].shape[1] if grouped else 1
     design = plant.design
-    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(design.basic_omega0), np.float32), (m, 3))
+    n_lambdas = plant.n_lambdas
+    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(design.basic_omega0, plant.order), np.float32),
+                                    (m, n_lambdas))
     final = lambda a: np.repeat(a, group, axis=0)  # noqa: E731  (sample-major, K loops each)
     common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"],
               "k": np.full(m, design.k, np.float32)}
     both = {
         name: np.concatenate([a, final(a)]) for name, a in common.items()
     } | {
-        "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"].reshape(m * group, 3)]),
+        "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"].reshape(m * group, n_lambdas)]),
         "x0": np.concatenate([inputs["x_test0"], final(inputs["x0"])]),
     }
     keys = np.concatenate([inputs["key_basic"], final(inputs["key_final"])])
@@ -176,11 +179,11 @@ def generate_shard(
 def _shard_dtype(plant: Plant, n_steps: int, group: int) -> np.dtype:
     per_final = () if group == 1 else (group,)
     return np.dtype([
-        ("z_hat_test", np.float32, (n_steps // plant.design.decimation, 3)),
-        ("lambdas", np.float32, per_final + (3,)),
+        ("z_hat_test", np.float32, (n_steps // plant.design.decimation, plant.n_lambdas)),
+        ("lambdas", np.float32, per_final + (plant.n_lambdas,)),
         ("sigma_n", np.float32),
-        ("x_test0", np.float32, (2,)),
-        ("x0", np.float32, (2,)),
+        ("x_test0", np.float32, (plant.order,)),
+        ("x0", np.float32, (plant.order,)),
         ("params", np.float32, (plant.n_params,)),
         ("criteria", np.float32, per_final + (4,)),
     ])
@@ -199,9 +202,10 @@ def dataset_config(
         "format": FORMAT_VERSION, "plant": plant.name, "split": split, "n": n, "seed": seed,
         "n_steps": n_steps, "shard_size": shard_size, "param_names": list(plant.param_names),
     }
-    # Absent where they have their first values (ungrouped, the paper's design): splits made
-    # before grouping and designs existed keep their config.
+    # Absent where they have their first values (ungrouped, order 2, the paper's design): splits
+    # made before grouping, orders and designs existed keep their config.
     config |= {"group": group} if group > 1 else {}
+    config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
     return config | ({"design": plant.design.to_dict()} if plant.design != Design() else {})
 
@@ -387,7 +391,8 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
 
     Returns ``z_hat_test (n, 1000, 3)``, ``lambdas (n, 3)``, ``sigma_n (n,)``,
     ``x_test0 (n, 2)``, ``x0 (n, 2)``, ``params (n, P)``, ``criteria (n, 4)`` (IAE, IAC,
-    IACD, IADEE); a grouped split has ``lambdas (n, K, 3)`` and ``criteria (n, K, 4)``.
+    IACD, IADEE) at the paper's design; a grouped split has ``lambdas (n, K, 3)`` and
+    ``criteria (n, K, 4)``. A family of order 1 has ẑ ``(n, T, 2)``, Λ ``(…, 2)``, x ``(n, 1)``.
     Shapes are checked against the manifest (a truncated file fails); ``verify`` also checks
     every checksum.
 

@@ -6,8 +6,10 @@ basic experiment and the cheap head over thousands of candidate Λ:
     embedding = encode(ẑ_test)                      (..., E)
     criteria  = head(embedding, Λ, [σn, x_test0, x0])
 
-Permutation invariance over λ is built in: one MLP, shared by λ1, λ2, λ3, whose three
-outputs are summed.
+Permutation invariance over λ is built in: one MLP, shared by the n + 1 eigenvalues λi, whose
+outputs are summed. The order n of the plant family (2, or 1: docs/method.md §6.2) sets the
+shapes: ẑ ``(T, n + 1)``, Λ ``(n + 1,)``, x_test0 and x0 ``(n,)``; the weights are the same
+architecture either way.
 """
 
 from __future__ import annotations
@@ -38,15 +40,15 @@ class InputScaler:
     """Linear maps of every input to about [0, 1]: the family's ranges, ẑ by training statistics.
 
     Attributes:
-      z_low, z_high: ``(3,)`` per-channel 0.1 % and 99.9 % quantiles of the training ẑ
+      z_low, z_high: ``(n + 1,)`` per-channel 0.1 % and 99.9 % quantiles of the training ẑ
         (quantiles rather than extremes: a few fast transients would squeeze the rest).
       sigma_max: top of the plant's σn range; x_low, x_high: its x0 range.
       lambda_low, lambda_high: the design's λ bounds (absent from records older than designs:
         the paper's).
     """
 
-    z_low: tuple[float, float, float]
-    z_high: tuple[float, float, float]
+    z_low: tuple[float, ...]
+    z_high: tuple[float, ...]
     sigma_max: float
     x_low: float
     x_high: float
@@ -56,7 +58,7 @@ class InputScaler:
     @classmethod
     def fit(cls, plant: Plant, z_hat_train: np.ndarray, max_rows: int = 20_000) -> InputScaler:
         rows = z_hat_train[: min(len(z_hat_train), max_rows)]
-        flat = np.asarray(rows, np.float64).reshape(-1, 3)
+        flat = np.asarray(rows, np.float64).reshape(-1, plant.n_lambdas)
         low, high = np.quantile(flat, [0.001, 0.999], axis=0)
         high = np.where(high - low > 1e-12 * np.maximum(np.abs(low), 1.0), high, low + 1.0)  # a flat channel
         lam_low, lam_high = plant.design.lambda_bounds
@@ -68,6 +70,11 @@ class InputScaler:
         """Inverse of ``dataclasses.asdict`` after a JSON round trip (lists back to tuples)."""
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
+    @property
+    def order(self) -> int:
+        """The plant order n of the ẑ ``(..., n + 1)`` it scales."""
+        return len(self.z_low) - 1
+
     def z_hat(self, z):
         low, high = jnp.asarray(self.z_low), jnp.asarray(self.z_high)
         return (jnp.asarray(z, jnp.float32) - low) / (high - low)
@@ -77,7 +84,7 @@ class InputScaler:
         return (jnp.asarray(lam, jnp.float32) - lo) / (hi - lo)
 
     def extras(self, sigma_n, x_test0, x0):
-        """``[σn, x_test0, x0]`` -> ``(..., 5)``."""
+        """``[σn, x_test0 (..., n), x0 (..., n)]`` -> ``(..., 2n + 1)``."""
         span = self.x_high - self.x_low
         sigma = jnp.asarray(sigma_n, jnp.float32)[..., None] / self.sigma_max
         xt = (jnp.asarray(x_test0, jnp.float32) - self.x_low) / span
@@ -161,7 +168,7 @@ class PerformanceEstimator(nn.Module):
         self.head_out = nn.Dense(len(CRITERIA))
 
     def encode(self, z_hat):
-        """Normalised ẑ ``(..., T, 3)`` -> embedding ``(..., E)``."""
+        """Normalised ẑ ``(..., T, n + 1)`` -> embedding ``(..., E)``."""
         batch = z_hat.shape[:-2]
         x = z_hat.reshape((-1,) + z_hat.shape[-2:])
         for conv in self.convs:
@@ -172,7 +179,7 @@ class PerformanceEstimator(nn.Module):
         return x.reshape(batch + x.shape[-1:])
 
     def head(self, embedding, lambdas, extras):
-        """Embedding ``(..., E)``, normalised Λ ``(..., 3)`` and extras ``(..., 5)`` -> ``(..., 4)``.
+        """Embedding ``(..., E)``, normalised Λ ``(..., n + 1)`` and extras ``(..., 2n + 1)`` -> ``(..., 4)``.
 
         Outputs are the normalised criteria, in (0, 1); leading axes broadcast.
         """
@@ -183,9 +190,9 @@ class PerformanceEstimator(nn.Module):
 
     def head_on_grid(self, embedding, axis, index, extras):
         """:meth:`head` for the candidates ``axis[index]``: ``axis (m,)`` normalised values,
-        ``index (M, 3)`` ascending positions in it -> ``(M, 4)``.
+        ``index (M, n + 1)`` ascending positions in it -> ``(M, 4)``.
 
-        The λ block runs on the m values once instead of on 3 M eigenvalues.
+        The λ block runs on the m values once instead of on (n + 1) M eigenvalues.
         """
         lam = self.lambda_block(axis[:, None])[index].sum(axis=-2)
         return self._decode(embedding, lam, extras)
@@ -227,8 +234,8 @@ class Estimator:
     Attributes:
       plant: the family's name. model_spec: :class:`PerformanceEstimator` fields.
       scaler: input scaling; criteria_normaliser: the output map (fitted on the training split).
-      design: the experiment design of the data it was trained on: it reads ẑ ``(T, 3)`` of
-        that design's basic experiment only.
+      design: the experiment design of the data it was trained on: it reads ẑ ``(T, n + 1)`` of
+        that design's basic experiment only (n: :attr:`order`, the family's).
     """
 
     plant: str
@@ -243,8 +250,13 @@ class Estimator:
     def model(self) -> PerformanceEstimator:
         return build_model(self.model_spec)
 
+    @property
+    def order(self) -> int:
+        """The order n of the plant family it was trained on (ẑ has n + 1 channels)."""
+        return self.scaler.order
+
     def embed(self, z_hat_test) -> jax.Array:
-        """ẑ ``(..., T, 3)`` -> embedding ``(..., E)``: the once-per-experiment part."""
+        """ẑ ``(..., T, n + 1)`` -> embedding ``(..., E)``: the once-per-experiment part."""
         return _embed(self.model, self.scaler, self.params, z_hat_test)
 
     def predict_from_embedding(self, embedding, lambdas, sigma_n, x_test0, x0) -> jax.Array:
@@ -254,7 +266,7 @@ class Estimator:
 
     def predict_on_grid(self, embedding, axis, index, sigma_n, x_test0, x0) -> jax.Array:
         """Criteria ``(M, 4)`` of the candidates ``axis[index]`` (``axis (m,)`` λ values, ``index
-        (M, 3)`` ascending positions): :meth:`predict_from_embedding` with the λ block run once
+        (M, n + 1)`` ascending positions): :meth:`predict_from_embedding` with the λ block run once
         per axis value."""
         args = (embedding, axis, index, sigma_n, x_test0, x0)
         return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
@@ -263,8 +275,8 @@ class Estimator:
                      devices: str = "all") -> np.ndarray:
         """Criteria (original units) of N experiments, each with its Λ or a group of K Λ.
 
-        ``z_hat_test (N, T, 3)``, ``lambdas (N, 3)`` or ``(N, K, 3)``, ``sigma_n (N,)``,
-        ``x_test0``, ``x0`` ``(N, 2)`` -> ``(N, 4)`` or ``(N, K, 4)``; ẑ is encoded once per row.
+        ``z_hat_test (N, T, n + 1)``, ``lambdas (N, n + 1)`` or ``(N, K, n + 1)``, ``sigma_n (N,)``,
+        ``x_test0``, ``x0`` ``(N, n)`` -> ``(N, 4)`` or ``(N, K, 4)``; ẑ is encoded once per row.
         The rows are split over this process's :func:`esojax.parallel.compute_devices`
         (``devices``; by default all: a forward pass does gain from both CPU devices of a
         2-core machine, 1.2-1.3x, where a train step loses), padded to ``size`` (default N)
@@ -294,22 +306,23 @@ class Estimator:
         return replicas[key]
 
     def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
-        """docs/method.md §3.2: criteria (original units) for Λ ``(..., 3)``, broadcasting over a batch of Λ.
+        """docs/method.md §3.2: criteria (original units) for Λ ``(..., n + 1)``, broadcasting over a
+        batch of Λ.
 
-        ``z_hat_test (T, 3)`` (or batched ``(..., T, 3)``; T = 1000 at the paper's design),
-        ``sigma_n`` scalar,
-        ``x_test0``, ``x0`` ``(2,)``. Returns ``{criterion: (...)}``.
+        ``z_hat_test (T, n + 1)`` (or batched ``(..., T, n + 1)``; T = 1000 and n = 2 at the paper's
+        design), ``sigma_n`` scalar, ``x_test0``, ``x0`` ``(n,)``. Returns ``{criterion: (...)}``.
 
         Raises:
           ValueError: naming the argument for wrong shapes, NaN/inf or λ ≥ 0.
         """
         from esojax import validation
 
-        z = validation.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, 3))
-        lam = validation.hurwitz_lambdas(lambdas)
+        n = self.order
+        z = validation.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, n + 1))
+        lam = validation.hurwitz_lambdas(lambdas, size=n + 1)
         sigma = validation.non_negative("sigma_n", sigma_n)
-        xt = validation.finite_array("x_test0", x_test0, (2,))
-        x0_ = validation.finite_array("x0", x0, (2,))
+        xt = validation.finite_array("x_test0", x_test0, (n,))
+        x0_ = validation.finite_array("x0", x0, (n,))
         out = np.asarray(self.predict_from_embedding(self.embed(z), lam, sigma, xt, x0_))
         return {name: out[..., i] for i, name in enumerate(CRITERIA)}
 
@@ -357,10 +370,11 @@ def _predict_on_grid(model, scaler, normaliser, params, embedding, axis, index, 
     return normaliser.denormalise(y)
 
 
-def init_params(model: PerformanceEstimator, key, n_samples: int = Design().n_samples) -> dict:
-    """Fresh weights for ẑ of ``n_samples`` recorded samples (the design's T)."""
-    z = jnp.zeros((1, n_samples, 3))
-    return model.init(key, z, jnp.zeros((1, 3)), jnp.zeros((1, 5)))["params"]
+def init_params(model: PerformanceEstimator, key, n_samples: int = Design().n_samples,
+                order: int = 2) -> dict:
+    """Fresh weights for ẑ of ``n_samples`` recorded samples (the design's T) of a plant of ``order``."""
+    z = jnp.zeros((1, n_samples, order + 1))
+    return model.init(key, z, jnp.zeros((1, order + 1)), jnp.zeros((1, 2 * order + 1)))["params"]
 
 
 def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estimator:
@@ -409,6 +423,9 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
         if meta["plant"] != of.name:
             raise ValueError(f"estimator at {path} is for plant {meta['plant']!r}, not {of.name!r}")
         of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
+        if len(meta["scaler"].get("z_low", ())) != of.n_lambdas:
+            raise ValueError(f"the estimator at {path} reads ẑ of {len(meta['scaler'].get('z_low', ()))} "
+                             f"channels; plant {of.name!r} is of order {of.order} ({of.n_lambdas})")
     if "criteria_normaliser" in meta:
         normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
     else:  # estimators saved before the record existed: the benchmark families' declared one
@@ -423,7 +440,8 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
         normaliser = declared
     model = build_model(meta["model"])
     # Shapes only: tracing init is cheap, running it (and compiling it) would not be.
-    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples))
+    scaler = InputScaler.from_dict(meta["scaler"])
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples, scaler.order))
     try:
         params = serialization.msgpack_restore(blob)
     except Exception as exc:  # msgpack raises several types for a truncated/corrupt file
@@ -436,5 +454,5 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
     if not same:
         raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
     params = jax.tree.map(jnp.asarray, params)
-    return Estimator(meta["plant"], meta["model"], InputScaler.from_dict(meta["scaler"]), params, normaliser,
+    return Estimator(meta["plant"], meta["model"], scaler, params, normaliser,
                      design, meta.get("info", {}))

@@ -64,7 +64,7 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
 
     Args:
       systems: ``esojax.experiments.common.System`` s (``params (P,)``, ``sigma_n``,
-        ``x_test0 (2,)``, ``x0 (2,)``).
+        ``x_test0 (n,)``, ``x0 (n,)``).
       smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min.
 
     Returns:
@@ -82,15 +82,16 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
 
     plant = get_plant(plant)
     design = plant.design
-    cands = candidates(None, design)
+    cands = candidates(None, design, plant.n_lambdas)
     low, high = design.lambda_bounds
     omegas = np.linspace(-high, -low, n_omega)
-    truth_lambdas = np.concatenate([cands, np.asarray(bandwidth(omegas)),
-                                    np.asarray(bandwidth(design.basic_omega0))[None]])
+    truth_lambdas = np.concatenate([cands, np.asarray(bandwidth(omegas, plant.order)),
+                                    np.asarray(bandwidth(design.basic_omega0, plant.order))[None]])
     params = np.stack([s.params for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
-    basic = simulate(plant, params, bandwidth(design.basic_omega0), x_test0, sigma, seed=seed).z_hat
+    basic = simulate(plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma,
+                     seed=seed).z_hat
     out = {k: np.zeros((len(systems), len(weightings))) for k in
            ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")}
     for i, s in enumerate(tqdm(systems, desc="tuning study", unit="system", disable=not progress)):

@@ -226,7 +226,7 @@ def _epochs(plan: Plan, seconds: float) -> int:
 def _n_candidates(plant: Plant) -> int:
     from esojax.tuning import candidates
 
-    return len(candidates(None, plant.design))
+    return len(candidates(None, plant.design, plant.n_lambdas))
 
 
 def _shard_size(n: int) -> int:
@@ -238,8 +238,8 @@ def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
     """Closed loops per second of the plant's design on this machine (compiled, full horizon)."""
     rng = np.random.default_rng(0)
     lo, hi = plant.param_bounds()
-    args = (rng.uniform(lo, hi, (loops, plant.n_params)), bandwidth(rng.uniform(5, 50, loops)),
-            rng.uniform(*plant.x0_range, (loops, 2)))
+    args = (rng.uniform(lo, hi, (loops, plant.n_params)), bandwidth(rng.uniform(5, 50, loops), plant.order),
+            rng.uniform(*plant.x0_range, (loops, plant.order)))
     simulate(plant, *args)  # compile
     t0 = time.perf_counter()
     simulate(plant, *args)
@@ -253,10 +253,11 @@ def _train_rate(plant: Plant, model_name: str) -> float:
 
     rng = np.random.default_rng(0)
     n = BATCH_GROUPS
-    batch = {"z_hat_test": rng.normal(size=(n, plant.design.n_samples, 3)).astype(np.float32),
-             "lambdas": rng.uniform(-80, -1, (n, GROUP, 3)).astype(np.float32),
-             "sigma_n": np.zeros(n, np.float32), "x_test0": np.zeros((n, 2), np.float32),
-             "x0": np.zeros((n, 2), np.float32),
+    order = plant.order
+    batch = {"z_hat_test": rng.normal(size=(n, plant.design.n_samples, order + 1)).astype(np.float32),
+             "lambdas": rng.uniform(*plant.design.lambda_bounds, (n, GROUP, order + 1)).astype(np.float32),
+             "sigma_n": np.zeros(n, np.float32), "x_test0": np.zeros((n, order), np.float32),
+             "x0": np.zeros((n, order), np.float32),
              "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32)}
     kw = dict(normaliser=CriteriaNormaliser.fit(batch["criteria"]),
               scaler=InputScaler.fit(plant, batch["z_hat_test"]), loss="log_mse", rank_weight=2.0)

@@ -1,7 +1,9 @@
 """The linear extended state observer (ESO): pole placement and exact discretisation.
 
-Continuous ESO (docs/method.md §1.2):  ``ż = H z + b u + l y``, ``H = A3 - l c3ᵀ``,
-``b = [0, g_hat, 0]``. Inputs ``(u, y)`` are held over each sample period.
+Continuous ESO of a plant of order n (docs/method.md §1.2, §6.2):  ``ż = H z + b u + l y``,
+``H = A - l cᵀ`` with ``A`` the (n+1)-chain of integrators and ``c = e1``; ``b = ĝ e_n``
+(``[0, ĝ, 0]`` at order 2, ``[ĝ, 0]`` at order 1). Inputs ``(u, y)`` are held over each sample
+period. Functions take the n + 1 eigenvalues or gains on the last axis, 3 or 2.
 """
 
 import jax
@@ -12,18 +14,19 @@ Array = jax.Array
 
 
 def observer_gains(lambdas: Array) -> Array:
-    """Gains ``l (..., 3)`` (float64 NumPy) placing the eigenvalues of ``H`` at ``lambdas (..., 3)``.
+    """Gains ``l (..., n+1)`` (float64 NumPy) placing the eigenvalues of ``H`` at ``lambdas (..., n+1)``.
 
-    ``l1 = -(λ1+λ2+λ3)``, ``l2 = λ1λ2 + λ1λ3 + λ2λ3``, ``l3 = -λ1λ2λ3``: the
-    characteristic polynomial of ``H`` is ``s³ + l1 s² + l2 s + l3``.
+    The gains are the coefficients of ``det(sI - H) = Π (s - λi)``: for n + 1 = 3,
+    ``l1 = -(λ1+λ2+λ3)``, ``l2 = λ1λ2 + λ1λ3 + λ2λ3``, ``l3 = -λ1λ2λ3``
+    (``s³ + l1 s² + l2 s + l3``); for n + 1 = 2, ``l1 = -(λ1+λ2)``, ``l2 = λ1λ2``.
 
     Raises:
-      ValueError: naming ``lambdas``, unless it is a non-empty ``(..., 3)`` array of finite,
-        strictly negative values (a stable observer).
+      ValueError: naming ``lambdas``, unless it is a non-empty ``(..., 3)`` or ``(..., 2)`` array
+        of finite, strictly negative values (a stable observer).
     """
     from esojax import validation
 
-    return _gains(validation.hurwitz_lambdas(lambdas), np)  # float64, whatever JAX's precision
+    return _gains(validation.hurwitz_lambdas(lambdas, size=None), np)  # float64, whatever JAX's precision
 
 
 def gains_of(lambdas: Array) -> Array:
@@ -32,36 +35,42 @@ def gains_of(lambdas: Array) -> Array:
 
 
 def _gains(lambdas, xp):
+    if lambdas.shape[-1] == 2:
+        l1, l2 = lambdas[..., 0], lambdas[..., 1]
+        return xp.stack([-(l1 + l2), l1 * l2], axis=-1)
     l1, l2, l3 = lambdas[..., 0], lambdas[..., 1], lambdas[..., 2]
     return xp.stack([-(l1 + l2 + l3), l1 * l2 + l1 * l3 + l2 * l3, -(l1 * l2 * l3)], axis=-1)
 
 
-def bandwidth(omega0: Array) -> Array:
-    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., 3) = -omega0``.
+def bandwidth(omega0: Array, order: int = 2) -> Array:
+    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., order + 1) = -omega0``.
 
     Raises:
-      ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0.
+      ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0, or
+        ``order`` unless it is 1 or 2.
     """
     from esojax import validation
+    from esojax.plants.base import ORDERS
 
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {ORDERS} (the plant's), got {order!r}")
     omega0 = validation.finite_array("omega0", omega0)
     if omega0.size == 0:
         raise ValueError(f"omega0 is empty: shape {omega0.shape}")
     if np.any(omega0 <= 0):
         bad = omega0[omega0 <= 0].ravel()[:3].tolist()
         raise ValueError(f"omega0 must be > 0 (the observer's bandwidth, rad/s), got {bad}")
-    return jnp.repeat(-jnp.asarray(omega0)[..., None], 3, axis=-1)
+    return jnp.repeat(-jnp.asarray(omega0)[..., None], order + 1, axis=-1)
 
 
 def h_matrix(gains: Array) -> Array:
-    """``H = A3 - l c3ᵀ`` for gains ``(..., 3)`` -> ``(..., 3, 3)``."""
+    """``H = A - l cᵀ`` for gains ``(..., n+1)`` -> ``(..., n+1, n+1)``: row i is
+    ``[-l_i, e_{i+1}]``."""
     gains = jnp.asarray(gains)
+    size = gains.shape[-1]
     zero, one = jnp.zeros_like(gains[..., 0]), jnp.ones_like(gains[..., 0])
-    rows = [
-        jnp.stack([-gains[..., 0], one, zero], -1),
-        jnp.stack([-gains[..., 1], zero, one], -1),
-        jnp.stack([-gains[..., 2], zero, zero], -1),
-    ]
+    rows = [jnp.stack([-gains[..., i]] + [one if j == i + 1 else zero for j in range(1, size)], -1)
+            for i in range(size)]
     return jnp.stack(rows, axis=-2)
 
 
@@ -69,7 +78,7 @@ PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 at the default design (docs/method.md 
 
 
 def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
-    """``Ψ = ∫₀^dt exp(H s) ds`` for one observer, ``lambdas (3,)`` -> ``(3, 3)``.
+    """``Ψ = ∫₀^dt exp(H s) ds`` for one observer, ``lambdas (n+1,)`` -> ``(n+1, n+1)``.
 
     With inputs held over the step the exact ZOH update is
     ``z_{k+1} = exp(H dt) z_k + Ψ (b u_k + l y_k)``, and since
@@ -78,8 +87,8 @@ def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
     that costs a plain ``Φ, Γ`` update several percent at high gains.
 
     ``H`` spans six decades at high gains (``l3 = 5.12e5`` for λ = -80), so it is
-    balanced first with ``T = diag(1, 1/ω, 1/ω²)``, ``ω`` a power of two near
-    ``|λ1λ2λ3|^(1/3)`` (exact to apply and undo). Then ``‖H̃ dt‖ < 0.75`` and
+    balanced first with ``T = diag(1, 1/ω, 1/ω², …)``, ``ω`` a power of two near
+    ``|Π λi|^(1/(n+1))`` (exact to apply and undo). Then ``‖H̃ dt‖ < 0.75`` and
     ``Ψ̃ = dt φ1(H̃ dt)``, ``φ1(A) = Σ Aⁿ/(n+1)!``, converges to working precision in
     :data:`PHI1_TERMS` Horner steps. (``jax.scipy.linalg.expm`` would do, but its
     LAPACK solve deadlocks XLA's CPU runtime when several host devices run it at once.)
@@ -89,12 +98,13 @@ def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
     with ``E(h) = exp(H h) = I + Ψ(h) H``.
     """
     gains = gains_of(lambdas)
-    omega = jnp.exp2(jnp.round(jnp.log2(gains[2]) / 3.0))
-    scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega, 1.0 / omega**2])  # T
+    size = gains.shape[-1]
+    omega = jnp.exp2(jnp.round(jnp.log2(gains[-1]) / float(size)))
+    scale = jnp.stack([jnp.ones_like(omega), 1.0 / omega] + [1.0 / omega**i for i in range(2, size)])  # T
     a = h_matrix(gains) * scale[:, None] / scale[None, :] * dt  # H̃ dt
     if squarings:
         a = a / 2**squarings
-    eye = jnp.eye(3, dtype=a.dtype)
+    eye = jnp.eye(size, dtype=a.dtype)
     phi1 = eye
     for n in range(PHI1_TERMS, 0, -1):
         phi1 = eye + (a @ phi1) / (n + 1)
@@ -110,17 +120,25 @@ def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
     return psi * scale[None, :] / scale[:, None]
 
 
-def eso_increment(psi: Array, gains: Array, g_hat: float, z: Array, u: Array, y: Array):
-    """``Δz = Ψ ż = Ψ (A3 z + b u + l (y - z1))`` for one observer.
+def eso_increment(psi: Array, gains: Array, g_hat: float, z: tuple, u: Array, y: Array) -> tuple:
+    """``Δz = Ψ ż = Ψ (A z + b u + l (y - z1))`` for one observer of n + 1 states.
 
     Args:
-      psi: ``(3, 3)`` from :func:`zoh_integral`.
-      gains: ``(3,)`` observer gains.
-      z: tuple ``(z1, z2, z3)`` of scalars; ``u``, ``y``: scalars.
+      psi: ``(n+1, n+1)`` from :func:`zoh_integral`.
+      gains: ``(n+1,)`` observer gains.
+      z: tuple ``(z1, …, z_{n+1})`` of scalars; ``u``, ``y``: scalars.
     Returns:
-      ``(Δz1, Δz2, Δz3)``.
+      ``(Δz1, …, Δz_{n+1})``.
     """
-    z1, z2, z3 = z
-    innovation = y - z1
-    w = (z2 + gains[0] * innovation, z3 + g_hat * u + gains[1] * innovation, gains[2] * innovation)
-    return tuple(psi[i, 0] * w[0] + psi[i, 1] * w[1] + psi[i, 2] * w[2] for i in range(3))
+    size = len(z)
+    innovation = y - z[0]
+    # ż_i = z_{i+1} (+ ĝ u in the row of the last plant state) + l_i (y - z1); ż_{n+1} = l_{n+1} (y - z1)
+    w = [z[i + 1] + g_hat * u if i == size - 2 else z[i + 1] for i in range(size - 1)]
+    w = [wi + gains[i] * innovation for i, wi in enumerate(w)] + [gains[size - 1] * innovation]
+    out = []
+    for i in range(size):
+        acc = psi[i, 0] * w[0]
+        for j in range(1, size):
+            acc = acc + psi[i, j] * w[j]
+        out.append(acc)
+    return tuple(out)

@@ -63,7 +63,8 @@ def predicted_vs_true(pred, true, names, title: str = "") -> Figure:
 
 
 def landscape(result, title: str = "", truth=None) -> Figure:
-    """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked.
+    """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked; for a
+    first-order family (Λ of two) the whole landscape over λ1 × λ2.
 
     ``truth``: a second TuneResult on the same grid (e.g. the ideal one) drawn beside it.
     """
@@ -76,7 +77,7 @@ def landscape(result, title: str = "", truth=None) -> Figure:
         fig.colorbar(mesh, ax=ax, label="log10 J")
         ax.plot(*_marker(res), "r*", ms=12, label=f"chosen {np.round(res.lambdas, 1).tolist()}")
         ax.set_xlabel("λ1")
-        ax.set_ylabel("λ2 = λ3")
+        ax.set_ylabel("λ2 = λ3" if res.candidates.shape[-1] == 3 else "λ2")
         ax.set_title(name)
         ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
@@ -86,12 +87,15 @@ def landscape(result, title: str = "", truth=None) -> Figure:
 def _slice(res):
     axis = np.unique(res.candidates)
     lookup = {tuple(c): j for c, j in zip(res.candidates.tolist(), res.landscape.tolist(), strict=True)}
-    grid = np.array([[lookup[tuple(sorted((a, b, b)))] for a in axis] for b in axis])
+    rest = res.candidates.shape[-1] - 1  # λ2 (= λ3)
+    grid = np.array([[lookup[tuple(sorted((a,) + (b,) * rest))] for a in axis] for b in axis])
     return axis, grid
 
 
 def _marker(res):
     lam = res.lambdas
+    if len(lam) == 2:
+        return lam[0], lam[1]
     # Show the choice on the slice: the odd-one-out eigenvalue against the pair.
     if np.isclose(lam[0], lam[1]):
         return lam[2], lam[0]

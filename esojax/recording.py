@@ -1,12 +1,13 @@
 """Reading a recorded basic experiment from a file (for ``esojax tune``), docs/method.md §5.1, §6.3.
 
 A recording is ẑ of the basic experiment of the plant family's design (the paper's: ESO with
-every eigenvalue at −25, 10 s, ẑ at 100 Hz: 1000 rows of ``ẑ1, ẑ2, ẑ3``). Formats:
+every eigenvalue at −25, 10 s, ẑ at 100 Hz: 1000 rows of ``ẑ1, ẑ2, ẑ3``). A family of order n
+records n + 1 columns: ``z1, z2`` at order 1. Formats:
 
-* **NPZ**: key ``z_hat`` ``(rows, 3)``; optional ``t (rows,)`` and scalars/arrays ``sigma_n``,
-  ``x_test0 (2,)``, ``x0 (2,)``, and design fields ``basic_omega0``, ``k``.
-* **CSV**: a header row naming the columns ``z1, z2, z3`` (optionally ``t``, in seconds), then
-  the data rows; optional metadata as leading comment lines ``# sigma_n = 0.01``,
+* **NPZ**: key ``z_hat`` ``(rows, n + 1)``; optional ``t (rows,)`` and scalars/arrays ``sigma_n``,
+  ``x_test0 (n,)``, ``x0 (n,)``, and design fields ``basic_omega0``, ``k``.
+* **CSV**: a header row naming the columns ``z1, z2, z3`` (order 1: ``z1, z2``; optionally ``t``,
+  in seconds), then the data rows; optional metadata as leading comment lines ``# sigma_n = 0.01``,
   ``# x_test0 = -0.5, -0.5``, ``# x0 = 0.5, 0.5``, ``# basic_omega0 = 25``.
 
 A ``t`` column must start at 0 and step evenly at the design's record rate or a whole multiple
@@ -33,8 +34,9 @@ class RecordingError(ValueError):
     """A recording that cannot be used: the message names the file and the problem."""
 
 
-def read(path: str | Path, design: Design = PAPER) -> tuple[np.ndarray, dict]:
-    """``(z_hat (T, 3), metadata)`` from a CSV or NPZ file of ``design``'s basic experiment.
+def read(path: str | Path, design: Design = PAPER, order: int = 2) -> tuple[np.ndarray, dict]:
+    """``(z_hat (T, n + 1), metadata)`` from a CSV or NPZ file of ``design``'s basic experiment
+    of a family of ``order`` n.
 
     Raises:
       RecordingError: one line naming the file and the problem (format, columns, length,
@@ -46,14 +48,20 @@ def read(path: str | Path, design: Design = PAPER) -> tuple[np.ndarray, dict]:
                 "is not a regular file" if path.exists() else "does not exist")
         raise RecordingError(f"experiment file {path} {what}")
     suffix = path.suffix.lower()
+    columns = _columns(order)
     if suffix == ".npz":
         z, t, meta = _read_npz(path)
     elif suffix in (".csv", ".txt"):
-        z, t, meta = _read_csv(path)
+        z, t, meta = _read_csv(path, columns)
     else:
         raise RecordingError(f"experiment file {path}: unknown format {suffix!r} (use .csv or .npz)")
-    if z.ndim != 2 or z.shape[1] != 3:
-        raise RecordingError(f"{path}: z_hat must have 3 columns (z1, z2, z3), got shape {z.shape}")
+    if z.ndim != 2 or z.shape[1] != len(columns):
+        raise RecordingError(f"{path}: z_hat must have {len(columns)} columns ({', '.join(columns)}) for "
+                             f"an order-{order} plant family, got shape {z.shape}")
+    for name in ("x_test0", "x0"):
+        if name in meta and np.size(meta[name]) != order:
+            raise RecordingError(f"{path}: {name} must hold {order} value(s) (the plant's state), "
+                                 f"got {meta[name]}")
     for name in DESIGN_METADATA:
         stated = meta.pop(name, None)
         if stated is not None and not np.isclose(stated, getattr(design, name), rtol=1e-9):
@@ -104,7 +112,12 @@ def _read_npz(path: Path):
     return files["z_hat"].astype(np.float64), t, meta
 
 
-def _read_csv(path: Path):
+def _columns(order: int) -> tuple[str, ...]:
+    """The ẑ columns of a recording of an order-n family: ``z1 … z{n+1}``."""
+    return tuple(f"z{i + 1}" for i in range(order + 1))
+
+
+def _read_csv(path: Path, columns: tuple[str, ...]):
     try:
         text = path.read_text()
     except UnicodeDecodeError:
@@ -127,8 +140,8 @@ def _read_csv(path: Path):
     if not body:
         raise RecordingError(f"{path} is empty")
     header = [h.strip().lower() for h in body[0].split(",")]
-    if not {"z1", "z2", "z3"} <= set(header):
-        raise RecordingError(f"{path}: the header must name columns z1, z2, z3 (got {body[0]!r})")
+    if not set(columns) <= set(header):
+        raise RecordingError(f"{path}: the header must name columns {', '.join(columns)} (got {body[0]!r})")
     rows = [line.split(",") for line in body[1:]]
     for number, row in enumerate(rows, start=1):  # data row 1 is the line after the header
         if len(row) != len(header):
@@ -141,22 +154,23 @@ def _read_csv(path: Path):
         raise RecordingError(f"{path}: data row {number}: {value.strip()!r} is not a number") from None
     if table.size == 0:
         raise RecordingError(f"{path}: no data rows after the header")
-    z = table[:, [header.index(c) for c in ("z1", "z2", "z3")]]
+    z = table[:, [header.index(c) for c in columns]]
     t = table[:, header.index("t")] if "t" in header else None
     return z, t, meta
 
 
 def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate,
               **meta) -> None:
-    """Write a recording in the CSV format this module reads (``t, z1, z2, z3``, one row every
-    ``period`` seconds)."""
+    """Write a recording in the CSV format this module reads (``t, z1, …, z{n+1}`` for ẑ
+    ``(rows, n + 1)``, one row every ``period`` seconds)."""
     from esojax.io import atomic_write
 
+    z_hat = np.asarray(z_hat, float)
     lines = [f"# {k} = {', '.join(map(repr, np.atleast_1d(v).tolist()))}" for k, v in meta.items()]
-    lines.append("t,z1,z2,z3")
+    lines.append(",".join(("t",) + _columns(z_hat.shape[1] - 1)))
     t = np.arange(len(z_hat)) * period
-    rows = zip(t.tolist(), np.asarray(z_hat, float).tolist(), strict=True)
-    lines += [f"{ti!r},{a!r},{b!r},{c!r}" for ti, (a, b, c) in rows]
+    rows = zip(t.tolist(), z_hat.tolist(), strict=True)
+    lines += [",".join(map(repr, [ti] + zi)) for ti, zi in rows]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))
 
 

@@ -33,11 +33,8 @@ UNROLL = 5
 
 
 class LoopState(NamedTuple):
-    x1: jax.Array
-    x2: jax.Array
-    z1: jax.Array
-    z2: jax.Array
-    z3: jax.Array
+    x: tuple  # the n plant states (x1, …, xn)
+    z: tuple  # the n + 1 observer states (ẑ1, …, ẑ_{n+1})
     u_prev: jax.Array
     acc: Accumulators
     diverged: jax.Array
@@ -54,7 +51,7 @@ class StepRecord(NamedTuple):
 
 class LoopResult(NamedTuple):
     """What :func:`rollout` returns, whether or not it records: ``criteria (4,)``, ``z_hat
-    (T, 3)``, ``diverged ()`` and ``record`` (a :class:`StepRecord`, or ``None``); batched,
+    (T, n + 1)``, ``diverged ()`` and ``record`` (a :class:`StepRecord`, or ``None``); batched,
     each gains the leading axes."""
 
     criteria: jax.Array
@@ -63,24 +60,28 @@ class LoopResult(NamedTuple):
     record: StepRecord | None = None
 
 
-def _rk4(plant: Plant, params, x1, x2, u, e, h):
-    """One RK4 step of ``(x1, x2)`` with ``u`` held.
+def _rk4(plant: Plant, params, x: tuple, u, e, h):
+    """One RK4 step of the chain of integrators ``x = (x1, …, xn)`` with ``u`` held.
 
     ``e = (e(t), e(t + dt/2), e(t + dt))``, the plant's exogenous signals at the stage
-    times, come precomputed. Returns ``(x1', x2', x2'(t_k))``.
+    times, come precomputed. Returns ``(x(t + dt), xn'(t_k))``.
     """
 
-    def accel(a1, a2, e):
-        return plant.f(params, a1, a2, e) + plant.g(params, a1, a2, e) * u + plant.d_star(params, e)
+    def derivative(x, e):  # (x2, …, xn, f + g u + d*)
+        accel = plant.f(params, *x, e) + plant.g(params, *x, e) * u + plant.d_star(params, e)
+        return x[1:] + (accel,)
+
+    def shifted(x, k, c):
+        return tuple(xi + c * h * ki for xi, ki in zip(x, k, strict=True))
 
     e0, e_mid, e_end = e
-    k1x, k1v = x2, accel(x1, x2, e0)
-    k2x, k2v = x2 + 0.5 * h * k1v, accel(x1 + 0.5 * h * k1x, x2 + 0.5 * h * k1v, e_mid)
-    k3x, k3v = x2 + 0.5 * h * k2v, accel(x1 + 0.5 * h * k2x, x2 + 0.5 * h * k2v, e_mid)
-    k4x, k4v = x2 + h * k3v, accel(x1 + h * k3x, x2 + h * k3v, e_end)
-    x1n = x1 + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-    x2n = x2 + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    return x1n, x2n, k1v
+    k1 = derivative(x, e0)
+    k2 = derivative(shifted(x, k1, 0.5), e_mid)
+    k3 = derivative(shifted(x, k2, 0.5), e_mid)
+    k4 = derivative(tuple(xi + h * ki for xi, ki in zip(x, k3, strict=True)), e_end)
+    new = tuple(xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
+                for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
+    return new, k1[-1]
 
 
 def rollout(
@@ -98,10 +99,10 @@ def rollout(
     """One closed loop, pure and unbatched, on the plant's design (``dt``, decimation m).
 
     Args:
-      plant: the plant (static).
+      plant: the plant (static), of order n.
       params: ``plant.params_type`` of scalars.
-      lambdas: ``(3,)`` observer eigenvalues, all < 0.
-      x0: ``(2,)`` initial plant state; ``ẑ_0 = [x1, x2, 0]``.
+      lambdas: ``(n + 1,)`` observer eigenvalues, all < 0.
+      x0: ``(n,)`` initial plant state; ``ẑ_0 = [x0, 0]``.
       sigma_n: scalar noise standard deviation (of the untruncated normal).
       k: scalar controller gain.
       key: this loop's PRNG key.
@@ -109,8 +110,8 @@ def rollout(
       record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
 
     Returns:
-      :class:`LoopResult`: ``criteria (4,)``, ``z_hat (n_steps // m, 3)``, ``diverged ()`` and,
-      with ``record``, the step record. Diverged loops are frozen at their last
+      :class:`LoopResult`: ``criteria (4,)``, ``z_hat (n_steps // m, n + 1)``, ``diverged ()``
+      and, with ``record``, the step record. Diverged loops are frozen at their last
       bounded state and report ``+inf`` criteria; nothing is NaN.
     """
     design = plant.design
@@ -122,27 +123,29 @@ def rollout(
     gains = gains_of(lambdas)
     psi = zoh_integral(lambdas, dt, design.zoh_squarings)
 
+    def within(x):  # ~(|x| <= bound) also catches NaN
+        ok = jnp.abs(x[0]) <= bound
+        for xi in x[1:]:
+            ok = ok & (jnp.abs(xi) <= bound)
+        return ok
+
     def step(s: LoopState, inputs):
         noise, e = inputs
-        y = s.x1 + noise
-        u = control(s.z1, s.z2, s.z3, k, g_hat)
-        x1n, x2n, accel0 = _rk4(plant, params, s.x1, s.x2, u, e, dt)
+        y = s.x[0] + noise
+        u = control(s.z, k, g_hat)
+        x_next, accel0 = _rk4(plant, params, s.x, u, e, dt)
         d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
-        dz = eso_increment(psi, gains, g_hat, (s.z1, s.z2, s.z3), u, y)
-        bounded = (jnp.abs(x1n) <= bound) & (jnp.abs(x2n) <= bound)
-        diverged = s.diverged | ~bounded  # ~(|x| <= bound) also catches NaN
+        dz = eso_increment(psi, gains, g_hat, s.z, u, y)
+        diverged = s.diverged | ~within(x_next)
         keep = lambda new, old: jnp.where(diverged, old, new)  # noqa: E731
         nxt = LoopState(
-            x1=keep(x1n, s.x1),
-            x2=keep(x2n, s.x2),
-            z1=keep(s.z1 + dz[0], s.z1),
-            z2=keep(s.z2 + dz[1], s.z2),
-            z3=keep(s.z3 + dz[2], s.z3),
+            x=tuple(keep(a, b) for a, b in zip(x_next, s.x, strict=True)),
+            z=tuple(keep(zi + dzi, zi) for zi, dzi in zip(s.z, dz, strict=True)),
             u_prev=u,
-            acc=s.acc.add(s.x1, u, s.u_prev, d, s.z3, dt),
+            acc=s.acc.add(s.x[0], u, s.u_prev, d, s.z[-1], dt),
             diverged=diverged,
         )
-        return nxt, (StepRecord(s.x1, u, d, s.z3) if record else None)
+        return nxt, (StepRecord(s.x[0], u, d, s.z[-1]) if record else None)
 
     def sample(s: LoopState, index):
         # What does not depend on the loop state, for the m steps of sample `index`.
@@ -152,30 +155,28 @@ def rollout(
         times = half_steps / (2 * rate) if rate is not None else half_steps * (dt / 2)
         e_half = plant.exogenous(params, times)
         stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * m : 2], e_half) for i in range(3))
-        z = jnp.stack([s.z1, s.z2, s.z3])
+        z = jnp.stack(s.z)
         s, rec = jax.lax.scan(step, s, (measurement_noise, stages), unroll=UNROLL)
         return s, (z, rec)
 
-    x1, x2 = x0[0], x0[1]
-    u0 = control(x1, x2, jnp.zeros_like(x1), k, g_hat)
+    x = tuple(x0[i] for i in range(plant.order))
+    z = x + (jnp.zeros_like(x[0]),)
     init = LoopState(
-        x1=x1, x2=x2, z1=x1, z2=x2, z3=jnp.zeros_like(x1), u_prev=u0,
-        acc=Accumulators.zeros_like(x1),
-        diverged=~((jnp.abs(x1) <= bound) & (jnp.abs(x2) <= bound)),
+        x=x, z=z, u_prev=control(z, k, g_hat), acc=Accumulators.zeros_like(x[0]), diverged=~within(x),
     )
     final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
     steps = jax.tree.map(lambda r: r.reshape(-1), rec) if record else None
-    return LoopResult(criteria, z_hat.reshape(-1, 3), final.diverged, steps)
+    return LoopResult(criteria, z_hat.reshape(-1, plant.n_lambdas), final.diverged, steps)
 
 
 @functools.partial(jax.jit, static_argnames=("plant", "n_steps", "record"))
 def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=None, record=False):
     """:func:`rollout` over a leading batch axis ``B`` of every argument but ``plant``.
 
-    Shapes: params leaves ``(B,)``, lambdas ``(B, 3)``, x0 ``(B, 2)``, sigma_n, k
-    ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat ``(B, n_steps // m, 3)``,
-    diverged ``(B,)``.
+    Shapes (plant of order n): params leaves ``(B,)``, lambdas ``(B, n + 1)``, x0 ``(B, n)``,
+    sigma_n, k ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat
+    ``(B, n_steps // m, n + 1)``, diverged ``(B,)``.
     """
     one = functools.partial(rollout, plant, n_steps=n_steps, record=record)
     return jax.vmap(one)(params, lambdas, x0, sigma_n, k, keys)
@@ -197,7 +198,7 @@ class Rollout:
 
     Attributes:
       criteria: ``{"IAE", "IAC", "IACD", "IADEE"} -> (*S,)``; ``+inf`` where diverged.
-      z_hat: ``(*S, T, 3)``: ``ẑ_k`` at the record rate, k = 0, m, 2m, … (the paper's design:
+      z_hat: ``(*S, T, n + 1)``: ``ẑ_k`` at the record rate, k = 0, m, 2m, … (the paper's design:
         T = 1000 samples at 100 Hz, k = 0, 10, …, 9990).
       diverged: ``(*S,)`` bool.
     """
@@ -230,8 +231,9 @@ def simulate(
     Args:
       plant: ``"ns"``, ``"m1d"``, ``"module:attribute"`` or a :class:`~esojax.plants.Plant`.
       params: ``{name: (...)}`` or an array ``(..., P)`` in ``plant.param_names`` order.
-      lambdas: ``(..., 3)`` observer eigenvalues, each < 0.
-      x0: ``(..., 2)`` initial plant state.
+      lambdas: ``(..., n + 1)`` observer eigenvalues, each < 0 (n = ``plant.order``: 3 for the
+        paper's second-order plants, 2 for a first-order one).
+      x0: ``(..., n)`` initial plant state.
       sigma_n: ``(...)`` measurement-noise standard deviation, ≥ 0.
       seed: loop ``i`` (row-major index in ``S``) draws its noise from ``(seed, i)``
         only; with ``common_noise`` every loop uses loop 0's noise.
@@ -282,8 +284,8 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     """Check every argument (``ValueError`` naming it) and flatten the batch to ``n`` loops."""
     plant = get_plant(plant)
     params = validation.plant_params(plant, params)
-    lambdas = validation.hurwitz_lambdas(lambdas)
-    x0 = validation.finite_array("x0", x0, (2,))
+    lambdas = validation.hurwitz_lambdas(lambdas, size=plant.n_lambdas)
+    x0 = validation.finite_array("x0", x0, (plant.order,))
     sigma_n = validation.non_negative("sigma_n", sigma_n)
     k = validation.positive("k", plant.design.k if k is None else k)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
@@ -301,8 +303,8 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     dtype = jnp.zeros(()).dtype  # float32 unless jax_enable_x64
     flat = {
         "params": np.broadcast_to(params, shape + params.shape[-1:]).reshape(n, -1),
-        "lambdas": np.broadcast_to(lambdas, shape + (3,)).reshape(n, 3),
-        "x0": np.broadcast_to(x0, shape + (2,)).reshape(n, 2),
+        "lambdas": np.broadcast_to(lambdas, shape + lambdas.shape[-1:]).reshape(n, -1),
+        "x0": np.broadcast_to(x0, shape + x0.shape[-1:]).reshape(n, -1),
         "sigma_n": np.broadcast_to(sigma_n, shape).reshape(n),
         "k": np.broadcast_to(k, shape).reshape(n),
     }
@@ -315,11 +317,12 @@ def run_batches(
     plant: Plant, flat: dict, key_data, n_steps: int, chunk_size: int, record: bool = False,
     min_size: int = 1,
 ):
-    """Run flattened inputs ``{params (n, P), lambdas (n, 3), x0 (n, 2), sigma_n (n,), k (n,)}``
+    """Run flattened inputs ``{params (n, P), lambdas (n, o + 1), x0 (n, o), sigma_n (n,), k (n,)}``
+    (o: the plant's order)
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
-    Returns a :class:`LoopResult` of NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, 3)``,
+    Returns a :class:`LoopResult` of NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, o + 1)``,
     ``diverged (n,)`` and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
     padded to at least ``min_size`` loops, so callers with ragged batches (the last shard of
     a dataset) reuse one compiled size instead of compiling another.

@@ -144,7 +144,7 @@ def _grouped(a):
 
 
 def prepare_batch(normaliser: CriteriaNormaliser, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
-    """Raw dataset rows -> normalised ``z (B, T, 3)``, ``λ (B, K, 3)``, ``extras (B, 1, 5)``,
+    """Raw dataset rows -> normalised ``z (B, T, n+1)``, ``λ (B, K, n+1)``, ``extras (B, 1, 2n+1)``,
     ``targets (B, K, 4)`` and the true criteria ``(B, K, 4)``; K = 1 for ungrouped data."""
     criteria = _grouped(batch["criteria"])
     return (
@@ -233,7 +233,7 @@ def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: st
     ``kw``: ``train_step``'s keywords but ``model``. For planning a budget and for benchmarks.
     """
     mesh = parallel.data_mesh(devices)
-    params = init_params(model, jax.random.key(0), batch["z_hat_test"].shape[1])
+    params = init_params(model, jax.random.key(0), batch["z_hat_test"].shape[1], batch["x0"].shape[-1])
     state = create_train_state(model, params, make_optimizer(TrainConfig(), 100), mesh)
     rows = np.arange(len(batch["sigma_n"]))
 
@@ -342,7 +342,7 @@ def train(
     normaliser = data.criteria_normaliser(data_path, plant)
     if init is None:
         scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
-        params = init_params(model, jax.random.key(cfg.seed), n_train)
+        params = init_params(model, jax.random.key(cfg.seed), n_train, plant.order)
     else:
         start = _initial_estimator(plant, init, resolved)
         scaler, params = start.scaler, start.params
@@ -441,10 +441,12 @@ def export(out: str | Path, *, write: bool = True) -> Estimator:
     model = build_model(run["model"])
     design = Design.from_dict(run.get("design"))
     n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
+    scaler = InputScaler.from_dict(run["scaler"])
     # Restored onto this process's first device: the estimator is a local object.
     local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     template = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=local),
-                            jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples)))
+                            jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples,
+                                                               scaler.order)))
     with ocp.CheckpointManager(out / "best") as best:
         step = best.latest_step()
         if step is None:
@@ -454,7 +456,6 @@ def export(out: str | Path, *, write: bool = True) -> Estimator:
     best_line = min(lines, key=lambda x: x["val_loss"])
     info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
                 epochs_run=len(lines))
-    scaler = InputScaler.from_dict(run["scaler"])
     if "criteria_normaliser" in run:
         normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
     else:  # runs started before the record: the benchmark families' declared normalisers
@@ -471,6 +472,9 @@ def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
     else:  # this family's estimator or another's: one read, and the design must be the plant's
         start = read_estimator(init)
         plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
+    if start.order != plant.order:
+        raise ValueError(f"init={init} is an estimator of an order-{start.order} family; plant "
+                         f"{plant.name!r} is of order {plant.order}")
     if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
         raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start

@@ -3,7 +3,8 @@
 Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid is the
 design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
 ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to permutation, and
-since the criteria do not depend on the order of Λ only those are evaluated.
+since the criteria do not depend on the order of Λ only those are evaluated. A first-order
+family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §6.2).
 """
 
 from __future__ import annotations
@@ -34,30 +35,31 @@ PAPER_WEIGHTINGS = (
 )
 
 
-def candidates(axis=None, design: Design = PAPER) -> np.ndarray:
-    """Distinct candidates up to permutation, ``(M, 3)`` sorted ascending within each row.
+def candidates(axis=None, design: Design = PAPER, size: int = 3) -> np.ndarray:
+    """Distinct candidates up to permutation, ``(M, size)`` sorted ascending within each row.
 
-    ``axis``: the values of each λi; ``None``: the design's grid axis. For an axis of m
-    values, ``M = m (m + 1) (m + 2) / 6`` (1 540 for the paper's 20).
+    ``axis``: the values of each λi; ``None``: the design's grid axis. ``size``: eigenvalues per
+    candidate, n + 1 for a plant of order n. For an axis of m values, ``M = m (m + 1) (m + 2) / 6``
+    at size 3 (1 540 for the paper's 20), ``m (m + 1) / 2`` at size 2 (210).
     """
-    axis, index = _grid(axis, design)
+    axis, index = _grid(axis, design, size)
     return axis[index]
 
 
-def _grid(axis, design: Design) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, 3)``."""
+def _grid(axis, design: Design, size: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, size)``."""
     if axis is None:
         axis = design.grid_axis()
     else:
         axis = np.asarray(axis, np.float64).ravel()
-        validation.hurwitz_lambdas(np.repeat(axis[:, None], 3, axis=1), name="grid")
+        validation.hurwitz_lambdas(axis[:, None], name="grid", size=1)
     axis = np.unique(axis)
-    return axis, _ascending_triples(len(axis))
+    return axis, _ascending_tuples(len(axis), size)
 
 
 @functools.cache
-def _ascending_triples(m: int) -> np.ndarray:
-    index = np.array(list(itertools.combinations_with_replacement(range(m), 3)), np.int32)
+def _ascending_tuples(m: int, size: int) -> np.ndarray:
+    index = np.array(list(itertools.combinations_with_replacement(range(m), size)), np.int32)
     index.flags.writeable = False  # cached and shared between calls
     return index
 
@@ -67,10 +69,10 @@ class TuneResult:
     """The chosen Λ and the landscape it was chosen from.
 
     Attributes:
-      lambdas: ``(3,)`` sorted ascending; gains: ``(3,)`` the observer gains ``l``.
+      lambdas: ``(n + 1,)`` sorted ascending; gains: ``(n + 1,)`` the observer gains ``l``.
       predicted: ``{criterion: float}`` at the choice (the estimator's, or the simulated truth).
       J: the cost at the choice.
-      candidates: ``(M, 3)``; criteria: ``(M, 4)``; landscape: ``(M,)`` J of every candidate
+      candidates: ``(M, n + 1)``; criteria: ``(M, 4)``; landscape: ``(M,)`` J of every candidate
         (``inf`` where infeasible under the constraints or diverged).
     """
 
@@ -122,20 +124,20 @@ def tune(
     ``J``, ``predicted`` and ``landscape`` stay the unblurred predictions.
 
     Args:
-      z_hat_test: ``(T, 3)`` ẑ of the basic experiment at the record rate of the estimator's
-        design (the paper's: ω0 = 25, 1000 samples at 100 Hz).
-      sigma_n: scalar; x_test0, x0: ``(2,)``; grid: the axis values (default: the design's).
+      z_hat_test: ``(T, n + 1)`` ẑ of the basic experiment at the record rate of the estimator's
+        design (the paper's: ω0 = 25, 1000 samples at 100 Hz), n the family's order.
+      sigma_n: scalar; x_test0, x0: ``(n,)``; grid: the axis values (default: the design's).
 
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
-    design = estimator.design
-    z = validation.exact_array("z_hat_test", z_hat_test, (design.n_samples, 3))
+    design, n = estimator.design, estimator.order
+    z = validation.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
     sigma = float(validation.exact_array("sigma_n", validation.non_negative("sigma_n", sigma_n), ()))
-    xt = validation.exact_array("x_test0", x_test0, (2,))
-    x0_ = validation.exact_array("x0", x0, (2,))
+    xt = validation.exact_array("x_test0", x_test0, (n,))
+    x0_ = validation.exact_array("x0", x0, (n,))
     alpha = weight_vector(weights)
-    axis, index = _grid(grid, design)
+    axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
     embedding = estimator.embed(z)
     criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
@@ -164,21 +166,20 @@ def tune(
 
 
 def smoothed_landscape(landscape: np.ndarray, cands: np.ndarray, sigma: float) -> np.ndarray:
-    """log J of distinct ``cands (M, 3)`` blurred by a Gaussian of ``sigma`` grid steps.
+    """log J of distinct ``cands (M, n + 1)`` blurred by a Gaussian of ``sigma`` grid steps.
 
-    The blur runs over the ordered m³ grid (each distinct candidate stands for all its
+    The blur runs over the ordered m^(n+1) grid (each distinct candidate stands for all its
     permutations), one axis at a time, edges extended by their nearest value; the same
     kernel on every axis keeps the result permutation-invariant. Returns ``(M,)``.
     """
     axis = np.unique(cands)
-    m = len(axis)
-    order = _ordered_index(m)
-    full = np.log(np.maximum(landscape, np.finfo(np.float64).tiny))[order].reshape(m, m, m)
+    m, size = len(axis), cands.shape[-1]
+    order = _ordered_index(m, size)
+    full = np.log(np.maximum(landscape, np.finfo(np.float64).tiny))[order].reshape((m,) * size)
     kernel = _gaussian_matrix(m, sigma)
-    for dim in range(3):
+    for dim in range(size):
         full = np.moveaxis(np.tensordot(kernel, full, axes=(1, dim)), 0, dim)
-    i, j, k = np.searchsorted(axis, cands).T
-    return full[i, j, k]
+    return full[tuple(np.searchsorted(axis, cands).T)]
 
 
 @functools.cache
@@ -233,15 +234,15 @@ def ideal_tune(
     """
     alpha = weight_vector(weights)
     plant = get_plant(plant)
-    cands = candidates(grid, plant.design)
+    cands = candidates(grid, plant.design, plant.n_lambdas)
     rollout = simulate(plant, params, cands, x0, sigma_n, seed=seed, k=k, common_noise=True)
     criteria = rollout.criteria_array.astype(np.float64)
     return _result(cands, criteria, _constrained_cost(criteria, alpha, None))
 
 
 def bandwidth_choice(result: TuneResult) -> TuneResult:
-    """The best λ1 = λ2 = λ3 of a landscape (the bandwidth baseline on the same axis)."""
-    diagonal = np.flatnonzero(result.candidates[:, 0] == result.candidates[:, 2])
+    """The best λ1 = … = λ_{n+1} of a landscape (the bandwidth baseline on the same axis)."""
+    diagonal = np.flatnonzero(result.candidates[:, 0] == result.candidates[:, -1])
     best = diagonal[int(np.argmin(result.landscape[diagonal]))]
     return _result(result.candidates, result.criteria, result.landscape, best=best)
 
@@ -253,12 +254,14 @@ def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:
 
 
 @functools.cache
-def _ordered_index(m: int) -> np.ndarray:
-    """For each of the m³ ordered candidates, the row of its sorted triple in ``candidates``."""
-    cands = {tuple(c): i for i, c in enumerate(itertools.combinations_with_replacement(range(m), 3))}
-    return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=3)])
+def _ordered_index(m: int, size: int = 3) -> np.ndarray:
+    """For each of the m^size ordered candidates, the row of its sorted tuple in ``candidates``."""
+    rows = itertools.combinations_with_replacement(range(m), size)
+    cands = {tuple(c): i for i, c in enumerate(rows)}
+    return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=size)])
 
 
 def full_landscape(result: TuneResult, m: int = 20) -> np.ndarray:
-    """The landscape on all m³ ordered candidates, ``(m, m, m)`` indexed by grid position."""
-    return result.landscape[_ordered_index(m)].reshape(m, m, m)
+    """The landscape on all m^(n+1) ordered candidates, ``(m,) * (n + 1)`` indexed by grid position."""
+    size = result.candidates.shape[-1]
+    return result.landscape[_ordered_index(m, size)].reshape((m,) * size)

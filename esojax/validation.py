@@ -29,9 +29,18 @@ def exact_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     return array
 
 
-def hurwitz_lambdas(value, name: str = "lambdas") -> np.ndarray:
-    """Observer eigenvalues ``(..., 3)``, each real and strictly negative."""
-    lambdas = finite_array(name, value, (3,))
+def hurwitz_lambdas(value, name: str = "lambdas", size: int | None = 3) -> np.ndarray:
+    """Observer eigenvalues ``(..., size)``, each real and strictly negative.
+
+    ``size``: n + 1 for a plant of order n; ``None`` accepts either order's, 3 or 2.
+    """
+    if size is None:
+        array = finite_array(name, value)
+        size = array.shape[-1] if array.ndim and array.shape[-1] in (2, 3) else 3
+        if array.ndim == 0 or array.shape[-1] not in (2, 3):
+            raise ValueError(f"{name} must have shape (..., 3) or (..., 2) (the n + 1 eigenvalues of "
+                             f"an order-2 or order-1 ESO), got {array.shape}")
+    lambdas = finite_array(name, value, (size,))
     if lambdas.size == 0:
         raise ValueError(f"{name} is an empty batch: shape {lambdas.shape}")
     if np.any(lambdas >= 0):

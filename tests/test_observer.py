@@ -57,7 +57,8 @@ def test_zoh_increment_reproduces_exact_discretisation(lambdas):
 
 @pytest.mark.parametrize("lambdas, problem", [
     ([1.0, -2.0, -3.0], "must all be < 0"), ([np.nan, -2.0, -3.0], "NaN or inf"),
-    ([-1.0, -2.0], r"shape \(\.\.\., 3\)"), (np.zeros((0, 3)), "empty"), ("fast", "numeric"),
+    ([-1.0], r"shape \(\.\.\., 3\) or \(\.\.\., 2\)"), ([-1.0, -2.0, -3.0, -4.0], "or"),
+    (np.zeros((0, 3)), "empty"), ("fast", "numeric"),
 ])
 def test_observer_gains_refuses_what_is_not_a_stable_observer(lambdas, problem):
     with pytest.raises(ValueError, match=problem) as info:

@@ -41,7 +41,7 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
     """``(params, sigma_n, x_test0, x0)`` of the configured case, gaps filled from the family.
 
     A parameter left out is the midpoint of its sampling range; ``x_test0`` / ``x0`` left null
-    start at half the top of the x0 range in x1 and at 0 in x2; σn null is 0.
+    start at half the top of the x0 range in x1 and at 0 in x2 (order 2); σn null is 0.
     """
     params = OmegaConf.to_container(cfg.params) if cfg.get("params") is not None else {}
     unknown = sorted(set(params) - set(plant.param_names))
@@ -49,7 +49,7 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
         raise ValueError(f"params: unknown parameters {unknown} of plant {plant.name!r}; "
                          f"it has {list(plant.param_names)}")
     params = {n: params.get(n, float(np.mean(plant.param_ranges[n]))) for n in plant.param_names}
-    start = [0.5 * float(plant.x0_range[1]), 0.0]
+    start = [0.5 * float(plant.x0_range[1])] + [0.0] * (plant.order - 1)
     x_test0 = list(cfg.x_test0) if cfg.get("x_test0") is not None else start
     x0 = list(cfg.x0) if cfg.get("x0") is not None else start
     sigma_n = float(cfg.sigma_n) if cfg.get("sigma_n") is not None else 0.0

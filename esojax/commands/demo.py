@@ -29,7 +29,7 @@ def run(cfg: DictConfig) -> dict:
     omega0 = design.basic_omega0
     print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {x_test0}, "
           f"σn = {sigma_n}")
-    z_hat = simulate(family, params, bandwidth(omega0), x_test0, sigma_n, seed=basic_seed).z_hat
+    z_hat = simulate(family, params, bandwidth(omega0, family.order), x_test0, sigma_n, seed=basic_seed).z_hat
     estimator = load_estimator(family, estimator_path(cfg))
     tune(estimator, z_hat, sigma_n, x_test0, x0, weights)  # compile once, then time
     start = time.perf_counter()
@@ -41,7 +41,7 @@ def run(cfg: DictConfig) -> dict:
     ideal = ideal_tune(family, params, sigma_n, x0, weights, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
     choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
-               f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0))}
+               f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0, family.order))}
     rows, records = [], {}
     for name, lam in choices.items():
         rollout, record = trajectory(family, params, lam, x0, sigma_n, seed=final_seed)

@@ -17,9 +17,14 @@ from esojax.simulation import trajectory
 def run(cfg: DictConfig) -> dict:
     plant = get_plant(cfg.plant.name)
     params, sigma_n, _, x0 = reference_inputs(plant, cfg)
-    lambdas = OmegaConf.to_container(cfg.lambdas)
+    if cfg.lambdas is None:  # the basic experiment's observer
+        lambdas = [-float(plant.design.basic_omega0)] * plant.n_lambdas
+    else:
+        lambdas = OmegaConf.to_container(cfg.lambdas) if OmegaConf.is_config(cfg.lambdas) else cfg.lambdas
     if np.ndim(lambdas) != 1:  # one loop, traced and plotted; batches are esojax.simulate's
-        raise ValueError(f"lambdas must be one triple [λ1, λ2, λ3], got {lambdas}; "
+        names = ", ".join(f"λ{i + 1}" for i in range(plant.n_lambdas))
+        what = {2: "pair", 3: "triple"}[plant.n_lambdas]
+        raise ValueError(f"lambdas must be one {what} [{names}], got {lambdas}; "
                          "to simulate many loops at once call esojax.simulate")
     k = option(cfg, "k", float, optional=True)
     rollout, record = trajectory(plant, params, lambdas, x0, sigma_n, seed=option(cfg, "seed", int), k=k)

@@ -21,7 +21,7 @@ def run(cfg: DictConfig) -> dict:
     plant = get_plant(cfg.plant.name)
     # The estimator first: one of another design is named before the recording is read against it.
     estimator = load_estimator(plant, estimator_path(cfg))
-    z_hat, meta = recording.read(cfg.recording, plant.design)
+    z_hat, meta = recording.read(cfg.recording, plant.design, plant.order)
     inputs = {}
     for key in recording.METADATA:
         value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)

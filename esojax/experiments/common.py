@@ -30,8 +30,8 @@ def draw_systems(plant: str, n: int, seed: int) -> list[System]:
         System(
             rng.uniform(lo, hi),
             float(rng.uniform(*p.sigma_n_range)),
-            rng.uniform(*p.x0_range, 2),
-            rng.uniform(*p.x0_range, 2),
+            rng.uniform(*p.x0_range, p.order),
+            rng.uniform(*p.x0_range, p.order),
         )
         for _ in range(n)
     ]
@@ -42,8 +42,9 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
 
     Every final experiment uses the same noise realisation (``seed + 1``).
     """
-    design = get_plant(plant).design
-    basic = bandwidth(design.basic_omega0)
+    family = get_plant(plant)
+    design = family.design
+    basic = bandwidth(design.basic_omega0, family.order)
     z = simulate(plant, system.params, basic, system.x_test0, system.sigma_n, seed=seed).z_hat
     nn = tune(estimator, z, system.sigma_n, system.x_test0, system.x0, weights)
     out = {"nn": nn}
@@ -53,7 +54,7 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
         out["ideal"], out["bandwidth"] = truth, bandwidth_choice(truth)
         choices |= {"ideal": truth.lambdas, "bandwidth": out["bandwidth"].lambdas}
     if rng is not None:
-        choices["random"] = np.asarray(bandwidth(random_omega0(rng, design)))
+        choices["random"] = np.asarray(bandwidth(random_omega0(rng, design), family.order))
     names = list(choices)
     final = simulate(
         plant,

@@ -2,6 +2,8 @@
 
 from esojax.plants.base import Plant, get_plant, known_plants, register
 from esojax.plants.m1d import M1D, M1DParams
+from esojax.plants.motor_speed import MOTOR_SPEED, MotorSpeedParams
 from esojax.plants.ns import NS, NSParams
 
-__all__ = ["M1D", "NS", "M1DParams", "NSParams", "Plant", "get_plant", "known_plants", "register"]
+__all__ = ["M1D", "MOTOR_SPEED", "NS", "M1DParams", "MotorSpeedParams", "NSParams", "Plant", "get_plant",
+           "known_plants", "register"]

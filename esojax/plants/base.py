@@ -1,4 +1,8 @@
-"""The plant protocol: a second-order system ``x1' = x2, x2' = f + g u + d*``.
+"""The plant protocol: a chain of integrators of order n = 1 or 2 driven by ``f + g u + d*``.
+
+Order 2 (the paper's, the default): ``x1' = x2, x2' = f + g u + d*``; order 1 (a speed, a
+temperature, a level): ``x1' = f + g u + d*`` (docs/method.md §6.2). ``f`` and ``g`` take the
+n state components, ``f(p, x1, x2, e)`` or ``f(p, x1, e)``.
 
 A plant is a frozen, hashable description (so it can be a static argument of
 ``jax.jit``) that bundles pure JAX functions of a parameter pytree with the
@@ -29,7 +33,10 @@ from esojax.design import Design
 from esojax.normalisation import CriteriaNormaliser
 
 Array = jax.Array
-#: ``f(p, x1, x2, e)``, ``g(p, x1, x2, e)``: per-loop scalars (vmapped by the simulator).
+#: The plant orders the loop is defined for (docs/method.md §1, §6.2).
+ORDERS = (1, 2)
+#: ``f(p, x1, x2, e)``, ``g(p, x1, x2, e)`` (order 2) or ``f(p, x1, e)`` (order 1): per-loop
+#: scalars (vmapped by the simulator).
 StateFn = Callable[[object, Array, Array, object], Array]
 #: ``exogenous(p, t) -> e`` and ``d*(p, e)``: functions of time alone.
 TimeFn = Callable[[object, Array], object]
@@ -42,22 +49,24 @@ def time_itself(params, t):
 
 @dataclasses.dataclass(frozen=True)
 class Plant:
-    """A second-order plant with its nominal input gain and sampling ranges.
+    """A plant family of order 1 or 2 with its nominal input gain and sampling ranges.
 
     Attributes:
       name: registry name, e.g. ``"m1d"``.
       params_type: a ``flax.struct.dataclass`` whose fields are the parameters, in order.
-      f, g: drift and input gain, ``(params, x1, x2, e) -> scalar``.
+      f, g: drift and input gain, ``(params, x1, x2, e) -> scalar`` (order 1: ``(params, x1, e)``).
       d_star: external disturbance, ``(params, e) -> scalar``.
       g_hat: the controller's and observer's nominal input gain.
       param_ranges: ``{name: (low, high)}`` uniform sampling range of each parameter.
-      x0_range: ``(low, high)`` for each component of ``x_test0`` and ``x0``.
+      x0_range: ``(low, high)`` for each component of ``x_test0`` and ``x0`` ``(order,)``.
       sigma_n_range: ``(low, high)`` of the measurement-noise standard deviation.
       exogenous: ``(params, t) -> e``, the time-only signals ``f``, ``g`` and ``d*`` read.
       design: the family's experiment protocol (time scale, basic experiment, λ range, grid);
         the paper's by default.
       criteria_normaliser: how the estimator maps this family's criteria to [0, 1]; ``None``
         (the usual case) fits it on the training split (docs/method.md §6.2).
+      order: n, the plant's relative degree: 2 (``x1'' = f + g u + d*``) or 1 (``x1' = …``).
+        The ESO has n + 1 states and eigenvalues, ẑ is ``(T, n + 1)``, x0 ``(n,)``.
     """
 
     name: str
@@ -72,8 +81,11 @@ class Plant:
     exogenous: TimeFn = time_itself
     design: Design = Design()
     criteria_normaliser: CriteriaNormaliser | None = None
+    order: int = 2
 
     def __post_init__(self):
+        if self.order not in ORDERS:
+            raise ValueError(f"plant {self.name!r}: order must be one of {ORDERS}, got {self.order!r}")
         if not isinstance(self.design, Design):
             raise ValueError(f"plant {self.name!r}: design must be an esojax.Design, "
                              f"got {type(self.design).__name__}")
@@ -85,6 +97,11 @@ class Plant:
             )
         if self.g_hat == 0:
             raise ValueError(f"plant {self.name!r}: g_hat must be non-zero")
+
+    @property
+    def n_lambdas(self) -> int:
+        """n + 1: the ESO's states, eigenvalues and gains (ẑ channels)."""
+        return self.order + 1
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -124,18 +141,20 @@ def check_plant(plant: Plant) -> Plant:
     rng = np.random.default_rng(0)
     lo, hi = plant.param_bounds()
     params = plant.params_from_array(jnp.asarray(rng.uniform(lo, hi, (n, plant.n_params)), jnp.float32))
-    x = jnp.asarray(rng.uniform(*plant.x0_range, (n, 2)), jnp.float32)
+    x = jnp.asarray(rng.uniform(*plant.x0_range, (n, plant.order)), jnp.float32)
     t = jnp.asarray(rng.uniform(0.0, plant.design.horizon, n), jnp.float32)
 
-    def one(p, x1, x2, t):
+    def one(p, x, t):
         e = plant.exogenous(p, t)
-        return [jnp.asarray(fn) for fn in (plant.f(p, x1, x2, e), plant.g(p, x1, x2, e), plant.d_star(p, e))]
+        return [jnp.asarray(fn) for fn in (plant.f(p, *x, e), plant.g(p, *x, e), plant.d_star(p, e))]
 
     try:
-        values = jax.vmap(one)(params, x[:, 0], x[:, 1], t)
+        values = jax.vmap(one)(params, x, t)
     except Exception as exc:  # whatever the user's code raises, named as the plant's
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ValueError(f"plant {plant.name!r}: evaluating f, g and d* failed: {first}") from None
+        state = ", ".join(f"x{i + 1}" for i in range(plant.order))
+        raise ValueError(f"plant {plant.name!r}: evaluating f, g and d* failed: {first} (an order-"
+                         f"{plant.order} plant's f and g take (params, {state}, e))") from None
     for name, value in zip(("f", "g", "d_star"), values, strict=True):
         if value.shape != (n,):
             raise ValueError(f"plant {plant.name!r}: {name} must return one scalar per loop, "
