@@ -28,12 +28,12 @@ from esojax.design import Design  # noqa: E402
 from esojax.estimator import Estimator, load_estimator  # noqa: E402
 from esojax.fit import fit  # noqa: E402
 from esojax.observer import bandwidth, observer_gains  # noqa: E402
-from esojax.plants import M1D, NS, Plant, get_plant  # noqa: E402
+from esojax.plants import M1D, MOTOR_SPEED, NS, Plant, get_plant  # noqa: E402
 from esojax.simulation import Rollout, simulate  # noqa: E402
 from esojax.tuning import TuneResult, ideal_tune, tune  # noqa: E402
 
 __all__ = [
-    "CRITERIA", "Design", "Estimator", "M1D", "NS", "Plant", "Rollout", "bandwidth", "cost", "get_plant",
-    "TuneResult", "ideal_tune", "load_estimator", "tune",
+    "CRITERIA", "Design", "Estimator", "M1D", "MOTOR_SPEED", "NS", "Plant", "Rollout", "bandwidth", "cost",
+    "get_plant", "TuneResult", "ideal_tune", "load_estimator", "tune",
     "data", "fit", "observer_gains", "simulate",
 ]

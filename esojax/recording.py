@@ -142,6 +142,10 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
     header = [h.strip().lower() for h in body[0].split(",")]
     if not set(columns) <= set(header):
         raise RecordingError(f"{path}: the header must name columns {', '.join(columns)} (got {body[0]!r})")
+    extra = sorted(set(header) & {f"z{i}" for i in range(len(columns) + 1, 10)})
+    if extra:  # ẑ of an observer of more states: another order's recording
+        raise RecordingError(f"{path}: the header names {', '.join(extra)}, but a recording of an order-"
+                             f"{len(columns) - 1} plant family holds {', '.join(columns)} only")
     rows = [line.split(",") for line in body[1:]]
     for number, row in enumerate(rows, start=1):  # data row 1 is the line after the header
         if len(row) != len(header):

@@ -27,3 +27,18 @@ def tiny_run(tiny_dataset, tmp_path_factory):
     estimator = train("m1d", tiny_dataset, out, "tiny", TrainConfig(epochs=3, lr=3e-3, batch_size=32),
                       progress=False)
     return out, estimator
+
+
+@pytest.fixture(scope="session")
+def first_order_run(tmp_path_factory):
+    """A tiny estimator of the first-order heater family (2 s horizon): 3 epochs on 192 groups of 4."""
+    from esojax import data
+    from esojax.training import TrainConfig, train
+    from tests.plants.heater import HEATER
+
+    root = tmp_path_factory.mktemp("first_order")
+    for split, n in (("train", 192), ("validation", 64), ("test", 64)):
+        data.generate(HEATER, split, n, 0, root / "data", shard_size=64, group=4, progress=False)
+    estimator = train(HEATER, root / "data", root / "run", "tiny",
+                      TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse"), progress=False)
+    return root, estimator

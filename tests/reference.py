@@ -35,6 +35,8 @@ __all__ = [
     "NS_REF",
     "M1D_REF",
     "simulate_ref",
+    "RefPlant1",
+    "simulate_ref_order1",
     "truncnorm_std_factor",
     "DIVERGENCE_BOUND",
 ]
@@ -351,6 +353,127 @@ def simulate_ref(
         "x1": x1_rec,
         "u": u_rec,
     }
+
+
+# ----------------------------------------------------------------------------- first order
+
+
+@dataclass(frozen=True)
+class RefPlant1:
+    """A first-order plant x1' = f + g u + d*  (docs/method.md §6.2).
+
+    f(p, x1, t), g(p, x1, t) -> (B,); d_star(p, t) -> (B,).
+    """
+
+    name: str
+    param_names: tuple[str, ...]
+    g_hat: float
+    f: Callable[[Params, Array, float], Array]
+    g: Callable[[Params, Array, float], Array]
+    d_star: Callable[[Params, float], Array]
+
+
+def discretise_ref_order1(lambdas, g_hat: float, dt: float) -> tuple[Array, Array, Array]:
+    """Exact ZOH of the two-state ESO of docs/method.md §6.2 for one loop.
+
+    H = A2 - l c2^T with A2 = [[0, 1], [0, 0]], c2 = e1, b = [ĝ, 0], l1 = -(λ1 + λ2), l2 = λ1 λ2;
+    [Φ Γu Γy] read off expm([[H, b, l], [0, 0, 0]] dt) (4x4).
+    """
+    lam1, lam2 = np.asarray(lambdas, dtype=np.float64).reshape(2)
+    l = np.array([-(lam1 + lam2), lam1 * lam2])
+    h = np.array([[-l[0], 1.0], [-l[1], 0.0]])
+    m = np.zeros((4, 4))
+    m[:2, :2] = h
+    m[:2, 2] = [float(g_hat), 0.0]
+    m[:2, 3] = l
+    e = expm(m * dt)
+    return e[:2, :2].copy(), e[:2, 2].copy(), e[:2, 3].copy()
+
+
+def simulate_ref_order1(
+    plant: RefPlant1,
+    params: Mapping[str, object],
+    lambdas,
+    x0,
+    noise=None,
+    k: float = 4.0,
+    n_steps: int = 10000,
+    dt: float = 1e-3,
+    decimation: int = 10,
+) -> dict:
+    """B first-order closed loops, literally as docs/method.md §6.2 (discrete time as §1.4–§1.7).
+
+    Args:
+        lambdas: (B, 2) ESO eigenvalues; x0: (B, 1) initial x1; noise: (B, n_steps) or None.
+        k: controller gain, u = (-k ẑ1 - ẑ2) / ĝ.
+
+    Returns:
+        dict: "criteria" name -> (B,) (+inf when diverged), "z_hat" (B, n_steps // decimation, 2),
+        "diverged" (B,), "x1", "u" (B, n_steps).
+    """
+    lam = np.atleast_2d(np.asarray(lambdas, dtype=np.float64))
+    x0a = np.atleast_2d(np.asarray(x0, dtype=np.float64))
+    if lam.shape[-1] != 2 or lam.ndim != 2:
+        raise ValueError(f"lambdas must have shape (B, 2), got {lam.shape}")
+    if x0a.shape[-1] != 1 or x0a.ndim != 2:
+        raise ValueError(f"x0 must have shape (B, 1), got {x0a.shape}")
+    p_arrays = {n: np.atleast_1d(np.asarray(params[n], dtype=np.float64)) for n in plant.param_names}
+    bsz = max([lam.shape[0], x0a.shape[0]] + [v.shape[0] for v in p_arrays.values()])
+    lam = np.broadcast_to(lam, (bsz, 2))
+    p = {n: np.broadcast_to(v, (bsz,)).copy() for n, v in p_arrays.items()}
+    noise_a = (np.zeros((bsz, n_steps)) if noise is None
+               else np.broadcast_to(np.asarray(noise, dtype=np.float64), (bsz, n_steps)))
+    g_hat = float(plant.g_hat)
+    mats = [discretise_ref_order1(lam[i], g_hat, dt) for i in range(bsz)]
+    phi = np.stack([m[0] for m in mats])
+    gam_u = np.stack([m[1] for m in mats])
+    gam_y = np.stack([m[2] for m in mats])
+    t_at, t_mid, t_next = _time_fns(dt)
+
+    def rhs(x1, u, t):
+        return plant.f(p, x1, t) + plant.g(p, x1, t) * u + plant.d_star(p, t)
+
+    x1 = np.broadcast_to(x0a[:, 0], (bsz,)).copy()
+    z = np.stack([x1, np.zeros(bsz)], axis=-1)
+    diverged = ~np.isfinite(x1) | (np.abs(x1) > DIVERGENCE_BOUND)
+    n_rec = n_steps // decimation
+    z_rec = np.zeros((bsz, n_rec, 2))
+    x1_rec = np.zeros((bsz, n_steps))
+    u_rec = np.zeros((bsz, n_steps))
+    iae, iac, iacd, iadee = (np.zeros(bsz) for _ in range(4))
+    u_prev = None
+    h = dt
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for step in range(n_steps):
+            tk = t_at(step)
+            if step % decimation == 0:
+                z_rec[:, step // decimation] = z
+            x1_rec[:, step] = x1
+            u = (-k * z[:, 0] - z[:, 1]) / g_hat
+            u_rec[:, step] = u
+            y = x1 + noise_a[:, step]
+            d_true = plant.f(p, x1, tk) + (plant.g(p, x1, tk) - g_hat) * u + plant.d_star(p, tk)
+            iae += np.abs(x1) * dt
+            iac += np.abs(u) * dt
+            iadee += np.abs(d_true - z[:, 1]) * dt
+            if u_prev is not None:
+                iacd += np.abs(u - u_prev)
+            u_prev = u
+            tm, tn = t_mid(step), t_next(step)
+            a = rhs(x1, u, tk)
+            b = rhs(x1 + 0.5 * h * a, u, tm)
+            c = rhs(x1 + 0.5 * h * b, u, tm)
+            d = rhs(x1 + h * c, u, tn)
+            x1n = x1 + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
+            zn = np.einsum("bij,bj->bi", phi, z) + gam_u * u[:, None] + gam_y * y[:, None]
+            newly = ~np.isfinite(x1n) | (np.abs(x1n) > DIVERGENCE_BOUND) | ~np.all(np.isfinite(zn), axis=-1)
+            diverged = diverged | newly
+            x1 = np.where(diverged, x1, x1n)
+            z = np.where(diverged[:, None], z, zn)
+    inf = np.full(bsz, np.inf)
+    criteria = {name: np.where(diverged, inf, value)
+                for name, value in zip(("IAE", "IAC", "IACD", "IADEE"), (iae, iac, iacd, iadee), strict=True)}
+    return {"criteria": criteria, "z_hat": z_rec, "diverged": diverged, "x1": x1_rec, "u": u_rec}
 
 
 # ----------------------------------------------------------------------------- noise

@@ -289,3 +289,25 @@ def test_a_user_family_gets_its_normaliser_fitted_and_recorded_with_the_train_sp
     normaliser = data.criteria_normaliser(tmp_path, PENDULUM_SHORT)
     assert normaliser == CriteriaNormaliser.fit(data.load(tmp_path, "train")["criteria"])
     assert data.load(tmp_path, "train")["z_hat_test"].shape == (64, 200, 3)
+
+
+def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_run):
+    from tests.plants.heater import HEATER
+
+    root = first_order_run[0]
+    d = data.load(root / "data", "train", verify=True)
+    n = 192
+    assert d["z_hat_test"].shape == (n, 200, 2) and d["lambdas"].shape == (n, 4, 2)
+    assert d["x_test0"].shape == d["x0"].shape == (n, 1) and d["criteria"].shape == (n, 4, 4)
+    manifest = json.loads((root / "data" / "train" / "manifest.json").read_text())
+    assert manifest["config"]["order"] == 1 and manifest["config"]["design"]["horizon"] == 2.0
+    i = 7
+    basic = esojax.simulate(HEATER, d["params"][i], esojax.bandwidth(25.0, order=1), d["x_test0"][i],
+                            d["sigma_n"][i])
+    assert basic.z_hat.shape == (200, 2)
+    # Noise aside (its stream is the sample's), the stored ẑ is the same experiment's.
+    assert np.corrcoef(basic.z_hat[:, 1], d["z_hat_test"][i][:, 1])[0, 1] > 0.99
+    quiet = dataclasses.replace(HEATER, name="heater_quiet", sigma_n_range=(0.0, 0.0))
+    got, _ = data.generate_shard(quiet, 0, "train", 0, 3, group=2)
+    final = esojax.simulate(quiet, got["params"][:, None], got["lambdas"], got["x0"][:, None])
+    np.testing.assert_allclose(final.criteria_array, got["criteria"], rtol=1e-6)

@@ -190,3 +190,28 @@ def test_predict_rows_is_predict_row_by_row_grouped_or_not(tiny_run, tiny_datase
     np.testing.assert_allclose(grouped[:, 0], rows, rtol=1e-5)
     np.testing.assert_allclose(grouped[:, 1], [one(i, d["lambdas"][6 - i]) for i in range(7)], rtol=1e-5)
     np.testing.assert_allclose(predict_split(estimator, d, batch_size=4), rows, rtol=1e-5)
+
+
+def test_a_first_order_estimator_round_trips_and_is_refused_for_another_order(first_order_run, tmp_path):
+    import dataclasses
+
+    from tests.plants.heater import HEATER
+
+    root, estimator = first_order_run
+    assert estimator.order == 1 and len(estimator.scaler.z_low) == 2
+    loaded = load_estimator(HEATER, root / "run" / "estimator")
+    d = esojax.data.load(root / "data", "test")
+    args = (d["z_hat_test"][0], d["lambdas"][0], float(d["sigma_n"][0]), d["x_test0"][0], d["x0"][0])
+    pred = loaded.predict(*args)
+    assert pred["IAE"].shape == (4,)
+    np.testing.assert_array_equal(np.stack([pred[n] for n in esojax.CRITERIA], -1),
+                                  np.stack(list(estimator.predict(*args).values()), -1))
+    rows = loaded.predict_rows(d["z_hat_test"][:3], d["lambdas"][:3], d["sigma_n"][:3], d["x_test0"][:3],
+                               d["x0"][:3])
+    assert rows.shape == (3, 4, 4)
+    second_order = dataclasses.replace(HEATER, order=2, f=lambda p, x1, x2, t: -x2,
+                                       g=lambda p, x1, x2, t: 1.0)
+    with pytest.raises(ValueError, match="reads ẑ of 2 channels; plant 'heater' is of order 2"):
+        load_estimator(second_order, root / "run" / "estimator")
+    with pytest.raises(ValueError, match=r"lambdas must have shape \(\.\.\., 2\)"):
+        loaded.predict(args[0], [-25.0, -25.0, -25.0], *args[2:])

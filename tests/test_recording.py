@@ -112,3 +112,21 @@ def test_a_recording_of_another_design(tmp_path):
     np.testing.assert_array_equal(recording.read(tmp_path / "r.csv", design)[0], rows)
     with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 500"):
         recording.read(tmp_path / "r.csv")  # 200 Hz is twice the paper's rate, but 5 s short
+
+
+def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
+    z2 = np.random.default_rng(1).normal(size=(1000, 2))
+    recording.write_csv(tmp_path / "r.csv", z2, sigma_n=0.01, x_test0=[-0.5], x0=[0.5])
+    assert (tmp_path / "r.csv").read_text().splitlines()[3] == "t,z1,z2"
+    got, meta = recording.read(tmp_path / "r.csv", order=1)
+    np.testing.assert_array_equal(got, z2)
+    assert meta == {"sigma_n": 0.01, "x_test0": [-0.5], "x0": [0.5]}
+    np.savez(tmp_path / "r.npz", z_hat=z2)
+    np.testing.assert_array_equal(recording.read(tmp_path / "r.npz", order=1)[0], z2)
+    with pytest.raises(recording.RecordingError, match=r"3 columns \(z1, z2, z3\) for an order-2 plant"):
+        recording.read(tmp_path / "r.npz")
+    with pytest.raises(recording.RecordingError, match="must name columns z1, z2, z3"):
+        recording.read(tmp_path / "r.csv")
+    recording.write_csv(tmp_path / "x.csv", z2, x0=[0.5, 0.0])
+    with pytest.raises(recording.RecordingError, match=r"x0 must hold 1 value"):
+        recording.read(tmp_path / "x.csv", order=1)

@@ -11,8 +11,17 @@ import esojax
 from esojax.criteria import CRITERIA
 from esojax.noise import unit_noise
 from esojax.simulation import loop_keys
+from tests.plants.heater import HEATER
 from tests.plants.pendulum import PENDULUM
-from tests.reference import M1D_REF, NS_REF, RefPlant, simulate_ref, truncnorm_std_factor
+from tests.reference import (
+    M1D_REF,
+    NS_REF,
+    RefPlant,
+    RefPlant1,
+    simulate_ref,
+    simulate_ref_order1,
+    truncnorm_std_factor,
+)
 
 PENDULUM_REF = RefPlant(
     name="pendulum",
@@ -272,3 +281,83 @@ def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(
         assert np.isposinf(c).all()
     else:
         assert np.isfinite(c).all() and (c >= 0).all()
+
+
+# ------------------------------------------------------------------- first order (docs/method.md §6.2)
+
+MOTOR_SPEED_REF = RefPlant1(
+    name="motor_speed",
+    param_names=tuple(f"c{i}" for i in range(1, 9)),
+    g_hat=100.0,
+    f=lambda p, x1, t: -p["c1"] * (x1 + p["c4"]) - p["c2"] * np.tanh((x1 + p["c4"]) / 0.05),
+    g=lambda p, x1, t: p["c3"] * np.ones_like(x1),
+    d_star=lambda p, t: -(np.where(t >= p["c6"], p["c5"], 0.0) + p["c7"] * np.sin(2 * np.pi * p["c8"] * t)),
+)
+HEATER_REF = RefPlant1(
+    name="heater",
+    param_names=("c1", "c2", "c3", "c4", "c5"),
+    g_hat=5.0,
+    f=lambda p, x1, t: -p["c1"] * x1 - p["c2"] * x1 * np.abs(x1),
+    g=lambda p, x1, t: p["c3"] * np.ones_like(x1),
+    d_star=lambda p, t: p["c4"] * np.sin(2 * np.pi * p["c5"] * t),
+)
+FIRST_ORDER = {"motor_speed": (esojax.MOTOR_SPEED, MOTOR_SPEED_REF), "heater": (HEATER, HEATER_REF)}
+
+
+def draw_first_order_cases(plant, n, rng):
+    """n loops of a first-order family; the first at the fastest observer, the second spread."""
+    lo, hi = plant.param_bounds()
+    low, high = plant.design.lambda_bounds
+    lambdas = rng.uniform(low, high, (n, 2))
+    lambdas[0], lambdas[1] = low, (low, high)
+    return rng.uniform(lo, hi, (n, plant.n_params)), lambdas, rng.uniform(*plant.x0_range, (n, 1))
+
+
+def reference_run(plant, ref_plant, params, lambdas, x0, noise=None):
+    d = plant.design
+    named = dict(zip(plant.param_names, params.T, strict=True))
+    return simulate_ref_order1(ref_plant, named, lambdas, x0, noise=noise, k=d.k, n_steps=d.n_steps, dt=d.dt,
+                               decimation=d.decimation)
+
+
+@pytest.mark.parametrize("name", sorted(FIRST_ORDER))
+def test_first_order_loops_match_the_float64_reference(name):
+    plant, ref_plant = FIRST_ORDER[name]
+    n = 8
+    params, lambdas, x0 = draw_first_order_cases(plant, n, np.random.default_rng(zlib.crc32(name.encode())))
+    sigma = np.linspace(0.0, plant.sigma_n_range[1], n)
+    result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=5)
+    assert result.z_hat.shape == (n, plant.design.n_samples, 2)
+    m = plant.design.decimation
+    xi = [np.asarray(unit_noise(key, plant.design.n_steps, size=m), np.float64)
+          for key in loop_keys(5, np.arange(n))]
+    ref = reference_run(plant, ref_plant, params, lambdas, x0, noise=sigma[:, None] * np.stack(xi))
+    assert_matches_reference(result, ref)
+
+
+def test_first_order_shapes_and_refusals():
+    plant = esojax.MOTOR_SPEED
+    params = {n: float(np.mean(r)) for n, r in plant.param_ranges.items()}
+    r = esojax.simulate(plant, params, esojax.bandwidth([30.0, 60.0], order=1), [[2.0]], 0.01)
+    assert r.z_hat.shape == (2, 800, 2) and r.criteria_array.shape == (2, 4)
+    assert np.isfinite(r.criteria_array).all() and not r.diverged.any()
+    with pytest.raises(ValueError, match=r"lambdas must have shape \(\.\.\., 2\)"):
+        esojax.simulate(plant, params, [-25.0] * 3, [2.0])
+    with pytest.raises(ValueError, match=r"x0 must have shape \(\.\.\., 1\)"):
+        esojax.simulate(plant, params, [-25.0] * 2, [2.0, 0.0])
+    with pytest.raises(ValueError, match="must all be < 0"):
+        esojax.simulate(plant, params, [-25.0, 1.0], [2.0])
+
+
+def test_the_first_order_loop_rejects_its_disturbance():
+    # The compensated loop is x1' ≈ -k x1: with a fast observer x1 decays like e^{-k t} despite
+    # the load, and ẑ2 tracks the total disturbance; a slow observer tracks it worse.
+    plant = HEATER
+    params = {"c1": 1.0, "c2": 0.2, "c3": 3.0, "c4": 1.5, "c5": 1.0}
+    _, fast = esojax.simulation.trajectory(plant, params, [-80.0, -80.0], [1.0])
+    _, slow = esojax.simulation.trajectory(plant, params, [-3.0, -3.0], [1.0])
+    t = np.arange(plant.design.n_steps) * plant.design.dt
+    late = t > 1.0
+    np.testing.assert_allclose(fast.x1[t == 0.5], np.exp(-4.0 * 0.5), atol=0.03)
+    assert np.abs(fast.d - fast.d_hat)[late].max() < 0.2 * np.abs(fast.d)[late].max()
+    assert np.abs(slow.d - slow.d_hat)[late].mean() > 3 * np.abs(fast.d - fast.d_hat)[late].mean()

@@ -158,3 +158,66 @@ def test_smooth_prefers_a_broad_basin_to_an_isolated_dip(tiny_run, experiment, m
     np.testing.assert_array_equal(far.lambdas, cands[dip])
     with pytest.raises(ValueError, match="smooth"):
         tuning.tune(estimator, weights={"IAE": 1.0}, smooth=-1.0, **experiment)
+
+
+# --------------------------------------------------------------------------- first order: Λ of two
+
+
+def test_first_order_grid_is_210_pairs():
+    cands = tuning.candidates(None, Design(), size=2)
+    assert cands.shape == (210, 2) and (np.diff(cands, axis=1) >= 0).all()
+    axis = Design().grid_axis()
+    assert {tuple(sorted(t)) for t in itertools.product(axis, repeat=2)} == {tuple(c) for c in cands}
+
+
+@pytest.fixture(scope="module")
+def heater_experiment(first_order_run):
+    d = esojax.data.load(first_order_run[0] / "data", "test")
+    return dict(z_hat_test=np.asarray(d["z_hat_test"][5]), sigma_n=float(d["sigma_n"][5]),
+                x_test0=np.asarray(d["x_test0"][5]), x0=np.asarray(d["x0"][5]))
+
+
+def test_first_order_tune_smooth_constraints_and_refine(first_order_run, heater_experiment):
+    estimator = first_order_run[1]
+    assert estimator.order == 1
+    weights = {"IAE": 1.0, "IAC": 0.5}
+    result = tuning.tune(estimator, weights=weights, **heater_experiment)
+    assert result.lambdas.shape == (2,) and result.gains.shape == (2,) and result.candidates.shape == (210, 2)
+    np.testing.assert_allclose(result.gains, esojax.observer_gains(result.lambdas))
+    assert result.J == pytest.approx(result.landscape.min())
+    pred = estimator.predict(heater_experiment["z_hat_test"], result.candidates, heater_experiment["sigma_n"],
+                             heater_experiment["x_test0"], heater_experiment["x0"])
+    np.testing.assert_allclose(esojax.cost(pred, weights), result.landscape, rtol=2e-5)
+    smooth = tuning.tune(estimator, weights=weights, smooth=1.0, **heater_experiment)
+    blurred = tuning.smoothed_landscape(result.landscape, result.candidates, 1.0)
+    assert smooth.lambdas.tolist() == result.candidates[np.argmin(blurred)].tolist()
+    bound = float(np.median(result.criteria[:, 1]))
+    constrained = tuning.tune(estimator, weights=weights, constraints={"IAC": bound}, **heater_experiment)
+    assert constrained.predicted["IAC"] <= bound
+    refined = tuning.tune(estimator, weights=weights, refine=True, **heater_experiment)
+    assert refined.J <= result.J and refined.lambdas.shape == (2,)
+    with pytest.raises(ValueError, match=r"z_hat_test must have shape \(\.\.\., 200, 2\)"):
+        tuning.tune(estimator, weights=weights, **(heater_experiment | {"z_hat_test": np.zeros((200, 3))}))
+    with pytest.raises(ValueError, match=r"x0 must have shape \(\.\.\., 1\)"):
+        tuning.tune(estimator, weights=weights, **(heater_experiment | {"x0": np.zeros(2)}))
+
+
+def test_first_order_ideal_tune_and_its_landscape():
+    from tests.plants.heater import HEATER
+
+    params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
+    weights = {"IAE": 1.0, "IAC": 1.0, "IACD": 0.01}
+    axis = np.linspace(-80, -2, 6)
+    result = tuning.ideal_tune(HEATER, params, 0.005, [0.5], weights, grid=axis, seed=3)
+    assert result.candidates.shape == (21, 2) and result.J == result.landscape.min()
+    again = esojax.simulate(HEATER, params, result.lambdas, [0.5], 0.005, seed=3)
+    np.testing.assert_allclose(esojax.cost(again.criteria, weights), result.J, rtol=1e-6)
+    square = tuning.full_landscape(result, m=6)
+    assert square.shape == (6, 6)
+    np.testing.assert_array_equal(square, square.T)
+    bw = tuning.bandwidth_choice(result)
+    assert bw.lambdas[0] == bw.lambdas[1] and bw.J >= result.J
+    from esojax import plotting
+
+    fig = plotting.landscape(result, title="heater")
+    assert fig.axes[0].get_ylabel() == "λ2"

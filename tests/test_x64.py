@@ -22,7 +22,7 @@ from esojax.noise import unit_noise
 from esojax.simulation import loop_keys
 from esojax.training import TrainConfig, train
 from tests.reference import M1D_REF, NS_REF, simulate_ref
-from tests.test_simulation import draw_cases
+from tests.test_simulation import FIRST_ORDER, draw_cases, draw_first_order_cases, reference_run
 
 pytestmark = pytest.mark.x64
 REPO = Path(__file__).resolve().parents[1]
@@ -111,3 +111,17 @@ def test_commands_run_in_float64(command, tmp_path):
                          cwd=tmp_path, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "IAE" in run.stdout
+
+
+@pytest.mark.parametrize("name", sorted(FIRST_ORDER))
+def test_first_order_loops_match_the_reference_to_1e_9(name):
+    plant, ref_plant = FIRST_ORDER[name]
+    params, lambdas, x0 = draw_first_order_cases(plant, 6, np.random.default_rng(zlib.crc32(name.encode())))
+    sigma = np.linspace(0.0, plant.sigma_n_range[1], 6)
+    result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=2)
+    assert result.z_hat.dtype == np.float64 and result.z_hat.shape[-1] == 2
+    m = plant.design.decimation
+    xi = np.stack([np.asarray(unit_noise(key, plant.design.n_steps, np.float64, size=m))
+                   for key in loop_keys(2, np.arange(6))])
+    ref = reference_run(plant, ref_plant, params, lambdas, x0, noise=sigma[:, None] * xi)
+    assert worst_relative_error(result, ref) <= RTOL
