@@ -62,11 +62,13 @@ def predicted_vs_true(pred, true, names, title: str = "") -> Figure:
     return fig
 
 
-def landscape(result, title: str = "", truth=None) -> Figure:
+def landscape(result, title: str = "", truth=None, choices=None) -> Figure:
     """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked; for a
     first-order family (Λ of two) the whole landscape over λ1 × λ2.
 
     ``truth``: a second TuneResult on the same grid (e.g. the ideal one) drawn beside it.
+    ``choices``: ``{label: Λ}`` marked on every panel instead of each panel's own arg-min (e.g. the
+    NN's, the ideal and the best bandwidth choice on the true landscape).
     """
     results = [result] if truth is None else [truth, result]
     names = [title] if truth is None else ["true J", title or "predicted J"]
@@ -75,7 +77,10 @@ def landscape(result, title: str = "", truth=None) -> Figure:
         axis, grid = _slice(res)
         mesh = ax.pcolormesh(axis, axis, np.log10(grid), shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label="log10 J")
-        ax.plot(*_marker(res), "r*", ms=12, label=f"chosen {np.round(res.lambdas, 1).tolist()}")
+        marks = choices or {"chosen": res.lambdas}
+        for (label, lam), style in zip(marks.items(), ("r*", "wo", "c^", "mD"), strict=False):
+            ax.plot(*_marker(np.sort(np.asarray(lam))), style, ms=11 if style == "r*" else 7, mec="k",
+                    label=f"{label} {np.round(np.sort(lam), 1).tolist()}")
         ax.set_xlabel("λ1")
         ax.set_ylabel("λ2 = λ3" if res.candidates.shape[-1] == 3 else "λ2")
         ax.set_title(name)
@@ -92,8 +97,7 @@ def _slice(res):
     return axis, grid
 
 
-def _marker(res):
-    lam = res.lambdas
+def _marker(lam):
     if len(lam) == 2:
         return lam[0], lam[1]
     # Show the choice on the slice: the odd-one-out eigenvalue against the pair.

@@ -8,67 +8,62 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from esojax.commands import option
-from esojax.design import PAPER
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare, draw_systems, transients
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.plotting import subplots
 
+HEADER = [
+    "| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
+    "|---|---|---|---|---|---|",
+]
+
 
 def run(cfg, out: Path) -> str:
-    rows = [
-        "| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
-        "|---|---|---|---|---|---|",
-    ]
-    for k, setup in enumerate(cfg.setups):
-        plant = setup.plant
-        family = get_plant(plant).name  # a family given as module:attribute names its files
-        est_plant = setup.get("estimator_plant", plant)
-        # A setup may name its estimator directory (a user family's fit); else the table's, or shipped.
-        estimator = _load(est_plant, setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
-        weights = OmegaConf.to_container(setup.weights)
-        systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + k)
-        rng = np.random.default_rng([option(cfg, "seed", int), k])
-        regrets, beats, records = [], [], {"nn": [], "random": []}
-        for i, system in enumerate(systems):
-            r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)
-            regrets.append(r["J"]["nn"] / r["J"]["ideal"] - 1)
-            beats.append(r["J"]["nn"] <= r["J"]["random"])
-            for name in records:
-                records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
-        reg = 100 * np.asarray(regrets)
-        rows.append(
-            f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
-            f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |"
-        )
-        fig = _transients_figure(records, setup.label)
-        atomic_write(
-            out / f"transients_{k}_{family}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
-        )
-        fig, ax = subplots(figsize=(5, 3.2))
-        ax.hist(reg, bins=30)
-        ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
-        ax.set_ylabel("systems")
-        ax.set_title(setup.label, fontsize=8)
-        fig.tight_layout()
-        atomic_write(
-            out / f"regret_{k}_{family}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
-        )
+    rows = HEADER + [setup_row(cfg, setup, k, out) for k, setup in enumerate(cfg.setups)]
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
 
 
-def _load(plant, checkpoint):
-    return load_estimator(plant, checkpoint)
+def setup_row(cfg, setup, k: int, out: Path) -> str:
+    """``cfg.systems`` fresh systems of ``setup.plant`` tuned for ``setup.weights``: their table row;
+    ``transients_K_<family>.png`` and ``regret_K_<family>.png`` written under ``out``."""
+    plant = setup.plant
+    family = get_plant(plant)  # a family given as module:attribute names its files
+    est_plant = setup.get("estimator_plant", plant)
+    # A setup may name its estimator directory (a user family's fit); else the table's, or shipped.
+    estimator = load_estimator(est_plant, setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
+    weights = OmegaConf.to_container(setup.weights)
+    systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + k)
+    rng = np.random.default_rng([option(cfg, "seed", int), k])
+    regrets, beats, records = [], [], {"nn": [], "random": []}
+    for i, system in enumerate(systems):
+        r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)
+        regrets.append(r["J"]["nn"] / r["J"]["ideal"] - 1)
+        beats.append(r["J"]["nn"] <= r["J"]["random"])
+        for name in records:
+            records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
+    reg = 100 * np.asarray(regrets)
+    fig = _transients_figure(records, setup.label, family.design.dt)
+    atomic_write(out / f"transients_{k}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=90))
+    fig, ax = subplots(figsize=(5, 3.2))
+    ax.hist(reg, bins=30)
+    ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
+    ax.set_ylabel("systems")
+    ax.set_title(setup.label, fontsize=8)
+    fig.tight_layout()
+    atomic_write(out / f"regret_{k}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=100))
+    return (f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
+            f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |")
 
 
-def _transients_figure(records, title):
+def _transients_figure(records, title, dt: float):
     fig, axes = subplots(2, 2, figsize=(12, 6), sharex=True, sharey="col")
     for row, name in enumerate(("nn", "random")):
         for rec in records[name]:
-            t = np.arange(rec.x1.shape[-1]) * PAPER.dt
+            t = np.arange(rec.x1.shape[-1]) * dt
             axes[row, 0].plot(t, rec.x1, lw=0.4, alpha=0.5)
             axes[row, 1].plot(t, rec.u, lw=0.3, alpha=0.4)
         axes[row, 0].set_ylabel(("NN-tuned" if name == "nn" else "random ω0") + "\nx1")
