@@ -4,7 +4,7 @@ Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The defaul
 design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
 ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to permutation, and
 since the criteria do not depend on the order of Λ only those are evaluated. A first-order
-family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §6.2).
+family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §6.5).
 """
 
 from __future__ import annotations
