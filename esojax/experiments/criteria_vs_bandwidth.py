@@ -11,6 +11,7 @@ from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
+from esojax.plants import get_plant
 from esojax.plotting import subplots
 from esojax.simulation import simulate
 
@@ -20,7 +21,7 @@ def run(cfg, out: Path) -> str:
     params = OmegaConf.to_container(cfg.params)
     seeds = option(cfg, "seeds", int)
     # (seeds, ω0): each row one noise realisation shared by every ω0 (common random numbers).
-    lambdas = bandwidth(omega)
+    lambdas = bandwidth(omega, get_plant(cfg.plant).order)
     runs = np.stack(
         [
             simulate(
