@@ -98,12 +98,17 @@ def print_row(e: dict) -> None:
           f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
           f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats the basic ω0 "
           f"{e['beats_basic']:5.1f} %; peer basic-ω0 regret median {e['basic_regret_median']:.2f} % "
-          f"({e['basic_regret_median'] / max(e['regret_median'], 1e-9):.0f}x the fit's)", flush=True)
+          f"({_ratio(e['basic_regret_median'], e['regret_median'])} the fit's)", flush=True)
     if "shipped" in e:
         s = e["shipped"]
         print(f"{'':>14s} shipped estimator on the same systems: test MAPE {s['test_mape']:5.2f} %, regret "
               f"median {s['regret_median']:5.2f} % / 90th {s['regret_p90']:6.2f} %, beats random ω0 "
               f"{s['beats_random']:5.1f} %, beats the basic ω0 {s['beats_basic']:5.1f} %", flush=True)
+
+
+def _ratio(peer: float, fit: float) -> str:
+    """``"54x"``; a fit whose median regret prints as 0.00 % has no meaningful ratio."""
+    return f"{peer / fit:.0f}x" if fit >= 0.005 else "against a median of 0.00 %:"
 
 
 if __name__ == "__main__":

@@ -261,3 +261,13 @@ def test_a_first_order_family_through_simulate_generate_evaluate_and_tune(tmp_pa
     proc = run_cli("tune", plant, estimator, "experiment=rec3.csv", "weights.IAE=1", cwd=tmp_path)
     assert proc.returncode == 2 and "names z3, but a recording of an order-1 plant family" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_demo_of_the_shipped_first_order_family(tmp_path):
+    proc = run_cli("demo", "plant=motor_speed", "plot=demo.png", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "over 210 distinct candidates" in proc.stdout and "ω0 = 50" in proc.stdout
+    names = ("NN-tuned", "ideal", "best bandwidth")
+    rows = [line for line in proc.stdout.splitlines() if line.startswith(names)]
+    assert len(rows) == 3 and all(float(row.rsplit(maxsplit=1)[1].rstrip("%")) < 5.0 for row in rows)
+    assert (tmp_path / "demo.png").stat().st_size > 10_000

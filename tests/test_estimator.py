@@ -138,19 +138,31 @@ SHIPPED_PREDICTIONS = {
     "ns": [[0.07115912437438965, 40.12718200683594, 24953.451171875, 30.285818099975586],
            [0.0811813697218895, 8.918754577636719, 4094.230712890625, 4.700533390045166],
            [2.065897226333618, 5.679142475128174, 24.20149040222168, 6.151795387268066]],
+    "motor_speed": [[0.0653686374425888, 0.09951674938201904, 6.035272598266602, 1.303797721862793],
+                    [0.0683211088180542, 0.09505787491798401, 3.3535947799682617, 1.3235324621200562],
+                    [0.6372709274291992, 0.0912046879529953, 0.5335097908973694, 6.087874889373779]],
 }
 
 
-@pytest.mark.parametrize("plant", sorted(SHIPPED_PREDICTIONS))
-def test_shipped_estimators_predict_what_they_did(plant):
+def shipped_predictions(plant):
+    """The shipped estimator's criteria for three candidates of a mid-range system."""
     from esojax.tuning import candidates
 
     family = esojax.get_plant(plant)
     params = {n: (lo + hi) / 2 for n, (lo, hi) in family.param_ranges.items()}
-    z = esojax.simulate(plant, params, esojax.bandwidth(25.0), [0.3, -0.2], 0.005).z_hat
-    pred = load_estimator(plant).predict(z, candidates()[[0, 500, 1539]], 0.005, [0.3, -0.2], [0.1, 0.2])
-    np.testing.assert_allclose(np.stack([pred[k] for k in esojax.CRITERIA], -1), SHIPPED_PREDICTIONS[plant],
-                               rtol=1e-6)
+    n = family.order
+    x_test0, x0 = [0.3, -0.2][:n], [0.1, 0.2][:n]
+    basic = esojax.bandwidth(family.design.basic_omega0, n)
+    z = esojax.simulate(plant, params, basic, x_test0, 0.005).z_hat
+    cands = candidates(None, family.design, family.n_lambdas)
+    pred = load_estimator(plant).predict(z, cands[[0, min(500, len(cands) // 2), -1]], 0.005, x_test0, x0)
+    return np.stack([pred[k] for k in esojax.CRITERIA], -1)
+
+
+@pytest.mark.parametrize("plant", sorted(SHIPPED_PREDICTIONS))
+def test_shipped_estimators_predict_what_they_did(plant):
+    pred = shipped_predictions(plant)
+    np.testing.assert_allclose(pred, SHIPPED_PREDICTIONS[plant], rtol=1e-6)
 
 
 def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_path):
