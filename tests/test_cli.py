@@ -238,7 +238,7 @@ def test_a_first_order_family_through_simulate_generate_evaluate_and_tune(tmp_pa
     estimator = f"estimator={first_order_run[0] / 'run' / 'estimator'}"
     proc = run_cli("simulate", plant, "plot=loop.png", "lambdas=[-30,-20]", "x0=[0.5]", cwd=tmp_path)
     assert proc.returncode == 0 and "IAE = " in proc.stdout and (tmp_path / "loop.png").exists(), proc.stderr
-    proc = run_cli("simulate", plant, "plot=null", cwd=tmp_path)  # the basic observer, x0 from the family
+    proc = run_cli("simulate", plant, "plot=null", "x0=0.5", cwd=tmp_path)  # the basic observer, a scalar x0
     assert proc.returncode == 0 and "λ = [-25.0, -25.0]" in proc.stdout, proc.stderr
     proc = run_cli("simulate", plant, "plot=null", "lambdas=[-30,-20,-10]", cwd=tmp_path)
     assert proc.returncode == 2 and "lambdas must have shape (..., 2)" in proc.stderr

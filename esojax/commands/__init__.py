@@ -37,6 +37,20 @@ def option(cfg: DictConfig, key: str, kind: type, minimum=None, optional: bool =
     return converted
 
 
+def state(value, name: str) -> list:
+    """A plant state given on the command line or in a recording: a list, or one number (a
+    first-order plant's ``x0=0.5``) -> a list of floats.
+
+    Raises:
+      ValueError: naming ``name`` for anything not numeric.
+    """
+    value = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+    try:
+        return np.atleast_1d(np.asarray(value, dtype=float)).tolist()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or a list of numbers, got {value!r}") from None
+
+
 def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, list]:
     """``(params, sigma_n, x_test0, x0)`` of the configured case, gaps filled from the family.
 
@@ -50,8 +64,8 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
                          f"it has {list(plant.param_names)}")
     params = {n: params.get(n, float(np.mean(plant.param_ranges[n]))) for n in plant.param_names}
     start = [0.5 * float(plant.x0_range[1])] + [0.0] * (plant.order - 1)
-    x_test0 = list(cfg.x_test0) if cfg.get("x_test0") is not None else start
-    x0 = list(cfg.x0) if cfg.get("x0") is not None else start
+    x_test0 = state(cfg.x_test0, "x_test0") if cfg.get("x_test0") is not None else start
+    x0 = state(cfg.x0, "x0") if cfg.get("x0") is not None else start
     sigma_n = float(cfg.sigma_n) if cfg.get("sigma_n") is not None else 0.0
     return params, sigma_n, x_test0, x0
 

@@ -9,7 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting, recording
 from esojax.cli import UserError
-from esojax.commands import estimator_path, option
+from esojax.commands import estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -27,7 +27,7 @@ def run(cfg: DictConfig) -> dict:
         value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)
         if value is None:
             raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
-        inputs[key] = value
+        inputs[key] = value if key == "sigma_n" else state(value, key)
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
     smooth = option(cfg, "smooth", float, 0.0)
