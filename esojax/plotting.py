@@ -78,9 +78,10 @@ def landscape(result, title: str = "", truth=None, choices=None) -> Figure:
         mesh = ax.pcolormesh(axis, axis, np.log10(grid), shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label="log10 J")
         marks = choices or {"chosen": res.lambdas}
-        for (label, lam), style in zip(marks.items(), ("r*", "wo", "c^", "mD"), strict=False):
-            ax.plot(*_marker(np.sort(np.asarray(lam))), style, ms=11 if style == "r*" else 7, mec="k",
-                    label=f"{label} {np.round(np.sort(lam), 1).tolist()}")
+        for z, ((label, lam), style) in enumerate(zip(marks.items(), ("r*", "wo", "c^", "mD"), strict=False)):
+            # the first choice on top: where two coincide, the star stays visible over the circle
+            ax.plot(*_marker(np.sort(np.asarray(lam))), style, ms=13 if style == "r*" else 9, mec="k",
+                    zorder=10 - z, label=f"{label} {np.round(np.sort(lam), 1).tolist()}")
         ax.set_xlabel("λ1")
         ax.set_ylabel("λ2 = λ3" if res.candidates.shape[-1] == 3 else "λ2")
         ax.set_title(name)
