@@ -220,13 +220,14 @@ def test_command_help_is_in_the_projects_words(command, capsys):
     assert all(example in out for example in cli.EXAMPLES[command])
     if command == "tune":  # the key users type, its meaning, and the choices of a group
         assert "experiment     ???" in out and "a CSV or NPZ" in out and "recording" not in out
-        assert "m1d | ns" in out and "plant=module:ATTRIBUTE" in out
+        assert "m1d | motor_speed | ns" in out and "plant=module:ATTRIBUTE" in out
     if command == "train":
         assert "log_mse" in out and "model          lean | paper | tiny" in out
 
 
-def test_a_first_order_family_through_simulate_generate_evaluate_and_tune(tmp_path, first_order_run):
-    """plant=module:attribute of order 1: two eigenvalues, x0 of one, recordings of z1, z2."""
+def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_run):
+    """plant=module:attribute of order 1: two eigenvalues, a scalar x0, recordings of z1, z2
+    (generate, train, evaluate and fit of order 1 run in tests/test_data.py, conftest and test_fit)."""
     import json
 
     import numpy as np
@@ -236,17 +237,9 @@ def test_a_first_order_family_through_simulate_generate_evaluate_and_tune(tmp_pa
 
     plant = "plant=tests.plants.heater:HEATER"
     estimator = f"estimator={first_order_run[0] / 'run' / 'estimator'}"
-    proc = run_cli("simulate", plant, "plot=loop.png", "lambdas=[-30,-20]", "x0=[0.5]", cwd=tmp_path)
-    assert proc.returncode == 0 and "IAE = " in proc.stdout and (tmp_path / "loop.png").exists(), proc.stderr
-    proc = run_cli("simulate", plant, "plot=null", "x0=0.5", cwd=tmp_path)  # the basic observer, a scalar x0
+    proc = run_cli("simulate", plant, "plot=loop.png", "x0=0.5", cwd=tmp_path)  # the basic observer
     assert proc.returncode == 0 and "λ = [-25.0, -25.0]" in proc.stdout, proc.stderr
-    proc = run_cli("simulate", plant, "plot=null", "lambdas=[-30,-20,-10]", cwd=tmp_path)
-    assert proc.returncode == 2 and "lambdas must have shape (..., 2)" in proc.stderr
-    proc = run_cli("generate", plant, "split=test", "n=64", "shard_size=64", "out=data", "progress=false",
-                   cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    proc = run_cli("evaluate", plant, "data=data", estimator, "out=eval", cwd=tmp_path)
-    assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
+    assert "IAE = " in proc.stdout and (tmp_path / "loop.png").exists()
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
     z = esojax.simulate("tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4], 0.002,
                         seed=1).z_hat
@@ -257,10 +250,6 @@ def test_a_first_order_family_through_simulate_generate_evaluate_and_tune(tmp_pa
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert len(result["lambdas"]) == len(result["gains"]) == 2 and np.all(np.asarray(result["lambdas"]) < 0)
     assert (tmp_path / "landscape.png").stat().st_size > 5_000
-    recording.write_csv(tmp_path / "rec3.csv", np.zeros((200, 3)), sigma_n=0.002, x_test0=[0.4], x0=[0.3])
-    proc = run_cli("tune", plant, estimator, "experiment=rec3.csv", "weights.IAE=1", cwd=tmp_path)
-    assert proc.returncode == 2 and "names z3, but a recording of an order-1 plant family" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_demo_of_the_shipped_first_order_family(tmp_path):

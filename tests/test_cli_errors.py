@@ -74,7 +74,8 @@ CASES = {
     "train, unknown model": ([*TRAIN, "data=truncated", "model=huge"],
                              "unknown model 'huge'; choices: lean | paper | tiny"),
     "train, unknown plant": ([*TRAIN, "data=truncated", "plant=cartpole"],
-                             "unknown plant 'cartpole'; choices: m1d | ns, or plant=module:ATTRIBUTE"),
+                             "unknown plant 'cartpole'; choices: m1d | motor_speed | ns, or "
+                             "plant=module:ATTRIBUTE"),
     "evaluate, data unset": (["evaluate", "out=ev"], "data"),
     "evaluate, missing data": (["evaluate", "data=nope", "out=ev"], "no dataset split 'test'"),
     "evaluate, garbage manifest": (["evaluate", "data=garbage", "out=ev"], "not a valid esojax manifest"),

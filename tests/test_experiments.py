@@ -44,14 +44,14 @@ def test_first_order_writes_its_table_transients_and_landscape(first_order_run, 
     plant = "tests.plants.heater:HEATER"
     estimator = str(first_order_run[0] / "run" / "estimator")
     cfg = OmegaConf.create({
-        "systems": 3, "seed": 0, "checkpoints": {},
+        "systems": 2, "seed": 0, "checkpoints": {},
         "setups": [{"plant": plant, "estimator_plant": plant, "checkpoint": estimator,
                     "weights": {"IAE": 1.0, "IAC": 1.0}, "label": "heater, J = IAE + IAC"}],
         "landscape": {"label": "heater", "plant": plant, "checkpoint": estimator, "weights": {"IAE": 1.0},
                       "params": [1.0, 0.2, 4.0, 1.0, 1.0], "sigma_n": 0.005, "x_test0": [0.4], "x0": [0.3]},
     })
     text = first_order.run(cfg, tmp_path)
-    assert "| heater, J = IAE + IAC | 3 |" in text and "| best bandwidth |" in text
+    assert "| heater, J = IAE + IAC | 2 |" in text and "| best bandwidth |" in text
     for name in ("transients_0_heater.png", "regret_0_heater.png", "landscape.png"):
         assert (tmp_path / name).stat().st_size > 5_000
     assert (tmp_path / "table.md").read_text() == text

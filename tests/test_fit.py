@@ -131,12 +131,12 @@ def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_pat
 
 def test_a_first_order_family_fits_within_its_budget(tmp_path):
     out = tmp_path / "fit"
-    command, kw = cli("fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.4", "model=tiny",
+    command, kw = cli("fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25", "model=tiny",
                       "progress=false", cwd=tmp_path)
     start = time.monotonic()
     proc = subprocess.run(command, capture_output=True, text=True, **kw)
     assert proc.returncode == 0, proc.stderr
-    assert time.monotonic() - start < 0.4 * 60 * 1.1 + 30  # the budget (+10 %), process start-up aside
+    assert time.monotonic() - start < 0.25 * 60 * 1.1 + 30  # the budget (+10 %), process start-up aside
     record = json.loads((out / "report.json").read_text())
     assert set(record["tuning"]) >= {"regret_median", "regret_p90"}
     estimator = esojax.load_estimator("tests.plants.heater:HEATER", out / "estimator")

@@ -127,6 +127,9 @@ def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
         recording.read(tmp_path / "r.npz")
     with pytest.raises(recording.RecordingError, match="must name columns z1, z2, z3"):
         recording.read(tmp_path / "r.csv")
+    recording.write_csv(tmp_path / "z3.csv", np.zeros((1000, 3)))
+    with pytest.raises(recording.RecordingError, match="names z3, but a recording of an order-1 plant"):
+        recording.read(tmp_path / "z3.csv", order=1)
     recording.write_csv(tmp_path / "x.csv", z2, x0=[0.5, 0.0])
     with pytest.raises(recording.RecordingError, match=r"x0 must hold 1 value"):
         recording.read(tmp_path / "x.csv", order=1)
