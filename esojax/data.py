@@ -66,35 +66,52 @@ def _sample_key(seed, split_id, index, attempt) -> jax.Array:
 
 
 def draw_inputs(
-    plant: Plant, seed: int, split: str, indices, attempts, group: int = 1
+    plant: Plant, seed: int, split: str, indices, attempts, group: int = 1, grid_share: float = 0.0
 ) -> dict[str, np.ndarray]:
     """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
+
+    ``grid_share = p > 0``: each final experiment's Λ is, with probability p, one of the design's
+    distinct tuning-grid candidates instead, uniformly (1 540 at the paper's design, 210 at order
+    1), so the estimator sees the points tuning asks it about as often as tuning weighs them, the
+    grid's corners included, which a uniform draw over the λ box all but misses. ``p = 0`` draws
+    exactly what it always did.
 
     Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, n)``, ``x0 (m, n)``,
     ``lambdas (m, n + 1)`` (``(m, group, n + 1)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
     """
-    drawn = _draw_inputs(plant, group, seed, SPLITS[split], jnp.asarray(indices, jnp.uint32),
-                         jnp.asarray(attempts, jnp.uint32))
+    drawn = _draw_inputs(plant, group, float(grid_share), seed, SPLITS[split],
+                         jnp.asarray(indices, jnp.uint32), jnp.asarray(attempts, jnp.uint32))
     return jax.tree.map(np.asarray, drawn)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1))
-def _draw_inputs(plant: Plant, group: int, seed, split_id, indices, attempts):
+@functools.partial(jax.jit, static_argnums=(0, 1, 2))
+def _draw_inputs(plant: Plant, group: int, grid_share: float, seed, split_id, indices, attempts):
     lambda_shape = (plant.n_lambdas,) if group == 1 else (group, plant.n_lambdas)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
+
+    def on_grid(key, lambdas):
+        from esojax.tuning import candidates
+
+        cands = jnp.asarray(candidates(None, plant.design, plant.n_lambdas), jnp.float32)
+        # A stream of its own (folded off the Λ key): the uniform draws stay what they were.
+        pick, which = jax.random.split(jax.random.fold_in(key, 1))
+        snapped = cands[jax.random.randint(which, lambda_shape[:-1], 0, len(cands))]
+        chosen = jax.random.bernoulli(pick, grid_share, lambda_shape[:-1])
+        return jnp.where(chosen[..., None], snapped, lambdas)
 
     def one(index, attempt):
         keys = jax.random.split(_sample_key(seed, split_id, index, attempt), 7)
         uniform = lambda k, shape, bounds: jax.random.uniform(  # noqa: E731
             k, shape, jnp.float32, bounds[0], bounds[1]
         )
+        lambdas = uniform(keys[4], lambda_shape, plant.design.lambda_bounds)
         return {
             "params": jax.random.uniform(keys[0], lo.shape, jnp.float32, lo, hi),
             "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
             "x_test0": uniform(keys[2], (plant.order,), plant.x0_range),
             "x0": uniform(keys[3], (plant.order,), plant.x0_range),
-            "lambdas": uniform(keys[4], lambda_shape, plant.design.lambda_bounds),
+            "lambdas": on_grid(keys[4], lambdas) if grid_share else lambdas,
             "key_basic": jax.random.key_data(keys[5]),
             "key_final": jax.random.key_data(keys[6]),
         }
@@ -136,7 +153,7 @@ def simulate_samples(
 
 def generate_shard(
     plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int | None = None,
-    chunk_size: int = 16_384, min_loops: int = 1, group: int = 1,
+    chunk_size: int = 16_384, min_loops: int = 1, group: int = 1, grid_share: float = 0.0,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
 
@@ -155,7 +172,7 @@ def generate_shard(
                 f"plant {plant.name!r}: samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} "
                 f"draws in a row (|x| > {plant.design.divergence_bound:g}): check g_hat against g "
                 "(g / g_hat must stay in (0, 3)) and the family's ranges")
-        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group)
+        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group, grid_share)
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
         values = {
@@ -195,7 +212,8 @@ def _versions() -> dict[str, str]:
 
 
 def dataset_config(
-    plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int, group: int = 1
+    plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int, group: int = 1,
+    grid_share: float = 0.0,
 ) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
     config = {
@@ -206,6 +224,7 @@ def dataset_config(
     # made before grouping, orders and designs existed keep their config.
     config |= {"group": group} if group > 1 else {}
     config |= {"order": plant.order} if plant.order != 2 else {}
+    config |= {"grid_share": grid_share} if grid_share else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
     return config | ({"design": plant.design.to_dict()} if plant.design != Design() else {})
 
@@ -268,11 +287,14 @@ def _shard_done(shard_dir: Path, index: int) -> bool:
 def generate(
     plant: str | Plant, split: str, n: int, seed: int, out: str | os.PathLike, *,
     n_steps: int | None = None, shard_size: int = 4096, chunk_size: int = 16_384,
-    shard_range: tuple[int, int] | None = None, group: int = 1, progress: bool = True,
+    shard_range: tuple[int, int] | None = None, group: int = 1, grid_share: float = 0.0,
+    progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
 
     ``group = K > 1`` gives each sample K final experiments (see the module docstring).
+    ``grid_share = p`` draws each final Λ from the design's tuning grid with probability p
+    (:func:`draw_inputs`; docs/method.md §3.1).
 
     ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
     split is assembled by whichever run finds every shard present.
@@ -288,6 +310,8 @@ def generate(
         raise ValueError(f"n must be a positive integer, got {n!r}")
     if not isinstance(group, (int, np.integer)) or group < 1:
         raise ValueError(f"group must be a positive integer, got {group!r}")
+    if not (isinstance(grid_share, (int, float)) and 0.0 <= grid_share <= 1.0):
+        raise ValueError(f"grid_share must be a share in [0, 1], got {grid_share!r}")
     n_steps = plant.design.n_steps if n_steps is None else n_steps
     m = plant.design.decimation
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
@@ -303,7 +327,8 @@ def generate(
             raise ValueError(f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
                              f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}")
     out = Path(out)
-    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group))
+    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group),
+                            float(grid_share))
     _check_out_dir(out, config)
     split_dir = out / split
     if (split_dir / "manifest.json").exists():
@@ -320,7 +345,8 @@ def generate(
     for i in todo:
         a, b = ranges[i]
         arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size,
-                                         min_loops=(1 + group) * shard_size, group=group)
+                                         min_loops=(1 + group) * shard_size, group=group,
+                                         grid_share=float(grid_share))
         records = np.empty(b - a, dtype)
         for name in ARRAYS:
             records[name] = arrays[name]

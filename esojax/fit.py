@@ -47,6 +47,11 @@ DATA_SHARE = 0.3
 REPORT_SHARE = 0.1
 #: Bounds on the sizes a budget buys (a tiny budget still gives a usable, if rough, estimator).
 MIN_TRAIN_GROUPS, MIN_SYSTEMS, MAX_SYSTEMS = 256, 8, 100
+#: Share of the training and validation Λ drawn on the tuning grid (docs/method.md §6.4): tuning
+#: asks the estimator about grid points only, the grid's corners and edges included, which a
+#: uniform draw over the λ box all but misses (on friction_arm the ideal IAE + IAC choice is
+#: often the slowest corner, where a uniformly trained estimator erred by +30 to +190 %).
+GRID_SHARE = 0.5
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
 
@@ -70,6 +75,8 @@ class Plan:
     report_systems: int
     lr: float
     shard_size: int
+    #: Share of the training and validation Λ drawn on the tuning grid (plans written before it: 0).
+    grid_share: float = 0.0
 
 
 def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = None,
@@ -110,7 +117,8 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
               ("test", plan.test_samples, 1))
     for split, n, group in splits:
         data.generate(plant, split, n, plan.seed, data_dir, shard_size=min(plan.shard_size, n),
-                      group=group, progress=progress)
+                      group=group, grid_share=plan.grid_share if split != "test" else 0.0,
+                      progress=progress)
     _ledger(out, "data", time.perf_counter() - t0)
     _sync("data")
 
@@ -207,7 +215,8 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
                 loops_per_s=loops_per_s, groups_per_s=groups_per_s, train_groups=train_groups,
                 validation_groups=validation_groups, test_samples=test_samples, epochs=epochs,
                 train_seconds=max(train_seconds, 1.0), report_systems=systems,
-                lr=3e-4 if init_path is not None else 1e-3, shard_size=_shard_size(train_groups))
+                lr=3e-4 if init_path is not None else 1e-3, shard_size=_shard_size(train_groups),
+                grid_share=GRID_SHARE)
     write_json(path, dataclasses.asdict(plan))
     _ledger(out, "plan", time.perf_counter() - t0)
     if progress:
