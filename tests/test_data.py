@@ -311,3 +311,25 @@ def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_
     got, _ = data.generate_shard(quiet, 0, "train", 0, 3, group=2)
     final = esojax.simulate(quiet, got["params"][:, None], got["lambdas"], got["x0"][:, None])
     np.testing.assert_allclose(final.criteria_array, got["criteria"], rtol=1e-6)
+
+
+def test_grid_share_draws_that_share_of_lambda_on_the_grid_and_leaves_the_rest(tmp_path):
+    from esojax.tuning import candidates
+
+    n, group = 400, 8
+    mixed = data.draw_inputs(esojax.M1D, 0, "train", np.arange(n), np.zeros(n), group=group, grid_share=0.5)
+    plain = data.draw_inputs(esojax.M1D, 0, "train", np.arange(n), np.zeros(n), group=group)
+    grid = {tuple(c) for c in candidates().astype(np.float32)}
+    on = np.array([tuple(lam) in grid for lam in mixed["lambdas"].reshape(-1, 3)]).reshape(n, group)
+    assert 0.45 < on.mean() < 0.55
+    np.testing.assert_array_equal(mixed["lambdas"][~on], plain["lambdas"][~on])  # the uniform draws stay
+    for name in ("params", "sigma_n", "x0", "key_final"):
+        np.testing.assert_array_equal(mixed[name], plain[name])
+    drawn = {tuple(lam) for lam in mixed["lambdas"][on]}
+    assert len(drawn) > 500  # spread over the 1 540 candidates, not a few of them
+    manifest = data.generate("m1d", "validation", 8, 0, tmp_path, n_steps=SHORT, group=2, grid_share=0.25,
+                             progress=False)
+    assert manifest["config"]["grid_share"] == 0.25
+    with pytest.raises(ValueError, match=r"grid_share must be a share in \[0, 1\]"):
+        data.generate("m1d", "train", 8, 0, tmp_path / "x", grid_share=1.5, progress=False)
+    assert not (tmp_path / "x").exists()

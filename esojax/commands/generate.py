@@ -28,6 +28,7 @@ def run(cfg: DictConfig) -> list[dict]:
             plant, split, n, option(cfg, "seed", int), cfg.out,
             shard_size=option(cfg, "shard_size", int), chunk_size=option(cfg, "chunk_size", int),
             shard_range=shard_range, group=option(cfg, "group", int, 1),
+            grid_share=option(cfg, "grid_share", float, 0.0),
             progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )
         elapsed = time.perf_counter() - start
