@@ -42,13 +42,13 @@ def run_fit(plant: str, out: Path, minutes: float, init: str | None) -> float:
     return time.perf_counter() - start
 
 
-def study(estimator, plant, systems: int) -> dict:
+def study(estimator, plant, systems: int, smooth: float | None = None) -> dict:
     from esojax import evaluation
     from esojax.experiments.common import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
 
     drawn = draw_systems(plant, systems, seed=7_777)
-    result = evaluation.tuning_study(estimator, plant, drawn, PAPER_WEIGHTINGS, seed=15_554)
+    result = evaluation.tuning_study(estimator, plant, drawn, PAPER_WEIGHTINGS, seed=15_554, smooth=smooth)
     return evaluation.tuning_summary(result)
 
 
@@ -59,6 +59,9 @@ def main() -> None:
     parser.add_argument("--systems", type=int, default=100)
     parser.add_argument("--root", type=Path, default=REPO / "runs" / "bench-fit")
     parser.add_argument("--init", default=None, help="start every fit from this estimator (e.g. m1d)")
+    parser.add_argument("--smooth", type=float, default=None,
+                        help="tune with this blur instead of each estimator's own (a finished fit is "
+                             "not rerun, only its systems tuned again; entries keyed '-smoothS')")
     args = parser.parse_args()
     sys.path.insert(0, str(REPO))
     import esojax
@@ -69,21 +72,25 @@ def main() -> None:
     for plant_arg in args.plants:
         plant = esojax.get_plant(plant_arg)
         for minutes in args.minutes:
-            key = f"{plant.name}-{minutes:g}min" + (f"-init-{Path(args.init).name}" if args.init else "")
+            fit_key = f"{plant.name}-{minutes:g}min" + (f"-init-{Path(args.init).name}" if args.init else "")
+            key = fit_key + (f"-smooth{args.smooth:g}" if args.smooth is not None else "")
             if key not in results:
-                out = args.root / key
-                wall = run_fit(plant_arg, out, minutes, args.init)
+                out = args.root / fit_key
+                wall = results[fit_key]["wall_s"] if fit_key in results else run_fit(plant_arg, out, minutes,
+                                                                                      args.init)
                 report = json.loads((out / "report.json").read_text())
                 estimator = esojax.load_estimator(plant, out / "estimator")
                 entry = {"plant": plant.name, "minutes": minutes, "init": args.init, "wall_s": wall,
-                         "test_mape": report["test"]["mean"]["MAPE"], **study(estimator, plant, args.systems)}
+                         "smooth": estimator.smooth if args.smooth is None else args.smooth,
+                         "test_mape": report["test"]["mean"]["MAPE"],
+                         **study(estimator, plant, args.systems, args.smooth)}
                 if plant.name in ("m1d", "ns"):
                     shipped = esojax.load_estimator(plant)
                     test = data.load(out / "data", "test")
                     pred = evaluation.predict_split(shipped, test)
                     mape = evaluation.accuracy(pred, test["criteria"])["mean"]["MAPE"]
                     entry["shipped"] = {"test_mape": mape,
-                                        **study(shipped, plant, args.systems)}
+                                        **study(shipped, plant, args.systems, args.smooth)}
                 results[key] = entry
                 args.root.mkdir(parents=True, exist_ok=True)
                 results_path.write_text(json.dumps(results, indent=2))
@@ -93,6 +100,7 @@ def main() -> None:
 def print_row(e: dict) -> None:
     budget = 60 * e["minutes"]
     init = f" init={e['init']}" if e.get("init") else ""
+    init += f" smooth={e['smooth']:g}" if e.get("smooth") else ""
     print(f"{e['plant']:>14s} {e['minutes']:4g} min{init}: wall {e['wall_s']:6.0f} s "
           f"({e['wall_s'] / budget:.2f}x budget), "
           f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "

@@ -13,7 +13,7 @@ x_test0: null       # the basic experiment's initial state [x1, x2]; null: from 
 x0: null            # the final experiment's initial state [x1, x2]; null: from the file
 weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
-smooth: 0.0          # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps
+smooth: null         # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps; 0: the plain arg-min; null: the estimator's own (esojax fit's: 0.75, the shipped ones: 0)
 refine: false        # polish the best grid point by gradient descent through the estimator
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=

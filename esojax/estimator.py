@@ -236,6 +236,8 @@ class Estimator:
       scaler: input scaling; criteria_normaliser: the output map (fitted on the training split).
       design: the experiment design of the data it was trained on: it reads ẑ ``(T, n + 1)`` of
         that design's basic experiment only (n: :attr:`order`, the family's).
+      smooth: the blur ``esojax.tune`` uses with this estimator unless told otherwise (grid
+        steps, docs/method.md §4.2); 0, the plain arg-min, for estimators that record none.
     """
 
     plant: str
@@ -245,6 +247,7 @@ class Estimator:
     criteria_normaliser: CriteriaNormaliser
     design: Design = Design()
     info: dict = dataclasses.field(default_factory=dict)
+    smooth: float = 0.0
 
     @property
     def model(self) -> PerformanceEstimator:
@@ -332,7 +335,7 @@ class Estimator:
         directory = Path(directory)
         meta = {"plant": self.plant, "model": self.model_spec, "scaler": dataclasses.asdict(self.scaler),
                 "criteria_normaliser": self.criteria_normaliser.to_dict(), "design": self.design.to_dict(),
-                "info": self.info}
+                "info": self.info} | ({"smooth": self.smooth} if self.smooth else {})
         atomic_write(directory / "params.msgpack", lambda f: f.write(serialization.to_bytes(self.params)))
         atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
@@ -455,4 +458,4 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
         raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
     params = jax.tree.map(jnp.asarray, params)
     return Estimator(meta["plant"], meta["model"], scaler, params, normaliser,
-                     design, meta.get("info", {}))
+                     design, meta.get("info", {}), float(meta.get("smooth", 0.0)))

@@ -53,7 +53,7 @@ def scatter_figure(pred: np.ndarray, true: np.ndarray, title: str):
 
 
 def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int = 0, n_omega: int = 200,
-                 smooth: float = 0.0, progress: bool = False) -> dict:
+                 smooth: float | None = None, progress: bool = False) -> dict:
     """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
 
     Each system runs its basic experiment (noise from ``(seed, i)``), the estimator tunes it
@@ -65,7 +65,8 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
     Args:
       systems: ``esojax.experiments.common.System`` s (``params (P,)``, ``sigma_n``,
         ``x_test0 (n,)``, ``x0 (n,)``).
-      smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min.
+      smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
+        the estimator's own.
 
     Returns:
       ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice

@@ -52,6 +52,9 @@ MIN_TRAIN_GROUPS, MIN_SYSTEMS, MAX_SYSTEMS = 256, 8, 100
 #: uniform draw over the λ box all but misses (on friction_arm the ideal IAE + IAC choice is
 #: often the slowest corner, where a uniformly trained estimator erred by +30 to +190 %).
 GRID_SHARE = 0.5
+#: The blur (grid steps) the fitted estimator tunes with by default (``esojax.tune(smooth=)``):
+#: on friction_arm, 0.75 took the regret's 90th percentile from 5.5 % to 4.1 % (README).
+SMOOTH = 0.75
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
 
@@ -77,6 +80,8 @@ class Plan:
     shard_size: int
     #: Share of the training and validation Λ drawn on the tuning grid (plans written before it: 0).
     grid_share: float = 0.0
+    #: The fitted estimator's tuning blur, ``Estimator.smooth`` (plans written before it: 0).
+    smooth: float = 0.0
 
 
 def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = None,
@@ -141,6 +146,8 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
     estimator = train(plant, data_dir, out / "train", plan.model, _train_config(plan, train_seconds),
                       init=init_path, progress=progress)
     _ledger(out, "train", time.perf_counter() - t0)
+    estimator = dataclasses.replace(estimator, smooth=plan.smooth)
+    estimator.save(out / "train" / "estimator")
     _publish(out / "train" / "estimator", out / "estimator")
 
     _stage(progress, 4, "report", f"test split and a tuning study on {plan.report_systems} fresh systems")
@@ -216,7 +223,7 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
                 validation_groups=validation_groups, test_samples=test_samples, epochs=epochs,
                 train_seconds=max(train_seconds, 1.0), report_systems=systems,
                 lr=3e-4 if init_path is not None else 1e-3, shard_size=_shard_size(train_groups),
-                grid_share=GRID_SHARE)
+                grid_share=GRID_SHARE, smooth=SMOOTH)
     write_json(path, dataclasses.asdict(plan))
     _ledger(out, "plan", time.perf_counter() - t0)
     if progress:

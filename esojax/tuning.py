@@ -107,7 +107,7 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
 
 def tune(
     estimator: Estimator, z_hat_test, sigma_n, x_test0, x0, weights: Mapping[str, float], grid=None, *,
-    constraints: Mapping[str, float] | None = None, smooth: float = 0.0, refine: bool = False,
+    constraints: Mapping[str, float] | None = None, smooth: float | None = None, refine: bool = False,
     refine_steps: int = 200,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
@@ -121,7 +121,9 @@ def tune(
     s grid steps along each λ axis (:func:`smoothed_landscape`), instead of the plain
     arg-min. The estimator's errors vary from candidate to candidate, so the plain arg-min
     tends to land where it underestimates J most; near-equal neighbours average that out.
-    ``J``, ``predicted`` and ``landscape`` stay the unblurred predictions.
+    ``J``, ``predicted`` and ``landscape`` stay the unblurred predictions. ``None`` (the default):
+    the estimator's own, :attr:`Estimator.smooth` (0.75 for ``esojax fit``'s, 0 for estimators
+    that record none: the shipped ones).
 
     Args:
       z_hat_test: ``(T, n + 1)`` ẑ of the basic experiment at the record rate of the estimator's
@@ -144,7 +146,7 @@ def tune(
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
         raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")
-    smooth = float(validation.non_negative("smooth", smooth))
+    smooth = float(validation.non_negative("smooth", estimator.smooth if smooth is None else smooth))
     best = None
     if smooth:
         # Blurred without the constraints (an infeasible neighbour says nothing about a point's

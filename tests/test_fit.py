@@ -141,4 +141,5 @@ def test_a_first_order_family_fits_within_its_budget(tmp_path):
     assert set(record["tuning"]) >= {"regret_median", "regret_p90"}
     estimator = esojax.load_estimator("tests.plants.heater:HEATER", out / "estimator")
     assert estimator.order == 1 and estimator.plant == "heater"
+    assert estimator.smooth == 0.75  # the fit's estimator tunes with its blur by default
     assert "| **all** |" in (out / "report.md").read_text()

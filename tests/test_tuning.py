@@ -221,3 +221,23 @@ def test_first_order_ideal_tune_and_its_landscape():
 
     fig = plotting.landscape(result, title="heater")
     assert fig.axes[0].get_ylabel() == "λ2"
+
+
+def test_an_estimators_own_smooth_is_the_default_of_tune(tiny_run, experiment, tmp_path, monkeypatch):
+    import dataclasses
+
+    _, estimator = tiny_run
+    blurs = []
+    original = tuning.smoothed_landscape
+    monkeypatch.setattr(tuning, "smoothed_landscape", lambda *a: blurs.append(a[2]) or original(*a))
+    weights = {"IAE": 1.0, "IAC": 1.0}
+    blurred = dataclasses.replace(estimator, smooth=1.5)
+    blurred.save(tmp_path / "est")
+    loaded = esojax.estimator.read_estimator(tmp_path / "est")
+    assert loaded.smooth == 1.5 and estimator.smooth == 0.0
+    by_default = tuning.tune(loaded, weights=weights, **experiment)
+    assert by_default.lambdas.tolist() == tuning.tune(estimator, weights=weights, smooth=1.5,
+                                                      **experiment).lambdas.tolist()
+    plain = tuning.tune(loaded, weights=weights, smooth=0.0, **experiment)
+    assert plain.lambdas.tolist() == tuning.tune(estimator, weights=weights, **experiment).lambdas.tolist()
+    assert blurs == [1.5, 1.5]  # the estimator's blur by default, the asked one, and none when 0

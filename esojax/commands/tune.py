@@ -30,7 +30,8 @@ def run(cfg: DictConfig) -> dict:
         inputs[key] = value if key == "sigma_n" else state(value, key)
     weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
     constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
-    smooth = option(cfg, "smooth", float, 0.0)
+    smooth = option(cfg, "smooth", float, 0.0, optional=True)
+    smooth = estimator.smooth if smooth is None else smooth
     result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
                   constraints=constraints, smooth=smooth, refine=option(cfg, "refine", bool))
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
