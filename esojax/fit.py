@@ -327,7 +327,7 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     atomic_write(out / "budget.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
     record = {"plant": plant.name, "design": plant.design.to_dict(), "plan": dataclasses.asdict(plan),
-              "stages_seconds": ledger, "test": accuracy, "tuning": summary,
+              "stages_seconds": ledger, "test": accuracy, "tuning": summary, "smooth": estimator.smooth,
               "tuning_per_weighting": per_weighting, "budget_curve": curve,
               "best_epoch": estimator.info.get("best_epoch"), "epochs_run": estimator.info.get("epochs_run")}
     write_json(out / "report.json", record)
@@ -366,7 +366,8 @@ def _markdown(r: dict, n_systems: int) -> str:
         "",
         "Regret J_NN / J_ideal − 1 against `ideal_tune` (every grid candidate simulated on one noise "
         "realisation); shares of systems where the NN choice beats a random ω0 (in expectation over "
-        "the design's ω range) and the basic experiment's ω0.",
+        "the design's ω range) and the basic experiment's ω0. The NN choice is `esojax.tune`'s "
+        f"with the estimator's own blur, smooth = {r.get('smooth', 0.0):g}.",
         "",
         "| weighting | regret median | regret 90th pct | beats random ω0 | beats basic ω0 |",
         "|---|---|---|---|---|",
