@@ -422,13 +422,14 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
     if not isinstance(meta, dict) or not {"plant", "model", "scaler"} <= set(meta):
         raise ValueError(f"{path / 'estimator.json'} is not an esojax estimator record")
     design = Design.from_dict(meta.get("design"))
+    scaler = InputScaler.from_dict(meta["scaler"])
     if of is not None:
         if meta["plant"] != of.name:
             raise ValueError(f"estimator at {path} is for plant {meta['plant']!r}, not {of.name!r}")
         of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
-        if len(meta["scaler"].get("z_low", ())) != of.n_lambdas:
-            raise ValueError(f"the estimator at {path} reads ẑ of {len(meta['scaler'].get('z_low', ()))} "
-                             f"channels; plant {of.name!r} is of order {of.order} ({of.n_lambdas})")
+        if scaler.order != of.order:
+            raise ValueError(f"the estimator at {path} reads ẑ of {scaler.order + 1} channels; plant "
+                             f"{of.name!r} is of order {of.order} ({of.n_lambdas})")
     if "criteria_normaliser" in meta:
         normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
     else:  # estimators saved before the record existed: the benchmark families' declared one
@@ -443,7 +444,6 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
         normaliser = declared
     model = build_model(meta["model"])
     # Shapes only: tracing init is cheap, running it (and compiling it) would not be.
-    scaler = InputScaler.from_dict(meta["scaler"])
     template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples, scaler.order))
     try:
         params = serialization.msgpack_restore(blob)

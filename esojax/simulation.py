@@ -78,7 +78,7 @@ def _rk4(plant: Plant, params, x: tuple, u, e, h):
     k1 = derivative(x, e0)
     k2 = derivative(shifted(x, k1, 0.5), e_mid)
     k3 = derivative(shifted(x, k2, 0.5), e_mid)
-    k4 = derivative(tuple(xi + h * ki for xi, ki in zip(x, k3, strict=True)), e_end)
+    k4 = derivative(shifted(x, k3, 1.0), e_end)
     new = tuple(xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
     return new, k1[-1]

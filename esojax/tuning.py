@@ -258,8 +258,7 @@ def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:
 @functools.cache
 def _ordered_index(m: int, size: int = 3) -> np.ndarray:
     """For each of the m^size ordered candidates, the row of its sorted tuple in ``candidates``."""
-    rows = itertools.combinations_with_replacement(range(m), size)
-    cands = {tuple(c): i for i, c in enumerate(rows)}
+    cands = {tuple(c): i for i, c in enumerate(_ascending_tuples(m, size).tolist())}
     return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=size)])
 
 

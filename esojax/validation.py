@@ -35,12 +35,12 @@ def hurwitz_lambdas(value, name: str = "lambdas", size: int | None = 3) -> np.nd
     ``size``: n + 1 for a plant of order n; ``None`` accepts either order's, 3 or 2.
     """
     if size is None:
-        array = finite_array(name, value)
-        size = array.shape[-1] if array.ndim and array.shape[-1] in (2, 3) else 3
-        if array.ndim == 0 or array.shape[-1] not in (2, 3):
+        lambdas = finite_array(name, value)
+        if lambdas.ndim == 0 or lambdas.shape[-1] not in (2, 3):
             raise ValueError(f"{name} must have shape (..., 3) or (..., 2) (the n + 1 eigenvalues of "
-                             f"an order-2 or order-1 ESO), got {array.shape}")
-    lambdas = finite_array(name, value, (size,))
+                             f"an order-2 or order-1 ESO), got {lambdas.shape}")
+    else:
+        lambdas = finite_array(name, value, (size,))
     if lambdas.size == 0:
         raise ValueError(f"{name} is an empty batch: shape {lambdas.shape}")
     if np.any(lambdas >= 0):

@@ -9,7 +9,7 @@ from esojax import plotting
 from esojax.commands import option, reference_inputs
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
-from esojax.observer import observer_gains
+from esojax.observer import bandwidth, observer_gains
 from esojax.plants import get_plant
 from esojax.simulation import trajectory
 
@@ -18,7 +18,7 @@ def run(cfg: DictConfig) -> dict:
     plant = get_plant(cfg.plant.name)
     params, sigma_n, _, x0 = reference_inputs(plant, cfg)
     if cfg.lambdas is None:  # the basic experiment's observer
-        lambdas = [-float(plant.design.basic_omega0)] * plant.n_lambdas
+        lambdas = np.asarray(bandwidth(plant.design.basic_omega0, plant.order)).tolist()
     else:
         lambdas = OmegaConf.to_container(cfg.lambdas) if OmegaConf.is_config(cfg.lambdas) else cfg.lambdas
     if np.ndim(lambdas) != 1:  # one loop, traced and plotted; batches are esojax.simulate's
