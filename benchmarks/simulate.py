@@ -89,7 +89,7 @@ def run_esojax(plant, args, seed=0):
 
     params, lambdas, x0, sigma_n = args
     t = time.perf_counter()
-    r = esojax.simulate(plant, params, lambdas, x0, sigma_n, seed=seed)
+    r = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma_n, seed=seed)
     dt = time.perf_counter() - t
     return dt, int(np.asarray(r.diverged).sum())
 
@@ -97,7 +97,7 @@ def run_esojax(plant, args, seed=0):
 def run_peer(module, plant, args, seed=0, n_steps=N_STEPS):
     params, lambdas, x0, sigma_n = args
     t = time.perf_counter()
-    _, _, div = module.simulate(plant, params, lambdas, x0, sigma_n, seed, n_steps=n_steps)
+    _, _, div = module.simulate(plant, params, lambdas, x0, sigma_n=sigma_n, seed=seed, n_steps=n_steps)
     dt = time.perf_counter() - t
     return dt, int(np.asarray(div).sum())
 

@@ -80,8 +80,8 @@ def worker(args) -> dict:
     estimator = esojax.load_estimator("m1d")
     from tune import REFERENCE
 
-    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
-    tune_args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01).z_hat
+    tune_args = (estimator, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
     axis, index = tuning._grid(None, estimator.design)
     embedding = estimator.embed(z)
     xt, x0 = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
@@ -116,7 +116,7 @@ def worker(args) -> dict:
         matmul = jax.jit(lambda a, b: a @ b)
         out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
         if split == "auto":  # what esojax.tune does: the grid on one device
-            out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args).J, 50)
+            out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args, sigma_n=0.01).J, 50)
             out["grid_ms"] = 1e3 * median_time(
                 lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50)
         else:  # the peer: the grid's candidates split over the devices

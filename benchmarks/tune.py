@@ -62,10 +62,10 @@ def timed(fn, repeats):
 
 
 def latency(estimator):
-    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01).z_hat
-    args = (estimator, z, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
-    esojax.tune(*args)
-    t_tune = timed(lambda: esojax.tune(*args).J, 30)
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01).z_hat
+    args = (estimator, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
+    esojax.tune(*args, sigma_n=0.01)
+    t_tune = timed(lambda: esojax.tune(*args, sigma_n=0.01).J, 30)
     axis = Design().grid_axis()
     ordered = np.array(list(itertools.product(axis, repeat=3)))
     s = estimator.scaler
@@ -115,15 +115,15 @@ def quality(plant_name, estimator, n_systems, seed=0):
         params = rng.uniform(lo, hi)
         sigma = rng.uniform(*plant.sigma_n_range)
         x_test0, x0 = rng.uniform(*plant.x0_range, 2), rng.uniform(*plant.x0_range, 2)
-        z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma, seed=2 * i).z_hat
-        nn = esojax.tune(estimator, z, sigma, x_test0, x0, weights)
-        smoothed = esojax.tune(estimator, z, sigma, x_test0, x0, weights, smooth=SMOOTH)
-        refined = esojax.tune(estimator, z, sigma, x_test0, x0, weights, refine=True)
-        ideal = esojax.ideal_tune(plant, params, sigma, x0, weights, seed=2 * i + 1)
+        z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma_n=sigma, seed=2 * i).z_hat
+        nn = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma)
+        smoothed = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, smooth=SMOOTH)
+        refined = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, refine=True)
+        ideal = esojax.ideal_tune(plant, params, x0, weights, sigma_n=sigma, seed=2 * i + 1)
         choices = np.stack([nn.lambdas, smoothed.lambdas, refined.lambdas, ideal.lambdas,
                             esojax.bandwidth(tuning.random_omega0(rng))])
         final = esojax.simulate(plant, params, np.concatenate([choices, esojax.bandwidth(omega0)]), x0,
-                                sigma, seed=2 * i + 1, common_noise=True)
+                                sigma_n=sigma, seed=2 * i + 1, common_noise=True)
         j = np.asarray(cost(final.criteria, weights))
         regrets.append(j[:4] / ideal.J - 1)
         beats.append(j[:4] <= j[4])

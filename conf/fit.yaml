@@ -1,5 +1,5 @@
 # esojax fit: from a plant family to a validated estimator within a wall-time budget
-# (esojax.fit; docs/method.md §6.4). Rerun the same command after an interruption: it continues.
+# (esojax.fitting; docs/method.md §6.4). Rerun the same command after an interruption: it continues.
 defaults:
   - plant: m1d
   - model: lean

@@ -1,6 +1,12 @@
-"""esojax: tune the extended state observer of an ADRC loop from one closed-loop experiment."""
+"""esojax: tune the extended state observer of an ADRC loop from one closed-loop experiment.
 
+``import esojax`` is cheap: the public names below load their modules (and JAX) when first
+used (PEP 562), so the console script's ``--help`` and ``--version`` answer without JAX.
+"""
+
+import importlib
 import os
+import sys
 
 
 def _one_cpu_device_per_core() -> None:
@@ -9,31 +15,48 @@ def _one_cpu_device_per_core() -> None:
     # explicit choice (JAX_NUM_CPU_DEVICES, XLA_FLAGS, or jax.config.update before the import).
     if "JAX_NUM_CPU_DEVICES" in os.environ or "host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
         return
-    import jax
-
+    cores = len(os.sched_getaffinity(0))
+    jax = sys.modules.get("jax")
+    if jax is None:
+        # The setting JAX reads when it is imported, so that this import need not load JAX.
+        # Processes started from this one inherit it, as they would an exported variable.
+        os.environ["JAX_NUM_CPU_DEVICES"] = str(cores)
+        return
     if jax.config.jax_num_cpu_devices != -1:  # -1: JAX's "not set"
         return
-
     try:
-        jax.config.update("jax_num_cpu_devices", len(os.sched_getaffinity(0)))
+        jax.config.update("jax_num_cpu_devices", cores)
     except RuntimeError:  # the caller already ran JAX: keep what it has
         pass
 
 
 _one_cpu_device_per_core()
 
-from esojax import data  # noqa: E402
-from esojax.criteria import CRITERIA, cost  # noqa: E402
-from esojax.design import Design  # noqa: E402
-from esojax.estimator import Estimator, load_estimator  # noqa: E402
-from esojax.fit import fit  # noqa: E402
-from esojax.observer import bandwidth, observer_gains  # noqa: E402
-from esojax.plants import M1D, MOTOR_SPEED, NS, Plant, get_plant  # noqa: E402
-from esojax.simulation import Rollout, simulate  # noqa: E402
-from esojax.tuning import TuneResult, ideal_tune, tune  # noqa: E402
+#: public name -> the module that defines it (``data``: the module itself).
+_PUBLIC = {
+    "CRITERIA": "esojax.criteria", "cost": "esojax.criteria",
+    "Design": "esojax.design",
+    "Estimator": "esojax.estimator", "load_estimator": "esojax.estimator",
+    "fit": "esojax.fitting",
+    "bandwidth": "esojax.observer", "observer_gains": "esojax.observer",
+    "M1D": "esojax.plants", "MOTOR_SPEED": "esojax.plants", "NS": "esojax.plants",
+    "Plant": "esojax.plants", "get_plant": "esojax.plants",
+    "Rollout": "esojax.simulation", "simulate": "esojax.simulation",
+    "TuneResult": "esojax.tuning", "ideal_tune": "esojax.tuning", "tune": "esojax.tuning",
+    "data": "esojax.data",
+}
 
-__all__ = [
-    "CRITERIA", "Design", "Estimator", "M1D", "MOTOR_SPEED", "NS", "Plant", "Rollout", "bandwidth", "cost",
-    "get_plant", "TuneResult", "ideal_tune", "load_estimator", "tune",
-    "data", "fit", "observer_gains", "simulate",
-]
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'esojax' has no attribute {name!r}")
+    module = importlib.import_module(_PUBLIC[name])
+    value = module if module.__name__ == f"esojax.{name}" else getattr(module, name)
+    globals()[name] = value  # loaded once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -13,11 +13,10 @@ import os
 import re
 import sys
 import warnings
+from typing import TYPE_CHECKING
 
-import hydra
-from hydra.errors import HydraException, OverrideParseException
-from omegaconf import DictConfig
-from omegaconf.errors import OmegaConfBaseException
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 CONFIG_PATH = "pkg://esojax.conf"
 
@@ -125,6 +124,8 @@ class UserError(Exception):
 
 
 def _report_errors(command: str, run):
+    from omegaconf.errors import OmegaConfBaseException
+
     @functools.wraps(run)
     def wrapped(cfg: DictConfig):
         try:
@@ -188,6 +189,10 @@ def main(argv: list[str] | None = None) -> None:
     if any(a in ("-h", "--help") for a in rest):
         print(_command_help(command))
         sys.exit(0)
+    # Hydra and JAX load here, after the help and version answers that need neither.
+    import hydra
+    from hydra.errors import HydraException
+
     _persistent_compilation_cache()
     module_name, _, function = COMMANDS[command].partition(":")
     run = getattr(importlib.import_module(module_name), function)
@@ -277,6 +282,8 @@ def _in_our_words(command: str, exc: Exception) -> str | None:
 
 def _hydra_message(exc: Exception) -> str:
     """One line from a Hydra error: its first paragraph, the cause's first line, the options."""
+    from hydra.errors import OverrideParseException
+
     paragraph = str(exc).strip().split("\n\n")[0]
     message = " ".join(line.strip() for line in paragraph.splitlines() if line.strip())
     if isinstance(exc, OverrideParseException):

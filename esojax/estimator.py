@@ -318,14 +318,14 @@ class Estimator:
         Raises:
           ValueError: naming the argument for wrong shapes, NaN/inf or λ ≥ 0.
         """
-        from esojax import validation
+        from esojax import checks
 
         n = self.order
-        z = validation.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, n + 1))
-        lam = validation.hurwitz_lambdas(lambdas, size=n + 1)
-        sigma = validation.non_negative("sigma_n", sigma_n)
-        xt = validation.finite_array("x_test0", x_test0, (n,))
-        x0_ = validation.finite_array("x0", x0, (n,))
+        z = checks.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, n + 1))
+        lam = checks.hurwitz_lambdas(lambdas, size=n + 1)
+        sigma = checks.non_negative("sigma_n", sigma_n)
+        xt = checks.finite_array("x_test0", x_test0, (n,))
+        x0_ = checks.finite_array("x0", x0, (n,))
         out = np.asarray(self.predict_from_embedding(self.embed(z), lam, sigma, xt, x0_))
         return {name: out[..., i] for i, name in enumerate(CRITERIA)}
 

@@ -91,17 +91,17 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
     params = np.stack([s.params for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
-    basic = simulate(plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma,
+    basic = simulate(plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma_n=sigma,
                      seed=seed).z_hat
     out = {k: np.zeros((len(systems), len(weightings))) for k in
            ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")}
     for i, s in enumerate(tqdm(systems, desc="tuning study", unit="system", disable=not progress)):
-        truth = simulate(plant, s.params, truth_lambdas, s.x0, s.sigma_n, seed=seed + 1 + i,
+        truth = simulate(plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i,
                          common_noise=True).criteria_array.astype(np.float64)
         for w, weights in enumerate(weightings):
             j = np.asarray(cost(truth, weights), np.float64)
             j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
-            nn = tune(estimator, basic[i], s.sigma_n, s.x_test0, s.x0, weights, smooth=smooth)
+            nn = tune(estimator, basic[i], s.x_test0, s.x0, weights, sigma_n=s.sigma_n, smooth=smooth)
             j_nn = j_grid[int(np.argmin(np.abs(cands - nn.lambdas).sum(axis=1)))]
             j_ideal = np.min(j_grid)
             out["regret"][i, w] = j_nn / j_ideal - 1.0

@@ -24,9 +24,9 @@ def observer_gains(lambdas: Array) -> Array:
       ValueError: naming ``lambdas``, unless it is a non-empty ``(..., 3)`` or ``(..., 2)`` array
         of finite, strictly negative values (a stable observer).
     """
-    from esojax import validation
+    from esojax import checks
 
-    return _gains(validation.hurwitz_lambdas(lambdas, size=None), np)  # float64, whatever JAX's precision
+    return _gains(checks.hurwitz_lambdas(lambdas, size=None), np)  # float64, whatever JAX's precision
 
 
 def gains_of(lambdas: Array) -> Array:
@@ -49,12 +49,12 @@ def bandwidth(omega0: Array, order: int = 2) -> Array:
       ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0, or
         ``order`` unless it is 1 or 2.
     """
-    from esojax import validation
+    from esojax import checks
     from esojax.plants.base import ORDERS
 
     if order not in ORDERS:
         raise ValueError(f"order must be one of {ORDERS} (the plant's), got {order!r}")
-    omega0 = validation.finite_array("omega0", omega0)
+    omega0 = checks.finite_array("omega0", omega0)
     if omega0.size == 0:
         raise ValueError(f"omega0 is empty: shape {omega0.shape}")
     if np.any(omega0 <= 0):

@@ -12,14 +12,16 @@ padded and sharded over the local devices.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from numpy.typing import ArrayLike
 
-from esojax import parallel, validation
+from esojax import checks, parallel
 from esojax.controller import control
 from esojax.criteria import CRITERIA, Accumulators
 from esojax.noise import unit_noise_block
@@ -214,15 +216,15 @@ class Rollout:
 
 
 def simulate(
-    plant,
-    params,
-    lambdas,
-    x0,
-    sigma_n=0.0,
-    seed: int = 0,
-    k=None,
-    common_noise: bool = False,
+    plant: Plant | str,
+    params: Mapping[str, ArrayLike] | ArrayLike,
+    lambdas: ArrayLike,
+    x0: ArrayLike,
     *,
+    sigma_n: ArrayLike = 0.0,
+    seed: int = 0,
+    k: ArrayLike | None = None,
+    common_noise: bool = False,
     n_steps: int | None = None,
     chunk_size: int = DEFAULT_CHUNK,
 ) -> Rollout:
@@ -257,7 +259,8 @@ def simulate(
 
 
 def trajectory(
-    plant, params, lambdas, x0, sigma_n=0.0, seed: int = 0, k=None, *, n_steps: int | None = None
+    plant: Plant | str, params: Mapping[str, ArrayLike] | ArrayLike, lambdas: ArrayLike, x0: ArrayLike, *,
+    sigma_n: ArrayLike = 0.0, seed: int = 0, k: ArrayLike | None = None, n_steps: int | None = None,
 ) -> tuple[Rollout, StepRecord]:
     """:func:`simulate` plus the full-rate signals ``x1, u, d, d̂`` of shape ``(*S, n_steps)``.
 
@@ -283,11 +286,11 @@ def _rollout(result: LoopResult, shape: tuple[int, ...]) -> Rollout:
 def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise, n_steps, chunk_size):
     """Check every argument (``ValueError`` naming it) and flatten the batch to ``n`` loops."""
     plant = get_plant(plant)
-    params = validation.plant_params(plant, params)
-    lambdas = validation.hurwitz_lambdas(lambdas, size=plant.n_lambdas)
-    x0 = validation.finite_array("x0", x0, (plant.order,))
-    sigma_n = validation.non_negative("sigma_n", sigma_n)
-    k = validation.positive("k", plant.design.k if k is None else k)
+    params = checks.plant_params(plant, params)
+    lambdas = checks.hurwitz_lambdas(lambdas, size=plant.n_lambdas)
+    x0 = checks.finite_array("x0", x0, (plant.order,))
+    sigma_n = checks.non_negative("sigma_n", sigma_n)
+    k = checks.positive("k", plant.design.k if k is None else k)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     m = plant.design.decimation
@@ -295,7 +298,7 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
         raise ValueError(f"n_steps must be a positive multiple of {m}, got {n_steps}")
     if chunk_size <= 0:
         raise ValueError(f"chunk_size must be positive, got {chunk_size}")
-    shape = validation.batch_shape(
+    shape = checks.batch_shape(
         params=params.shape[:-1], lambdas=lambdas.shape[:-1], x0=x0.shape[:-1],
         sigma_n=sigma_n.shape, k=k.shape,
     )

@@ -18,13 +18,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from flax import struct
+from numpy.typing import ArrayLike
 
-from esojax import validation
+from esojax import checks
 from esojax.criteria import CRITERIA, weight_vector, weighted_sum
 from esojax.design import PAPER, Design
 from esojax.estimator import Estimator
 from esojax.observer import observer_gains
-from esojax.plants import get_plant
+from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
 
 #: The weightings the paper tunes for (its Figs. 10-13 and NS table): M1D's three, then NS's four.
@@ -52,7 +53,7 @@ def _grid(axis, design: Design, size: int = 3) -> tuple[np.ndarray, np.ndarray]:
         axis = design.grid_axis()
     else:
         axis = np.asarray(axis, np.float64).ravel()
-        validation.hurwitz_lambdas(axis[:, None], name="grid", size=1)
+        checks.hurwitz_lambdas(axis[:, None], name="grid", size=1)
     axis = np.unique(axis)
     return axis, _ascending_tuples(len(axis), size)
 
@@ -106,7 +107,8 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
 
 
 def tune(
-    estimator: Estimator, z_hat_test, sigma_n, x_test0, x0, weights: Mapping[str, float], grid=None, *,
+    estimator: Estimator, z_hat_test: ArrayLike, x_test0: ArrayLike, x0: ArrayLike,
+    weights: Mapping[str, float], *, sigma_n: float, grid: ArrayLike | None = None,
     constraints: Mapping[str, float] | None = None, smooth: float | None = None, refine: bool = False,
     refine_steps: int = 200,
 ) -> TuneResult:
@@ -128,16 +130,19 @@ def tune(
     Args:
       z_hat_test: ``(T, n + 1)`` ẑ of the basic experiment at the record rate of the estimator's
         design (the paper's: ω0 = 25, 1000 samples at 100 Hz), n the family's order.
-      sigma_n: scalar; x_test0, x0: ``(n,)``; grid: the axis values (default: the design's).
+      x_test0, x0: ``(n,)`` the basic experiment's and the final experiment's initial states.
+      weights: ``{criterion: α}`` of J (docs/method.md §1.9).
+      sigma_n: scalar, the basic experiment's noise level; required, as the estimator's input.
+      grid: the axis values (default: the design's).
 
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
     design, n = estimator.design, estimator.order
-    z = validation.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
-    sigma = float(validation.exact_array("sigma_n", validation.non_negative("sigma_n", sigma_n), ()))
-    xt = validation.exact_array("x_test0", x_test0, (n,))
-    x0_ = validation.exact_array("x0", x0, (n,))
+    z = checks.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
+    sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
+    xt = checks.exact_array("x_test0", x_test0, (n,))
+    x0_ = checks.exact_array("x0", x0, (n,))
     alpha = weight_vector(weights)
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
@@ -146,7 +151,7 @@ def tune(
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
         raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")
-    smooth = float(validation.non_negative("smooth", estimator.smooth if smooth is None else smooth))
+    smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
     best = None
     if smooth:
         # Blurred without the constraints (an infeasible neighbour says nothing about a point's
@@ -225,19 +230,20 @@ def _refine_run(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0
 
 
 def ideal_tune(
-    plant, params, sigma_n, x0, weights: Mapping[str, float], grid=None, seed: int = 0, *,
+    plant: Plant | str, params: Mapping[str, ArrayLike] | ArrayLike, x0: ArrayLike,
+    weights: Mapping[str, float], *, sigma_n: float = 0.0, grid: ArrayLike | None = None, seed: int = 0,
     k: float | None = None,
 ) -> TuneResult:
     """The ideal estimator (docs/method.md §4.3): every distinct candidate simulated on the true plant
     with common random numbers (``common_noise=True``, ``seed``); the true arg-min of J.
 
     ``grid`` and ``k`` default to the plant's design.
-    ``simulate(plant, params, result.lambdas, x0, sigma_n, seed=seed)`` reproduces ``.J``.
+    ``simulate(plant, params, result.lambdas, x0, sigma_n=sigma_n, seed=seed)`` reproduces ``.J``.
     """
     alpha = weight_vector(weights)
     plant = get_plant(plant)
     cands = candidates(grid, plant.design, plant.n_lambdas)
-    rollout = simulate(plant, params, cands, x0, sigma_n, seed=seed, k=k, common_noise=True)
+    rollout = simulate(plant, params, cands, x0, sigma_n=sigma_n, seed=seed, k=k, common_noise=True)
     criteria = rollout.criteria_array.astype(np.float64)
     return _result(cands, criteria, _constrained_cost(criteria, alpha, None))
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from esojax.training import TrainConfig, export, train
+from tests.script import esojax_command, user_env
 
 CFG = dict(lr=3e-3, batch_size=32)
 
@@ -66,18 +67,14 @@ def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
 
 
 def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
-    import os
     import subprocess
-    import sys
-    from pathlib import Path
 
     run = tmp_path / "run"
     train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     command = ["train", "plant=m1d", f"data={tiny_dataset}", f"out={run}", "model=tiny", "epochs=3",
                "lr=3e-3", "batch_size=32", "progress=false"]
-    proc = subprocess.run([sys.executable, "-m", "esojax", *command], capture_output=True, text=True, env=env)
+    proc = subprocess.run([*esojax_command(), *command], capture_output=True, text=True, env=user_env())
     assert proc.returncode == 0, proc.stderr
     warning = [x for x in proc.stderr.splitlines() if "warning" in x]
     assert len(warning) == 1 and warning[0].startswith("esojax train: warning: checkpoint ")

@@ -1,20 +1,16 @@
 """The console script, run as a user runs it: a subprocess from outside the repository."""
 
-import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.script import REPO, esojax_command, user_env
 
 
-def run_cli(*args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run(
-        [sys.executable, "-m", "esojax", *args], capture_output=True, text=True, cwd=cwd, env=env
-    )
+def run_cli(*args, cwd, tests_importable=True):
+    return subprocess.run([*esojax_command(), *args], capture_output=True, text=True, cwd=cwd,
+                          env=user_env(tests_importable))
 
 
 def test_simulate_prints_criteria_and_saves_plot(tmp_path):
@@ -61,7 +57,7 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
 
     run_dir, _ = tiny_run
     basic = esojax.simulate("m1d", dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0),
-                            esojax.bandwidth(25.0), [-0.5, -0.5], 0.01)
+                            esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01)
     recording.write_csv(tmp_path / "rec.csv", basic.z_hat, sigma_n=0.01, x_test0=[-0.5, -0.5])
     proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", "x0=[0.5,0.5]", "weights.IAE=1",
                   "weights.IAC=2", "smooth=1.0", f"checkpoint={run_dir / 'estimator'}",
@@ -71,7 +67,7 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
     assert len(result["lambdas"]) == 3 and all(-80 <= v <= -1 for v in result["lambdas"])
     assert result["x0"] == [0.5, 0.5] and result["sigma_n"] == 0.01 and result["smooth"] == 1.0
     estimator = esojax.load_estimator("m1d", run_dir / "estimator")
-    direct = esojax.tune(estimator, basic.z_hat, 0.01, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2},
+    direct = esojax.tune(estimator, basic.z_hat, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2}, sigma_n=0.01,
                          smooth=1.0)
     np.testing.assert_allclose(result["lambdas"], direct.lambdas)
     assert "λ = " in proc.stdout and (tmp_path / "l.png").stat().st_size > 5000
@@ -144,7 +140,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
     params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}
     z = esojax.simulate("tests.plants.pendulum:PENDULUM_SHORT", params,
-                        esojax.bandwidth(25.0), [0.2, 0.0], 0.002, seed=1).z_hat
+                        esojax.bandwidth(25.0), [0.2, 0.0], sigma_n=0.002, seed=1).z_hat
     recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.2, 0.0], x0=[0.1, 0.0])
     proc = run_cli("tune", plant, "estimator=run/estimator", "experiment=rec.csv", "weights.IAE=1",
                    "plot=null", cwd=tmp_path)
@@ -177,8 +173,8 @@ def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
     # `esojax simulate ... | head -1`: the pipe closes before esojax writes.
     import subprocess
 
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
-    proc = subprocess.Popen([sys.executable, "-m", "esojax", "simulate", "plant=m1d", "plot=null"],
+    env = user_env()
+    proc = subprocess.Popen([*esojax_command(), "simulate", "plant=m1d", "plot=null"],
                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     proc.stdout.close()
     err = proc.stderr.read().decode()
@@ -241,7 +237,8 @@ def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_ru
     assert proc.returncode == 0 and "λ = [-25.0, -25.0]" in proc.stdout, proc.stderr
     assert "IAE = " in proc.stdout and (tmp_path / "loop.png").exists()
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
-    z = esojax.simulate("tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4], 0.002,
+    z = esojax.simulate("tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4],
+                        sigma_n=0.002,
                         seed=1).z_hat
     recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.4], x0=[0.3])
     proc = run_cli("tune", plant, estimator, "experiment=rec.csv", "weights.IAE=1", "weights.IAC=1",
@@ -260,3 +257,24 @@ def test_demo_of_the_shipped_first_order_family(tmp_path):
     rows = [line for line in proc.stdout.splitlines() if line.startswith(names)]
     assert len(rows) == 3 and all(float(row.rsplit(maxsplit=1)[1].rstrip("%")) < 5.0 for row in rows)
     assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args", [["--help"], ["tune", "--help"], ["--version"], []])
+def test_help_and_version_answer_without_loading_jax(args, tmp_path):
+    script = ("import sys; from esojax import cli\n"
+              f"try:\n    cli.main({args!r})\nexcept SystemExit:\n    pass\n"
+              "heavy = ('jax', 'hydra', 'flax')\n"
+              "print('loaded:', sorted(m for m in heavy if m in sys.modules), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
+                          env=user_env(tests_importable=False))
+    assert "loaded: []" in proc.stderr, proc.stderr
+    assert run_cli(*args, cwd=tmp_path).returncode == (2 if not args else 0)
+
+
+def test_a_plant_file_beside_the_shell_imports_without_pythonpath(tmp_path):
+    """The README's own-plant route through the installed script: my_pendulum.py in the working
+    directory, plant=my_pendulum:PENDULUM_SHORT, nothing on PYTHONPATH."""
+    (tmp_path / "my_pendulum.py").write_text((REPO / "tests/plants/pendulum.py").read_text())
+    proc = run_cli("simulate", "plant=my_pendulum:PENDULUM_SHORT", "plot=null", cwd=tmp_path,
+                   tests_importable=False)
+    assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr

@@ -112,6 +112,25 @@ CASES = {
                              "chunk_size must be a positive integer"),
     "generate, reversed shard range": (["generate", "split=test", "n=64", "shard_size=16", "out=g",
                                         "shard_range=[5,2]"], r"0 <= first < stop <= 4"),
+    # Every typed override is parsed strictly, naming the key and what it accepts.
+    "tune, weight text": (["tune", "experiment=rec.csv", "weights.IAE=abc"], "weights.IAE must be a number"),
+    "tune, negative weight": (["tune", "experiment=rec.csv", "weights.IAC=-1"], "weights.IAC must be >= 0"),
+    "tune, constraint text": (["tune", "experiment=rec.csv", "constraints.IAC=lots"],
+                              "constraints.IAC must be a number"),
+    "tune, sigma_n text": (["tune", "experiment=rec.csv", "sigma_n=abc"], "sigma_n must be a number"),
+    "tune, refine yes": (["tune", "experiment=rec.csv", "refine=yes"],
+                         "refine must be true or false (or 1 or 0), got 'yes'"),
+    "tune, refine 2": (["tune", "experiment=rec.csv", "refine=2"], "refine must be true or false"),
+    "demo, weight text": (["demo", "weights.IAE=x", "plot=null"], "weights.IAE must be a number"),
+    "simulate, sigma_n text": (["simulate", "sigma_n=abc", "plot=null"], "sigma_n must be a number"),
+    "simulate, seed float": (["simulate", "seed=1.5", "plot=null"], "seed must be an integer"),
+    "generate, shard range text": (["generate", "split=test", "n=64", "out=g", "shard_range=abc"],
+                                   "shard_range must be two shard indices"),
+    "generate, shard range floats": (["generate", "split=test", "n=64", "out=g", "shard_range=[0.5,2]"],
+                                     "shard_range.0 must be an integer"),
+    "generate, progress maybe": (["generate", "split=test", "n=64", "out=g", "progress=maybe"],
+                                 "progress must be true or false"),
+    "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
 }
 
 

@@ -15,6 +15,7 @@ import pytest
 import esojax
 from esojax import data
 from esojax.normalisation import CriteriaNormaliser
+from tests.script import esojax_command, user_env
 
 REPO = Path(__file__).resolve().parents[1]
 SHORT = 1000  # 1 s horizons: the data path is the same, ten times faster
@@ -123,8 +124,7 @@ def test_diverged_samples_are_redrawn_and_counted(tmp_path):
 
 
 def esojax_cli(*args, **popen):
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.Popen([sys.executable, "-m", "esojax", *args], env=env, **popen)
+    return subprocess.Popen([*esojax_command(), *args], env=user_env(), **popen)
 
 
 def test_sigkill_then_rerun_gives_identical_bytes(tmp_path):
@@ -303,7 +303,7 @@ def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_
     assert manifest["config"]["order"] == 1 and manifest["config"]["design"]["horizon"] == 2.0
     i = 7
     basic = esojax.simulate(HEATER, d["params"][i], esojax.bandwidth(25.0, order=1), d["x_test0"][i],
-                            d["sigma_n"][i])
+                            sigma_n=d["sigma_n"][i])
     assert basic.z_hat.shape == (200, 2)
     # Noise aside (its stream is the sample's), the stored ẑ is the same experiment's.
     assert np.corrcoef(basic.z_hat[:, 1], d["z_hat_test"][i][:, 1])[0, 1] > 0.99

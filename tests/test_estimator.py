@@ -121,7 +121,7 @@ def test_the_grid_path_predicts_what_the_candidates_do():
 
     estimator = load_estimator("m1d")
     z = esojax.simulate("m1d", {n: (lo + hi) / 2 for n, (lo, hi) in esojax.M1D.param_ranges.items()},
-                        esojax.bandwidth(25.0), [0.3, -0.2], 0.005).z_hat
+                        esojax.bandwidth(25.0), [0.3, -0.2], sigma_n=0.005).z_hat
     axis, index = _grid(None, estimator.design)
     e = estimator.embed(z)
     grid = estimator.predict_on_grid(e, axis, index, 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
@@ -153,7 +153,7 @@ def shipped_predictions(plant):
     n = family.order
     x_test0, x0 = [0.3, -0.2][:n], [0.1, 0.2][:n]
     basic = esojax.bandwidth(family.design.basic_omega0, n)
-    z = esojax.simulate(plant, params, basic, x_test0, 0.005).z_hat
+    z = esojax.simulate(plant, params, basic, x_test0, sigma_n=0.005).z_hat
     cands = candidates(None, family.design, family.n_lambdas)
     pred = load_estimator(plant).predict(z, cands[[0, min(500, len(cands) // 2), -1]], 0.005, x_test0, x0)
     return np.stack([pred[k] for k in esojax.CRITERIA], -1)

@@ -1,10 +1,10 @@
 """Experiments run end to end on tiny settings (the paper-size runs live in experiments/)."""
 
-from pathlib import Path
 
 from omegaconf import OmegaConf
 
 from esojax.experiments import estimator_recipes
+from tests.script import esojax_command, user_env
 
 
 def test_estimator_recipes_table(tiny_dataset, tmp_path):
@@ -25,13 +25,10 @@ def test_estimator_recipes_table(tiny_dataset, tmp_path):
 
 
 def test_tuning_table_writes_its_table_and_figure(tmp_path):
-    import os
     import subprocess
-    import sys
 
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
-    command = [sys.executable, "-m", "esojax", "experiment", "tuning_table", f"out_root={tmp_path}"]
-    proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
+    command = [*esojax_command(), "experiment", "tuning_table", f"out_root={tmp_path}"]
+    proc = subprocess.run(command, capture_output=True, text=True, env=user_env(), timeout=600)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "tuning_table"
     assert (out / "table.md").read_text().count("\n| (") == 3  # the paper's three weightings

@@ -82,8 +82,9 @@ def test_tune_a_recording_logged_at_the_rigs_rate_with_the_fitted_estimator(fitt
     proc = subprocess.run(command, capture_output=True, text=True, **kw)
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "result.json").read_text())
-    expected = esojax.tune(esojax.load_estimator(PLANT, out / "estimator"), z_fine[::10], 0.0, [0.3, 0.0],
-                           [0.2, 0.0], {"IAE": 1, "IAC": 1})
+    expected = esojax.tune(esojax.load_estimator(PLANT, out / "estimator"), z_fine[::10], [0.3, 0.0],
+                           [0.2, 0.0],
+                           {"IAE": 1, "IAC": 1}, sigma_n=0.0)
     np.testing.assert_array_equal(result["lambdas"], expected.lambdas)
 
     # A 250 Hz log, and the estimator under the family's 10 s design: one line each, nothing written.

@@ -53,3 +53,19 @@ def test_a_readme_command_works_as_written(command, tmp_path, monkeypatch, capsy
         pytest.fail(f"`{command}` exited {exc.code}: {capsys.readouterr().err.strip()}")
     out = capsys.readouterr().out
     assert ("IAE" in out) if whole else out.strip()
+
+
+PYTHON_BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+
+
+@pytest.mark.parametrize("index", range(len(PYTHON_BLOCKS)))
+def test_a_readme_python_example_runs_as_written(index):
+    """Each Python block runs on its own, as a user would paste it; a family it defines is checked."""
+    import esojax
+
+    namespace = {}
+    exec(compile(PYTHON_BLOCKS[index], f"README.md python block {index}", "exec"), namespace)
+    for value in namespace.values():
+        if isinstance(value, esojax.Plant):
+            esojax.simulate(value, {n: sum(r) / 2 for n, r in value.param_ranges.items()},
+                            esojax.bandwidth(25.0, order=value.order), [0.1] * value.order, n_steps=1000)

@@ -126,7 +126,9 @@ def test_noise_free_runs_are_deterministic():
 
 
 def test_noise_depends_on_seed_only():
-    run = lambda seed: esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed)  # noqa: E731
+    def run(seed):
+        return esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], sigma_n=0.01, seed=seed)
+
     a, b, c = run(1), run(1), run(2)
     np.testing.assert_array_equal(a.criteria_array, b.criteria_array)
     np.testing.assert_array_equal(a.z_hat, b.z_hat)
@@ -147,20 +149,22 @@ def test_loop_result_depends_only_on_its_own_inputs_and_index():
     rng = np.random.default_rng(0)
     params, lambdas, x0 = draw_cases(esojax.M1D, 7, rng)
     sigma = rng.uniform(0, 0.02, 7)
-    many = esojax.simulate("m1d", params, lambdas, x0, sigma, seed=4)
-    one = esojax.simulate("m1d", params[0], lambdas[0], x0[0], sigma[0], seed=4)
+    many = esojax.simulate("m1d", params, lambdas, x0, sigma_n=sigma, seed=4)
+    one = esojax.simulate("m1d", params[0], lambdas[0], x0[0], sigma_n=sigma[0], seed=4)
     np.testing.assert_array_equal(one.z_hat, many.z_hat[0])
     np.testing.assert_array_equal(one.criteria_array, many.criteria_array[0])
-    fewer = esojax.simulate("m1d", params[:5], lambdas[:5], x0[:5], sigma[:5], seed=4, chunk_size=2)
+    fewer = esojax.simulate("m1d", params[:5], lambdas[:5], x0[:5], sigma_n=sigma[:5], seed=4, chunk_size=2)
     np.testing.assert_array_equal(fewer.z_hat, many.z_hat[:5])
     np.testing.assert_array_equal(fewer.criteria_array, many.criteria_array[:5])
 
 
 def test_common_noise_gives_every_loop_loop_zeros_noise():
-    lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]))
-    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], 0.01, seed=8, common_noise=True)
+    lambdas = esojax.bandwidth(np.array([25.0, 25.0,
+                                         40.0]))
+    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01, seed=8,
+                        common_noise=True)
     np.testing.assert_array_equal(r.z_hat[0], r.z_hat[1])
-    single = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas[2], [1.0, 0.0], 0.01, seed=8)
+    single = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas[2], [1.0, 0.0], sigma_n=0.01, seed=8)
     np.testing.assert_array_equal(single.z_hat, r.z_hat[2])
 
 
@@ -189,8 +193,9 @@ def test_user_plant_by_import_path():
 
 
 def test_shorter_horizon_is_a_prefix_of_the_full_one():
-    full = esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed=2)
-    short = esojax.simulate("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0], 0.01, seed=2, n_steps=2000)
+    case = ("m1d", M1D_REFERENCE_CASE, [-25.0] * 3, [1.0, 0.0])
+    full = esojax.simulate(*case, sigma_n=0.01, seed=2)
+    short = esojax.simulate(*case, sigma_n=0.01, seed=2, n_steps=2000)
     assert short.z_hat.shape == (200, 3)
     np.testing.assert_allclose(short.z_hat, full.z_hat[:200], rtol=1e-6, atol=1e-6)
 
@@ -236,7 +241,7 @@ def test_runs_on_every_local_device():
     code = (
         "import jax, numpy as np, esojax;"
         "r = esojax.simulate('m1d', np.array([-8.8255, -20.169, .25, .25, 2., 1., 1.]),"
-        " esojax.bandwidth(np.linspace(5, 70, 5)), [1., 0.], 0.01, seed=3);"
+        " esojax.bandwidth(np.linspace(5, 70, 5)), [1., 0.], sigma_n=0.01, seed=3);"
         "print(jax.device_count()); np.save('/dev/stdout', r.z_hat[:, ::50].astype(np.float32))"
     )
     outs = []
@@ -274,7 +279,7 @@ def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(
     p = esojax.get_plant(plant)
     lo, hi = p.param_bounds()
     params = lo + (hi - lo) * np.asarray(unit[: p.n_params])
-    r = esojax.simulate(plant, params, lambdas, x0, sigma, seed=seed, k=k, n_steps=1000)
+    r = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=seed, k=k, n_steps=1000)
     c = r.criteria_array
     assert not np.isnan(c).any() and not np.isnan(r.z_hat).any()
     if r.diverged:
@@ -338,7 +343,7 @@ def test_first_order_loops_match_the_float64_reference(name):
 def test_first_order_shapes_and_refusals():
     plant = esojax.MOTOR_SPEED
     params = {n: float(np.mean(r)) for n, r in plant.param_ranges.items()}
-    r = esojax.simulate(plant, params, esojax.bandwidth([30.0, 60.0], order=1), [[2.0]], 0.01)
+    r = esojax.simulate(plant, params, esojax.bandwidth([30.0, 60.0], order=1), [[2.0]], sigma_n=0.01)
     assert r.z_hat.shape == (2, 800, 2) and r.criteria_array.shape == (2, 4)
     assert np.isfinite(r.criteria_array).all() and not r.diverged.any()
     with pytest.raises(ValueError, match=r"lambdas must have shape \(\.\.\., 2\)"):

@@ -98,10 +98,10 @@ def test_tune_rejects_bad_input(tiny_run, experiment, change, argument):
 def test_ideal_tune_finds_the_minimum_it_simulated():
     axis = np.linspace(-80, -5, 5)
     weights = {"IAE": 1.0, "IAC": 1.0}
-    result = tuning.ideal_tune("m1d", M1D_REF, 0.01, [0.5, 0.5], weights, grid=axis, seed=3)
+    result = tuning.ideal_tune("m1d", M1D_REF, [0.5, 0.5], weights, sigma_n=0.01, grid=axis, seed=3)
     assert result.candidates.shape == (35, 3)
     assert result.J == result.landscape.min()
-    again = esojax.simulate("m1d", M1D_REF, result.lambdas, [0.5, 0.5], 0.01, seed=3)
+    again = esojax.simulate("m1d", M1D_REF, result.lambdas, [0.5, 0.5], sigma_n=0.01, seed=3)
     np.testing.assert_allclose(esojax.cost(again.criteria, weights), result.J, rtol=1e-6)
     bw = tuning.bandwidth_choice(result)
     assert bw.lambdas[0] == bw.lambdas[2] and bw.J >= result.J
@@ -109,7 +109,7 @@ def test_ideal_tune_finds_the_minimum_it_simulated():
 
 def test_full_landscape_is_symmetric():
     axis = np.linspace(-80, -5, 4)
-    result = tuning.ideal_tune("m1d", M1D_REF, 0.0, [0.5, 0.5], {"IAE": 1.0}, grid=axis)
+    result = tuning.ideal_tune("m1d", M1D_REF, [0.5, 0.5], {"IAE": 1.0}, sigma_n=0.0, grid=axis)
     cube = tuning.full_landscape(result, m=4)
     np.testing.assert_array_equal(cube, cube.transpose(1, 0, 2))
     np.testing.assert_array_equal(cube, cube.transpose(2, 1, 0))
@@ -208,9 +208,9 @@ def test_first_order_ideal_tune_and_its_landscape():
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
     weights = {"IAE": 1.0, "IAC": 1.0, "IACD": 0.01}
     axis = np.linspace(-80, -2, 6)
-    result = tuning.ideal_tune(HEATER, params, 0.005, [0.5], weights, grid=axis, seed=3)
+    result = tuning.ideal_tune(HEATER, params, [0.5], weights, sigma_n=0.005, grid=axis, seed=3)
     assert result.candidates.shape == (21, 2) and result.J == result.landscape.min()
-    again = esojax.simulate(HEATER, params, result.lambdas, [0.5], 0.005, seed=3)
+    again = esojax.simulate(HEATER, params, result.lambdas, [0.5], sigma_n=0.005, seed=3)
     np.testing.assert_allclose(esojax.cost(again.criteria, weights), result.J, rtol=1e-6)
     square = tuning.full_landscape(result, m=6)
     assert square.shape == (6, 6)

@@ -73,14 +73,15 @@ def test_noisy_runs_match_the_reference_fed_the_same_float64_noise(name):
 
 def test_tune_and_ideal_tune_round_trip():
     params = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
-    basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0), [-0.5, -0.5], 0.01, seed=1)
+    basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01, seed=1)
     weights = {"IAE": 1.0, "IAC": 1.0}
-    nn = esojax.tune(esojax.load_estimator("m1d"), basic.z_hat, 0.01, [-0.5, -0.5], [0.5, 0.5], weights)
+    nn = esojax.tune(esojax.load_estimator("m1d"), basic.z_hat, [-0.5, -0.5], [0.5, 0.5], weights,
+                     sigma_n=0.01)
     assert np.isfinite(nn.J) and (nn.lambdas < 0).all() and np.isfinite(nn.gains).all()
-    ideal = esojax.ideal_tune("m1d", params, 0.01, [0.5, 0.5], weights, seed=2)
-    again = esojax.simulate("m1d", params, ideal.lambdas, [0.5, 0.5], 0.01, seed=2)
+    ideal = esojax.ideal_tune("m1d", params, [0.5, 0.5], weights, sigma_n=0.01, seed=2)
+    again = esojax.simulate("m1d", params, ideal.lambdas, [0.5, 0.5], sigma_n=0.01, seed=2)
     assert esojax.cost(again.criteria, weights) == pytest.approx(ideal.J, rel=1e-12)
-    final = esojax.simulate("m1d", params, nn.lambdas, [0.5, 0.5], 0.01, seed=2)
+    final = esojax.simulate("m1d", params, nn.lambdas, [0.5, 0.5], sigma_n=0.01, seed=2)
     assert esojax.cost(final.criteria, weights) >= ideal.J * (1 - 1e-12)  # the ideal is the grid's best
 
 

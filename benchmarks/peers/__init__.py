@@ -155,8 +155,8 @@ def check_against_esojax(module, n: int = 64, seed: int = 0, strict: bool = True
     report = {}
     for plant in ("ns", "m1d"):
         params, lambdas, x0, sigma_n = sample_inputs(plant, n, seed)
-        crit, zh, div = module.simulate(plant, params, lambdas, x0, sigma_n, seed)
-        ref = esojax.simulate(plant, params, lambdas, x0, sigma_n, seed=seed)
+        crit, zh, div = module.simulate(plant, params, lambdas, x0, sigma_n=sigma_n, seed=seed)
+        ref = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma_n, seed=seed)
         rcrit = np.asarray(ref.criteria_array, np.float64)
         rzh = np.asarray(ref.z_hat, np.float64)
         rdiv = np.asarray(ref.diverged)

@@ -317,4 +317,4 @@ def warmup() -> None:
     for plant_name, n_params in (("ns", 6), ("m1d", 7)):
         params = np.full((2, n_params), 0.5)
         simulate(plant_name, params, np.full((2, 3), -10.0), np.zeros((2, 2)),
-                 np.array([0.0, 0.01]), 0, n_steps=DECIMATION)
+                 sigma_n=np.array([0.0, 0.01]), seed=0, n_steps=DECIMATION)

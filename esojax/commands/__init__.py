@@ -22,9 +22,10 @@ def option(cfg: DictConfig, key: str, kind: type, minimum=None, optional: bool =
             return None
         raise ValueError(f"{key} must be set")
     if kind is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{key} must be true or false, got {value!r}")
-        return value
+        # 1 and 0 as well: YAML and Hydra read them as integers.
+        if isinstance(value, bool) or (type(value) is int and value in (0, 1)):
+            return bool(value)
+        raise ValueError(f"{key} must be true or false (or 1 or 0), got {value!r}")
     try:
         if kind is int and (isinstance(value, bool) or float(value) != int(float(value))):
             raise ValueError
@@ -35,6 +36,13 @@ def option(cfg: DictConfig, key: str, kind: type, minimum=None, optional: bool =
     if minimum is not None and converted < minimum:
         raise ValueError(f"{key} must be >= {minimum}, got {value!r}")
     return converted
+
+
+def criteria_values(cfg: DictConfig, key: str, minimum=None) -> dict[str, float]:
+    """``weights`` / ``constraints``: ``{criterion: number}`` of the criteria given (not null),
+    each parsed as :func:`option` does (``weights.IAE=abc`` names ``weights.IAE``)."""
+    given = OmegaConf.to_container(cfg[key]) if cfg.get(key) is not None else {}
+    return {name: option(cfg, f"{key}.{name}", float, minimum) for name, v in given.items() if v is not None}
 
 
 def state(value, name: str) -> list:
@@ -66,7 +74,7 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
     start = [0.5 * float(plant.x0_range[1])] + [0.0] * (plant.order - 1)
     x_test0 = state(cfg.x_test0, "x_test0") if cfg.get("x_test0") is not None else start
     x0 = state(cfg.x0, "x0") if cfg.get("x0") is not None else start
-    sigma_n = float(cfg.sigma_n) if cfg.get("sigma_n") is not None else 0.0
+    sigma_n = option(cfg, "sigma_n", float, 0.0, optional=True) or 0.0
     return params, sigma_n, x_test0, x0
 
 

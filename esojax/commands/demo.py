@@ -5,10 +5,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from esojax import plotting
-from esojax.commands import estimator_path, option, reference_inputs
+from esojax.commands import criteria_values, estimator_path, option, reference_inputs
 from esojax.criteria import cost
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -22,29 +22,30 @@ def run(cfg: DictConfig) -> dict:
     family = get_plant(cfg.plant.name)
     plant = family.name
     params, sigma_n, x_test0, x0 = reference_inputs(family, cfg)
-    weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
+    weights = {k: v for k, v in criteria_values(cfg, "weights", 0.0).items() if v}
     basic_seed = option(cfg, "seed", int)
     final_seed = basic_seed + 1
     design = family.design
     omega0 = design.basic_omega0
     print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {x_test0}, "
           f"σn = {sigma_n}")
-    z_hat = simulate(family, params, bandwidth(omega0, family.order), x_test0, sigma_n, seed=basic_seed).z_hat
+    z_hat = simulate(family, params, bandwidth(omega0, family.order), x_test0, sigma_n=sigma_n,
+                     seed=basic_seed).z_hat
     estimator = load_estimator(family, estimator_path(cfg))
-    tune(estimator, z_hat, sigma_n, x_test0, x0, weights)  # compile once, then time
+    tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)  # compile once, then time
     start = time.perf_counter()
-    nn = tune(estimator, z_hat, sigma_n, x_test0, x0, weights)
+    nn = tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)
     latency = time.perf_counter() - start
     print(f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
           f"λ = {np.round(nn.lambdas, 2).tolist()}")
     print("3. ideal tuning: every candidate simulated on the true plant (the ground truth)")
-    ideal = ideal_tune(family, params, sigma_n, x0, weights, seed=final_seed)
+    ideal = ideal_tune(family, params, x0, weights, sigma_n=sigma_n, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
     choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
                f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0, family.order))}
     rows, records = [], {}
     for name, lam in choices.items():
-        rollout, record = trajectory(family, params, lam, x0, sigma_n, seed=final_seed)
+        rollout, record = trajectory(family, params, lam, x0, sigma_n=sigma_n, seed=final_seed)
         j = float(cost(rollout.criteria, weights))
         rows.append((name, lam, j))
         records[name] = record

@@ -1,11 +1,11 @@
-"""``esojax fit``: a plant family to a validated estimator within a budget (see :mod:`esojax.fit`)."""
+"""``esojax fit``: a plant family to a validated estimator within a budget (see :mod:`esojax.fitting`)."""
 
 from __future__ import annotations
 
 from omegaconf import DictConfig
 
 from esojax.commands import join_distributed, option
-from esojax.fit import fit
+from esojax.fitting import fit
 
 
 def run(cfg: DictConfig):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from esojax import data
 from esojax.cli import UserError
@@ -18,7 +18,11 @@ def run(cfg: DictConfig) -> list[dict]:
         raise UserError("split=all generates the paper's sizes: leave n unset")
     if cfg.split != "all" and cfg.split not in data.SPLITS:
         raise UserError(f"split must be one of {sorted(data.SPLITS)} or all, got {cfg.split!r}")
-    shard_range = tuple(cfg.shard_range) if cfg.shard_range is not None else None
+    shard_range = None
+    if cfg.shard_range is not None:
+        if not OmegaConf.is_list(cfg.shard_range) or len(cfg.shard_range) != 2:
+            raise UserError(f"shard_range must be two shard indices [first, stop], got {cfg.shard_range}")
+        shard_range = tuple(option(cfg, f"shard_range.{i}", int, 0) for i in range(2))
     plant = get_plant(cfg.plant.name)
     manifests = []
     for split in splits:

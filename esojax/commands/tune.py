@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from esojax import plotting, recording
 from esojax.cli import UserError
-from esojax.commands import estimator_path, option, state
+from esojax.commands import criteria_values, estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -18,22 +18,24 @@ from esojax.tuning import tune
 
 
 def run(cfg: DictConfig) -> dict:
+    # The options first: a mistyped one is named before any file is read.
+    weights = {k: v for k, v in criteria_values(cfg, "weights", 0.0).items() if v}
+    constraints = criteria_values(cfg, "constraints") or None
+    smooth = option(cfg, "smooth", float, 0.0, optional=True)
+    refine = option(cfg, "refine", bool)
+    given = {key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
+             for key in recording.METADATA if cfg[key] is not None}
     plant = get_plant(cfg.plant.name)
-    # The estimator first: one of another design is named before the recording is read against it.
+    # The estimator next: one of another design is named before the recording is read against it.
     estimator = load_estimator(plant, estimator_path(cfg))
     z_hat, meta = recording.read(cfg.recording, plant.design, plant.order)
-    inputs = {}
-    for key in recording.METADATA:
-        value = OmegaConf.to_container(cfg)[key] if cfg[key] is not None else meta.get(key)
+    inputs = {key: given.get(key, meta.get(key)) for key in recording.METADATA}
+    for key, value in inputs.items():
         if value is None:
             raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
-        inputs[key] = value if key == "sigma_n" else state(value, key)
-    weights = {k: v for k, v in OmegaConf.to_container(cfg.weights).items() if v}
-    constraints = {k: v for k, v in OmegaConf.to_container(cfg.constraints).items() if v is not None} or None
-    smooth = option(cfg, "smooth", float, 0.0, optional=True)
     smooth = estimator.smooth if smooth is None else smooth
-    result = tune(estimator, z_hat, inputs["sigma_n"], inputs["x_test0"], inputs["x0"], weights,
-                  constraints=constraints, smooth=smooth, refine=option(cfg, "refine", bool))
+    result = tune(estimator, z_hat, inputs["x_test0"], inputs["x0"], weights, sigma_n=inputs["sigma_n"],
+                  constraints=constraints, smooth=smooth, refine=refine)
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))

@@ -45,12 +45,12 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
     family = get_plant(plant)
     design = family.design
     basic = bandwidth(design.basic_omega0, family.order)
-    z = simulate(plant, system.params, basic, system.x_test0, system.sigma_n, seed=seed).z_hat
-    nn = tune(estimator, z, system.sigma_n, system.x_test0, system.x0, weights)
+    z = simulate(plant, system.params, basic, system.x_test0, sigma_n=system.sigma_n, seed=seed).z_hat
+    nn = tune(estimator, z, system.x_test0, system.x0, weights, sigma_n=system.sigma_n)
     out = {"nn": nn}
     choices = {"nn": nn.lambdas}
     if ideal:
-        truth = ideal_tune(plant, system.params, system.sigma_n, system.x0, weights, seed=seed + 1)
+        truth = ideal_tune(plant, system.params, system.x0, weights, sigma_n=system.sigma_n, seed=seed + 1)
         out["ideal"], out["bandwidth"] = truth, bandwidth_choice(truth)
         choices |= {"ideal": truth.lambdas, "bandwidth": out["bandwidth"].lambdas}
     if rng is not None:
@@ -61,7 +61,7 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
         system.params,
         np.stack([choices[k] for k in names]),
         system.x0,
-        system.sigma_n,
+        sigma_n=system.sigma_n,
         seed=seed + 1,
         common_noise=True,
     )
@@ -75,5 +75,5 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
 
 
 def transients(plant: str, system: System, lambdas, seed: int):
-    _, record = trajectory(plant, system.params, lambdas, system.x0, system.sigma_n, seed=seed)
+    _, record = trajectory(plant, system.params, lambdas, system.x0, sigma_n=system.sigma_n, seed=seed)
     return record

@@ -25,7 +25,7 @@ def run(cfg, out: Path) -> str:
     runs = np.stack(
         [
             simulate(
-                cfg.plant, params, lambdas, cfg.x0, cfg.sigma_n, seed=s, common_noise=True
+                cfg.plant, params, lambdas, cfg.x0, sigma_n=cfg.sigma_n, seed=s, common_noise=True
             ).criteria_array
             for s in range(seeds)
         ]

@@ -77,8 +77,8 @@ def test_tune(tiny_run, bad):
 
 @pytest.mark.parametrize("call", [
     lambda est: est.predict(np.zeros((1000, 3)), np.zeros((0, 3)), 0.01, [0, 0], [0, 0]),
-    lambda est: esojax.tune(est, np.zeros((1000, 3)), 0.01, [0, 0], [0, 0], {"IAE": 1.0}, grid=[]),
-    lambda est: esojax.simulate("m1d", M1D_REFERENCE_CASE, np.zeros((0, 3)), [0, 0], 0.01),
+    lambda est: esojax.tune(est, np.zeros((1000, 3)), [0, 0], [0, 0], {"IAE": 1.0}, sigma_n=0.01, grid=[]),
+    lambda est: esojax.simulate("m1d", M1D_REFERENCE_CASE, np.zeros((0, 3)), [0, 0], sigma_n=0.01),
 ])
 def test_empty_batches_are_rejected(tiny_run, call):
     with pytest.raises(ValueError, match="empty"):
