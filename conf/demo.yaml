@@ -2,19 +2,13 @@
 # (docs/method.md §4.4) runs its basic experiment; the shipped estimator tunes the ESO for
 # J = IAE + IAC; then NN-tuned, ideal, best-bandwidth and ω0 = 25 are simulated and compared.
 defaults:
+  - cli_defaults
   - plant: m1d
   - case: ${plant}_reference
   - _self_
-  - override hydra/job_logging: disabled
-  - override hydra/hydra_logging: disabled
 
 weights: {IAE: 1.0, IAC: 1.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 seed: 0             # noise of the basic and final experiments
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
 plot: demo.png      # the four observers' transients; null: no figure
-
-hydra:
-  output_subdir: null
-  run: {dir: .}
-  job: {chdir: false}

@@ -1,9 +1,8 @@
 # esojax generate: a dataset split of simulated closed loops (docs/method.md §2.3, §3.1, §5.2).
 defaults:
+  - cli_defaults
   - plant: m1d
   - _self_
-  - override hydra/job_logging: disabled
-  - override hydra/hydra_logging: disabled
 
 split: train        # train | validation | test | all (all: the three paper-size splits)
 n: null             # samples; null: the paper's size for the split (80 000 / 20 000 / 12 000)
@@ -16,8 +15,3 @@ progress: true      # a progress bar on stderr
 group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
 grid_share: 0.0    # share of the final Λ drawn from the tuning grid's distinct candidates (esojax fit: 0.5)
 n_steps: null       # horizon in steps of dt; null: the family's design (10 000 for the paper's; shorter only for quick tests)
-
-hydra:
-  output_subdir: null
-  run: {dir: .}
-  job: {chdir: false}

@@ -1,17 +1,11 @@
 # esojax simulate: one closed loop, its four criteria and a plot of x1, u and d vs d̂.
 defaults:
+  - cli_defaults
   - plant: m1d
   - case: ${plant}_reference
   - _self_
-  - override hydra/job_logging: disabled
-  - override hydra/hydra_logging: disabled
 
 lambdas: null       # the observer's eigenvalues [λ1, λ2, λ3] (order 1: [λ1, λ2]), all < 0; null: every one at -basic_omega0 (-25 for the paper's design)
 seed: 0             # the noise stream (the case's sigma_n sets its size)
 k: null             # controller gain; null: the plant family's design (4 for the paper's)
 plot: simulate.png  # null: no figure
-
-hydra:
-  output_subdir: null
-  run: {dir: .}
-  job: {chdir: false}

@@ -1,9 +1,8 @@
 # esojax tune: observer eigenvalues from one recorded basic experiment (ω0 = 25, docs/method.md §1.8).
 defaults:
+  - cli_defaults
   - plant: m1d
   - _self_
-  - override hydra/job_logging: disabled
-  - override hydra/hydra_logging: disabled
 
 # `experiment=FILE` on the command line: a CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz),
 # see esojax.recording. (Stored as `recording`: `experiment` names a config group too.)
@@ -19,8 +18,3 @@ estimator: null     # an estimator directory; null: the pretrained one shipped f
 checkpoint: null    # the older name of estimator=
 out: tune_result.json  # λ, gains, predicted criteria and J, as JSON
 plot: tune_landscape.png  # null: no figure
-
-hydra:
-  output_subdir: null
-  run: {dir: .}
-  job: {chdir: false}

@@ -81,23 +81,62 @@ def _group_options(group: str) -> list[str]:
     return [n for n in names if n not in ("module", "module_reference")]  # plant=module:ATTRIBUTE's
 
 
-def _command_help(command: str) -> str:
-    """``esojax <command> --help``: every option of the command's config with its default and
-    meaning (the config's own comments), the config groups and their choices, two examples."""
-    lines = [f"esojax {command}: {_summary(command)}", "", "options (key=value; default, then what it is):"]
-    groups = []
-    for raw in _config_text(command).splitlines():
-        if raw.startswith("  - ") and ":" in raw and not raw.strip().startswith("- override"):
-            group = raw.strip()[2:].split(":")[0].strip()
-            if group != "_self_":
-                groups.append(group)
+#: Defaults entries that are structured configs (Hydra's ConfigStore), not files: their options.
+SCHEMAS = {"train_config": "esojax.train_config:TrainConfig"}
+
+
+def _schema_entries(name: str) -> list[tuple[str, str, str]]:
+    import dataclasses
+
+    module, _, attribute = SCHEMAS[name].partition(":")
+    schema = getattr(importlib.import_module(module), attribute)
+    def shown(value) -> str:  # as YAML writes it (0 is not false)
+        return {type(None): "null", bool: str(value).lower()}.get(type(value), str(value))
+
+    return [(f.name, shown(f.default), f.metadata.get("help", "")) for f in dataclasses.fields(schema)]
+
+
+def _defaults_entry(raw: str) -> str | None:
+    """``  - plant: m1d  # ...`` -> ``"plant: m1d"``; None for a line outside a defaults list."""
+    code = raw.split("#")[0].rstrip()
+    return code[4:].strip() if code.startswith("  - ") else None
+
+
+def _entries(name: str) -> list[tuple[str, str, str]]:
+    """``(key, default, meaning)`` of every option a config defines, those of the shared configs
+    and schemas in its defaults list after its own (the meaning is the line's comment)."""
+    entries, included = [], []
+    for raw in _config_text(name).splitlines():
+        entry = _defaults_entry(raw)
+        if entry is not None:
+            if entry in SCHEMAS:
+                included += _schema_entries(entry)
+            elif ":" not in entry and entry not in ("_self_", "cli_defaults"):
+                included += _entries(entry)  # a shared file of options (conf/distributed.yaml)
             continue
         if not raw or raw[0] in " #\t" or raw.startswith(("defaults:", "hydra:")):
             continue
         key, _, rest = raw.partition(":")
         value, _, comment = rest.partition("#")
+        entries.append((key, value.strip(), comment.strip()))
+    return entries + included
+
+
+def _groups(command: str) -> list[str]:
+    """The config groups a command selects from (``plant``, ``model``, ...)."""
+    entries = [_defaults_entry(raw) for raw in _config_text(command).splitlines()]
+    return [e.split(":")[0].strip() for e in entries
+            if e and ":" in e and not e.startswith("override") and e != "_self_"]
+
+
+def _command_help(command: str) -> str:
+    """``esojax <command> --help``: every option of the command's config with its default and
+    meaning (the config's own comments), the config groups and their choices, two examples."""
+    lines = [f"esojax {command}: {_summary(command)}", "", "options (key=value; default, then what it is):"]
+    for key, value, comment in _entries(command):
         key = DISPLAYED_KEYS.get((command, key), key)
-        lines.append(f"  {key:<14s} {value.strip():<28s} {comment.strip()}")
+        lines.append(f"  {key:<14s} {value:<28s} {comment}")
+    groups = _groups(command)
     if groups:
         lines += ["", "groups (group=choice):"]
         for g in groups:
@@ -193,6 +232,9 @@ def main(argv: list[str] | None = None) -> None:
     import hydra
     from hydra.errors import HydraException
 
+    from esojax import train_config
+
+    train_config.store()
     _persistent_compilation_cache()
     module_name, _, function = COMMANDS[command].partition(":")
     run = getattr(importlib.import_module(module_name), function)
@@ -247,17 +289,20 @@ def _plant_paths(args: list[str]) -> list[str]:
 
 def _options(command: str) -> list[str]:
     """The top-level keys of a command's config, as users type them."""
-    keys = []
-    for raw in _config_text(command).splitlines():
-        if raw and raw[0] not in " #\t" and not raw.startswith(("defaults:", "hydra:")):
-            key = raw.partition(":")[0]
-            keys.append(DISPLAYED_KEYS.get((command, key), key))
-    return keys
+    return [DISPLAYED_KEYS.get((command, key), key) for key, _, _ in _entries(command)]
 
 
 def _in_our_words(command: str, exc: Exception) -> str | None:
     """An unknown key or config choice, said in the project's words; None for anything else."""
-    text = str(exc)
+    text = f"{exc}\n{exc.__cause__ or ''}"
+    # A typed option (esojax.train_config) given a value of another type.
+    conversion = re.search(r"Value '(.*)' of type '\w+' could not be converted to (Integer|Float|Boolean)",
+                           text)
+    full_key = re.search(r"full_key: (\S+)", text)
+    if conversion and full_key:
+        value, kind = conversion.groups()
+        what = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false"}[kind]
+        return f"{full_key.group(1)} must be {what}, got {value!r}"
     unknown_key = re.search(r"Could not override '([^']+)'", text)
     if unknown_key:
         key = unknown_key.group(1)

@@ -143,8 +143,8 @@ def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = 
     _stage(progress, 3, "train", f"{plan.model} model, up to {plan.epochs} epochs or "
            f"{train_seconds / 60:.1f} min, best validation loss kept")
     t0 = time.perf_counter()
-    estimator = train(plant, data_dir, out / "train", plan.model, _train_config(plan, train_seconds),
-                      init=init_path, progress=progress)
+    estimator = train(plant, data_dir, out / "train", model=plan.model,
+                      config=_train_config(plan, train_seconds), init=init_path, progress=progress)
     _ledger(out, "train", time.perf_counter() - t0)
     estimator = dataclasses.replace(estimator, smooth=plan.smooth)
     estimator.save(out / "train" / "estimator")
@@ -176,8 +176,8 @@ def _train_with_lead(plant: Plant, out: Path, init_path) -> Estimator:
     _sync("data")
     train_seconds = _sync("plan")
     plan = Plan(**json.loads((out / "plan.json").read_text()))
-    return train(plant, out / "data", out / "train", plan.model, _train_config(plan, train_seconds),
-                 init=init_path, progress=False)
+    return train(plant, out / "data", out / "train", model=plan.model,
+                 config=_train_config(plan, train_seconds), init=init_path, progress=False)
 
 
 # --------------------------------------------------------------------------- plan

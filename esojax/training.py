@@ -19,7 +19,6 @@ import functools
 import json
 import sys
 import time
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -27,12 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-import orbax.checkpoint as ocp
 from flax.training import train_state
 
-from esojax import checkpointing, data, parallel
+from esojax import data, parallel
 from esojax.criteria import relative_error
-from esojax.design import Design
 from esojax.distributed import from_process_0
 from esojax.estimator import (
     MODEL_PRESETS,
@@ -44,44 +41,10 @@ from esojax.estimator import (
     load_estimator,
     read_estimator,
 )
-from esojax.io import atomic_write, write_json
 from esojax.normalisation import CriteriaNormaliser
-from esojax.plants import get_plant
-
-
-@dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    lr: float = 1e-4
-    batch_size: int = 128
-    epochs: int = 100
-    seed: int = 0
-    loss: str = "mse"  # see LOSSES
-    rank_weight: float = 0.0  # weight of the within-group log-error term (grouped data)
-    schedule: str = "constant"  # constant | cosine
-    max_train: int | None = None  # use only the first samples of the split (quick runs)
-    max_validation: int | None = None
-    max_seconds: float | None = None  # stop after the epoch that takes the run past this time
-    # With max_seconds: after the second epoch, re-size the epochs (and the schedule over them)
-    # to the time left at the rate measured, instead of trusting a planned step rate.
-    fill_budget: bool = False
-    patience: int | None = None  # stop after this many epochs without a better validation loss
-
-    def __post_init__(self):
-        if not (self.lr > 0 and np.isfinite(self.lr)):
-            raise ValueError(f"lr must be a positive number, got {self.lr!r}")
-        if not (self.rank_weight >= 0 and np.isfinite(self.rank_weight)):
-            raise ValueError(f"rank_weight must be a non-negative number, got {self.rank_weight!r}")
-        for name in ("batch_size", "epochs"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        if self.max_seconds is not None and not self.max_seconds > 0:
-            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds!r}")
-        if self.patience is not None and self.patience < 1:
-            raise ValueError(f"patience must be >= 1, got {self.patience!r}")
-        _loss_fn(self.loss)
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {list(SCHEDULES)}, got {self.schedule!r}")
-
+from esojax.plants import Plant, get_plant
+from esojax.run_directory import RunDirectory
+from esojax.train_config import TrainConfig
 
 #: Normalised targets are floored here before the log loss takes their log: a criterion clipped
 #: to 0 by the normalisation would otherwise give log 0.
@@ -113,12 +76,6 @@ def _log_mse(normaliser, pred, target):
 #: ``(B, K, 4)`` (or ``(B, 4)``): mse and mae on the [0, 1] targets (the paper: mse), log_mse on the
 #: log of the criteria in their own units. A batch's loss is their mean over its rows.
 LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
-
-
-def _loss_fn(kind: str):
-    if kind not in LOSSES:
-        raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {kind!r}")
-    return LOSSES[kind]
 
 
 #: ``schedule=`` choices: the learning rate over ``(lr, total_steps)``.
@@ -172,7 +129,7 @@ def within_group_error(normaliser: CriteriaNormaliser, pred, target):
 
 
 def _row_objective(normaliser, loss, rank_weight, pred, target):
-    value = _loss_fn(loss)(normaliser, pred, target)
+    value = LOSSES[loss](normaliser, pred, target)
     if rank_weight:
         value = value + rank_weight * within_group_error(normaliser, pred, target)
     return value
@@ -250,7 +207,21 @@ def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: st
     return steps / (time.perf_counter() - start)
 
 
-def evaluate_loss(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float, float]:
+def train_epoch(state: train_state.TrainState, arrays, epoch: int, *, cfg: TrainConfig, mesh,
+                progress: bool = False, **kw) -> tuple[train_state.TrainState, float]:
+    """One pass over a split's whole batches in epoch ``epoch``'s order (``(cfg.seed, epoch)``
+    only): ``(state, mean train loss)``. ``kw``: :func:`train_step`'s keywords."""
+    n = len(arrays["sigma_n"])
+    losses = []
+    batches = data.batch_rows(n, cfg.batch_size, cfg.seed, epoch)
+    for rows in _bar(batches, n // cfg.batch_size, f"epoch {epoch}", progress):
+        batch = parallel.global_batch(lambda r: data.gather(arrays, r), rows, mesh)
+        state, value = train_step(state, batch, **kw)
+        losses.append(value)
+    return state, float(np.mean([float(x) for x in losses]))
+
+
+def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float, float]:
     """Mean loss and mean MAPE (%, averaged over the four criteria and every label) over a split.
 
     Data parallel over ``mesh``, where ``params`` are replicated already (default: every device,
@@ -278,9 +249,10 @@ def _subset(arrays, limit):
 
 
 def train(
-    plant, data_path: str | Path, out: str | Path, model_spec="paper", cfg: TrainConfig = TrainConfig(),
-    *, init: str | Path | None = None, validation: str | Path | None = None, progress: bool = True,
-    devices: str = "auto", log: bool | None = None,
+    plant: Plant | str, data_path: str | Path, out: str | Path, *, model: str | Mapping = "paper",
+    config: TrainConfig | None = None, init: str | Path | None = None,
+    validation: str | Path | None = None, progress: bool = True, devices: str = "auto",
+    log: bool | None = None,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
 
@@ -301,7 +273,7 @@ def train(
     stage on a fresh train split keeps the validation split of the stage before it, so their
     losses compare.
 
-    ``cfg.max_seconds`` and ``cfg.patience`` end the run early (a time budget, early stopping);
+    ``config.max_seconds`` and ``config.patience`` end the run early (a time budget, early stopping);
     the time counts over resumptions.
 
     ``progress`` shows a bar per epoch and ``log`` (default: ``progress``) a summary line per
@@ -310,13 +282,14 @@ def train(
     Steps and validation are data parallel over :func:`esojax.parallel.compute_devices`
     (``devices="auto"``: every device, one per process on CPUs; ``"all"``: every device).
     """
+    config = TrainConfig() if config is None else config
     plant = get_plant(plant)
     name = plant.name
     out = Path(out).absolute()
     val_path = data_path if validation is None else validation
     # Every checksum, once per start: a flipped byte in a split would otherwise train silently.
-    train_arrays = _subset(data.load(data_path, "train", verify=True), cfg.max_train)
-    val_arrays = _subset(data.load(val_path, "validation", verify=True), cfg.max_validation)
+    train_arrays = _subset(data.load(data_path, "train", verify=True), config.max_train)
+    val_arrays = _subset(data.load(val_path, "validation", verify=True), config.max_validation)
     for path, split in ((data_path, "train"), (val_path, "validation")):
         if data.manifest(path, split)["config"]["plant"] != name:
             raise ValueError(f"data at {path} is not for plant {name!r}")
@@ -326,13 +299,13 @@ def train(
     if n_val != n_train:
         raise ValueError(f"the validation split at {val_path} has another horizon than the train split "
                          f"({n_val} vs {n_train} steps of ẑ)")
-    model: PerformanceEstimator = build_model(model_spec)
-    spec = model_spec if isinstance(model_spec, str) else dict(model_spec)
-    steps_per_epoch = len(train_arrays["sigma_n"]) // cfg.batch_size
+    network: PerformanceEstimator = build_model(model)
+    spec = model if isinstance(model, str) else dict(model)
+    steps_per_epoch = len(train_arrays["sigma_n"]) // config.batch_size
     if steps_per_epoch == 0:
-        raise ValueError(f"the train split has fewer samples than one batch ({cfg.batch_size})")
+        raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
     resolved = _resolved_spec(spec)
-    info = {"train_config": dataclasses.asdict(cfg), "data": str(data_path),
+    info = {"train_config": dataclasses.asdict(config), "data": str(data_path),
             "train_samples": len(train_arrays["sigma_n"]),
             "group": data.group_size(train_arrays),
             "devices": len(parallel.compute_devices(devices)),  # of the latest start
@@ -342,7 +315,7 @@ def train(
     normaliser = data.criteria_normaliser(data_path, plant)
     if init is None:
         scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
-        params = init_params(model, jax.random.key(cfg.seed), n_train, plant.order)
+        params = init_params(network, jax.random.key(config.seed), n_train, plant.order)
     else:
         start = _initial_estimator(plant, init, resolved)
         scaler, params = start.scaler, start.params
@@ -350,78 +323,52 @@ def train(
             normaliser = start.criteria_normaliser
         # The parent's own record too: "pretrained" names different weights once they are replaced.
         info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
-    lead = jax.process_index() == 0  # one process writes what is not a collective checkpoint
-    if lead:
-        write_json(out / "run.json", {"plant": name, "model": resolved, "n_samples": n_train,
-                                      "scaler": dataclasses.asdict(scaler),
-                                      "criteria_normaliser": normaliser.to_dict(),
-                                      "design": plant.design.to_dict(), "info": info})
+    run = RunDirectory(out)
+    run.write_run({"plant": name, "model": resolved, "n_samples": n_train,
+                   "scaler": dataclasses.asdict(scaler), "criteria_normaliser": normaliser.to_dict(),
+                   "design": plant.design.to_dict(), "info": info})
     mesh = parallel.data_mesh(devices)
-    state = create_train_state(model, params, make_optimizer(cfg, steps_per_epoch), mesh)
-    # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
-    # Closed on every exit, a failed resume or an interrupt included, as in export.
-    with (checkpointing.manager(out / "latest", keep=2) as latest,
-          checkpointing.manager(out / "best", keep=1) as best):
-        record = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0,
-                  "resized_epochs": 0}
-        try:
-            restored = _resume(latest, _latest_item(state, record))
-        except ValueError:  # a run checkpointed before its record held the epochs
-            legacy = {k: v for k, v in record.items() if k != "resized_epochs"}
-            restored = _resume(latest, _latest_item(state, legacy))
-        if restored is not None:
-            state = restored["state"]
-            record.update({k: v.item() for k, v in restored["record"].items()})
+    state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
+    kw = dict(model=network, normaliser=normaliser, scaler=scaler, loss=config.loss,
+              rank_weight=config.rank_weight)
+    with run:
+        state, record = run.resume(state)
         # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
-        epochs = record["resized_epochs"] if cfg.fill_budget and record["resized_epochs"] else cfg.epochs
-        if epochs != cfg.epochs:
-            state = state.replace(tx=make_optimizer(cfg, steps_per_epoch, epochs))
-        for step in best.all_steps():
-            if step > record["epoch"]:  # saved by an epoch that will now run again
-                best.delete(step)
-        kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss=cfg.loss,
-                  rank_weight=cfg.rank_weight)
-        metrics_path = out / "metrics.jsonl"
+        resized = config.fill_budget and record["resized_epochs"]
+        epochs = record["resized_epochs"] if resized else config.epochs
+        if epochs != config.epochs:
+            state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
         epoch = record["epoch"]
         while (epoch := epoch + 1) < epochs:
             # Process 0's decision: the processes' clocks differ, their epochs must not.
-            if from_process_0(_finished(cfg, record)):
+            if from_process_0(_finished(config, record)):
                 break
             start = time.perf_counter()
-            losses = []
-            batches = data.batch_rows(len(train_arrays["sigma_n"]), cfg.batch_size, cfg.seed, epoch)
-            for rows in _bar(batches, steps_per_epoch, f"epoch {epoch}", progress and lead):
-                batch = parallel.global_batch(lambda r: data.gather(train_arrays, r), rows, mesh)
-                state, value = train_step(state, batch, **kw)
-                losses.append(value)
-            train_loss = float(np.mean([float(x) for x in losses]))
+            state, train_loss = train_epoch(state, train_arrays, epoch, cfg=config, mesh=mesh,
+                                            progress=progress and run.lead, **kw)
             elapsed = time.perf_counter() - start
-            val_loss, val_mape = evaluate_loss(state.params, val_arrays, mesh=mesh, **kw)
-            if val_loss < record["best_val"]:
+            val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)
+            improved = val_loss < record["best_val"]
+            if improved:
                 record.update(best_val=val_loss, best_epoch=epoch)
-                checkpointing.save(best, epoch, {"params": state.params})
             record["epoch"] = epoch
             record["seconds"] += time.perf_counter() - start
-            if cfg.fill_budget and cfg.max_seconds is not None and epoch == 1:
+            if config.fill_budget and config.max_seconds is not None and epoch == 1:
                 # Epoch 1 runs compiled and warm: its time is the rate for the rest.
-                left = cfg.max_seconds - record["seconds"]
+                left = config.max_seconds - record["seconds"]
                 epochs = from_process_0(epoch + 1 + max(0, int(left / (time.perf_counter() - start))))
                 record["resized_epochs"] = epochs
-                state = state.replace(tx=make_optimizer(cfg, steps_per_epoch, epochs))
+                state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
             line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
                     "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
                     "elapsed": record["seconds"],
-                    "samples_per_s": steps_per_epoch * cfg.batch_size / elapsed}
-            # The metrics line is written before the checkpoint that makes the epoch final: a
-            # kill in between repeats the epoch, so drop a stale line for it when resuming.
-            if lead:
-                _append_metrics(metrics_path, line)
-            checkpointing.save(latest, epoch, _latest_item(state, record))
-            if (progress if log is None else log) and lead:
+                    "samples_per_s": steps_per_epoch * config.batch_size / elapsed}
+            run.save_epoch(epoch, state, record, line, best=improved)
+            if (progress if log is None else log) and run.lead:
                 print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
                       f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
                       file=sys.stderr, flush=True)
-    return export(out, write=lead)
+    return run.export()
 
 
 def _finished(cfg: TrainConfig, record: dict) -> bool:
@@ -431,39 +378,10 @@ def _finished(cfg: TrainConfig, record: dict) -> bool:
     return cfg.patience is not None and record["epoch"] - record["best_epoch"] >= cfg.patience
 
 
-def export(out: str | Path, *, write: bool = True) -> Estimator:
-    """Write ``out/estimator/`` from the run's best checkpoint (also while it still trains).
-
-    Every process of a multi-host run restores; only the one with ``write`` saves.
-    """
-    out = Path(out).absolute()
-    run = json.loads((out / "run.json").read_text())
-    model = build_model(run["model"])
-    design = Design.from_dict(run.get("design"))
-    n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
-    scaler = InputScaler.from_dict(run["scaler"])
-    # Restored onto this process's first device: the estimator is a local object.
-    local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
-    template = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=local),
-                            jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples,
-                                                               scaler.order)))
-    with ocp.CheckpointManager(out / "best") as best:
-        step = best.latest_step()
-        if step is None:
-            raise ValueError(f"{out / 'best'} holds no checkpoint yet")
-        restored = checkpointing.restore(best, step, {"params": template})
-    lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines() if x.strip()]
-    best_line = min(lines, key=lambda x: x["val_loss"])
-    info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
-                epochs_run=len(lines))
-    if "criteria_normaliser" in run:
-        normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
-    else:  # runs started before the record: the benchmark families' declared normalisers
-        normaliser = get_plant(run["plant"]).criteria_normaliser
-    estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], normaliser, design, info)
-    if write:
-        estimator.save(out / "estimator")
-    return estimator
+def export(out: str | Path) -> Estimator:
+    """``out/estimator/`` from a run's best checkpoint, also while it still trains
+    (:meth:`esojax.run_directory.RunDirectory.export`)."""
+    return RunDirectory(out).export()
 
 
 def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
@@ -480,45 +398,8 @@ def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
     return start
 
 
-def _latest_item(state, record: dict) -> dict:
-    return {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}
-
-
-def _resume(latest: ocp.CheckpointManager, template):
-    """The newest verified latest step restored into ``template``, or None for a new run.
-
-    Newer steps that fail verification are deleted (a damaged one with a warning); the run then
-    repeats their epochs, which are deterministic.
-
-    Raises:
-      ValueError: checkpoints exist but every one is truncated or corrupt.
-    """
-    steps = sorted(latest.all_steps(), reverse=True)
-    status = {step: checkpointing.status(latest, step) for step in steps}
-    if steps and "ok" not in status.values() and "corrupt" in status.values():
-        raise ValueError(f"every checkpoint under {latest.directory} is truncated or corrupt; "
-                         f"delete {Path(str(latest.directory)).parent} to start the run over")
-    for step in steps:
-        if status[step] in ("ok", "legacy"):
-            return checkpointing.restore(latest, step, template)
-        if status[step] == "corrupt":
-            warnings.warn(f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
-                          "resuming from the one before", stacklevel=3)
-        latest.delete(step)
-    return None
-
-
 def _resolved_spec(spec):
     return dict(MODEL_PRESETS[spec]) if isinstance(spec, str) else dict(spec)
-
-
-def _append_metrics(path: Path, line: dict) -> None:
-    lines = []
-    if path.exists():
-        lines = [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
-        lines = [x for x in lines if x["epoch"] < line["epoch"]]
-    lines.append(line)
-    atomic_write(path, lambda f: f.write("".join(json.dumps(x) + "\n" for x in lines).encode()))
 
 
 def _bar(iterable, total, desc, enabled):

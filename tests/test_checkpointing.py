@@ -24,10 +24,10 @@ def _truncate_largest_file(step_dir):
 
 def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tiny_run, tmp_path):
     run = tmp_path / "damaged"
-    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
+    train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
     with pytest.warns(UserWarning, match="truncated or corrupt"):
-        train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+        train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=3, **CFG), progress=False)
     straight, resumed = _metrics(tiny_run[0]), _metrics(run)  # tiny_run: the same config, straight
     assert [x["epoch"] for x in resumed] == [0, 1, 2]
     np.testing.assert_allclose([x["val_loss"] for x in resumed], [x["val_loss"] for x in straight], rtol=1e-6)
@@ -35,11 +35,11 @@ def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_datas
 
 def test_every_checkpoint_damaged_is_an_error_not_a_silent_restart(tiny_dataset, tmp_path):
     run = tmp_path / "run"
-    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
+    train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=2, **CFG), progress=False)
     for step in ("0", "1"):
         _truncate_largest_file(run / "latest" / step)
     with pytest.raises(ValueError, match="every checkpoint .* truncated or corrupt"):
-        train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=3, **CFG), progress=False)
+        train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=3, **CFG), progress=False)
     assert len(_metrics(run)) == 2, "nothing may be overwritten"
 
 
@@ -58,11 +58,11 @@ def test_a_truncated_best_checkpoint_is_not_exported(tiny_run, tmp_path):
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
     run = tmp_path / "run"
-    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=1, **CFG), progress=False)
+    train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=1, **CFG), progress=False)
     other = {"conv_features": [4, 8], "embedding": 8, "lambda_features": [8, 8],
              "extras_features": [8, 8], "head_features": [16]}
     with pytest.raises(ValueError, match="does not fit this model"):
-        train("m1d", tiny_dataset, run, other, TrainConfig(epochs=2, **CFG), progress=False)
+        train("m1d", tiny_dataset, run, model=other, config=TrainConfig(epochs=2, **CFG), progress=False)
     gc.collect()  # the dropped coroutines warn here, under this test's filter, not in a later test
 
 
@@ -70,7 +70,7 @@ def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
     import subprocess
 
     run = tmp_path / "run"
-    train("m1d", tiny_dataset, run, "tiny", TrainConfig(epochs=2, **CFG), progress=False)
+    train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
     command = ["train", "plant=m1d", f"data={tiny_dataset}", f"out={run}", "model=tiny", "epochs=3",
                "lr=3e-3", "batch_size=32", "progress=false"]

@@ -217,8 +217,12 @@ def test_command_help_is_in_the_projects_words(command, capsys):
     if command == "tune":  # the key users type, its meaning, and the choices of a group
         assert "experiment     ???" in out and "a CSV or NPZ" in out and "recording" not in out
         assert "m1d | motor_speed | ns" in out and "plant=module:ATTRIBUTE" in out
-    if command == "train":
+    if command == "train":  # the options of TrainConfig and of the shared distributed block too
         assert "log_mse" in out and "model          lean | paper | tiny" in out
+        assert "max_seconds    null" in out and "lr             0.0001" in out and "coordinator" in out
+        assert "seed           0 " in out and "rank_weight    0.0 " in out  # not "false"
+    if command == "fit":
+        assert "num_processes" in out and "minutes" in out
 
 
 def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_run):

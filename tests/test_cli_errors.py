@@ -130,6 +130,9 @@ CASES = {
                                      "shard_range.0 must be an integer"),
     "generate, progress maybe": (["generate", "split=test", "n=64", "out=g", "progress=maybe"],
                                  "progress must be true or false"),
+    "train, epochs text": ([*TRAIN, "data=good", "epochs=abc"], "epochs must be an integer, got 'abc'"),
+    "train, budget text": ([*TRAIN, "data=good", "max_seconds=soon"], "max_seconds must be a number"),
+    "train, patience 0": ([*TRAIN, "data=good", "patience=0"], "patience must be >= 1"),
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
 }
 

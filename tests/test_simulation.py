@@ -159,8 +159,7 @@ def test_loop_result_depends_only_on_its_own_inputs_and_index():
 
 
 def test_common_noise_gives_every_loop_loop_zeros_noise():
-    lambdas = esojax.bandwidth(np.array([25.0, 25.0,
-                                         40.0]))
+    lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]))
     r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01, seed=8,
                         common_noise=True)
     np.testing.assert_array_equal(r.z_hat[0], r.z_hat[1])

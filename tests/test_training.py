@@ -23,11 +23,13 @@ def test_training_lowers_the_loss(tiny_run):
 
 def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
     cfg = dict(lr=3e-3, batch_size=32)
-    straight = train("m1d", tiny_dataset, tmp_path / "a", "tiny", TrainConfig(epochs=3, **cfg),
+    straight = train("m1d", tiny_dataset, tmp_path / "a", model="tiny", config=TrainConfig(epochs=3, **cfg),
                      progress=False)
     # An interrupted run: one epoch, stop, then the same command with the full budget.
-    train("m1d", tiny_dataset, tmp_path / "b", "tiny", TrainConfig(epochs=1, **cfg), progress=False)
-    resumed = train("m1d", tiny_dataset, tmp_path / "b", "tiny", TrainConfig(epochs=3, **cfg), progress=False)
+    train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=1, **cfg),
+          progress=False)
+    resumed = train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=3, **cfg),
+                    progress=False)
     metrics = lambda d: [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]  # noqa: E731
     a, b = metrics(tmp_path / "a"), metrics(tmp_path / "b")
     assert [x["epoch"] for x in b] == [0, 1, 2]
@@ -79,7 +81,7 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
 def test_same_config_and_seed_give_the_same_first_epoch_loss(tiny_dataset, tmp_path):
     def first_epoch(name, seed):
         cfg = TrainConfig(epochs=1, seed=seed, lr=3e-3, batch_size=32)
-        train("m1d", tiny_dataset, tmp_path / name, "tiny", cfg, progress=False)
+        train("m1d", tiny_dataset, tmp_path / name, model="tiny", config=cfg, progress=False)
         (line,) = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
         return line["train_loss"], line["val_loss"]
 
@@ -157,7 +159,7 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
 
 def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_path):
     cfg = TrainConfig(epochs=3, lr=3e-3, batch_size=16, loss="log_mse", rank_weight=1.0)
-    estimator = train("m1d", grouped_dataset, tmp_path / "g", "tiny", cfg, progress=False)
+    estimator = train("m1d", grouped_dataset, tmp_path / "g", model="tiny", config=cfg, progress=False)
     lines = [json.loads(x) for x in (tmp_path / "g" / "metrics.jsonl").read_text().splitlines()]
     assert lines[-1]["train_loss"] < lines[0]["train_loss"]
     assert estimator.info["train_config"]["rank_weight"] == 1.0
@@ -173,21 +175,22 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
     data.generate("m1d", "train", 32, 1, fresh, n_steps=1000, shard_size=32, group=4, progress=False)
     cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=16, loss="log_mse")
     with pytest.raises(data.DatasetError, match="no dataset split 'validation'"):
-        train("m1d", fresh, tmp_path / "a", "tiny", cfg, progress=False)
-    estimator = train("m1d", fresh, tmp_path / "b", "tiny", cfg, validation=grouped_dataset, progress=False)
+        train("m1d", fresh, tmp_path / "a", model="tiny", config=cfg, progress=False)
+    estimator = train("m1d", fresh, tmp_path / "b", model="tiny", config=cfg,
+                      validation=grouped_dataset, progress=False)
     assert estimator.info["validation_data"] == str(grouped_dataset)
     assert estimator.info["train_samples"] == 32
     # The loss recorded is that of the other dataset's validation split.
     from esojax.estimator import build_model
-    from esojax.training import evaluate_loss
+    from esojax.training import evaluate
 
     line = json.loads((tmp_path / "b" / "metrics.jsonl").read_text().splitlines()[0])
-    loss, _ = evaluate_loss(estimator.params, data.load(grouped_dataset, "validation"),
+    loss, _ = evaluate(estimator.params, data.load(grouped_dataset, "validation"),
                             model=build_model("tiny"), normaliser=estimator.criteria_normaliser,
                             scaler=estimator.scaler, loss="log_mse")
     assert line["val_loss"] == pytest.approx(loss, rel=1e-5)
     with pytest.raises(ValueError, match="another horizon"):
-        train("m1d", fresh, tmp_path / "d", "tiny", cfg, validation=tiny_dataset, progress=False)
+        train("m1d", fresh, tmp_path / "d", model="tiny", config=cfg, validation=tiny_dataset, progress=False)
 
 
 @pytest.mark.parametrize(
@@ -205,13 +208,14 @@ def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dat
     run_dir, parent = tiny_run
     cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=32, max_train=64)
     parent_dir = run_dir / "estimator"
-    tuned = train("m1d", tiny_dataset, tmp_path / "ft", "tiny", cfg, init=parent_dir, progress=False)
+    tuned = train("m1d", tiny_dataset, tmp_path / "ft", model="tiny", config=cfg, init=parent_dir,
+                  progress=False)
     assert tuned.scaler == parent.scaler  # refitting on max_train rows would change it
     assert tuned.info["init"] == {"from": str(parent_dir), "plant": "m1d", "info": parent.info}
     d = data.load(tiny_dataset, "validation")
     args = (d["z_hat_test"][0], d["lambdas"][:8], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     # One epoch of small steps from the parent stays near the parent; from scratch it would not.
-    scratch = train("m1d", tiny_dataset, tmp_path / "scratch", "tiny", cfg, progress=False)
+    scratch = train("m1d", tiny_dataset, tmp_path / "scratch", model="tiny", config=cfg, progress=False)
     near = lambda e: np.mean([np.abs(np.log(e.predict(*args)[k] / parent.predict(*args)[k])).mean()  # noqa: E731
                               for k in ("IAE", "IAC")])
     assert near(tuned) < near(scratch)
@@ -220,7 +224,8 @@ def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dat
 def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
     run_dir, _ = tiny_run
     with pytest.raises(ValueError, match="init=.*model"):
-        train("m1d", tiny_dataset, tmp_path / "x", "lean", TrainConfig(epochs=1), init=run_dir / "estimator",
+        train("m1d", tiny_dataset, tmp_path / "x", model="lean", config=TrainConfig(epochs=1),
+              init=run_dir / "estimator",
               progress=False)
 
 
@@ -228,7 +233,8 @@ def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normalise
     # A shipped estimator as the start of another family's: same design and model.
     ns_dir = Path(__file__).parents[1] / "esojax" / "pretrained" / "ns"
     ns = load_estimator("ns")
-    tuned = train("m1d", tiny_dataset, tmp_path / "y", "lean", TrainConfig(epochs=1, max_train=128),
+    tuned = train("m1d", tiny_dataset, tmp_path / "y", model="lean",
+                  config=TrainConfig(epochs=1, max_train=128),
                   init=ns_dir, progress=False)
     assert tuned.scaler == ns.scaler
     assert tuned.criteria_normaliser == esojax.M1D.criteria_normaliser != ns.criteria_normaliser
@@ -245,17 +251,39 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
     raw[-7:-5] = b"\x00\x7f"  # two bytes of one label: shapes and headers all still fine
     path.write_bytes(bytes(raw))
     with pytest.raises(data.DatasetError, match="criteria.npy"):
-        train("m1d", damaged, tmp_path / "run", "tiny", TrainConfig(epochs=1, batch_size=32), progress=False)
+        train("m1d", damaged, tmp_path / "run", model="tiny", config=TrainConfig(epochs=1, batch_size=32),
+              progress=False)
     assert not (tmp_path / "run").exists()  # nothing written
 
 
 def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path):
     # Planned for 2 epochs, but the budget buys more: after epoch 1 the run re-sizes itself.
     cfg = TrainConfig(epochs=2, batch_size=32, lr=3e-3, max_seconds=4.0, fill_budget=True)
-    train("m1d", tiny_dataset, tmp_path / "f", "tiny", cfg, progress=False)
+    train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
     lines = [json.loads(x) for x in (tmp_path / "f" / "metrics.jsonl").read_text().splitlines()]
     assert len(lines) > 2
     assert lines[-1]["elapsed"] < 4.0 + 2 * max(x["seconds"] for x in lines[1:])
     # The re-sized count is part of the run: rerun, it is finished, nothing more is trained.
-    train("m1d", tiny_dataset, tmp_path / "f", "tiny", cfg, progress=False)
+    train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
     assert len((tmp_path / "f" / "metrics.jsonl").read_text().splitlines()) == len(lines)
+
+
+def test_the_configs_choices_are_the_trainings():
+    from esojax.train_config import LOSS_NAMES, SCHEDULE_NAMES
+    from esojax.training import LOSSES, SCHEDULES
+
+    assert tuple(LOSSES) == LOSS_NAMES and tuple(SCHEDULES) == SCHEDULE_NAMES
+
+
+def test_a_run_directory_replaces_the_metrics_of_an_epoch_run_again(tmp_path):
+    from esojax.run_directory import RunDirectory
+
+    run = RunDirectory(tmp_path, lead=True)
+    for epoch in (0, 1, 2):
+        run.append_metrics({"epoch": epoch, "val_loss": 1.0 / (epoch + 1)})
+    run.append_metrics({"epoch": 1, "val_loss": 0.7})  # killed after epoch 2's line, before its checkpoint
+    assert run.metrics() == [{"epoch": 0, "val_loss": 1.0}, {"epoch": 1, "val_loss": 0.7}]
+    follower = RunDirectory(tmp_path / "other", lead=False)
+    follower.append_metrics({"epoch": 0, "val_loss": 1.0})
+    follower.write_run({"plant": "m1d"})
+    assert not (tmp_path / "other").exists()  # only the lead process writes

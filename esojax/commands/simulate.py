@@ -27,8 +27,8 @@ def run(cfg: DictConfig) -> dict:
         raise ValueError(f"lambdas must be one {what} [{names}], got {lambdas}; "
                          "to simulate many loops at once call esojax.simulate")
     k = option(cfg, "k", float, optional=True)
-    rollout, record = trajectory(plant, params, lambdas, x0, sigma_n=sigma_n, seed=option(cfg, "seed",
-                                                                                          int), k=k)
+    rollout, record = trajectory(plant, params, lambdas, x0, sigma_n=sigma_n, seed=option(cfg, "seed", int),
+                                 k=k)
     gains = observer_gains(lambdas)  # float64, from the λ as given
     print(f"plant {plant.name}  λ = {lambdas}  l = {[float(f'{g:.10g}') for g in gains]}")
     if rollout.diverged:

@@ -11,17 +11,10 @@ from esojax.training import TrainConfig, train
 
 def run(cfg: DictConfig):
     join_distributed(cfg)
-    config = TrainConfig(
-        lr=option(cfg, "lr", float), batch_size=option(cfg, "batch_size", int),
-        epochs=option(cfg, "epochs", int), seed=option(cfg, "seed", int), loss=cfg.loss,
-        rank_weight=option(cfg, "rank_weight", float, 0.0),
-        schedule=cfg.schedule,
-        max_train=option(cfg, "max_train", int, 1, optional=True),
-        max_validation=option(cfg, "max_validation", int, 1, optional=True),
-    )
-    estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, cfg.model.name, config,
-                      init=cfg.init, validation=cfg.validation, progress=option(cfg, "progress", bool),
-                      devices=cfg.get("devices", "auto"), log=True)  # progress=false hides the bars only
+    estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, model=cfg.model.name,
+                      config=TrainConfig.from_config(cfg), init=cfg.init, validation=cfg.validation,
+                      progress=option(cfg, "progress", bool), devices=cfg.get("devices", "auto"),
+                      log=True)  # progress=false hides the bars only
     print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
           f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")
     return estimator

@@ -33,7 +33,7 @@ def run(cfg, out: Path) -> str:
                              max_train=option(cfg, "train_samples", int, 1),
                              max_validation=option(cfg, "validation_samples", int, 1))
         run_dir = Path(cfg.runs_root) / name
-        train(plant, path, run_dir, recipe.model, config, progress=False)
+        train(plant, path, run_dir, model=recipe.model, config=config, progress=False)
         lines = [json.loads(x) for x in (run_dir / "metrics.jsonl").read_text().splitlines()]
         mape = [x["val_mape"] for x in lines]
         speed = sum(x["samples_per_s"] for x in lines) / len(lines)

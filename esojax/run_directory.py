@@ -1,0 +1,187 @@
+"""A training run's directory: everything ``esojax train`` keeps on disk, in one object.
+
+::
+
+    out/run.json          what the run is (plant, model, scaler, normaliser, design, config)
+    out/metrics.jsonl     one line per finished epoch
+    out/latest/           Orbax: the whole train state and the run record, the two newest epochs
+    out/best/             Orbax: the weights with the best validation loss
+    out/estimator/        the export: the best weights as a loadable estimator
+
+Checkpoints are verified by :mod:`esojax.checkpointing` before use. In a multi-process run
+every process opens the directory (Orbax saves collectively); only the ``lead`` process
+(process 0) writes the files that are not checkpoints.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from esojax import checkpointing
+from esojax.design import Design
+from esojax.estimator import Estimator, InputScaler, build_model, init_params
+from esojax.io import atomic_write, write_json
+from esojax.normalisation import CriteriaNormaliser
+
+#: The run record saved with every latest checkpoint, as it starts.
+NEW_RECORD = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0, "resized_epochs": 0}
+
+
+class RunDirectory:
+    """``out/`` of one training run. Use as a context manager to open its checkpoints::
+
+        with RunDirectory(out) as run:
+            state, record = run.resume(state)
+            ...
+            run.save_epoch(epoch, state, record, line, best=improved)
+        estimator = run.export()
+    """
+
+    def __init__(self, path: str | Path, *, lead: bool | None = None):
+        self.path = Path(path).absolute()
+        self.lead = jax.process_index() == 0 if lead is None else lead
+        self._latest: ocp.CheckpointManager | None = None
+        self._best: ocp.CheckpointManager | None = None
+
+    # -- the files --------------------------------------------------------------------------
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.path / "metrics.jsonl"
+
+    def write_run(self, run: dict) -> None:
+        """``run.json`` (lead process only)."""
+        if self.lead:
+            write_json(self.path / "run.json", run)
+
+    def read_run(self) -> dict:
+        return json.loads((self.path / "run.json").read_text())
+
+    def metrics(self) -> list[dict]:
+        """The epochs' lines, oldest first (none before the first epoch ends)."""
+        if not self.metrics_path.exists():
+            return []
+        return [json.loads(x) for x in self.metrics_path.read_text().splitlines() if x.strip()]
+
+    def append_metrics(self, line: dict) -> None:
+        """Add an epoch's line, replacing a stale one of the same or a later epoch: a run killed
+        between its metrics line and its checkpoint repeats that epoch."""
+        if not self.lead:
+            return
+        lines = [x for x in self.metrics() if x["epoch"] < line["epoch"]] + [line]
+        atomic_write(self.metrics_path,
+                     lambda f: f.write("".join(json.dumps(x) + "\n" for x in lines).encode()))
+
+    # -- the checkpoints --------------------------------------------------------------------
+
+    def __enter__(self) -> RunDirectory:
+        # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
+        self._latest = checkpointing.manager(self.path / "latest", keep=2)
+        self._best = checkpointing.manager(self.path / "best", keep=1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        # Closed on every exit, a failed resume or an interrupt included.
+        for manager in (self._latest, self._best):
+            if manager is not None:
+                manager.close()
+        self._latest = self._best = None
+
+    def resume(self, state) -> tuple[object, dict]:
+        """``(state, record)`` of the newest verified latest checkpoint, or ``(state, NEW_RECORD)``
+        for a new run. Best checkpoints of epochs that will now run again are dropped.
+
+        Raises:
+          ValueError: checkpoints exist but every one is truncated or corrupt.
+        """
+        record = dict(NEW_RECORD)
+        try:
+            restored = self._restore_latest(_latest_item(state, record))
+        except ValueError:  # a run checkpointed before its record held the re-sized epochs
+            legacy = {k: v for k, v in record.items() if k != "resized_epochs"}
+            restored = self._restore_latest(_latest_item(state, legacy))
+        if restored is not None:
+            state = restored["state"]
+            record.update({k: v.item() for k, v in restored["record"].items()})
+        for step in self._best.all_steps():
+            if step > record["epoch"]:  # saved by an epoch that will now run again
+                self._best.delete(step)
+        return state, record
+
+    def save_epoch(self, epoch: int, state, record: dict, line: dict, *, best: bool) -> None:
+        """Make an epoch final: its best weights (when ``best``), its metrics line, then the
+        latest checkpoint. Written in that order, a kill anywhere repeats the epoch at most."""
+        if best:
+            checkpointing.save(self._best, epoch, {"params": state.params})
+        self.append_metrics(line)
+        checkpointing.save(self._latest, epoch, _latest_item(state, record))
+
+    def _restore_latest(self, template):
+        """The newest verified latest step restored into ``template``, or None for a new run.
+
+        Newer steps that fail verification are deleted (a damaged one with a warning); the run
+        then repeats their epochs, which are deterministic.
+        """
+        latest = self._latest
+        steps = sorted(latest.all_steps(), reverse=True)
+        status = {step: checkpointing.status(latest, step) for step in steps}
+        if steps and "ok" not in status.values() and "corrupt" in status.values():
+            raise ValueError(f"every checkpoint under {latest.directory} is truncated or corrupt; "
+                             f"delete {self.path} to start the run over")
+        for step in steps:
+            if status[step] in ("ok", "legacy"):
+                return checkpointing.restore(latest, step, template)
+            if status[step] == "corrupt":
+                warnings.warn(f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
+                              "resuming from the one before", stacklevel=4)
+            latest.delete(step)
+        return None
+
+    # -- the export -------------------------------------------------------------------------
+
+    def export(self) -> Estimator:
+        """The estimator of the best checkpoint (also while the run still trains), written to
+        ``out/estimator/`` by the lead process. Every process of a multi-host run restores.
+
+        Raises:
+          ValueError: no best checkpoint yet.
+        """
+        run = self.read_run()
+        model = build_model(run["model"])
+        design = Design.from_dict(run.get("design"))
+        n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
+        scaler = InputScaler.from_dict(run["scaler"])
+        # Restored onto this process's first device: the estimator is a local object.
+        local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        shapes = jax.eval_shape(lambda: init_params(model, jax.random.key(0), n_samples, scaler.order))
+        template = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=local), shapes)
+        with ocp.CheckpointManager(self.path / "best") as best:
+            step = best.latest_step()
+            if step is None:
+                raise ValueError(f"{self.path / 'best'} holds no checkpoint yet")
+            restored = checkpointing.restore(best, step, {"params": template})
+        lines = self.metrics()
+        best_line = min(lines, key=lambda x: x["val_loss"])
+        info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
+                    epochs_run=len(lines))
+        if "criteria_normaliser" in run:
+            normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
+        else:  # runs started before the record: the benchmark families' declared normalisers
+            from esojax.plants import get_plant
+
+            normaliser = get_plant(run["plant"]).criteria_normaliser
+        estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], normaliser, design,
+                              info)
+        if self.lead:
+            estimator.save(self.path / "estimator")
+        return estimator
+
+
+def _latest_item(state, record: dict) -> dict:
+    return {"state": state, "record": {k: np.asarray(v) for k, v in record.items()}}

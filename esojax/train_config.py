@@ -1,0 +1,72 @@
+"""How to train the estimator: one frozen dataclass, the single definition of every option.
+
+``esojax train`` composes it as a structured Hydra config (``train_config`` in
+``conf/train.yaml``'s defaults), so ``lr=3e-4`` or ``max_seconds=600`` are typed overrides,
+and ``esojax train --help`` lists its fields with their ``help``. Kept free of JAX: the help
+is read without loading it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+#: ``loss=`` choices (defined in :data:`esojax.training.LOSSES`).
+LOSS_NAMES = ("mse", "mae", "log_mse")
+#: ``schedule=`` choices (defined in :data:`esojax.training.SCHEDULES`).
+SCHEDULE_NAMES = ("constant", "cosine")
+
+
+def _option(default, help: str):
+    return dataclasses.field(default=default, metadata={"help": help})
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """The paper's recipe by default: Adam at 1e-4, batch 128, 100 epochs (docs/method.md §3.5)."""
+
+    lr: float = _option(1e-4, "Adam's learning rate (the top of the schedule)")
+    batch_size: int = _option(128, "samples a step (groups on a grouped split)")
+    epochs: int = _option(100, "passes over the train split; the best validation loss is kept")
+    seed: int = _option(0, "initial weights and the batch order")
+    loss: str = _option("mse", "mse | mae on the [0, 1] targets; log_mse on log criteria (relative)")
+    rank_weight: float = _option(0.0,
+                                 "grouped data (generate group=K): weight of the within-group log-error term")
+    schedule: str = _option("constant", "constant | cosine")
+    max_train: int | None = _option(None, "first train samples only (quick runs)")
+    max_validation: int | None = _option(None, "first validation samples only (quick runs)")
+    max_seconds: float | None = _option(None, "time budget: stop after the epoch that passes it")
+    fill_budget: bool = _option(False, "with max_seconds: re-size the epochs (and schedule) to the "
+                                       "budget at the rate of epoch 1")
+    patience: int | None = _option(None, "stop after this many epochs without a better validation loss")
+
+    def __post_init__(self):
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"lr must be a positive number, got {self.lr!r}")
+        if not (self.rank_weight >= 0 and math.isfinite(self.rank_weight)):
+            raise ValueError(f"rank_weight must be a non-negative number, got {self.rank_weight!r}")
+        for name in ("batch_size", "epochs", "max_train", "max_validation", "patience"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value!r}")
+        if self.max_seconds is not None and not self.max_seconds > 0:
+            raise ValueError(f"max_seconds must be > 0, got {self.max_seconds!r}")
+        if self.loss not in LOSS_NAMES:
+            raise ValueError(f"loss must be one of {sorted(LOSS_NAMES)}, got {self.loss!r}")
+        if self.schedule not in SCHEDULE_NAMES:
+            raise ValueError(f"schedule must be one of {list(SCHEDULE_NAMES)}, got {self.schedule!r}")
+
+    @classmethod
+    def from_config(cls, cfg) -> TrainConfig:
+        """The fields of a composed config (``esojax train``'s), everything else ignored."""
+        return cls(**{f.name: cfg[f.name] for f in dataclasses.fields(cls) if f.name in cfg})
+
+
+def store() -> None:
+    """Register :class:`TrainConfig` with Hydra as ``train_config``: typed, every field an override."""
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    node = OmegaConf.structured(TrainConfig)
+    OmegaConf.set_readonly(node, False)  # a frozen dataclass; overrides still apply
+    ConfigStore.instance().store(name="train_config", node=node)
