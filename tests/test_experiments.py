@@ -1,6 +1,9 @@
 """Experiments run end to end on tiny settings (the paper-size runs live in experiments/)."""
 
 
+from pathlib import Path
+
+import pytest
 from omegaconf import OmegaConf
 
 from esojax.experiments import estimator_recipes
@@ -52,3 +55,37 @@ def test_first_order_writes_its_table_transients_and_landscape(first_order_run, 
     for name in ("transients_0_heater.png", "regret_0_heater.png", "landscape.png"):
         assert (tmp_path / name).stat().st_size > 5_000
     assert (tmp_path / "table.md").read_text() == text
+
+
+#: The shipped configs of the other experiments, shrunk to seconds (docs: experiments/NAME/README.md).
+TINY = {
+    "criteria_vs_bandwidth": {"omega0": {"start": 5.0, "stop": 60.0, "num": 3}, "seeds": 1},
+    "cross_plant": {"systems": 2},
+    "dataset_histograms": {"plants": ["m1d"], "bins": 10},
+    "disturbance": {},
+    "estimator_accuracy": {"plants": ["m1d"]},
+    "landscapes": {"keep_setups": 1},
+    "monte_carlo": {"systems": 2, "keep_setups": 1},
+}
+
+
+@pytest.mark.parametrize("name", sorted(TINY))
+def test_every_experiment_runs_at_a_tiny_size(name, tiny_dataset, tmp_path):
+    import importlib
+
+    conf = Path(__file__).resolve().parents[1] / "conf" / "experiment" / f"{name}.yaml"
+    cfg = OmegaConf.load(conf)
+    overrides = dict(TINY[name])
+    keep = overrides.pop("keep_setups", None)
+    if keep is not None:
+        cfg.setups = cfg.setups[:keep]
+    cfg = OmegaConf.merge(cfg, overrides)
+    if "data_root" in cfg:  # the tiny M1D dataset stands in for data/m1d
+        (tmp_path / "data").mkdir()
+        (tmp_path / "data" / "m1d").symlink_to(tiny_dataset)
+        cfg.data_root = str(tmp_path / "data")
+    out = tmp_path / "out"
+    text = importlib.import_module(f"esojax.experiments.{name}").run(cfg, out)
+    assert text.strip() and (out / "table.md").read_text() == text
+    figures = list(out.glob("*.png"))
+    assert figures and all(f.stat().st_size > 5_000 for f in figures), figures

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 
+from esojax import data
 from esojax.criteria import CRITERIA, cost
 from esojax.observer import bandwidth
 from esojax.plants import get_plant
@@ -19,6 +22,15 @@ class System:
     sigma_n: float
     x_test0: np.ndarray
     x0: np.ndarray
+
+
+def paper_split(plant, split: str, path: Path, seed: int) -> None:
+    """Generate ``path/split`` at the paper's size unless a complete split is there already, of
+    any size (one made by hand, smaller or larger, is used as it is); an interrupted one resumes."""
+    manifest = Path(path) / split / "manifest.json"
+    if manifest.exists() and json.loads(manifest.read_text()).get("complete"):
+        return
+    data.generate(plant, split, data.PAPER_SIZES[split], seed, path)
 
 
 def draw_systems(plant: str, n: int, seed: int) -> list[System]:

@@ -41,7 +41,8 @@ def run(cfg, out: Path) -> str:
     fig.suptitle(f"M1D (docs/method.md §4.4), σn = {cfg.sigma_n}: mean ± std over {seeds} noise realisations")
     fig.tight_layout()
     atomic_write(out / "criteria_vs_bandwidth.png", lambda f: fig.savefig(f, format="png", dpi=110))
-    pick = [0, 4, 9, 24, 39, 59, 79]
+    # The rows nearest these ω0 (every one of them on the shipped grid of 1 ... 80).
+    pick = sorted({int(np.argmin(abs(omega - w))) for w in (1, 5, 10, 25, 40, 60, 80)})
     rows = ["| ω0 | " + " | ".join(CRITERIA) + " |", "|---" * 5 + "|"]
     rows += [f"| {omega[j]:.0f} | " + " | ".join(f"{mean[j, i]:.4g}" for i in range(4)) + " |" for j in pick]
     iae = mean[:, 0]

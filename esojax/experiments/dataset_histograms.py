@@ -9,6 +9,7 @@ import numpy as np
 from esojax import data
 from esojax.commands import option
 from esojax.criteria import CRITERIA
+from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.plotting import subplots
@@ -21,7 +22,7 @@ def run(cfg, out: Path) -> str:
     ]
     for plant in map(get_plant, cfg.plants):
         path = Path(cfg.data_root) / plant.name
-        data.generate(plant, "train", data.PAPER_SIZES["train"], option(cfg, "seed", int), path)
+        paper_split(plant, "train", path, option(cfg, "seed", int))
         c = np.asarray(data.load(path, "train")["criteria"])
         # The criteria the estimator's output maps to 1 (the paper's normalisers for m1d and ns).
         tops = np.asarray(data.criteria_normaliser(path, plant).denormalise(np.ones(4)))

@@ -8,6 +8,7 @@ from esojax import data, evaluation
 from esojax.commands import option
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
+from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
 
 
@@ -20,7 +21,7 @@ def run(cfg, out: Path) -> str:
     ]
     for plant in cfg.plants:
         path = Path(cfg.data_root) / plant
-        data.generate(plant, "test", data.PAPER_SIZES["test"], option(cfg, "seed", int), path)
+        paper_split(plant, "test", path, option(cfg, "seed", int))
         arrays = data.load(path, "test")
         estimator = load_estimator(plant, cfg.checkpoints.get(plant))
         pred = evaluation.predict_split(estimator, arrays)

@@ -13,6 +13,7 @@ from pathlib import Path
 from esojax import data, evaluation
 from esojax.commands import option
 from esojax.estimator import load_estimator
+from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
 from esojax.plotting import subplots
 from esojax.training import TrainConfig, train
@@ -22,8 +23,7 @@ def run(cfg, out: Path) -> str:
     plant, seed = cfg.plant, option(cfg, "seed", int)
     path = Path(cfg.data_root) / plant
     for split in ("train", "validation"):
-        if not (path / split / "manifest.json").exists():
-            data.generate(plant, split, data.PAPER_SIZES[split], seed, path)
+        paper_split(plant, split, path, seed)
     rows = ["| recipe | model | lr | schedule | loss | validation MAPE per epoch [%] | samples/s |",
             "|---|---|---|---|---|---|---|"]
     fig, ax = subplots(figsize=(6, 4))
