@@ -25,9 +25,9 @@ class Accumulators(NamedTuple):
         return cls(zero, zero, zero, zero)
 
     def add(self, x1, u, u_prev, d, d_hat, dt) -> "Accumulators":
-        """Add sample k: ``|x1| dt``, ``|u| dt``, ``|u - u_prev|``, ``|d - d̂| dt``.
+        """Add step q: ``|x1| dt``, ``|u| dt``, ``|u - u_prev|``, ``|d - d̂| dt``.
 
-        IACD is a total variation, without ``dt``; passing ``u_prev = u`` at ``k = 0``
+        IACD is a total variation, without ``dt``; passing ``u_prev = u`` at ``q = 0``
         gives no jump there.
         """
         return Accumulators(

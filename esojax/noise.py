@@ -1,8 +1,8 @@
 """Measurement noise: ``n_k = σn ξ_k``, ξ standard normal truncated to [-3, 3] (docs/method.md §1.6).
 
 Noise is drawn per recorded sample, ``decimation`` steps at a time (10 at the paper's design),
-keyed by ``fold_in(loop_key, j)`` for sample j, so the noise at step k depends on the loop's
-key, k and the design alone (not on the horizon or the batch), and no array larger than
+keyed by ``fold_in(loop_key, j)`` for sample j, so the noise at step q depends on the loop's
+key, q and the design alone (not on the horizon or the batch), and no array larger than
 ``(batch, decimation)`` is ever materialised.
 
 In float64 (``jax_enable_x64``) each draw takes a 64-bit word, two 32-bit words of the same

@@ -200,8 +200,8 @@ class Rollout:
 
     Attributes:
       criteria: ``{"IAE", "IAC", "IACD", "IADEE"} -> (*S,)``; ``+inf`` where diverged.
-      z_hat: ``(*S, T, n + 1)``: ``ẑ_k`` at the record rate, k = 0, m, 2m, … (the paper's design:
-        T = 1000 samples at 100 Hz, k = 0, 10, …, 9990).
+      z_hat: ``(*S, T, n + 1)``: ``ẑ_q`` at the record rate, q = 0, m, 2m, … (the paper's design:
+        T = 1000 samples at 100 Hz, q = 0, 10, …, 9990).
       diverged: ``(*S,)`` bool.
     """
 

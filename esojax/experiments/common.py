@@ -80,9 +80,8 @@ def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng
     j = np.asarray(cost(final.criteria, weights))
     out["lambdas"] = choices
     out["J"] = dict(zip(names, j.tolist(), strict=True))
-    out["criteria"] = {
-        k: dict(zip(CRITERIA, final.criteria_array[i].tolist(), strict=True)) for i, k in enumerate(names)
-    }
+    rows = zip(names, final.criteria_array, strict=True)
+    out["criteria"] = {name: dict(zip(CRITERIA, row.tolist(), strict=True)) for name, row in rows}
     return out
 
 

@@ -18,7 +18,7 @@ from esojax.plotting import landscape
 
 
 def run(cfg, out: Path) -> str:
-    rows = monte_carlo.HEADER + [monte_carlo.setup_row(cfg, s, k, out) for k, s in enumerate(cfg.setups)]
+    rows = monte_carlo.HEADER + [monte_carlo.setup_row(cfg, s, i, out) for i, s in enumerate(cfg.setups)]
     table = "\n".join(rows) + "\n\n" + _landscape(cfg, cfg.landscape, out) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table

@@ -21,7 +21,7 @@ def run(cfg, out: Path) -> str:
         "rank corr. (pred vs true J) | valley: λ1,2 + λ3 spread |",
         "|---" * 9 + "|",
     ]
-    for k, s in enumerate(cfg.setups):
+    for index, s in enumerate(cfg.setups):
         estimator = load_estimator(s.estimator_plant, cfg.checkpoints.get(s.estimator_plant))
         system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
         r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
@@ -29,7 +29,7 @@ def run(cfg, out: Path) -> str:
         fig.suptitle(s.label)
         fig.tight_layout()
         atomic_write(
-            out / f"landscape_{'abc'[k]}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
+            out / f"landscape_{'abc'[index]}.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=100)
         )
         pred, true = r["nn"].landscape, r["ideal"].landscape
         finite = np.isfinite(true)

@@ -21,23 +21,23 @@ HEADER = [
 
 
 def run(cfg, out: Path) -> str:
-    rows = HEADER + [setup_row(cfg, setup, k, out) for k, setup in enumerate(cfg.setups)]
+    rows = HEADER + [setup_row(cfg, setup, index, out) for index, setup in enumerate(cfg.setups)]
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
 
 
-def setup_row(cfg, setup, k: int, out: Path) -> str:
+def setup_row(cfg, setup, index: int, out: Path) -> str:
     """``cfg.systems`` fresh systems of ``setup.plant`` tuned for ``setup.weights``: their table row;
-    ``transients_K_<family>.png`` and ``regret_K_<family>.png`` written under ``out``."""
+    ``transients_<index>_<family>.png`` and ``regret_<index>_<family>.png`` written under ``out``."""
     plant = setup.plant
     family = get_plant(plant)  # a family given as module:attribute names its files
     est_plant = setup.get("estimator_plant", plant)
     # A setup may name its estimator directory (a user family's fit); else the table's, or shipped.
     estimator = load_estimator(est_plant, setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
     weights = OmegaConf.to_container(setup.weights)
-    systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + k)
-    rng = np.random.default_rng([option(cfg, "seed", int), k])
+    systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + index)
+    rng = np.random.default_rng([option(cfg, "seed", int), index])
     regrets, beats, records = [], [], {"nn": [], "random": []}
     for i, system in enumerate(systems):
         r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)
@@ -47,14 +47,15 @@ def setup_row(cfg, setup, k: int, out: Path) -> str:
             records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
     reg = 100 * np.asarray(regrets)
     fig = _transients_figure(records, setup.label, family.design.dt)
-    atomic_write(out / f"transients_{k}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=90))
+    atomic_write(out / f"transients_{index}_{family.name}.png",
+                 lambda f: fig.savefig(f, format="png", dpi=90))
     fig, ax = subplots(figsize=(5, 3.2))
     ax.hist(reg, bins=30)
     ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
     ax.set_ylabel("systems")
     ax.set_title(setup.label, fontsize=8)
     fig.tight_layout()
-    atomic_write(out / f"regret_{k}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=100))
+    atomic_write(out / f"regret_{index}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=100))
     return (f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
             f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |")
 
