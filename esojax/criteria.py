@@ -6,6 +6,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: Order used wherever criteria are stacked into an array ``(..., 4)``.
 CRITERIA = ("IAE", "IAC", "IACD", "IADEE")
@@ -67,7 +68,7 @@ def weight_vector(weights: Mapping[str, float]) -> np.ndarray:
     return alpha
 
 
-def cost(criteria, weights: Mapping[str, float]):
+def cost(criteria: Mapping[str, ArrayLike] | ArrayLike, weights: Mapping[str, float]) -> jax.Array:
     """``J = Σ α_i · criterion_i`` for criteria ``(..., 4)`` or ``{name: (...)}``."""
     alpha = weight_vector(weights)
     if isinstance(criteria, Mapping):

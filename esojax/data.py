@@ -364,7 +364,8 @@ def generate(
 def _progress(total: int, enabled: bool):
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, unit="sample", disable=not enabled or total == 0, smoothing=0.1)
+    # disable=None: no bar where stderr is not a terminal; a log gets the summary line alone.
+    return tqdm(total=total, unit="sample", disable=None if enabled and total else True, smoothing=0.1)
 
 
 def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, plant: Plant) -> dict:

@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import serialization
+from numpy.typing import ArrayLike
 
 from esojax.criteria import CRITERIA
 from esojax.design import Design
@@ -308,7 +309,8 @@ class Estimator:
             replicas[key] = jax.device_put(self.params, whole)
         return replicas[key]
 
-    def predict(self, z_hat_test, lambdas, sigma_n, x_test0, x0) -> dict[str, np.ndarray]:
+    def predict(self, z_hat_test: ArrayLike, lambdas: ArrayLike, sigma_n: float, x_test0: ArrayLike,
+                x0: ArrayLike) -> dict[str, np.ndarray]:
         """docs/method.md §3.2: criteria (original units) for Λ ``(..., n + 1)``, broadcasting over a
         batch of Λ.
 

@@ -95,7 +95,8 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
                      seed=seed).z_hat
     out = {k: np.zeros((len(systems), len(weightings))) for k in
            ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")}
-    for i, s in enumerate(tqdm(systems, desc="tuning study", unit="system", disable=not progress)):
+    bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
+    for i, s in enumerate(bar):
         truth = simulate(plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i,
                          common_noise=True).criteria_array.astype(np.float64)
         for w, weights in enumerate(weightings):

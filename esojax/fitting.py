@@ -84,8 +84,8 @@ class Plan:
     smooth: float = 0.0
 
 
-def fit(plant, out, *, minutes: float = 20.0, seed: int = 0, init: str | None = None,
-        model: str = "lean", progress: bool = True) -> Estimator:
+def fit(plant: Plant | str, out: str | Path, *, minutes: float = 20.0, seed: int = 0,
+        init: str | Path | None = None, model: str = "lean", progress: bool = True) -> Estimator:
     """Fit an estimator for ``plant``'s family in ``minutes`` of wall time, into ``out``.
 
     Writes ``out/estimator/`` (``esojax.load_estimator(plant, out / "estimator")``),

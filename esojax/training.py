@@ -405,4 +405,6 @@ def _resolved_spec(spec):
 def _bar(iterable, total, desc, enabled):
     from tqdm.auto import tqdm
 
-    return tqdm(iterable, total=total, desc=desc, unit="batch", disable=not enabled, leave=False)
+    # disable=None: no bar where stderr is not a terminal (a log gets the epoch lines instead).
+    return tqdm(iterable, total=total, desc=desc, unit="batch", disable=None if enabled else True,
+                leave=False)

@@ -282,3 +282,11 @@ def test_a_plant_file_beside_the_shell_imports_without_pythonpath(tmp_path):
     proc = run_cli("simulate", "plant=my_pendulum:PENDULUM_SHORT", "plot=null", cwd=tmp_path,
                    tests_importable=False)
     assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr
+
+
+def test_a_log_of_generate_holds_its_summary_once_and_no_bar(tmp_path):
+    """stderr not a terminal (a log file, a pipe): no progress bar redrawn into it."""
+    proc = run_cli("generate", "split=test", "n=64", "shard_size=64", "out=d", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "100%" not in proc.stderr and "sample/s" not in proc.stderr
+    assert proc.stdout.count("m1d test: 64 samples in d/test") == 1
