@@ -34,9 +34,23 @@ def run_fit(plant: str, out: Path, minutes: float, init: str | None) -> float:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     start = time.perf_counter()
     extra = [f"init={init}"] if init else []
-    proc = subprocess.run([sys.executable, "-m", "esojax", "fit", f"plant={plant}", f"out={out}",
-                           f"minutes={minutes:g}", "progress=false", *extra], cwd=REPO, env=env,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "esojax",
+            "fit",
+            f"plant={plant}",
+            f"out={out}",
+            f"minutes={minutes:g}",
+            "progress=false",
+            *extra,
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     if proc.returncode != 0:
         raise SystemExit(f"esojax fit failed for {plant}: {proc.stderr.strip()}")
     return time.perf_counter() - start
@@ -59,9 +73,13 @@ def main() -> None:
     parser.add_argument("--systems", type=int, default=100)
     parser.add_argument("--root", type=Path, default=REPO / "runs" / "bench-fit")
     parser.add_argument("--init", default=None, help="start every fit from this estimator (e.g. m1d)")
-    parser.add_argument("--smooth", type=float, default=None,
-                        help="tune with this blur instead of each estimator's own (a finished fit is "
-                             "not rerun, only its systems tuned again; entries keyed '-smoothS')")
+    parser.add_argument(
+        "--smooth",
+        type=float,
+        default=None,
+        help="tune with this blur instead of each estimator's own (a finished fit is "
+        "not rerun, only its systems tuned again; entries keyed '-smoothS')",
+    )
     args = parser.parse_args()
     sys.path.insert(0, str(REPO))
     import esojax
@@ -76,21 +94,28 @@ def main() -> None:
             key = fit_key + (f"-smooth{args.smooth:g}" if args.smooth is not None else "")
             if key not in results:
                 out = args.root / fit_key
-                wall = results[fit_key]["wall_s"] if fit_key in results else run_fit(plant_arg, out, minutes,
-                                                                                      args.init)
+                wall = (
+                    results[fit_key]["wall_s"]
+                    if fit_key in results
+                    else run_fit(plant_arg, out, minutes, args.init)
+                )
                 report = json.loads((out / "report.json").read_text())
                 estimator = esojax.load_estimator(plant, out / "estimator")
-                entry = {"plant": plant.name, "minutes": minutes, "init": args.init, "wall_s": wall,
-                         "smooth": estimator.smooth if args.smooth is None else args.smooth,
-                         "test_mape": report["test"]["mean"]["MAPE"],
-                         **study(estimator, plant, args.systems, args.smooth)}
+                entry = {
+                    "plant": plant.name,
+                    "minutes": minutes,
+                    "init": args.init,
+                    "wall_s": wall,
+                    "smooth": estimator.smooth if args.smooth is None else args.smooth,
+                    "test_mape": report["test"]["mean"]["MAPE"],
+                    **study(estimator, plant, args.systems, args.smooth),
+                }
                 if plant.name in ("m1d", "ns"):
                     shipped = esojax.load_estimator(plant)
                     test = data.load(out / "data", "test")
                     pred = evaluation.predict_split(shipped, test)
                     mape = evaluation.accuracy(pred, test["criteria"])["mean"]["MAPE"]
-                    entry["shipped"] = {"test_mape": mape,
-                                        **study(shipped, plant, args.systems, args.smooth)}
+                    entry["shipped"] = {"test_mape": mape, **study(shipped, plant, args.systems, args.smooth)}
                 results[key] = entry
                 args.root.mkdir(parents=True, exist_ok=True)
                 results_path.write_text(json.dumps(results, indent=2))
@@ -101,17 +126,23 @@ def print_row(e: dict) -> None:
     budget = 60 * e["minutes"]
     init = f" init={e['init']}" if e.get("init") else ""
     init += f" smooth={e['smooth']:g}" if e.get("smooth") else ""
-    print(f"{e['plant']:>14s} {e['minutes']:4g} min{init}: wall {e['wall_s']:6.0f} s "
-          f"({e['wall_s'] / budget:.2f}x budget), "
-          f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
-          f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats the basic ω0 "
-          f"{e['beats_basic']:5.1f} %; peer basic-ω0 regret median {e['basic_regret_median']:.2f} % "
-          f"({_ratio(e['basic_regret_median'], e['regret_median'])} the fit's)", flush=True)
+    print(
+        f"{e['plant']:>14s} {e['minutes']:4g} min{init}: wall {e['wall_s']:6.0f} s "
+        f"({e['wall_s'] / budget:.2f}x budget), "
+        f"test MAPE {e['test_mape']:5.2f} %, regret median {e['regret_median']:5.2f} % / 90th "
+        f"{e['regret_p90']:6.2f} %, beats random ω0 {e['beats_random']:5.1f} %, beats the basic ω0 "
+        f"{e['beats_basic']:5.1f} %; peer basic-ω0 regret median {e['basic_regret_median']:.2f} % "
+        f"({_ratio(e['basic_regret_median'], e['regret_median'])} the fit's)",
+        flush=True,
+    )
     if "shipped" in e:
         s = e["shipped"]
-        print(f"{'':>14s} shipped estimator on the same systems: test MAPE {s['test_mape']:5.2f} %, regret "
-              f"median {s['regret_median']:5.2f} % / 90th {s['regret_p90']:6.2f} %, beats random ω0 "
-              f"{s['beats_random']:5.1f} %, beats the basic ω0 {s['beats_basic']:5.1f} %", flush=True)
+        print(
+            f"{'':>14s} shipped estimator on the same systems: test MAPE {s['test_mape']:5.2f} %, regret "
+            f"median {s['regret_median']:5.2f} % / 90th {s['regret_p90']:6.2f} %, beats random ω0 "
+            f"{s['beats_random']:5.1f} %, beats the basic ω0 {s['beats_basic']:5.1f} %",
+            flush=True,
+        )
 
 
 def _ratio(peer: float, fit: float) -> str:

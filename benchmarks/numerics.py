@@ -48,8 +48,9 @@ def worker(loops: int) -> dict:
                 noise = sigma * np.stack(xi)
             ref = simulate_ref(ref_plant, named, lambdas, x0, noise=noise)
             true = ref["criteria"]
-            criteria = max(float(np.max(np.abs(result.criteria[c] - true[c]) / np.abs(true[c])))
-                           for c in CRITERIA)
+            criteria = max(
+                float(np.max(np.abs(result.criteria[c] - true[c]) / np.abs(true[c]))) for c in CRITERIA
+            )
             scale = np.abs(ref["z_hat"]).max(axis=1, keepdims=True)
             z_hat = float(np.max(np.abs(result.z_hat - ref["z_hat"]) / scale))
             key = f"{name}, {'noisy' if sigma else 'noise-free'}"
@@ -68,19 +69,27 @@ def main():
     found = {}
     for precision, flag in (("float32", "0"), ("float64", "1")):
         env = dict(os.environ, JAX_ENABLE_X64=flag)
-        run = subprocess.run([sys.executable, __file__, "--worker", "--loops", str(args.loops)], env=env,
-                             capture_output=True, text=True, check=True)
+        run = subprocess.run(
+            [sys.executable, __file__, "--worker", "--loops", str(args.loops)],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         found[precision] = json.loads(run.stdout.strip().splitlines()[-1])
-    print(f"worst relative error against the float64 reference, {args.loops} random systems per plant "
-          "and case")
+    print(
+        f"worst relative error against the float64 reference, {args.loops} random systems per plant and case"
+    )
     print(f"{'case':22s} {'float32 criteria':>17s} {'ẑ':>9s}   {'float64 criteria':>17s} {'ẑ':>9s}")
     for case in found["float32"]:
         a, b = found["float32"][case], found["float64"][case]
         print(f"{case:22s} {a['criteria']:17.2e} {a['z_hat']:9.2e}   {b['criteria']:17.2e} {b['z_hat']:9.2e}")
     worst = {p: max(max(v.values()) for v in f.values()) for p, f in found.items()}
-    print(f"worst: float32 {worst['float32']:.2e} (goal <= 5e-3), "
-          f"float64 {worst['float64']:.2e} (goal <= 1e-9)"
-          f"   -> float64 is {worst['float32'] / worst['float64']:.0e}x closer")
+    print(
+        f"worst: float32 {worst['float32']:.2e} (goal <= 5e-3), "
+        f"float64 {worst['float64']:.2e} (goal <= 1e-9)"
+        f"   -> float64 is {worst['float32'] / worst['float64']:.0e}x closer"
+    )
 
 
 if __name__ == "__main__":

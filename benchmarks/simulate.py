@@ -118,9 +118,11 @@ def agreement(n: int) -> bool:
             r = rep[plant]
             crit = " ".join(f"{v:.1e}" for v in r["criteria_rel"])
             zh = " ".join(f"{v:.1e}" for v in r["z_hat_rel"])
-            print(f"  {name:6s} {plant:4s} criteria rel [IAE IAC IACD IADEE] {crit} | "
-                  f"z_hat rel {zh} | diverged {r['diverged']} match {r['diverged_match']} | "
-                  f"{'ok' if r['ok'] else 'FAIL'}")
+            print(
+                f"  {name:6s} {plant:4s} criteria rel [IAE IAC IACD IADEE] {crit} | "
+                f"z_hat rel {zh} | diverged {r['diverged']} match {r['diverged_match']} | "
+                f"{'ok' if r['ok'] else 'FAIL'}"
+            )
         print(f"  {name:6s} {'agrees' if rep['ok'] else 'DISAGREES'} ({dt:.1f} s incl. compile)")
         ok &= rep["ok"]
     return ok
@@ -133,9 +135,11 @@ def throughput(loops: int, repeats: int) -> dict:
     from benchmarks.peers import numba_peer, numpy_peer
 
     data = {p: inputs(p, loops) for p in PLANTS}
-    print(f"\n== throughput: {loops} noisy loops per plant, {N_STEPS} steps "
-          f"(esojax on {jax.device_count()} CPU devices, Numba on "
-          f"{_numba_threads()} threads)")
+    print(
+        f"\n== throughput: {loops} noisy loops per plant, {N_STEPS} steps "
+        f"(esojax on {jax.device_count()} CPU devices, Numba on "
+        f"{_numba_threads()} threads)"
+    )
 
     # warm-up / compilation, excluded from the timings
     t = time.perf_counter()
@@ -151,13 +155,18 @@ def throughput(loops: int, repeats: int) -> dict:
         dt, _ = run_peer(numpy_peer, p, data[p], n_steps=pilot_steps)
         projected = dt * N_STEPS / pilot_steps
         numpy_loops[p] = loops if projected <= NUMPY_BUDGET_S else min(loops, NUMPY_SMALL)
-        note = ("" if numpy_loops[p] == loops
-                else f" > {NUMPY_BUDGET_S:.0f} s: timed on {numpy_loops[p]} loops")
-        print(f"  pilot numpy {p}: {pilot_steps} steps {dt:.2f} s, projected full run "
-              f"{projected:.0f} s{note}")
+        note = (
+            "" if numpy_loops[p] == loops else f" > {NUMPY_BUDGET_S:.0f} s: timed on {numpy_loops[p]} loops"
+        )
+        print(
+            f"  pilot numpy {p}: {pilot_steps} steps {dt:.2f} s, projected full run {projected:.0f} s{note}"
+        )
 
-    n_of = {"esojax": dict.fromkeys(PLANTS, loops), "numba": dict.fromkeys(PLANTS, loops),
-            "numpy": numpy_loops}
+    n_of = {
+        "esojax": dict.fromkeys(PLANTS, loops),
+        "numba": dict.fromkeys(PLANTS, loops),
+        "numpy": numpy_loops,
+    }
     runners = {
         "esojax": lambda p, a: run_esojax(p, a),
         "numba": lambda p, a: run_peer(numba_peer, p, a),
@@ -172,8 +181,11 @@ def throughput(loops: int, repeats: int) -> dict:
                 a = tuple(x[:n] for x in data[p])
                 dt, div = runners[impl](p, a)
                 times[impl][p].append(dt)
-                print(f"  run {rep + 1} {impl:6s} {p:4s} {n:6d} loops {dt:7.2f} s "
-                      f"{msteps(n, dt):8.1f} M steps/s  (diverged {div})", flush=True)
+                print(
+                    f"  run {rep + 1} {impl:6s} {p:4s} {n:6d} loops {dt:7.2f} s "
+                    f"{msteps(n, dt):8.1f} M steps/s  (diverged {div})",
+                    flush=True,
+                )
     print(f"  load after timing: {load()}")
 
     # rates: per plant, and combined = both plants' loop-steps / their total time, per repeat
@@ -188,16 +200,21 @@ def throughput(loops: int, repeats: int) -> dict:
     cols = (*PLANTS, "combined")
     print("  " + f"{'':8s}" + "".join(f"{c:>22s}" for c in cols))
     for impl in IMPLS:
-        cells = "".join(f"{max(rates[impl][c]):10.1f} / {statistics.median(rates[impl][c]):9.1f}"
-                        for c in cols)
+        cells = "".join(
+            f"{max(rates[impl][c]):10.1f} / {statistics.median(rates[impl][c]):9.1f}" for c in cols
+        )
         small = [p for p in PLANTS if n_of[impl][p] != loops]
         note = f"   ({', '.join(small)} on {NUMPY_SMALL} loops)" if small else ""
         print(f"  {impl:8s}{cells}{note}")
     summary = {"rates": rates, "loops": n_of}
     for peer in ("numba", "numpy"):
-        ratio = {c: (max(rates["esojax"][c]) / max(rates[peer][c]),
-                     statistics.median(rates["esojax"][c]) / statistics.median(rates[peer][c]))
-                 for c in cols}
+        ratio = {
+            c: (
+                max(rates["esojax"][c]) / max(rates[peer][c]),
+                statistics.median(rates["esojax"][c]) / statistics.median(rates[peer][c]),
+            )
+            for c in cols
+        }
         cells = "".join(f"{b:9.2f}x / {m:8.2f}x" for b, m in (ratio[c] for c in cols))
         print(f"  {'vs ' + peer:8s}{cells}   (esojax / {peer}, best / median)")
         summary[f"esojax/{peer}"] = ratio
@@ -216,8 +233,13 @@ def _numba_threads() -> int:
 
 def subprocess_json(argv: list[str], env: dict | None = None) -> dict:
     """Run this script's worker mode in a fresh interpreter; return its last stdout line as JSON."""
-    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv], env=env,
-                         capture_output=True, text=True, check=False)
+    out = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), *argv],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     if out.returncode != 0:
         raise RuntimeError(f"worker {argv} failed:\n{out.stderr[-4000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -226,22 +248,28 @@ def subprocess_json(argv: list[str], env: dict | None = None) -> dict:
 def one_device_reference(loops: int, repeats: int) -> None:
     env = dict(os.environ, JAX_NUM_CPU_DEVICES="1")
     res = subprocess_json(["--_worker", "esojax-rate", str(loops), str(repeats)], env=env)
-    print(f"\n== reference: esojax with JAX_NUM_CPU_DEVICES=1 (fresh process, {res['devices']} "
-          f"device, {loops} loops, best / median of {repeats})")
+    print(
+        f"\n== reference: esojax with JAX_NUM_CPU_DEVICES=1 (fresh process, {res['devices']} "
+        f"device, {loops} loops, best / median of {repeats})"
+    )
     for c in (*PLANTS, "combined"):
         r = res["rates"][c]
         print(f"  {c:8s} {max(r):8.1f} / {statistics.median(r):8.1f} M steps/s")
 
 
 def memory(sizes: list[int]) -> None:
-    print("\n== peak RSS of one esojax.simulate of M1D loops (fresh process each, compile "
-          "included; goal <= 2 GB at 16384)")
+    print(
+        "\n== peak RSS of one esojax.simulate of M1D loops (fresh process each, compile "
+        "included; goal <= 2 GB at 16384)"
+    )
     for n in sizes:
         res = subprocess_json(["--_worker", "rss", str(n)])
         out_mb = n * (N_STEPS // 10) * 3 * 4 / 2**20
-        print(f"  {n:6d} loops: peak RSS {res['maxrss_mb']:7.0f} MB ({res['maxrss_mb'] / 1024:.2f} GB) "
-              f"[RSS after import + inputs {res['before_mb']:.0f} MB; returned z_hat alone {out_mb:.0f} MB; "
-              f"{res['seconds']:.1f} s]")
+        print(
+            f"  {n:6d} loops: peak RSS {res['maxrss_mb']:7.0f} MB ({res['maxrss_mb'] / 1024:.2f} GB) "
+            f"[RSS after import + inputs {res['before_mb']:.0f} MB; returned z_hat alone {out_mb:.0f} MB; "
+            f"{res['seconds']:.1f} s]"
+        )
 
 
 def paper_dataset(loops: int) -> None:
@@ -249,9 +277,11 @@ def paper_dataset(loops: int) -> None:
 
     import esojax
 
-    print(f"== paper dataset: {loops} loops per plant (112 000 samples x basic + final "
-          f"experiment), 10 000 steps, chunks of {esojax.simulation.DEFAULT_CHUNK}, "
-          f"{jax.device_count()} CPU devices")
+    print(
+        f"== paper dataset: {loops} loops per plant (112 000 samples x basic + final "
+        f"experiment), 10 000 steps, chunks of {esojax.simulation.DEFAULT_CHUNK}, "
+        f"{jax.device_count()} CPU devices"
+    )
     print(f"  load: {load()}")
     chunk = esojax.simulation.DEFAULT_CHUNK
     total = 0.0
@@ -262,8 +292,11 @@ def paper_dataset(loops: int) -> None:
         warm = time.perf_counter() - t
         dt, div = run_esojax(p, a, seed=1)
         total += dt
-        print(f"  {p:4s} {loops} loops: {dt:7.1f} s wall ({msteps(loops, dt):.1f} M steps/s, "
-              f"diverged {div}; warm-up chunk incl. compile {warm:.1f} s, excluded)", flush=True)
+        print(
+            f"  {p:4s} {loops} loops: {dt:7.1f} s wall ({msteps(loops, dt):.1f} M steps/s, "
+            f"diverged {div}; warm-up chunk incl. compile {warm:.1f} s, excluded)",
+            flush=True,
+        )
     print(f"  both plants: {total:.1f} s ({total / 60:.1f} min)")
     print(f"  load after: {load()}")
 
@@ -306,8 +339,9 @@ def worker(argv: list[str]) -> None:
             for p in PLANTS:
                 times[p].append(run_esojax(p, data[p])[0])
         rates = {p: [msteps(loops, t) for t in times[p]] for p in PLANTS}
-        rates["combined"] = [2 * loops * N_STEPS / (times["m1d"][i] + times["ns"][i]) / 1e6
-                             for i in range(repeats)]
+        rates["combined"] = [
+            2 * loops * N_STEPS / (times["m1d"][i] + times["ns"][i]) / 1e6 for i in range(repeats)
+        ]
         print(json.dumps({"devices": jax.device_count(), "rates": rates}))
     else:
         raise SystemExit(f"unknown worker {kind!r}")
@@ -318,8 +352,11 @@ def main() -> None:
     ap.add_argument("--loops", type=int, default=16_384, help="loops per plant (default 16384)")
     ap.add_argument("--repeats", type=int, default=2, help="A B C rounds (default 2)")
     ap.add_argument("--quick", action="store_true", help="smoke test: 512 loops, 1 repeat")
-    ap.add_argument("--paper-dataset", action="store_true",
-                    help=f"only time esojax on the paper's dataset ({PAPER_LOOPS} loops per plant)")
+    ap.add_argument(
+        "--paper-dataset",
+        action="store_true",
+        help=f"only time esojax on the paper's dataset ({PAPER_LOOPS} loops per plant)",
+    )
     ap.add_argument("--check-loops", type=int, default=64, help="loops per plant in the agreement check")
     ap.add_argument("--_worker", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -330,8 +367,7 @@ def main() -> None:
         args.loops, args.repeats, args.check_loops = 512, 1, 16
 
     print(f"# {' '.join(['python', *sys.argv])}")
-    print(f"# {cpu_model()}, {os.cpu_count()} cores; python {platform.python_version()}; "
-          f"load {load()}")
+    print(f"# {cpu_model()}, {os.cpu_count()} cores; python {platform.python_version()}; load {load()}")
     if args.paper_dataset:
         paper_dataset(args.loops * 4 if args.quick else PAPER_LOOPS)
         return

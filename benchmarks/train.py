@@ -34,8 +34,9 @@ import sys
 
 import numpy as np
 
-SCALER_RANGES = dict(z_low=(-5.0, -5.0, -50.0), z_high=(5.0, 5.0, 50.0), sigma_max=0.02, x_low=-np.pi,
-                     x_high=np.pi)
+SCALER_RANGES = dict(
+    z_low=(-5.0, -5.0, -50.0), z_high=(5.0, 5.0, 50.0), sigma_max=0.02, x_low=-np.pi, x_high=np.pi
+)
 
 
 def synthetic_batch(rng, n, group=1):
@@ -93,39 +94,74 @@ def worker(args) -> dict:
             model = build_model(preset)
             kw = dict(normaliser=normaliser, scaler=scaler, devices=split)
             grouped_batch = synthetic_batch(rng, 32, args.group)
-            grouped = 32 * args.group * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse",
-                                                  rank_weight=2.0, **kw)
+            grouped = (
+                32
+                * args.group
+                * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse", rank_weight=2.0, **kw)
+            )
             ungrouped = 128 * step_rate(model, synthetic_batch(rng, 128), steps=args.steps, loss="mse", **kw)
             params = init_params(model, jax.random.key(0))
             # XLA's flop count of the same grouped step, compiled for one device.
-            state = train_state.TrainState.create(apply_fn=model.apply, params=params,
-                                                  tx=make_optimizer(TrainConfig(), 100))
-            cost = train_step.lower(state, grouped_batch, model=model, loss="log_mse", rank_weight=2.0,
-                                    normaliser=normaliser, scaler=scaler).compile().cost_analysis()
+            state = train_state.TrainState.create(
+                apply_fn=model.apply, params=params, tx=make_optimizer(TrainConfig(), 100)
+            )
+            cost = (
+                train_step.lower(
+                    state,
+                    grouped_batch,
+                    model=model,
+                    loss="log_mse",
+                    rank_weight=2.0,
+                    normaliser=normaliser,
+                    scaler=scaler,
+                )
+                .compile()
+                .cost_analysis()
+            )
             cost = cost[0] if isinstance(cost, list) else cost
             rows = synthetic_batch(rng, 512)
             rows = tuple(rows[k] for k in ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0"))
             untrained = Estimator("m1d", preset, scaler, params, normaliser)
             inference = 512 / median_time(lambda e=untrained, r=rows: e.predict_rows(*r, devices=split), 10)
-            out[preset] = {"grouped": grouped, "ungrouped": ungrouped, "inference": inference,
-                           "gflops": float(cost["flops"]) * grouped / (32 * args.group) / 1e9}
-        a = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32),
-                           NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS)))
-        b = jax.device_put(rng.normal(size=(2048, 2048)).astype(np.float32),
-                           NamedSharding(mesh, PartitionSpec()))
+            out[preset] = {
+                "grouped": grouped,
+                "ungrouped": ungrouped,
+                "inference": inference,
+                "gflops": float(cost["flops"]) * grouped / (32 * args.group) / 1e9,
+            }
+        a = jax.device_put(
+            rng.normal(size=(2048, 2048)).astype(np.float32),
+            NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS)),
+        )
+        b = jax.device_put(
+            rng.normal(size=(2048, 2048)).astype(np.float32), NamedSharding(mesh, PartitionSpec())
+        )
         matmul = jax.jit(lambda a, b: a @ b)
         out["peak_gflops"] = 2 * 2048**3 / median_time(lambda: matmul(a, b), 10) / 1e9
         if split == "auto":  # what esojax.tune does: the grid on one device
             out["tune_ms"] = 1e3 * median_time(lambda: esojax.tune(*tune_args, sigma_n=0.01).J, 50)
             out["grid_ms"] = 1e3 * median_time(
-                lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50)
+                lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50
+            )
         else:  # the peer: the grid's candidates split over the devices
             params = estimator._replicated_params(mesh)
             e = jax.device_put(embedding, NamedSharding(mesh, PartitionSpec()))
             split_index = NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS))
-            out["grid_ms"] = 1e3 * median_time(lambda: _predict_on_grid(
-                estimator.model, estimator.scaler, estimator.criteria_normaliser, params, e, axis,
-                jax.device_put(index, split_index), 0.01, xt, x0), 50)
+            out["grid_ms"] = 1e3 * median_time(
+                lambda: _predict_on_grid(
+                    estimator.model,
+                    estimator.scaler,
+                    estimator.criteria_normaliser,
+                    params,
+                    e,
+                    axis,
+                    jax.device_put(index, split_index),
+                    0.01,
+                    xt,
+                    x0,
+                ),
+                50,
+            )
         return out
 
     for _ in range(args.repeats):
@@ -149,32 +185,51 @@ def main():
     results = {}
     for n in (1, cores):
         env = dict(os.environ, JAX_NUM_CPU_DEVICES=str(n))
-        command = [sys.executable, __file__, "--worker", "--steps", str(args.steps),
-                   "--group", str(args.group),
-                   "--repeats", str(args.repeats), "--presets", *args.presets]
+        command = [
+            sys.executable,
+            __file__,
+            "--worker",
+            "--steps",
+            str(args.steps),
+            "--group",
+            str(args.group),
+            "--repeats",
+            str(args.repeats),
+            "--presets",
+            *args.presets,
+        ]
         run = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
         found = json.loads(run.stdout.strip().splitlines()[-1])
         results["1 device" if n == 1 else f"{n} dev, auto"] = found["auto"]
         if "all" in found:
             results[f"{n} dev, all"] = found["all"]
     base, default = results["1 device"], results[f"{cores} dev, auto"]
-    print(f"cores: {cores}; medians of {args.repeats} rounds; '{cores} dev' = one CPU device per core as "
-          "import esojax sets up, training on devices=auto (one per process on CPUs), inference on all; "
-          "'all' = everything split over the devices (peer); ratio: esojax's default against 1 device")
+    print(
+        f"cores: {cores}; medians of {args.repeats} rounds; '{cores} dev' = one CPU device per core as "
+        "import esojax sets up, training on devices=auto (one per process on CPUs), inference on all; "
+        "'all' = everything split over the devices (peer); ratio: esojax's default against 1 device"
+    )
     best = {"grouped": "auto", "ungrouped": "auto", "gflops": "auto", "inference": "all"}
     for preset in args.presets:
         print(f"model={preset}")
-        for key, label, unit in (("grouped", f"grouped training (32 x {args.group})", "labels/s"),
-                                 ("ungrouped", "ungrouped training (batch 128)", "labels/s"),
-                                 ("inference", "inference (predict_rows, 512)", "samples/s"),
-                                 ("gflops", "grouped train step", "GFLOP/s")):
-            cells = "  ".join(f"{n}: {r[preset][key]:7.0f}" if key != "gflops" else
-                              f"{n}: {r[preset][key]:4.0f} of {r['peak_gflops']:3.0f}"
-                              for n, r in results.items())
+        for key, label, unit in (
+            ("grouped", f"grouped training (32 x {args.group})", "labels/s"),
+            ("ungrouped", "ungrouped training (batch 128)", "labels/s"),
+            ("inference", "inference (predict_rows, 512)", "samples/s"),
+            ("gflops", "grouped train step", "GFLOP/s"),
+        ):
+            cells = "  ".join(
+                f"{n}: {r[preset][key]:7.0f}"
+                if key != "gflops"
+                else f"{n}: {r[preset][key]:4.0f} of {r['peak_gflops']:3.0f}"
+                for n, r in results.items()
+            )
             mine = results.get(f"{cores} dev, {best[key]}", default)[preset][key]
             print(f"  {label:32s} {unit:9s} {cells}   -> {mine / base[preset][key]:.2f}x")
-    print(f"whole-grid esojax.tune (1 540 candidates)  1 device: {base['tune_ms']:5.2f} ms  "
-          f"{cores} dev: {default['tune_ms']:5.2f} ms")
+    print(
+        f"whole-grid esojax.tune (1 540 candidates)  1 device: {base['tune_ms']:5.2f} ms  "
+        f"{cores} dev: {default['tune_ms']:5.2f} ms"
+    )
     cells = "  ".join(f"{n}: {r['grid_ms']:5.2f} ms" for n, r in results.items())
     print(f"  its head pass                           {cells}")
 

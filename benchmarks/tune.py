@@ -44,8 +44,12 @@ from esojax.estimator import PerformanceEstimator
 
 WEIGHTINGS = {
     "m1d": [{"IAE": 1.0}, {"IAE": 1.0, "IAC": 1.0}, {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002}],
-    "ns": [{"IADEE": 1.0}, {"IAE": 10.0, "IAC": 1.0}, {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
-           {"IAE": 50.0, "IADEE": 0.1}],
+    "ns": [
+        {"IADEE": 1.0},
+        {"IAE": 10.0, "IAC": 1.0},
+        {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
+        {"IAE": 50.0, "IADEE": 0.1},
+    ],
 }
 N_OMEGA0 = 400  # ω0 values for the expected share
 SMOOTH = 0.75  # grid steps: the blurred choice's σ
@@ -83,8 +87,10 @@ def latency(estimator):
     naive()
     t_naive = timed(naive, 3)
     print(f"whole-grid tune (1 540 distinct, encoder once): {1e3 * t_tune:8.1f} ms   (goal <= 50 ms)")
-    print(f"peer: full model on 8 000 ordered candidates:   {1e3 * t_naive:8.1f} ms   "
-          f"-> esojax.tune is {t_naive / t_tune:.0f}x faster")
+    print(
+        f"peer: full model on 8 000 ordered candidates:   {1e3 * t_naive:8.1f} ms   "
+        f"-> esojax.tune is {t_naive / t_tune:.0f}x faster"
+    )
     return z
 
 
@@ -92,8 +98,16 @@ def end_to_end(z, checkpoint):
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rec.csv"
         recording.write_csv(path, z, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
-        args = [sys.executable, "-m", "esojax", "tune", f"experiment={path}", "weights.IAC=1",
-                f"out={Path(tmp) / 'r.json'}", f"plot={Path(tmp) / 'l.png'}"]
+        args = [
+            sys.executable,
+            "-m",
+            "esojax",
+            "tune",
+            f"experiment={path}",
+            "weights.IAC=1",
+            f"out={Path(tmp) / 'r.json'}",
+            f"plot={Path(tmp) / 'l.png'}",
+        ]
         if checkpoint:
             args.append(f"checkpoint={checkpoint}")
         times = []
@@ -120,26 +134,46 @@ def quality(plant_name, estimator, n_systems, seed=0):
         smoothed = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, smooth=SMOOTH)
         refined = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, refine=True)
         ideal = esojax.ideal_tune(plant, params, x0, weights, sigma_n=sigma, seed=2 * i + 1)
-        choices = np.stack([nn.lambdas, smoothed.lambdas, refined.lambdas, ideal.lambdas,
-                            esojax.bandwidth(tuning.random_omega0(rng))])
-        final = esojax.simulate(plant, params, np.concatenate([choices, esojax.bandwidth(omega0)]), x0,
-                                sigma_n=sigma, seed=2 * i + 1, common_noise=True)
+        choices = np.stack(
+            [
+                nn.lambdas,
+                smoothed.lambdas,
+                refined.lambdas,
+                ideal.lambdas,
+                esojax.bandwidth(tuning.random_omega0(rng)),
+            ]
+        )
+        final = esojax.simulate(
+            plant,
+            params,
+            np.concatenate([choices, esojax.bandwidth(omega0)]),
+            x0,
+            sigma_n=sigma,
+            seed=2 * i + 1,
+            common_noise=True,
+        )
         j = np.asarray(cost(final.criteria, weights))
         regrets.append(j[:4] / ideal.J - 1)
         beats.append(j[:4] <= j[4])
         expected.append((j[:4, None] <= j[None, 5:]).mean(axis=1))
     r, b = 100 * np.array(regrets), 100 * np.mean(beats, axis=0)
     e, e_se = 100 * np.mean(expected, axis=0), 100 * np.std(expected, axis=0, ddof=1) / np.sqrt(n_systems)
-    print(f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
-          f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
-          f"NN beats random ω0 in {b[0]:5.1f} % of single draws, "
-          f"{e[0]:5.1f} ± {e_se[0]:.1f} % in expectation (goal >= 95 %)")
+    print(
+        f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
+        f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
+        f"NN beats random ω0 in {b[0]:5.1f} % of single draws, "
+        f"{e[0]:5.1f} ± {e_se[0]:.1f} % in expectation (goal >= 95 %)"
+    )
     for col, label in ((1, f"smooth={SMOOTH}"), (2, "refine=True")):
-        print(f"{plant_name}:   with {label}: regret median {np.median(r[:, col]):6.2f} %, 90th pct "
-              f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / "
-              f"{e[col]:5.1f} ± {e_se[col]:.1f} %")
-    print(f"{plant_name}:   peer: the ideal grid choice itself beats random ω0 in "
-          f"{b[3]:5.1f} % / {e[3]:5.1f} ± {e_se[3]:.1f} %")
+        print(
+            f"{plant_name}:   with {label}: regret median {np.median(r[:, col]):6.2f} %, 90th pct "
+            f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / "
+            f"{e[col]:5.1f} ± {e_se[col]:.1f} %"
+        )
+    print(
+        f"{plant_name}:   peer: the ideal grid choice itself beats random ω0 in "
+        f"{b[3]:5.1f} % / {e[3]:5.1f} ± {e_se[3]:.1f} %"
+    )
 
 
 def main():

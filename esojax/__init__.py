@@ -34,15 +34,24 @@ _one_cpu_device_per_core()
 
 #: public name -> the module that defines it (``data``: the module itself).
 _PUBLIC = {
-    "CRITERIA": "esojax.criteria", "cost": "esojax.criteria",
+    "CRITERIA": "esojax.criteria",
+    "cost": "esojax.criteria",
     "Design": "esojax.design",
-    "Estimator": "esojax.estimator", "load_estimator": "esojax.estimator",
+    "Estimator": "esojax.estimator",
+    "load_estimator": "esojax.estimator",
     "fit": "esojax.fitting",
-    "bandwidth": "esojax.observer", "observer_gains": "esojax.observer",
-    "M1D": "esojax.plants", "MOTOR_SPEED": "esojax.plants", "NS": "esojax.plants",
-    "Plant": "esojax.plants", "get_plant": "esojax.plants",
-    "Rollout": "esojax.simulation", "simulate": "esojax.simulation",
-    "TuneResult": "esojax.tuning", "ideal_tune": "esojax.tuning", "tune": "esojax.tuning",
+    "bandwidth": "esojax.observer",
+    "observer_gains": "esojax.observer",
+    "M1D": "esojax.plants",
+    "MOTOR_SPEED": "esojax.plants",
+    "NS": "esojax.plants",
+    "Plant": "esojax.plants",
+    "get_plant": "esojax.plants",
+    "Rollout": "esojax.simulation",
+    "simulate": "esojax.simulation",
+    "TuneResult": "esojax.tuning",
+    "ideal_tune": "esojax.tuning",
+    "tune": "esojax.tuning",
     "data": "esojax.data",
 }
 

@@ -35,8 +35,11 @@ def _step_dir(manager: ocp.CheckpointManager, step: int) -> Path:
 
 
 def _tree_digest(step_dir: Path) -> dict[str, list]:
-    return {str(p.relative_to(step_dir)): [p.stat().st_size, sha256(p)]
-            for p in sorted(step_dir.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(step_dir)): [p.stat().st_size, sha256(p)]
+        for p in sorted(step_dir.rglob("*"))
+        if p.is_file()
+    }
 
 
 def save(manager: ocp.CheckpointManager, step: int, item) -> None:
@@ -78,14 +81,18 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
     where = _step_dir(manager, step)
     state = status(manager, step)
     if state == "legacy":
-        warnings.warn(f"checkpoint {where} has no digest: restored on Orbax's commit marker alone",
-                      stacklevel=2)
+        warnings.warn(
+            f"checkpoint {where} has no digest: restored on Orbax's commit marker alone", stacklevel=2
+        )
     elif state != "ok":
         what = "truncated or corrupt" if state == "corrupt" else "unverified"
-        raise ValueError(f"checkpoint {where} is {what} (its files do not match "
-                         f"{_digest_dir(manager).name}/{step}.json)")
+        raise ValueError(
+            f"checkpoint {where} is {what} (its files do not match {_digest_dir(manager).name}/{step}.json)"
+        )
     try:
         return manager.restore(step, args=ocp.args.StandardRestore(template))
     except (ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"checkpoint {where} does not fit this model and optimiser "
-                         f"(was it written by another configuration?): {str(exc).splitlines()[0]}") from None
+        raise ValueError(
+            f"checkpoint {where} does not fit this model and optimiser "
+            f"(was it written by another configuration?): {str(exc).splitlines()[0]}"
+        ) from None

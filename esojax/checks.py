@@ -37,17 +37,17 @@ def hurwitz_lambdas(value, name: str = "lambdas", size: int | None = 3) -> np.nd
     if size is None:
         lambdas = finite_array(name, value)
         if lambdas.ndim == 0 or lambdas.shape[-1] not in (2, 3):
-            raise ValueError(f"{name} must have shape (..., 3) or (..., 2) (the n + 1 eigenvalues of "
-                             f"an order-2 or order-1 ESO), got {lambdas.shape}")
+            raise ValueError(
+                f"{name} must have shape (..., 3) or (..., 2) (the n + 1 eigenvalues of "
+                f"an order-2 or order-1 ESO), got {lambdas.shape}"
+            )
     else:
         lambdas = finite_array(name, value, (size,))
     if lambdas.size == 0:
         raise ValueError(f"{name} is an empty batch: shape {lambdas.shape}")
     if np.any(lambdas >= 0):
         bad = lambdas[lambdas >= 0].ravel()[:3]
-        raise ValueError(
-            f"{name} must all be < 0 for a stable (Hurwitz) observer, got {bad.tolist()}"
-        )
+        raise ValueError(f"{name} must all be < 0 for a stable (Hurwitz) observer, got {bad.tolist()}")
     return lambdas
 
 
@@ -80,9 +80,7 @@ def plant_params(plant: Plant, params) -> np.ndarray:
         try:
             columns = np.broadcast_arrays(*columns)
         except ValueError:
-            raise ValueError(
-                f"params: shapes {[c.shape for c in columns]} do not broadcast"
-            ) from None
+            raise ValueError(f"params: shapes {[c.shape for c in columns]} do not broadcast") from None
         return np.stack(columns, axis=-1)
     if hasattr(params, "__dataclass_fields__"):
         return plant_params(plant, {n: getattr(params, n) for n in names})

@@ -35,25 +35,37 @@ COMMANDS = {
 
 #: Two examples per command, shown by ``esojax <command> --help`` (the first also by ``esojax --help``).
 EXAMPLES = {
-    "simulate": ["esojax simulate plant=ns lambdas=[-40,-30,-20] plot=loop.png",
-                 "esojax simulate plant=my_plant:PLANT params.c1=2.0 sigma_n=0.01"],
-    "generate": ["esojax generate plant=m1d split=train n=20000 out=data/m1d group=8",
-                 "esojax generate -m hydra/launcher=slurm split=train out=/shared/m1d "
-                 "shard_range=[0,5],[5,10]"],
-    "train": ["esojax train plant=m1d data=data/m1d model=lean loss=log_mse epochs=30",
-              "esojax train -m hydra/launcher=slurm_train hydra.launcher.nodes=4 plant=ns data=/shared/ns "
-              "model=lean init=pretrained lr=3e-4"],
-    "fit": ["esojax fit plant=my_plant:PLANT out=fits/my_plant minutes=20",
-            "esojax fit plant=my_plant:PLANT out=fits/quick minutes=5 init=m1d"],
-    "evaluate": ["esojax evaluate plant=m1d data=data/m1d",
-                 "esojax evaluate plant=my_plant:PLANT data=fits/my_plant/data "
-                 "estimator=fits/my_plant/estimator"],
-    "tune": ["esojax tune experiment=rec.csv weights.IAE=1 weights.IAC=1",
-             "esojax tune plant=my_plant:PLANT estimator=fits/my_plant/estimator experiment=rig.csv "
-             "weights.IAE=1 constraints.IAC=5"],
+    "simulate": [
+        "esojax simulate plant=ns lambdas=[-40,-30,-20] plot=loop.png",
+        "esojax simulate plant=my_plant:PLANT params.c1=2.0 sigma_n=0.01",
+    ],
+    "generate": [
+        "esojax generate plant=m1d split=train n=20000 out=data/m1d group=8",
+        "esojax generate -m hydra/launcher=slurm split=train out=/shared/m1d shard_range=[0,5],[5,10]",
+    ],
+    "train": [
+        "esojax train plant=m1d data=data/m1d model=lean loss=log_mse epochs=30",
+        "esojax train -m hydra/launcher=slurm_train hydra.launcher.nodes=4 plant=ns data=/shared/ns "
+        "model=lean init=pretrained lr=3e-4",
+    ],
+    "fit": [
+        "esojax fit plant=my_plant:PLANT out=fits/my_plant minutes=20",
+        "esojax fit plant=my_plant:PLANT out=fits/quick minutes=5 init=m1d",
+    ],
+    "evaluate": [
+        "esojax evaluate plant=m1d data=data/m1d",
+        "esojax evaluate plant=my_plant:PLANT data=fits/my_plant/data estimator=fits/my_plant/estimator",
+    ],
+    "tune": [
+        "esojax tune experiment=rec.csv weights.IAE=1 weights.IAC=1",
+        "esojax tune plant=my_plant:PLANT estimator=fits/my_plant/estimator experiment=rig.csv "
+        "weights.IAE=1 constraints.IAC=5",
+    ],
     "demo": ["esojax demo", "esojax demo weights.IADEE=1 weights.IAE=0 weights.IAC=0 plot=demo_iadee.png"],
-    "experiment": ["esojax experiment criteria_vs_bandwidth",
-                   "esojax experiment tuning_table out_root=results"],
+    "experiment": [
+        "esojax experiment criteria_vs_bandwidth",
+        "esojax experiment tuning_table out_root=results",
+    ],
 }
 
 
@@ -90,6 +102,7 @@ def _schema_entries(name: str) -> list[tuple[str, str, str]]:
 
     module, _, attribute = SCHEMAS[name].partition(":")
     schema = getattr(importlib.import_module(module), attribute)
+
     def shown(value) -> str:  # as YAML writes it (0 is not false)
         return {type(None): "null", bool: str(value).lower()}.get(type(value), str(value))
 
@@ -125,8 +138,11 @@ def _entries(name: str) -> list[tuple[str, str, str]]:
 def _groups(command: str) -> list[str]:
     """The config groups a command selects from (``plant``, ``model``, ...)."""
     entries = [_defaults_entry(raw) for raw in _config_text(command).splitlines()]
-    return [e.split(":")[0].strip() for e in entries
-            if e and ":" in e and not e.startswith("override") and e != "_self_"]
+    return [
+        e.split(":")[0].strip()
+        for e in entries
+        if e and ":" in e and not e.startswith("override") and e != "_self_"
+    ]
 
 
 def _command_help(command: str) -> str:
@@ -143,15 +159,23 @@ def _command_help(command: str) -> str:
             lines.append(f"  {g:<14s} {' | '.join(_group_options(g))}")
             if g == "plant":
                 lines.append(f"  {'':<14s} or plant=module:ATTRIBUTE, your own family (an esojax.Plant)")
-    lines += ["", "examples:", *(f"  {e}" for e in EXAMPLES[command]),
-              "", "A `???` default must be given. Hydra's own options: esojax " + command + " --hydra-help."]
+    lines += [
+        "",
+        "examples:",
+        *(f"  {e}" for e in EXAMPLES[command]),
+        "",
+        "A `???` default must be given. Hydra's own options: esojax " + command + " --hydra-help.",
+    ]
     return "\n".join(lines)
 
 
 def _overview() -> str:
     """``esojax --help``: each command with what it does and an example."""
-    lines = ["usage: esojax <command> [key=value ...]   (esojax <command> --help for its options)", "",
-             "commands:"]
+    lines = [
+        "usage: esojax <command> [key=value ...]   (esojax <command> --help for its options)",
+        "",
+        "commands:",
+    ]
     for command in COMMANDS:
         lines += [f"  {command:<11s} {_summary(command)}", f"  {'':<11s}   e.g. {EXAMPLES[command][0]}"]
     lines += ["", "esojax --version: the installed version"]
@@ -296,8 +320,9 @@ def _in_our_words(command: str, exc: Exception) -> str | None:
     """An unknown key or config choice, said in the project's words; None for anything else."""
     text = f"{exc}\n{exc.__cause__ or ''}"
     # A typed option (esojax.train_config) given a value of another type.
-    conversion = re.search(r"Value '(.*)' of type '\w+' could not be converted to (Integer|Float|Boolean)",
-                           text)
+    conversion = re.search(
+        r"Value '(.*)' of type '\w+' could not be converted to (Integer|Float|Boolean)", text
+    )
     full_key = re.search(r"full_key: (\S+)", text)
     if conversion and full_key:
         value, kind = conversion.groups()
@@ -312,10 +337,14 @@ def _in_our_words(command: str, exc: Exception) -> str | None:
 
             return f"{head}: unknown criterion {leaf!r}; known: {', '.join(CRITERIA)}"
         if head == "params" and leaf:
-            return (f"params: unknown parameter {leaf!r} for this plant family "
-                    "(esojax simulate --cfg job lists its parameters)")
-        return (f"unknown option {key!r}; esojax {command} takes: {', '.join(_options(command))} "
-                f"(esojax {command} --help says what each is)")
+            return (
+                f"params: unknown parameter {leaf!r} for this plant family "
+                "(esojax simulate --cfg job lists its parameters)"
+            )
+        return (
+            f"unknown option {key!r}; esojax {command} takes: {', '.join(_options(command))} "
+            f"(esojax {command} --help says what each is)"
+        )
     missing_choice = re.search(r"Could not find '([^'/]+)/([^']+)'", text)
     if missing_choice:
         group, name = missing_choice.groups()

@@ -86,4 +86,3 @@ def relative_error(pred, true, xp=np):
     """``|pred - true| / |true|``, elementwise: what a MAPE averages (training's validation and
     ``esojax evaluate`` both). ``xp``: ``numpy`` or ``jax.numpy``."""
     return xp.abs(pred - true) / xp.abs(true)
-

@@ -80,8 +80,15 @@ def draw_inputs(
     ``lambdas (m, n + 1)`` (``(m, group, n + 1)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
     """
-    drawn = _draw_inputs(plant, group, float(grid_share), seed, SPLITS[split],
-                         jnp.asarray(indices, jnp.uint32), jnp.asarray(attempts, jnp.uint32))
+    drawn = _draw_inputs(
+        plant,
+        group,
+        float(grid_share),
+        seed,
+        SPLITS[split],
+        jnp.asarray(indices, jnp.uint32),
+        jnp.asarray(attempts, jnp.uint32),
+    )
     return jax.tree.map(np.asarray, drawn)
 
 
@@ -132,14 +139,12 @@ def simulate_samples(
     group = inputs["lambdas"].shape[1] if grouped else 1
     design = plant.design
     n_lambdas = plant.n_lambdas
-    lambdas_basic = np.broadcast_to(np.asarray(bandwidth(design.basic_omega0, plant.order), np.float32),
-                                    (m, n_lambdas))
+    lambdas_basic = np.broadcast_to(
+        np.asarray(bandwidth(design.basic_omega0, plant.order), np.float32), (m, n_lambdas)
+    )
     final = lambda a: np.repeat(a, group, axis=0)  # noqa: E731  (sample-major, K loops each)
-    common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"],
-              "k": np.full(m, design.k, np.float32)}
-    both = {
-        name: np.concatenate([a, final(a)]) for name, a in common.items()
-    } | {
+    common = {"params": inputs["params"], "sigma_n": inputs["sigma_n"], "k": np.full(m, design.k, np.float32)}
+    both = {name: np.concatenate([a, final(a)]) for name, a in common.items()} | {
         "lambdas": np.concatenate([lambdas_basic, inputs["lambdas"].reshape(m * group, n_lambdas)]),
         "x0": np.concatenate([inputs["x_test0"], final(inputs["x0"])]),
     }
@@ -152,8 +157,17 @@ def simulate_samples(
 
 
 def generate_shard(
-    plant: Plant, seed: int, split: str, start: int, stop: int, *, n_steps: int | None = None,
-    chunk_size: int = 16_384, min_loops: int = 1, group: int = 1, grid_share: float = 0.0,
+    plant: Plant,
+    seed: int,
+    split: str,
+    start: int,
+    stop: int,
+    *,
+    n_steps: int | None = None,
+    chunk_size: int = 16_384,
+    min_loops: int = 1,
+    group: int = 1,
+    grid_share: float = 0.0,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
 
@@ -171,13 +185,18 @@ def generate_shard(
             raise DatasetError(
                 f"plant {plant.name!r}: samples {indices[pending][:5].tolist()} diverged {MAX_ATTEMPTS} "
                 f"draws in a row (|x| > {plant.design.divergence_bound:g}): check g_hat against g "
-                "(g / g_hat must stay in (0, 3)) and the family's ranges")
+                "(g / g_hat must stay in (0, 3)) and the family's ranges"
+            )
         inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group, grid_share)
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
         values = {
-            "z_hat_test": z_hat, "lambdas": inputs["lambdas"], "sigma_n": inputs["sigma_n"],
-            "x_test0": inputs["x_test0"], "x0": inputs["x0"], "params": inputs["params"],
+            "z_hat_test": z_hat,
+            "lambdas": inputs["lambdas"],
+            "sigma_n": inputs["sigma_n"],
+            "x_test0": inputs["x_test0"],
+            "x0": inputs["x0"],
+            "params": inputs["params"],
             "criteria": criteria,
         }
         for name, value in values.items():
@@ -195,15 +214,17 @@ def generate_shard(
 
 def _shard_dtype(plant: Plant, n_steps: int, group: int) -> np.dtype:
     per_final = () if group == 1 else (group,)
-    return np.dtype([
-        ("z_hat_test", np.float32, (n_steps // plant.design.decimation, plant.n_lambdas)),
-        ("lambdas", np.float32, per_final + (plant.n_lambdas,)),
-        ("sigma_n", np.float32),
-        ("x_test0", np.float32, (plant.order,)),
-        ("x0", np.float32, (plant.order,)),
-        ("params", np.float32, (plant.n_params,)),
-        ("criteria", np.float32, per_final + (4,)),
-    ])
+    return np.dtype(
+        [
+            ("z_hat_test", np.float32, (n_steps // plant.design.decimation, plant.n_lambdas)),
+            ("lambdas", np.float32, per_final + (plant.n_lambdas,)),
+            ("sigma_n", np.float32),
+            ("x_test0", np.float32, (plant.order,)),
+            ("x0", np.float32, (plant.order,)),
+            ("params", np.float32, (plant.n_params,)),
+            ("criteria", np.float32, per_final + (4,)),
+        ]
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -212,13 +233,25 @@ def _versions() -> dict[str, str]:
 
 
 def dataset_config(
-    plant: Plant, split: str, n: int, seed: int, n_steps: int, shard_size: int, group: int = 1,
+    plant: Plant,
+    split: str,
+    n: int,
+    seed: int,
+    n_steps: int,
+    shard_size: int,
+    group: int = 1,
     grid_share: float = 0.0,
 ) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
     config = {
-        "format": FORMAT_VERSION, "plant": plant.name, "split": split, "n": n, "seed": seed,
-        "n_steps": n_steps, "shard_size": shard_size, "param_names": list(plant.param_names),
+        "format": FORMAT_VERSION,
+        "plant": plant.name,
+        "split": split,
+        "n": n,
+        "seed": seed,
+        "n_steps": n_steps,
+        "shard_size": shard_size,
+        "param_names": list(plant.param_names),
     }
     # Absent where they have their first values (ungrouped, order 2, the paper's design): splits
     # made before grouping, orders and designs existed keep their config.
@@ -260,7 +293,8 @@ def _check_out_dir(out: Path, config: dict) -> None:
             raise DatasetError(
                 f"split {config['split']!r} at {out} was made in {made_in}; this process simulates in {now} "
                 f"(jax_enable_x64 is {'on' if now == 'float64' else 'off'}): finish it in {made_in}, "
-                f"or use another out")
+                f"or use another out"
+            )
         if same_split and other != config:
             changed = sorted(k for k in config if other.get(k) != config[k])
             raise DatasetError(
@@ -285,9 +319,18 @@ def _shard_done(shard_dir: Path, index: int) -> bool:
 
 
 def generate(
-    plant: str | Plant, split: str, n: int, seed: int, out: str | os.PathLike, *,
-    n_steps: int | None = None, shard_size: int = 4096, chunk_size: int = 16_384,
-    shard_range: tuple[int, int] | None = None, group: int = 1, grid_share: float = 0.0,
+    plant: str | Plant,
+    split: str,
+    n: int,
+    seed: int,
+    out: str | os.PathLike,
+    *,
+    n_steps: int | None = None,
+    shard_size: int = 4096,
+    chunk_size: int = 16_384,
+    shard_range: tuple[int, int] | None = None,
+    group: int = 1,
+    grid_share: float = 0.0,
     progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
@@ -317,18 +360,22 @@ def generate(
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
         raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
     if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a positive integer (loops simulated at once), "
-                         f"got {chunk_size!r}")
+        raise ValueError(
+            f"chunk_size must be a positive integer (loops simulated at once), got {chunk_size!r}"
+        )
     n_shards = -(-int(n) // shard_size)
     if shard_range is not None:
         if len(shard_range) != 2 or not all(isinstance(i, (int, np.integer)) for i in shard_range):
             raise ValueError(f"shard_range must be two shard indices [first, stop), got {list(shard_range)}")
         if not 0 <= shard_range[0] < shard_range[1] <= n_shards:
-            raise ValueError(f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
-                             f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}")
+            raise ValueError(
+                f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
+                f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}"
+            )
     out = Path(out)
-    config = dataset_config(plant, split, int(n), int(seed), n_steps, shard_size, int(group),
-                            float(grid_share))
+    config = dataset_config(
+        plant, split, int(n), int(seed), n_steps, shard_size, int(group), float(grid_share)
+    )
     _check_out_dir(out, config)
     split_dir = out / split
     if (split_dir / "manifest.json").exists():
@@ -344,16 +391,26 @@ def generate(
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
         a, b = ranges[i]
-        arrays, redraws = generate_shard(plant, seed, split, a, b, n_steps=n_steps, chunk_size=chunk_size,
-                                         min_loops=(1 + group) * shard_size, group=group,
-                                         grid_share=float(grid_share))
+        arrays, redraws = generate_shard(
+            plant,
+            seed,
+            split,
+            a,
+            b,
+            n_steps=n_steps,
+            chunk_size=chunk_size,
+            min_loops=(1 + group) * shard_size,
+            group=group,
+            grid_share=float(grid_share),
+        )
         records = np.empty(b - a, dtype)
         for name in ARRAYS:
             records[name] = arrays[name]
         data_path = shard_dir / f"{i:05d}.npy"
         atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
-        write_json(shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws,
-                                                  "count": b - a})
+        write_json(
+            shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws, "count": b - a}
+        )
         bar.update(b - a)
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
@@ -393,15 +450,22 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, pla
         "count": n,
         "diverged_redrawn": sum(m["redraws"] for m in metas),
         "files": files,
-        "shards": [{"range": [i * config["shard_size"], min((i + 1) * config["shard_size"], n)],
-                    "sha256": m["sha256"], "redraws": m["redraws"]} for i, m in enumerate(metas)],
+        "shards": [
+            {
+                "range": [i * config["shard_size"], min((i + 1) * config["shard_size"], n)],
+                "sha256": m["sha256"],
+                "redraws": m["redraws"],
+            }
+            for i, m in enumerate(metas)
+        ],
         "versions": _versions(),
         "design": plant.design.to_dict(),
         "precision": config.get("precision", "float32"),
     }
     if config["split"] == "train":
         normaliser = plant.criteria_normaliser or CriteriaNormaliser.fit(
-            np.load(split_dir / "criteria.npy", mmap_mode="r"))
+            np.load(split_dir / "criteria.npy", mmap_mode="r")
+        )
         manifest["criteria_normaliser"] = normaliser.to_dict()
     write_json(split_dir / "manifest.json", manifest)
     for path in shard_dir.iterdir():

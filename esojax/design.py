@@ -49,15 +49,18 @@ class Design:
                 raise ValueError(f"design: {name} must be a positive number, got {value!r}")
         low, high = self.lambda_bounds
         if not (len(self.lambda_bounds) == 2 and low < high < 0):
-            raise ValueError(f"design: lambda_bounds must be (low, high) with low < high < 0, "
-                             f"got {self.lambda_bounds}")
+            raise ValueError(
+                f"design: lambda_bounds must be (low, high) with low < high < 0, got {self.lambda_bounds}"
+            )
         if not (isinstance(self.grid_points, int) and self.grid_points >= 2):
             raise ValueError(f"design: grid_points must be an integer >= 2, got {self.grid_points!r}")
         _whole("horizon / dt", self.horizon / self.dt)
         _whole("1 / (record_rate · dt)", 1.0 / (self.record_rate * self.dt))
         if self.n_steps % self.decimation:
-            raise ValueError(f"design: the horizon ({self.n_steps} steps) must hold a whole number of "
-                             f"record periods ({self.decimation} steps)")
+            raise ValueError(
+                f"design: the horizon ({self.n_steps} steps) must hold a whole number of "
+                f"record periods ({self.decimation} steps)"
+            )
 
     # -- derived sizes
 
@@ -99,8 +102,10 @@ class Design:
     # -- records
 
     def to_dict(self) -> dict:
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
-                for f in dataclasses.fields(self)}
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+            for f in dataclasses.fields(self)
+        }
 
     @classmethod
     def from_dict(cls, d: Mapping | None) -> Design:
@@ -116,8 +121,11 @@ class Design:
 
     def differences(self, other: Design) -> list[str]:
         """``["dt is 0.0005, not 0.001", ...]`` (self's value, then other's): one per field that differs."""
-        return [f"{f.name} is {getattr(self, f.name)}, not {getattr(other, f.name)}"
-                for f in dataclasses.fields(self) if getattr(self, f.name) != getattr(other, f.name)]
+        return [
+            f"{f.name} is {getattr(self, f.name)}, not {getattr(other, f.name)}"
+            for f in dataclasses.fields(self)
+            if getattr(self, f.name) != getattr(other, f.name)
+        ]
 
     def require_same(self, other: Design, what: str, against: str) -> None:
         """Refuse ``what`` (made with ``other``) for ``against`` (made with ``self``), naming fields.
@@ -128,8 +136,9 @@ class Design:
         """
         diff = other.differences(self)
         if diff:
-            raise ValueError(f"{what} was made with another experiment design than {against}: "
-                             + "; ".join(diff))
+            raise ValueError(
+                f"{what} was made with another experiment design than {against}: " + "; ".join(diff)
+            )
 
 
 def _whole(name: str, value: float) -> None:

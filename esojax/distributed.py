@@ -32,8 +32,13 @@ def launched_by_cluster_manager() -> bool:
     return False
 
 
-def initialize(mode: str | bool = "auto", *, coordinator: str | None = None, num_processes: int | None = None,
-               process_id: int | None = None) -> bool:
+def initialize(
+    mode: str | bool = "auto",
+    *,
+    coordinator: str | None = None,
+    num_processes: int | None = None,
+    process_id: int | None = None,
+) -> bool:
     """Call ``jax.distributed.initialize`` when ``mode`` asks for it; return whether this
     process is part of a multi-process run.
 
@@ -56,8 +61,9 @@ def initialize(mode: str | bool = "auto", *, coordinator: str | None = None, num
         if coordinator is None:
             jax.distributed.initialize()
         else:
-            jax.distributed.initialize(coordinator_address=coordinator, num_processes=int(num_processes),
-                                       process_id=int(process_id))
+            jax.distributed.initialize(
+                coordinator_address=coordinator, num_processes=int(num_processes), process_id=int(process_id)
+            )
     return jax.process_count() > 1
 
 
@@ -68,4 +74,3 @@ def from_process_0(value):
     if jax.process_count() == 1:
         return value
     return type(value)(multihost_utils.broadcast_one_to_all(np.asarray(value)))
-

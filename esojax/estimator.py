@@ -63,8 +63,15 @@ class InputScaler:
         low, high = np.quantile(flat, [0.001, 0.999], axis=0)
         high = np.where(high - low > 1e-12 * np.maximum(np.abs(low), 1.0), high, low + 1.0)  # a flat channel
         lam_low, lam_high = plant.design.lambda_bounds
-        return cls(tuple(low.tolist()), tuple(high.tolist()), float(plant.sigma_n_range[1]),
-                   float(plant.x0_range[0]), float(plant.x0_range[1]), lam_low, lam_high)
+        return cls(
+            tuple(low.tolist()),
+            tuple(high.tolist()),
+            float(plant.sigma_n_range[1]),
+            float(plant.x0_range[0]),
+            float(plant.x0_range[1]),
+            lam_low,
+            lam_high,
+        )
 
     @classmethod
     def from_dict(cls, d: Mapping) -> InputScaler:
@@ -209,8 +216,13 @@ MODEL_PRESETS = {
     "paper": {},
     # Same structure, convolutions capped at 128 filters: ~10x cheaper to train on a CPU.
     "lean": {"conv_features": (8, 16, 32, 64, 128, 128, 128, 128), "embedding": 256},
-    "tiny": {"conv_features": (4, 8), "embedding": 16, "lambda_features": (8, 8),
-             "extras_features": (8, 8), "head_features": (16,)},
+    "tiny": {
+        "conv_features": (4, 8),
+        "embedding": 16,
+        "lambda_features": (8, 8),
+        "extras_features": (8, 8),
+        "head_features": (16,),
+    },
 }
 
 
@@ -275,8 +287,9 @@ class Estimator:
         args = (embedding, axis, index, sigma_n, x_test0, x0)
         return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
-    def predict_rows(self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None,
-                     devices: str = "all") -> np.ndarray:
+    def predict_rows(
+        self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None, devices: str = "all"
+    ) -> np.ndarray:
         """Criteria (original units) of N experiments, each with its Λ or a group of K Λ.
 
         ``z_hat_test (N, T, n + 1)``, ``lambdas (N, n + 1)`` or ``(N, K, n + 1)``, ``sigma_n (N,)``,
@@ -290,8 +303,9 @@ class Estimator:
 
         mesh = parallel.data_mesh(devices, local=True)
         n = len(sigma_n)
-        rows = parallel.pad_batch((z_hat_test, lambdas, sigma_n, x_test0, x0),
-                                  -(-max(n, size or n) // mesh.size) * mesh.size)
+        rows = parallel.pad_batch(
+            (z_hat_test, lambdas, sigma_n, x_test0, x0), -(-max(n, size or n) // mesh.size) * mesh.size
+        )
         params = self.params
         if mesh.size > 1:
             split = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(parallel.BATCH_AXIS))
@@ -309,8 +323,9 @@ class Estimator:
             replicas[key] = jax.device_put(self.params, whole)
         return replicas[key]
 
-    def predict(self, z_hat_test: ArrayLike, lambdas: ArrayLike, sigma_n: float, x_test0: ArrayLike,
-                x0: ArrayLike) -> dict[str, np.ndarray]:
+    def predict(
+        self, z_hat_test: ArrayLike, lambdas: ArrayLike, sigma_n: float, x_test0: ArrayLike, x0: ArrayLike
+    ) -> dict[str, np.ndarray]:
         """docs/method.md §3.2: criteria (original units) for Λ ``(..., n + 1)``, broadcasting over a
         batch of Λ.
 
@@ -335,9 +350,14 @@ class Estimator:
 
     def save(self, directory: str | Path) -> None:
         directory = Path(directory)
-        meta = {"plant": self.plant, "model": self.model_spec, "scaler": dataclasses.asdict(self.scaler),
-                "criteria_normaliser": self.criteria_normaliser.to_dict(), "design": self.design.to_dict(),
-                "info": self.info} | ({"smooth": self.smooth} if self.smooth else {})
+        meta = {
+            "plant": self.plant,
+            "model": self.model_spec,
+            "scaler": dataclasses.asdict(self.scaler),
+            "criteria_normaliser": self.criteria_normaliser.to_dict(),
+            "design": self.design.to_dict(),
+            "info": self.info,
+        } | ({"smooth": self.smooth} if self.smooth else {})
         atomic_write(directory / "params.msgpack", lambda f: f.write(serialization.to_bytes(self.params)))
         atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
@@ -362,21 +382,29 @@ def _predict_rows(model, scaler, normaliser, params, z_hat, lambdas, sigma_n, x_
     extras = scaler.extras(sigma_n, x_test0, x0)
     if lambdas.ndim == 3:  # a group of Λ per row
         embedding, extras = embedding[:, None], extras[:, None]
-    y = model.apply({"params": params}, embedding, scaler.lambdas(lambdas), extras,
-                    method=PerformanceEstimator.head)
+    y = model.apply(
+        {"params": params}, embedding, scaler.lambdas(lambdas), extras, method=PerformanceEstimator.head
+    )
     return normaliser.denormalise(y)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
 def _predict_on_grid(model, scaler, normaliser, params, embedding, axis, index, sigma_n, x_test0, x0):
     extras = scaler.extras(sigma_n, x_test0, x0)
-    y = model.apply({"params": params}, embedding, scaler.lambdas(axis), index, extras,
-                    method=PerformanceEstimator.head_on_grid)
+    y = model.apply(
+        {"params": params},
+        embedding,
+        scaler.lambdas(axis),
+        index,
+        extras,
+        method=PerformanceEstimator.head_on_grid,
+    )
     return normaliser.denormalise(y)
 
 
-def init_params(model: PerformanceEstimator, key, n_samples: int = Design().n_samples,
-                order: int = 2) -> dict:
+def init_params(
+    model: PerformanceEstimator, key, n_samples: int = Design().n_samples, order: int = 2
+) -> dict:
     """Fresh weights for ẑ of ``n_samples`` recorded samples (the design's T) of a plant of ``order``."""
     z = jnp.zeros((1, n_samples, order + 1))
     return model.init(key, z, jnp.zeros((1, order + 1)), jnp.zeros((1, 2 * order + 1)))["params"]
@@ -430,8 +458,10 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
             raise ValueError(f"estimator at {path} is for plant {meta['plant']!r}, not {of.name!r}")
         of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
         if scaler.order != of.order:
-            raise ValueError(f"the estimator at {path} reads ẑ of {scaler.order + 1} channels; plant "
-                             f"{of.name!r} is of order {of.order} ({of.n_lambdas})")
+            raise ValueError(
+                f"the estimator at {path} reads ẑ of {scaler.order + 1} channels; plant "
+                f"{of.name!r} is of order {of.order} ({of.n_lambdas})"
+            )
     if "criteria_normaliser" in meta:
         normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
     else:  # estimators saved before the record existed: the benchmark families' declared one
@@ -459,5 +489,13 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
     if not same:
         raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
     params = jax.tree.map(jnp.asarray, params)
-    return Estimator(meta["plant"], meta["model"], scaler, params, normaliser,
-                     design, meta.get("info", {}), float(meta.get("smooth", 0.0)))
+    return Estimator(
+        meta["plant"],
+        meta["model"],
+        scaler,
+        params,
+        normaliser,
+        design,
+        meta.get("info", {}),
+        float(meta.get("smooth", 0.0)),
+    )

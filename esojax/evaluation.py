@@ -20,9 +20,12 @@ def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_
     """
     n = len(arrays["sigma_n"])
     names = ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0")
-    out = [estimator.predict_rows(*(np.asarray(arrays[k][a : a + batch_size]) for k in names),
-                                  size=min(batch_size, n))
-           for a in range(0, n, batch_size)]
+    out = [
+        estimator.predict_rows(
+            *(np.asarray(arrays[k][a : a + batch_size]) for k in names), size=min(batch_size, n)
+        )
+        for a in range(0, n, batch_size)
+    ]
     return np.concatenate(out)
 
 
@@ -31,8 +34,10 @@ def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
     pred, true = np.reshape(pred, (-1, 4)), np.reshape(true, (-1, 4))
     err = np.abs(pred - true)
     relative = relative_error(pred, true)
-    table = {name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
-             for i, name in enumerate(CRITERIA)}
+    table = {
+        name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
+        for i, name in enumerate(CRITERIA)
+    }
     table["mean"] = {"MAPE": float(np.mean([table[n]["MAPE"] for n in CRITERIA]))}
     return table
 
@@ -52,8 +57,17 @@ def scatter_figure(pred: np.ndarray, true: np.ndarray, title: str):
     return plotting.predicted_vs_true(pred, true, CRITERIA, title)
 
 
-def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int = 0, n_omega: int = 200,
-                 smooth: float | None = None, progress: bool = False) -> dict:
+def tuning_study(
+    estimator: Estimator,
+    plant,
+    systems,
+    weightings,
+    *,
+    seed: int = 0,
+    n_omega: int = 200,
+    smooth: float | None = None,
+    progress: bool = False,
+) -> dict:
     """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
 
     Each system runs its basic experiment (noise from ``(seed, i)``), the estimator tunes it
@@ -86,19 +100,28 @@ def tuning_study(estimator: Estimator, plant, systems, weightings, *, seed: int 
     cands = candidates(None, design, plant.n_lambdas)
     low, high = design.lambda_bounds
     omegas = np.linspace(-high, -low, n_omega)
-    truth_lambdas = np.concatenate([cands, np.asarray(bandwidth(omegas, plant.order)),
-                                    np.asarray(bandwidth(design.basic_omega0, plant.order))[None]])
+    truth_lambdas = np.concatenate(
+        [
+            cands,
+            np.asarray(bandwidth(omegas, plant.order)),
+            np.asarray(bandwidth(design.basic_omega0, plant.order))[None],
+        ]
+    )
     params = np.stack([s.params for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
-    basic = simulate(plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma_n=sigma,
-                     seed=seed).z_hat
-    out = {k: np.zeros((len(systems), len(weightings))) for k in
-           ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")}
+    basic = simulate(
+        plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma_n=sigma, seed=seed
+    ).z_hat
+    out = {
+        k: np.zeros((len(systems), len(weightings)))
+        for k in ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
+    }
     bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
     for i, s in enumerate(bar):
-        truth = simulate(plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i,
-                         common_noise=True).criteria_array.astype(np.float64)
+        truth = simulate(
+            plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
+        ).criteria_array.astype(np.float64)
         for w, weights in enumerate(weightings):
             j = np.asarray(cost(truth, weights), np.float64)
             j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]

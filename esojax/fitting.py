@@ -84,8 +84,16 @@ class Plan:
     smooth: float = 0.0
 
 
-def fit(plant: Plant | str, out: str | Path, *, minutes: float = 20.0, seed: int = 0,
-        init: str | Path | None = None, model: str = "lean", progress: bool = True) -> Estimator:
+def fit(
+    plant: Plant | str,
+    out: str | Path,
+    *,
+    minutes: float = 20.0,
+    seed: int = 0,
+    init: str | Path | None = None,
+    model: str = "lean",
+    progress: bool = True,
+) -> Estimator:
     """Fit an estimator for ``plant``'s family in ``minutes`` of wall time, into ``out``.
 
     Writes ``out/estimator/`` (``esojax.load_estimator(plant, out / "estimator")``),
@@ -114,16 +122,32 @@ def fit(plant: Plant | str, out: str | Path, *, minutes: float = 20.0, seed: int
         return _train_with_lead(plant, out, init_path)
     plan = _plan(plant, out, minutes, int(seed), init, init_path, model, progress)
 
-    _stage(progress, 2, "data", f"{plan.train_groups} training groups of {GROUP}, "
-           f"{plan.validation_groups} validation groups, {plan.test_samples} test samples")
+    _stage(
+        progress,
+        2,
+        "data",
+        f"{plan.train_groups} training groups of {GROUP}, "
+        f"{plan.validation_groups} validation groups, {plan.test_samples} test samples",
+    )
     t0 = time.perf_counter()
     data_dir = out / "data"
-    splits = (("train", plan.train_groups, GROUP), ("validation", plan.validation_groups, GROUP),
-              ("test", plan.test_samples, 1))
+    splits = (
+        ("train", plan.train_groups, GROUP),
+        ("validation", plan.validation_groups, GROUP),
+        ("test", plan.test_samples, 1),
+    )
     for split, n, group in splits:
-        data.generate(plant, split, n, plan.seed, data_dir, shard_size=min(plan.shard_size, n),
-                      group=group, grid_share=plan.grid_share if split != "test" else 0.0,
-                      progress=progress)
+        data.generate(
+            plant,
+            split,
+            n,
+            plan.seed,
+            data_dir,
+            shard_size=min(plan.shard_size, n),
+            group=group,
+            grid_share=plan.grid_share if split != "test" else 0.0,
+            progress=progress,
+        )
     _ledger(out, "data", time.perf_counter() - t0)
     _sync("data")
 
@@ -140,11 +164,23 @@ def fit(plant: Plant | str, out: str | Path, *, minutes: float = 20.0, seed: int
         plan = dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))
         write_json(out / "plan.json", dataclasses.asdict(plan))
     _sync("plan", train_seconds)
-    _stage(progress, 3, "train", f"{plan.model} model, up to {plan.epochs} epochs or "
-           f"{train_seconds / 60:.1f} min, best validation loss kept")
+    _stage(
+        progress,
+        3,
+        "train",
+        f"{plan.model} model, up to {plan.epochs} epochs or "
+        f"{train_seconds / 60:.1f} min, best validation loss kept",
+    )
     t0 = time.perf_counter()
-    estimator = train(plant, data_dir, out / "train", model=plan.model,
-                      config=_train_config(plan, train_seconds), init=init_path, progress=progress)
+    estimator = train(
+        plant,
+        data_dir,
+        out / "train",
+        model=plan.model,
+        config=_train_config(plan, train_seconds),
+        init=init_path,
+        progress=progress,
+    )
     _ledger(out, "train", time.perf_counter() - t0)
     estimator = dataclasses.replace(estimator, smooth=plan.smooth)
     estimator.save(out / "train" / "estimator")
@@ -155,15 +191,26 @@ def fit(plant: Plant | str, out: str | Path, *, minutes: float = 20.0, seed: int
     report(plant, out, plan, estimator, progress=progress)
     _ledger(out, "report", time.perf_counter() - t0)
     if progress:
-        print(f"esojax fit: {plant.name} done in {(time.perf_counter() - started) / 60:.1f} min of "
-              f"{minutes:g}; estimator: {out / 'estimator'}; report: {out / 'report.md'}", file=sys.stderr)
+        print(
+            f"esojax fit: {plant.name} done in {(time.perf_counter() - started) / 60:.1f} min of "
+            f"{minutes:g}; estimator: {out / 'estimator'}; report: {out / 'report.md'}",
+            file=sys.stderr,
+        )
     return load_estimator(plant, out / "estimator")
 
 
 def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
-    return TrainConfig(lr=plan.lr, batch_size=BATCH_GROUPS, epochs=plan.epochs, seed=plan.seed,
-                       loss="log_mse", rank_weight=2.0, schedule="cosine", max_seconds=train_seconds,
-                       fill_budget=True)
+    return TrainConfig(
+        lr=plan.lr,
+        batch_size=BATCH_GROUPS,
+        epochs=plan.epochs,
+        seed=plan.seed,
+        loss="log_mse",
+        rank_weight=2.0,
+        schedule="cosine",
+        max_seconds=train_seconds,
+        fill_budget=True,
+    )
 
 
 def _sync(stage: str, value: float = 0.0) -> float:
@@ -176,8 +223,15 @@ def _train_with_lead(plant: Plant, out: Path, init_path) -> Estimator:
     _sync("data")
     train_seconds = _sync("plan")
     plan = Plan(**json.loads((out / "plan.json").read_text()))
-    return train(plant, out / "data", out / "train", model=plan.model,
-                 config=_train_config(plan, train_seconds), init=init_path, progress=False)
+    return train(
+        plant,
+        out / "data",
+        out / "train",
+        model=plan.model,
+        config=_train_config(plan, train_seconds),
+        init=init_path,
+        progress=False,
+    )
 
 
 # --------------------------------------------------------------------------- plan
@@ -194,8 +248,9 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
         recorded = {k: getattr(plan, k) for k in asked}
         if recorded != asked:
             changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
-            raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, "
-                             "or use another out")
+            raise ValueError(
+                f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out"
+            )
         _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
         return plan
     if out.exists() and any(out.iterdir()):
@@ -218,18 +273,34 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
     epochs = 2  # sized when training starts (_epochs), from the time then left
     per_system = (_n_candidates(plant) + 201 + 1) / loops_per_s + 0.05
     systems = int(np.clip(0.7 * REPORT_SHARE * budget / per_system, MIN_SYSTEMS, MAX_SYSTEMS))
-    plan = Plan(plant=plant.name, minutes=minutes, seed=seed, init=init, model=model,
-                loops_per_s=loops_per_s, groups_per_s=groups_per_s, train_groups=train_groups,
-                validation_groups=validation_groups, test_samples=test_samples, epochs=epochs,
-                train_seconds=max(train_seconds, 1.0), report_systems=systems,
-                lr=3e-4 if init_path is not None else 1e-3, shard_size=_shard_size(train_groups),
-                grid_share=GRID_SHARE, smooth=SMOOTH)
+    plan = Plan(
+        plant=plant.name,
+        minutes=minutes,
+        seed=seed,
+        init=init,
+        model=model,
+        loops_per_s=loops_per_s,
+        groups_per_s=groups_per_s,
+        train_groups=train_groups,
+        validation_groups=validation_groups,
+        test_samples=test_samples,
+        epochs=epochs,
+        train_seconds=max(train_seconds, 1.0),
+        report_systems=systems,
+        lr=3e-4 if init_path is not None else 1e-3,
+        shard_size=_shard_size(train_groups),
+        grid_share=GRID_SHARE,
+        smooth=SMOOTH,
+    )
     write_json(path, dataclasses.asdict(plan))
     _ledger(out, "plan", time.perf_counter() - t0)
     if progress:
-        print(f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: about "
-              f"{_epochs(plan, plan.train_seconds)} epochs of {train_groups} groups, a report on "
-              f"{systems} systems", file=sys.stderr)
+        print(
+            f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: about "
+            f"{_epochs(plan, plan.train_seconds)} epochs of {train_groups} groups, a report on "
+            f"{systems} systems",
+            file=sys.stderr,
+        )
     return plan
 
 
@@ -254,8 +325,11 @@ def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
     """Closed loops per second of the plant's design on this machine (compiled, full horizon)."""
     rng = np.random.default_rng(0)
     lo, hi = plant.param_bounds()
-    args = (rng.uniform(lo, hi, (loops, plant.n_params)), bandwidth(rng.uniform(5, 50, loops), plant.order),
-            rng.uniform(*plant.x0_range, (loops, plant.order)))
+    args = (
+        rng.uniform(lo, hi, (loops, plant.n_params)),
+        bandwidth(rng.uniform(5, 50, loops), plant.order),
+        rng.uniform(*plant.x0_range, (loops, plant.order)),
+    )
     simulate(plant, *args)  # compile
     t0 = time.perf_counter()
     simulate(plant, *args)
@@ -270,13 +344,20 @@ def _train_rate(plant: Plant, model_name: str) -> float:
     rng = np.random.default_rng(0)
     n = BATCH_GROUPS
     order = plant.order
-    batch = {"z_hat_test": rng.normal(size=(n, plant.design.n_samples, order + 1)).astype(np.float32),
-             "lambdas": rng.uniform(*plant.design.lambda_bounds, (n, GROUP, order + 1)).astype(np.float32),
-             "sigma_n": np.zeros(n, np.float32), "x_test0": np.zeros((n, order), np.float32),
-             "x0": np.zeros((n, order), np.float32),
-             "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32)}
-    kw = dict(normaliser=CriteriaNormaliser.fit(batch["criteria"]),
-              scaler=InputScaler.fit(plant, batch["z_hat_test"]), loss="log_mse", rank_weight=2.0)
+    batch = {
+        "z_hat_test": rng.normal(size=(n, plant.design.n_samples, order + 1)).astype(np.float32),
+        "lambdas": rng.uniform(*plant.design.lambda_bounds, (n, GROUP, order + 1)).astype(np.float32),
+        "sigma_n": np.zeros(n, np.float32),
+        "x_test0": np.zeros((n, order), np.float32),
+        "x0": np.zeros((n, order), np.float32),
+        "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32),
+    }
+    kw = dict(
+        normaliser=CriteriaNormaliser.fit(batch["criteria"]),
+        scaler=InputScaler.fit(plant, batch["z_hat_test"]),
+        loss="log_mse",
+        rank_weight=2.0,
+    )
     # A dozen steps: three read 20 % slow on a friction_arm plan (925 groups/s planned, 1 140 run).
     return n * step_rate(build_model(model_name), batch, steps=12, **kw)
 
@@ -310,13 +391,24 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
     systems = draw_systems(plant, plan.report_systems, plan.seed + REPORT_SEED_OFFSET)
-    study = evaluation.tuning_study(estimator, plant, systems, PAPER_WEIGHTINGS,
-                                    seed=2 * (plan.seed + REPORT_SEED_OFFSET), progress=progress)
+    study = evaluation.tuning_study(
+        estimator,
+        plant,
+        systems,
+        PAPER_WEIGHTINGS,
+        seed=2 * (plan.seed + REPORT_SEED_OFFSET),
+        progress=progress,
+    )
     summary = evaluation.tuning_summary(study)
-    per_weighting = [evaluation.tuning_summary({k: v[:, [w]] for k, v in study.items()})
-                     for w in range(len(PAPER_WEIGHTINGS))]
-    fig = plotting.regret_cdf(study["regret"], [_weights_label(w) for w in PAPER_WEIGHTINGS],
-                              title=f"{plant.name}: tuning regret on {len(systems)} fresh systems")
+    per_weighting = [
+        evaluation.tuning_summary({k: v[:, [w]] for k, v in study.items()})
+        for w in range(len(PAPER_WEIGHTINGS))
+    ]
+    fig = plotting.regret_cdf(
+        study["regret"],
+        [_weights_label(w) for w in PAPER_WEIGHTINGS],
+        title=f"{plant.name}: tuning regret on {len(systems)} fresh systems",
+    )
     atomic_write(out / "regret.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
     ledger = json.loads((out / "stages.json").read_text())
@@ -326,10 +418,19 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     fig = plotting.budget_curve(curve, title=f"{plant.name}: validation MAPE over the fit's wall time")
     atomic_write(out / "budget.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
-    record = {"plant": plant.name, "design": plant.design.to_dict(), "plan": dataclasses.asdict(plan),
-              "stages_seconds": ledger, "test": accuracy, "tuning": summary, "smooth": estimator.smooth,
-              "tuning_per_weighting": per_weighting, "budget_curve": curve,
-              "best_epoch": estimator.info.get("best_epoch"), "epochs_run": estimator.info.get("epochs_run")}
+    record = {
+        "plant": plant.name,
+        "design": plant.design.to_dict(),
+        "plan": dataclasses.asdict(plan),
+        "stages_seconds": ledger,
+        "test": accuracy,
+        "tuning": summary,
+        "smooth": estimator.smooth,
+        "tuning_per_weighting": per_weighting,
+        "budget_curve": curve,
+        "best_epoch": estimator.info.get("best_epoch"),
+        "epochs_run": estimator.info.get("epochs_run"),
+    }
     write_json(out / "report.json", record)
     atomic_write(out / "report.md", lambda f: f.write(_markdown(record, len(systems)).encode()))
     return record
@@ -371,9 +472,11 @@ def _markdown(r: dict, n_systems: int) -> str:
         "",
         "| weighting | regret median | regret 90th pct | beats random ω0 | beats basic ω0 |",
         "|---|---|---|---|---|",
-        *[f"| {_weights_label(w)} | {x['regret_median']:.2f} % | {x['regret_p90']:.2f} % | "
-          f"{x['beats_random']:.1f} % | {x['beats_basic']:.1f} % |"
-          for w, x in zip(PAPER_WEIGHTINGS, r["tuning_per_weighting"], strict=True)],
+        *[
+            f"| {_weights_label(w)} | {x['regret_median']:.2f} % | {x['regret_p90']:.2f} % | "
+            f"{x['beats_random']:.1f} % | {x['beats_basic']:.1f} % |"
+            for w, x in zip(PAPER_WEIGHTINGS, r["tuning_per_weighting"], strict=True)
+        ],
         f"| **all** | **{s['regret_median']:.2f} %** | **{s['regret_p90']:.2f} %** | "
         f"**{s['beats_random']:.1f} %** | **{s['beats_basic']:.1f} %** |",
         "",

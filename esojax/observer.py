@@ -69,8 +69,10 @@ def h_matrix(gains: Array) -> Array:
     gains = jnp.asarray(gains)
     size = gains.shape[-1]
     zero, one = jnp.zeros_like(gains[..., 0]), jnp.ones_like(gains[..., 0])
-    rows = [jnp.stack([-gains[..., i]] + [one if j == i + 1 else zero for j in range(1, size)], -1)
-            for i in range(size)]
+    rows = [
+        jnp.stack([-gains[..., i]] + [one if j == i + 1 else zero for j in range(1, size)], -1)
+        for i in range(size)
+    ]
     return jnp.stack(rows, axis=-2)
 
 

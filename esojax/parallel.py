@@ -124,5 +124,7 @@ def global_batch(read, rows: np.ndarray, mesh: jax.sharding.Mesh, size: int | No
     mine = slice(jax.process_index() * per_process, (jax.process_index() + 1) * per_process)
     local = dict(read(padded[mine]), weight=weight[mine])
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
-    return {name: jax.make_array_from_process_local_data(sharding, np.asarray(x), (size,) + np.shape(x)[1:])
-            for name, x in local.items()}
+    return {
+        name: jax.make_array_from_process_local_data(sharding, np.asarray(x), (size,) + np.shape(x)[1:])
+        for name, x in local.items()
+    }

@@ -81,8 +81,14 @@ def landscape(result, title: str = "", truth=None, choices=None) -> Figure:
         for z, ((label, lam), style) in enumerate(zip(marks.items(), ("r*", "wo", "c^", "mD"), strict=False)):
             lam = np.sort(np.asarray(lam))
             # the first choice on top: where two coincide, the star stays visible over the circle
-            ax.plot(*_marker(lam), style, ms=13 if style == "r*" else 9, mec="k", zorder=10 - z,
-                    label=f"{label} {np.round(lam, 1).tolist()}")
+            ax.plot(
+                *_marker(lam),
+                style,
+                ms=13 if style == "r*" else 9,
+                mec="k",
+                zorder=10 - z,
+                label=f"{label} {np.round(lam, 1).tolist()}",
+            )
         ax.set_xlabel("λ1")
         ax.set_ylabel("λ2 = λ3" if res.candidates.shape[-1] == 3 else "λ2")
         ax.set_title(name)
@@ -166,4 +172,3 @@ def cost_ratios(labels, ratios: dict, reference: dict | None = None, title: str 
     ax.set_ylabel("J / J_ideal")
     ax.legend(fontsize=8)
     return _finish(fig, [ax], title)
-

@@ -44,8 +44,13 @@ def read(path: str | Path, design: Design = PAPER, order: int = 2) -> tuple[np.n
     """
     path = Path(path)
     if not path.is_file():
-        what = ("is a directory, not a file" if path.is_dir() else
-                "is not a regular file" if path.exists() else "does not exist")
+        what = (
+            "is a directory, not a file"
+            if path.is_dir()
+            else "is not a regular file"
+            if path.exists()
+            else "does not exist"
+        )
         raise RecordingError(f"experiment file {path} {what}")
     suffix = path.suffix.lower()
     columns = _columns(order)
@@ -56,22 +61,29 @@ def read(path: str | Path, design: Design = PAPER, order: int = 2) -> tuple[np.n
     else:
         raise RecordingError(f"experiment file {path}: unknown format {suffix!r} (use .csv or .npz)")
     if z.ndim != 2 or z.shape[1] != len(columns):
-        raise RecordingError(f"{path}: z_hat must have {len(columns)} columns ({', '.join(columns)}) for "
-                             f"an order-{order} plant family, got shape {z.shape}")
+        raise RecordingError(
+            f"{path}: z_hat must have {len(columns)} columns ({', '.join(columns)}) for "
+            f"an order-{order} plant family, got shape {z.shape}"
+        )
     for name in ("x_test0", "x0"):
         if name in meta and np.size(meta[name]) != order:
-            raise RecordingError(f"{path}: {name} must hold {order} value(s) (the plant's state), "
-                                 f"got {meta[name]}")
+            raise RecordingError(
+                f"{path}: {name} must hold {order} value(s) (the plant's state), got {meta[name]}"
+            )
     for name in DESIGN_METADATA:
         stated = meta.pop(name, None)
         if stated is not None and not np.isclose(stated, getattr(design, name), rtol=1e-9):
-            raise RecordingError(f"{path}: the recording states {name} = {stated:g}; the design's "
-                                 f"basic experiment has {name} = {getattr(design, name):g}")
+            raise RecordingError(
+                f"{path}: the recording states {name} = {stated:g}; the design's "
+                f"basic experiment has {name} = {getattr(design, name):g}"
+            )
     if t is not None:
-        z = z[::_rate_multiple(path, t, len(z), design)]
+        z = z[:: _rate_multiple(path, t, len(z), design)]
     if z.shape[0] != design.n_samples:
-        raise RecordingError(f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
-                             f"{design.record_rate:g} Hz), got {z.shape[0]}")
+        raise RecordingError(
+            f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
+            f"{design.record_rate:g} Hz), got {z.shape[0]}"
+        )
     if not np.isfinite(z).all():
         bad = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
         raise RecordingError(f"{path}: non-finite value in sample {bad}")
@@ -103,8 +115,10 @@ def _read_npz(path: Path):
         with np.load(path, allow_pickle=False) as f:
             files = {k: f[k] for k in f.files}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError):
-        raise RecordingError(f"{path} is not an NPZ archive (a zip of .npy arrays, as numpy.savez "
-                             "writes); a text recording needs the .csv suffix") from None
+        raise RecordingError(
+            f"{path} is not an NPZ archive (a zip of .npy arrays, as numpy.savez "
+            "writes); a text recording needs the .csv suffix"
+        ) from None
     if "z_hat" not in files:
         raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(files)})")
     meta = {k: files[k].astype(np.float64).tolist() for k in METADATA + DESIGN_METADATA if k in files}
@@ -144,13 +158,17 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
         raise RecordingError(f"{path}: the header must name columns {', '.join(columns)} (got {body[0]!r})")
     extra = sorted(set(header) & {f"z{i}" for i in range(len(columns) + 1, 10)})
     if extra:  # ẑ of an observer of more states: another order's recording
-        raise RecordingError(f"{path}: the header names {', '.join(extra)}, but a recording of an order-"
-                             f"{len(columns) - 1} plant family holds {', '.join(columns)} only")
+        raise RecordingError(
+            f"{path}: the header names {', '.join(extra)}, but a recording of an order-"
+            f"{len(columns) - 1} plant family holds {', '.join(columns)} only"
+        )
     rows = [line.split(",") for line in body[1:]]
     for number, row in enumerate(rows, start=1):  # data row 1 is the line after the header
         if len(row) != len(header):
-            raise RecordingError(f"{path}: data row {number} has {len(row)} values; the header names "
-                                 f"{len(header)} columns ({', '.join(header)}) — a truncated file?")
+            raise RecordingError(
+                f"{path}: data row {number} has {len(row)} values; the header names "
+                f"{len(header)} columns ({', '.join(header)}) — a truncated file?"
+            )
     try:
         table = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
     except ValueError:
@@ -163,8 +181,9 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
     return z, t, meta
 
 
-def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate,
-              **meta) -> None:
+def write_csv(
+    path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate, **meta
+) -> None:
     """Write a recording in the CSV format this module reads (``t, z1, …, z{n+1}`` for ẑ
     ``(rows, n + 1)``, one row every ``period`` seconds)."""
     from esojax.io import atomic_write

@@ -36,11 +36,11 @@ NEW_RECORD = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds"
 class RunDirectory:
     """``out/`` of one training run. Use as a context manager to open its checkpoints::
 
-        with RunDirectory(out) as run:
-            state, record = run.resume(state)
-            ...
-            run.save_epoch(epoch, state, record, line, best=improved)
-        estimator = run.export()
+    with RunDirectory(out) as run:
+        state, record = run.resume(state)
+        ...
+        run.save_epoch(epoch, state, record, line, best=improved)
+    estimator = run.export()
     """
 
     def __init__(self, path: str | Path, *, lead: bool | None = None):
@@ -75,8 +75,9 @@ class RunDirectory:
         if not self.lead:
             return
         lines = [x for x in self.metrics() if x["epoch"] < line["epoch"]] + [line]
-        atomic_write(self.metrics_path,
-                     lambda f: f.write("".join(json.dumps(x) + "\n" for x in lines).encode()))
+        atomic_write(
+            self.metrics_path, lambda f: f.write("".join(json.dumps(x) + "\n" for x in lines).encode())
+        )
 
     # -- the checkpoints --------------------------------------------------------------------
 
@@ -132,14 +133,19 @@ class RunDirectory:
         steps = sorted(latest.all_steps(), reverse=True)
         status = {step: checkpointing.status(latest, step) for step in steps}
         if steps and "ok" not in status.values() and "corrupt" in status.values():
-            raise ValueError(f"every checkpoint under {latest.directory} is truncated or corrupt; "
-                             f"delete {self.path} to start the run over")
+            raise ValueError(
+                f"every checkpoint under {latest.directory} is truncated or corrupt; "
+                f"delete {self.path} to start the run over"
+            )
         for step in steps:
             if status[step] in ("ok", "legacy"):
                 return checkpointing.restore(latest, step, template)
             if status[step] == "corrupt":
-                warnings.warn(f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
-                              "resuming from the one before", stacklevel=4)
+                warnings.warn(
+                    f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
+                    "resuming from the one before",
+                    stacklevel=4,
+                )
             latest.delete(step)
         return None
 
@@ -168,16 +174,21 @@ class RunDirectory:
             restored = checkpointing.restore(best, step, {"params": template})
         lines = self.metrics()
         best_line = min(lines, key=lambda x: x["val_loss"])
-        info = dict(run["info"], best_epoch=best_line["epoch"], best_val_loss=best_line["val_loss"],
-                    epochs_run=len(lines))
+        info = dict(
+            run["info"],
+            best_epoch=best_line["epoch"],
+            best_val_loss=best_line["val_loss"],
+            epochs_run=len(lines),
+        )
         if "criteria_normaliser" in run:
             normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
         else:  # runs started before the record: the benchmark families' declared normalisers
             from esojax.plants import get_plant
 
             normaliser = get_plant(run["plant"]).criteria_normaliser
-        estimator = Estimator(run["plant"], run["model"], scaler, restored["params"], normaliser, design,
-                              info)
+        estimator = Estimator(
+            run["plant"], run["model"], scaler, restored["params"], normaliser, design, info
+        )
         if self.lead:
             estimator.save(self.path / "estimator")
         return estimator

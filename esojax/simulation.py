@@ -81,8 +81,9 @@ def _rk4(plant: Plant, params, x: tuple, u, e, h):
     k2 = derivative(shifted(x, k1, 0.5), e_mid)
     k3 = derivative(shifted(x, k2, 0.5), e_mid)
     k4 = derivative(shifted(x, k3, 1.0), e_end)
-    new = tuple(xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
-                for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
+    new = tuple(
+        xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+    )
     return new, k1[-1]
 
 
@@ -164,7 +165,11 @@ def rollout(
     x = tuple(x0[i] for i in range(plant.order))
     z = x + (jnp.zeros_like(x[0]),)
     init = LoopState(
-        x=x, z=z, u_prev=control(z, k, g_hat), acc=Accumulators.zeros_like(x[0]), diverged=~within(x),
+        x=x,
+        z=z,
+        u_prev=control(z, k, g_hat),
+        acc=Accumulators.zeros_like(x[0]),
+        diverged=~within(x),
     )
     final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
@@ -259,8 +264,15 @@ def simulate(
 
 
 def trajectory(
-    plant: Plant | str, params: Mapping[str, ArrayLike] | ArrayLike, lambdas: ArrayLike, x0: ArrayLike, *,
-    sigma_n: ArrayLike = 0.0, seed: int = 0, k: ArrayLike | None = None, n_steps: int | None = None,
+    plant: Plant | str,
+    params: Mapping[str, ArrayLike] | ArrayLike,
+    lambdas: ArrayLike,
+    x0: ArrayLike,
+    *,
+    sigma_n: ArrayLike = 0.0,
+    seed: int = 0,
+    k: ArrayLike | None = None,
+    n_steps: int | None = None,
 ) -> tuple[Rollout, StepRecord]:
     """:func:`simulate` plus the full-rate signals ``x1, u, d, d̂`` of shape ``(*S, n_steps)``.
 
@@ -299,8 +311,11 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
     if chunk_size <= 0:
         raise ValueError(f"chunk_size must be positive, got {chunk_size}")
     shape = checks.batch_shape(
-        params=params.shape[:-1], lambdas=lambdas.shape[:-1], x0=x0.shape[:-1],
-        sigma_n=sigma_n.shape, k=k.shape,
+        params=params.shape[:-1],
+        lambdas=lambdas.shape[:-1],
+        x0=x0.shape[:-1],
+        sigma_n=sigma_n.shape,
+        k=k.shape,
     )
     n = int(np.prod(shape))
     dtype = jnp.zeros(()).dtype  # float32 unless jax_enable_x64
@@ -317,7 +332,12 @@ def _validated_batch(plant, params, lambdas, x0, sigma_n, seed, k, common_noise,
 
 
 def run_batches(
-    plant: Plant, flat: dict, key_data, n_steps: int, chunk_size: int, record: bool = False,
+    plant: Plant,
+    flat: dict,
+    key_data,
+    n_steps: int,
+    chunk_size: int,
+    record: bool = False,
     min_size: int = 1,
 ):
     """Run flattened inputs ``{params (n, P), lambdas (n, o + 1), x0 (n, o), sigma_n (n,), k (n,)}``
@@ -341,8 +361,14 @@ def run_batches(
         )
         keys = jax.random.wrap_key_data(chunk.pop("key"))
         args = parallel.shard_batch(
-            (plant.params_from_array(chunk["params"]), chunk["lambdas"], chunk["x0"],
-             chunk["sigma_n"], chunk["k"], keys)
+            (
+                plant.params_from_array(chunk["params"]),
+                chunk["lambdas"],
+                chunk["x0"],
+                chunk["sigma_n"],
+                chunk["k"],
+                keys,
+            )
         )
         result = rollout_batch(plant, *args, n_steps=n_steps, record=record)
         n_real = stop - start

@@ -30,14 +30,16 @@ class TrainConfig:
     epochs: int = _option(100, "passes over the train split; the best validation loss is kept")
     seed: int = _option(0, "initial weights and the batch order")
     loss: str = _option("mse", "mse | mae on the [0, 1] targets; log_mse on log criteria (relative)")
-    rank_weight: float = _option(0.0,
-                                 "grouped data (generate group=K): weight of the within-group log-error term")
+    rank_weight: float = _option(
+        0.0, "grouped data (generate group=K): weight of the within-group log-error term"
+    )
     schedule: str = _option("constant", "constant | cosine")
     max_train: int | None = _option(None, "first train samples only (quick runs)")
     max_validation: int | None = _option(None, "first validation samples only (quick runs)")
     max_seconds: float | None = _option(None, "time budget: stop after the epoch that passes it")
-    fill_budget: bool = _option(False, "with max_seconds: re-size the epochs (and schedule) to the "
-                                       "budget at the rate of epoch 1")
+    fill_budget: bool = _option(
+        False, "with max_seconds: re-size the epochs (and schedule) to the budget at the rate of epoch 1"
+    )
     patience: int | None = _option(None, "stop after this many epochs without a better validation loss")
 
     def __post_init__(self):

@@ -177,8 +177,9 @@ def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0
     return jnp.sum(weight * value), jnp.einsum("b,bkc->c", weight, relative), jnp.sum(weight)
 
 
-def create_train_state(model: PerformanceEstimator, params, tx: optax.GradientTransformation,
-                       mesh: jax.sharding.Mesh) -> train_state.TrainState:
+def create_train_state(
+    model: PerformanceEstimator, params, tx: optax.GradientTransformation, mesh: jax.sharding.Mesh
+) -> train_state.TrainState:
     """A train state replicated over ``mesh``."""
     return parallel.replicate(train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx), mesh)
 
@@ -195,8 +196,9 @@ def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: st
     rows = np.arange(len(batch["sigma_n"]))
 
     def step(state):
-        return train_step(state, parallel.global_batch(lambda r: data.gather(batch, r), rows, mesh),
-                          model=model, **kw)
+        return train_step(
+            state, parallel.global_batch(lambda r: data.gather(batch, r), rows, mesh), model=model, **kw
+        )
 
     state, loss = step(state)  # compile
     jax.block_until_ready(loss)
@@ -207,8 +209,9 @@ def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: st
     return steps / (time.perf_counter() - start)
 
 
-def train_epoch(state: train_state.TrainState, arrays, epoch: int, *, cfg: TrainConfig, mesh,
-                progress: bool = False, **kw) -> tuple[train_state.TrainState, float]:
+def train_epoch(
+    state: train_state.TrainState, arrays, epoch: int, *, cfg: TrainConfig, mesh, progress: bool = False, **kw
+) -> tuple[train_state.TrainState, float]:
     """One pass over a split's whole batches in epoch ``epoch``'s order (``(cfg.seed, epoch)``
     only): ``(state, mean train loss)``. ``kw``: :func:`train_step`'s keywords."""
     n = len(arrays["sigma_n"])
@@ -235,8 +238,9 @@ def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float,
     batch_size = min(batch_size, n)
     total, relative, rows = 0.0, np.zeros(4), 0.0
     for a in range(0, n, batch_size):
-        batch = parallel.global_batch(lambda r: data.gather(arrays, r), np.arange(a, min(a + batch_size, n)),
-                                      mesh, size=batch_size)
+        batch = parallel.global_batch(
+            lambda r: data.gather(arrays, r), np.arange(a, min(a + batch_size, n)), mesh, size=batch_size
+        )
         value, rel, count = eval_step(params, batch, **kw)
         total += float(value)
         relative += np.asarray(rel, np.float64)
@@ -249,9 +253,16 @@ def _subset(arrays, limit):
 
 
 def train(
-    plant: Plant | str, data_path: str | Path, out: str | Path, *, model: str | Mapping = "paper",
-    config: TrainConfig | None = None, init: str | Path | None = None,
-    validation: str | Path | None = None, progress: bool = True, devices: str = "auto",
+    plant: Plant | str,
+    data_path: str | Path,
+    out: str | Path,
+    *,
+    model: str | Mapping = "paper",
+    config: TrainConfig | None = None,
+    init: str | Path | None = None,
+    validation: str | Path | None = None,
+    progress: bool = True,
+    devices: str = "auto",
     log: bool | None = None,
 ) -> Estimator:
     """Train (or resume training) an estimator on ``data_path``'s train/validation splits.
@@ -293,23 +304,29 @@ def train(
     for path, split in ((data_path, "train"), (val_path, "validation")):
         if data.manifest(path, split)["config"]["plant"] != name:
             raise ValueError(f"data at {path} is not for plant {name!r}")
-        plant.design.require_same(data.design_of(path, split), f"the {split} split at {path}",
-                                  f"plant {name!r}")
+        plant.design.require_same(
+            data.design_of(path, split), f"the {split} split at {path}", f"plant {name!r}"
+        )
     n_val, n_train = val_arrays["z_hat_test"].shape[1], train_arrays["z_hat_test"].shape[1]
     if n_val != n_train:
-        raise ValueError(f"the validation split at {val_path} has another horizon than the train split "
-                         f"({n_val} vs {n_train} steps of ẑ)")
+        raise ValueError(
+            f"the validation split at {val_path} has another horizon than the train split "
+            f"({n_val} vs {n_train} steps of ẑ)"
+        )
     network: PerformanceEstimator = build_model(model)
     spec = model if isinstance(model, str) else dict(model)
     steps_per_epoch = len(train_arrays["sigma_n"]) // config.batch_size
     if steps_per_epoch == 0:
         raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
     resolved = _resolved_spec(spec)
-    info = {"train_config": dataclasses.asdict(config), "data": str(data_path),
-            "train_samples": len(train_arrays["sigma_n"]),
-            "group": data.group_size(train_arrays),
-            "devices": len(parallel.compute_devices(devices)),  # of the latest start
-            "processes": jax.process_count()}
+    info = {
+        "train_config": dataclasses.asdict(config),
+        "data": str(data_path),
+        "train_samples": len(train_arrays["sigma_n"]),
+        "group": data.group_size(train_arrays),
+        "devices": len(parallel.compute_devices(devices)),  # of the latest start
+        "processes": jax.process_count(),
+    }
     if validation is not None:
         info["validation_data"] = str(validation)
     normaliser = data.criteria_normaliser(data_path, plant)
@@ -324,13 +341,22 @@ def train(
         # The parent's own record too: "pretrained" names different weights once they are replaced.
         info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
     run = RunDirectory(out)
-    run.write_run({"plant": name, "model": resolved, "n_samples": n_train,
-                   "scaler": dataclasses.asdict(scaler), "criteria_normaliser": normaliser.to_dict(),
-                   "design": plant.design.to_dict(), "info": info})
+    run.write_run(
+        {
+            "plant": name,
+            "model": resolved,
+            "n_samples": n_train,
+            "scaler": dataclasses.asdict(scaler),
+            "criteria_normaliser": normaliser.to_dict(),
+            "design": plant.design.to_dict(),
+            "info": info,
+        }
+    )
     mesh = parallel.data_mesh(devices)
     state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
-    kw = dict(model=network, normaliser=normaliser, scaler=scaler, loss=config.loss,
-              rank_weight=config.rank_weight)
+    kw = dict(
+        model=network, normaliser=normaliser, scaler=scaler, loss=config.loss, rank_weight=config.rank_weight
+    )
     with run:
         state, record = run.resume(state)
         # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
@@ -344,8 +370,9 @@ def train(
             if from_process_0(_finished(config, record)):
                 break
             start = time.perf_counter()
-            state, train_loss = train_epoch(state, train_arrays, epoch, cfg=config, mesh=mesh,
-                                            progress=progress and run.lead, **kw)
+            state, train_loss = train_epoch(
+                state, train_arrays, epoch, cfg=config, mesh=mesh, progress=progress and run.lead, **kw
+            )
             elapsed = time.perf_counter() - start
             val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)
             improved = val_loss < record["best_val"]
@@ -359,15 +386,24 @@ def train(
                 epochs = from_process_0(epoch + 1 + max(0, int(left / (time.perf_counter() - start))))
                 record["resized_epochs"] = epochs
                 state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
-            line = {"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss,
-                    "val_mape": val_mape, "best_val": record["best_val"], "seconds": elapsed,
-                    "elapsed": record["seconds"],
-                    "samples_per_s": steps_per_epoch * config.batch_size / elapsed}
+            line = {
+                "epoch": epoch,
+                "train_loss": train_loss,
+                "val_loss": val_loss,
+                "val_mape": val_mape,
+                "best_val": record["best_val"],
+                "seconds": elapsed,
+                "elapsed": record["seconds"],
+                "samples_per_s": steps_per_epoch * config.batch_size / elapsed,
+            }
             run.save_epoch(epoch, state, record, line, best=improved)
             if (progress if log is None else log) and run.lead:
-                print(f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
-                      f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
+                    f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
     return run.export()
 
 
@@ -391,8 +427,10 @@ def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
         start = read_estimator(init)
         plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
     if start.order != plant.order:
-        raise ValueError(f"init={init} is an estimator of an order-{start.order} family; plant "
-                         f"{plant.name!r} is of order {plant.order}")
+        raise ValueError(
+            f"init={init} is an estimator of an order-{start.order} family; plant "
+            f"{plant.name!r} is of order {plant.order}"
+        )
     if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
         raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start
@@ -406,5 +444,6 @@ def _bar(iterable, total, desc, enabled):
     from tqdm.auto import tqdm
 
     # disable=None: no bar where stderr is not a terminal (a log gets the epoch lines instead).
-    return tqdm(iterable, total=total, desc=desc, unit="batch", disable=None if enabled else True,
-                leave=False)
+    return tqdm(
+        iterable, total=total, desc=desc, unit="batch", disable=None if enabled else True, leave=False
+    )

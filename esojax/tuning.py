@@ -30,8 +30,12 @@ from esojax.simulation import simulate
 
 #: The weightings the paper tunes for (its Figs. 10-13 and NS table): M1D's three, then NS's four.
 PAPER_WEIGHTINGS = (
-    {"IAE": 1.0}, {"IAE": 1.0, "IAC": 1.0}, {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002},
-    {"IADEE": 1.0}, {"IAE": 10.0, "IAC": 1.0}, {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
+    {"IAE": 1.0},
+    {"IAE": 1.0, "IAC": 1.0},
+    {"IAE": 0.9, "IAC": 0.0998, "IACD": 0.0002},
+    {"IADEE": 1.0},
+    {"IAE": 10.0, "IAC": 1.0},
+    {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005},
     {"IAE": 50.0, "IADEE": 0.1},
 )
 
@@ -90,9 +94,13 @@ def _result(cands, criteria, landscape, best=None) -> TuneResult:
     best = int(np.argmin(landscape)) if best is None else best
     lam = np.sort(cands[best])
     return TuneResult(
-        lambdas=lam, gains=np.asarray(observer_gains(lam)), J=float(landscape[best]),
+        lambdas=lam,
+        gains=np.asarray(observer_gains(lam)),
+        J=float(landscape[best]),
         predicted={name: float(criteria[best, i]) for i, name in enumerate(CRITERIA)},
-        candidates=cands, criteria=criteria, landscape=landscape,
+        candidates=cands,
+        criteria=criteria,
+        landscape=landscape,
     )
 
 
@@ -107,9 +115,17 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
 
 
 def tune(
-    estimator: Estimator, z_hat_test: ArrayLike, x_test0: ArrayLike, x0: ArrayLike,
-    weights: Mapping[str, float], *, sigma_n: float, grid: ArrayLike | None = None,
-    constraints: Mapping[str, float] | None = None, smooth: float | None = None, refine: bool = False,
+    estimator: Estimator,
+    z_hat_test: ArrayLike,
+    x_test0: ArrayLike,
+    x0: ArrayLike,
+    weights: Mapping[str, float],
+    *,
+    sigma_n: float,
+    grid: ArrayLike | None = None,
+    constraints: Mapping[str, float] | None = None,
+    smooth: float | None = None,
+    refine: bool = False,
     refine_steps: int = 200,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
@@ -161,15 +177,28 @@ def tune(
     result = _result(cands, criteria, landscape, best=best)
     if not refine:
         return result
-    lam = _refine(estimator, embedding, result.lambdas, sigma, xt, x0_, jnp.asarray(alpha, jnp.float32),
-                  refine_steps, design.lambda_bounds)
+    lam = _refine(
+        estimator,
+        embedding,
+        result.lambdas,
+        sigma,
+        xt,
+        x0_,
+        jnp.asarray(alpha, jnp.float32),
+        refine_steps,
+        design.lambda_bounds,
+    )
     pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)
     cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
     if not cost < result.J:  # refinement must not make the choice worse or infeasible
         return result
     lam = np.sort(lam)
-    return result.replace(lambdas=lam, gains=np.asarray(observer_gains(lam)), J=cost,
-                          predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)})
+    return result.replace(
+        lambdas=lam,
+        gains=np.asarray(observer_gains(lam)),
+        J=cost,
+        predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)},
+    )
 
 
 def smoothed_landscape(landscape: np.ndarray, cands: np.ndarray, sigma: float) -> np.ndarray:
@@ -203,9 +232,20 @@ def _gaussian_matrix(m: int, sigma: float) -> np.ndarray:
 
 
 def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps, bounds) -> np.ndarray:
-    lam = _refine_run(estimator.model, estimator.scaler, estimator.criteria_normaliser, estimator.params,
-                      embedding, jnp.asarray(start, jnp.float32), sigma, xt, x0, alpha,
-                      steps=int(steps), bounds=tuple(map(float, bounds)))
+    lam = _refine_run(
+        estimator.model,
+        estimator.scaler,
+        estimator.criteria_normaliser,
+        estimator.params,
+        embedding,
+        jnp.asarray(start, jnp.float32),
+        sigma,
+        xt,
+        x0,
+        alpha,
+        steps=int(steps),
+        bounds=tuple(map(float, bounds)),
+    )
     return np.asarray(lam, np.float64)
 
 
@@ -230,8 +270,14 @@ def _refine_run(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0
 
 
 def ideal_tune(
-    plant: Plant | str, params: Mapping[str, ArrayLike] | ArrayLike, x0: ArrayLike,
-    weights: Mapping[str, float], *, sigma_n: float = 0.0, grid: ArrayLike | None = None, seed: int = 0,
+    plant: Plant | str,
+    params: Mapping[str, ArrayLike] | ArrayLike,
+    x0: ArrayLike,
+    weights: Mapping[str, float],
+    *,
+    sigma_n: float = 0.0,
+    grid: ArrayLike | None = None,
+    seed: int = 0,
     k: float | None = None,
 ) -> TuneResult:
     """The ideal estimator (docs/method.md §4.3): every distinct candidate simulated on the true plant

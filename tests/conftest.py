@@ -24,9 +24,14 @@ def tiny_run(tiny_dataset, tmp_path_factory):
     from esojax.training import TrainConfig, train
 
     out = tmp_path_factory.mktemp("tiny_run")
-    estimator = train("m1d", tiny_dataset, out, model="tiny",
-                      config=TrainConfig(epochs=3, lr=3e-3, batch_size=32),
-                      progress=False)
+    estimator = train(
+        "m1d",
+        tiny_dataset,
+        out,
+        model="tiny",
+        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32),
+        progress=False,
+    )
     return out, estimator
 
 
@@ -40,6 +45,12 @@ def first_order_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("first_order")
     for split, n in (("train", 192), ("validation", 64), ("test", 64)):
         data.generate(HEATER, split, n, 0, root / "data", shard_size=64, group=4, progress=False)
-    estimator = train(HEATER, root / "data", root / "run", model="tiny",
-                      config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse"), progress=False)
+    estimator = train(
+        HEATER,
+        root / "data",
+        root / "run",
+        model="tiny",
+        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse"),
+        progress=False,
+    )
     return root, estimator

@@ -65,9 +65,7 @@ def observer_gains_ref(lambdas) -> Array:
     if lam.shape[-1:] != (3,):
         raise ValueError(f"lambdas must have shape (..., 3), got {lam.shape}")
     l1_, l2_, l3_ = lam[..., 0], lam[..., 1], lam[..., 2]
-    return np.stack(
-        [-(l1_ + l2_ + l3_), l1_ * l2_ + l1_ * l3_ + l2_ * l3_, -(l1_ * l2_ * l3_)], axis=-1
-    )
+    return np.stack([-(l1_ + l2_ + l3_), l1_ * l2_ + l1_ * l3_ + l2_ * l3_, -(l1_ * l2_ * l3_)], axis=-1)
 
 
 def _eso_matrices(lambdas, g_hat: float) -> tuple[Array, Array, Array]:
@@ -273,8 +271,10 @@ def simulate_ref(
     z = np.stack([x1, x2, np.zeros(bsz)], axis=-1)
 
     def bad(a1, a2):
-        return ~(np.isfinite(a1) & np.isfinite(a2)) | (np.abs(a1) > DIVERGENCE_BOUND) | (
-            np.abs(a2) > DIVERGENCE_BOUND
+        return (
+            ~(np.isfinite(a1) & np.isfinite(a2))
+            | (np.abs(a1) > DIVERGENCE_BOUND)
+            | (np.abs(a2) > DIVERGENCE_BOUND)
         )
 
     diverged = bad(x1, x2)
@@ -323,11 +323,7 @@ def simulate_ref(
             x1n = x1 + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             x2n = x2 + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
 
-            zn = (
-                np.einsum("bij,bj->bi", phi, z)
-                + gam_u * u[:, None]
-                + gam_y * y[:, None]
-            )
+            zn = np.einsum("bij,bj->bi", phi, z) + gam_u * u[:, None] + gam_y * y[:, None]
 
             newly = bad(x1n, x2n) | ~np.all(np.isfinite(zn), axis=-1) | ~np.isfinite(u)
             diverged = diverged | newly
@@ -421,8 +417,11 @@ def simulate_ref_order1(
     bsz = max([lam.shape[0], x0a.shape[0]] + [v.shape[0] for v in p_arrays.values()])
     lam = np.broadcast_to(lam, (bsz, 2))
     p = {n: np.broadcast_to(v, (bsz,)).copy() for n, v in p_arrays.items()}
-    noise_a = (np.zeros((bsz, n_steps)) if noise is None
-               else np.broadcast_to(np.asarray(noise, dtype=np.float64), (bsz, n_steps)))
+    noise_a = (
+        np.zeros((bsz, n_steps))
+        if noise is None
+        else np.broadcast_to(np.asarray(noise, dtype=np.float64), (bsz, n_steps))
+    )
     g_hat = float(plant.g_hat)
     mats = [discretise_ref_order1(lam[i], g_hat, dt) for i in range(bsz)]
     phi = np.stack([m[0] for m in mats])
@@ -471,8 +470,10 @@ def simulate_ref_order1(
             x1 = np.where(diverged, x1, x1n)
             z = np.where(diverged[:, None], z, zn)
     inf = np.full(bsz, np.inf)
-    criteria = {name: np.where(diverged, inf, value)
-                for name, value in zip(("IAE", "IAC", "IACD", "IADEE"), (iae, iac, iacd, iadee), strict=True)}
+    criteria = {
+        name: np.where(diverged, inf, value)
+        for name, value in zip(("IAE", "IAC", "IACD", "IADEE"), (iae, iac, iacd, iadee), strict=True)
+    }
     return {"criteria": criteria, "z_hat": z_rec, "diverged": diverged, "x1": x1_rec, "u": u_rec}
 
 

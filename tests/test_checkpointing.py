@@ -59,8 +59,13 @@ def test_a_truncated_best_checkpoint_is_not_exported(tiny_run, tmp_path):
 def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
     run = tmp_path / "run"
     train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=1, **CFG), progress=False)
-    other = {"conv_features": [4, 8], "embedding": 8, "lambda_features": [8, 8],
-             "extras_features": [8, 8], "head_features": [16]}
+    other = {
+        "conv_features": [4, 8],
+        "embedding": 8,
+        "lambda_features": [8, 8],
+        "extras_features": [8, 8],
+        "head_features": [16],
+    }
     with pytest.raises(ValueError, match="does not fit this model"):
         train("m1d", tiny_dataset, run, model=other, config=TrainConfig(epochs=2, **CFG), progress=False)
     gc.collect()  # the dropped coroutines warn here, under this test's filter, not in a later test
@@ -72,8 +77,17 @@ def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
     run = tmp_path / "run"
     train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
-    command = ["train", "plant=m1d", f"data={tiny_dataset}", f"out={run}", "model=tiny", "epochs=3",
-               "lr=3e-3", "batch_size=32", "progress=false"]
+    command = [
+        "train",
+        "plant=m1d",
+        f"data={tiny_dataset}",
+        f"out={run}",
+        "model=tiny",
+        "epochs=3",
+        "lr=3e-3",
+        "batch_size=32",
+        "progress=false",
+    ]
     proc = subprocess.run([*esojax_command(), *command], capture_output=True, text=True, env=user_env())
     assert proc.returncode == 0, proc.stderr
     warning = [x for x in proc.stderr.splitlines() if "warning" in x]

@@ -29,7 +29,8 @@ def corruption(draw, names):
     value = _valid()[name].copy()
     # σn broadcasts over a batch, so no shape of it is wrong as such.
     kinds = {"lambdas": ["non-finite", "shape", "unstable"], "sigma_n": ["non-finite", "negative"]}.get(
-        name, ["non-finite", "shape"])
+        name, ["non-finite", "shape"]
+    )
     kind = draw(st.sampled_from(kinds))
     flat = value.reshape(-1)
     i = draw(st.integers(0, flat.size - 1))
@@ -45,8 +46,9 @@ def corruption(draw, names):
 
 
 # tiny_run is session-scoped: reusing it across examples is what is wanted.
-SETTINGS = settings(max_examples=25, deadline=None,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+SETTINGS = settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 @given(corruption(["lambdas", "x0", "sigma_n"]))
@@ -75,11 +77,16 @@ def test_tune(tiny_run, bad):
         esojax.tune(tiny_run[1], **args, weights={"IAE": 1.0})
 
 
-@pytest.mark.parametrize("call", [
-    lambda est: est.predict(np.zeros((1000, 3)), np.zeros((0, 3)), 0.01, [0, 0], [0, 0]),
-    lambda est: esojax.tune(est, np.zeros((1000, 3)), [0, 0], [0, 0], {"IAE": 1.0}, sigma_n=0.01, grid=[]),
-    lambda est: esojax.simulate("m1d", M1D_REFERENCE_CASE, np.zeros((0, 3)), [0, 0], sigma_n=0.01),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda est: est.predict(np.zeros((1000, 3)), np.zeros((0, 3)), 0.01, [0, 0], [0, 0]),
+        lambda est: esojax.tune(
+            est, np.zeros((1000, 3)), [0, 0], [0, 0], {"IAE": 1.0}, sigma_n=0.01, grid=[]
+        ),
+        lambda est: esojax.simulate("m1d", M1D_REFERENCE_CASE, np.zeros((0, 3)), [0, 0], sigma_n=0.01),
+    ],
+)
 def test_empty_batches_are_rejected(tiny_run, call):
     with pytest.raises(ValueError, match="empty"):
         call(tiny_run[1])

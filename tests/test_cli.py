@@ -9,13 +9,20 @@ from tests.script import REPO, esojax_command, user_env
 
 
 def run_cli(*args, cwd, tests_importable=True):
-    return subprocess.run([*esojax_command(), *args], capture_output=True, text=True, cwd=cwd,
-                          env=user_env(tests_importable))
+    return subprocess.run(
+        [*esojax_command(), *args], capture_output=True, text=True, cwd=cwd, env=user_env(tests_importable)
+    )
 
 
 def test_simulate_prints_criteria_and_saves_plot(tmp_path):
-    proc = run_cli("simulate", "plant=m1d", "lambdas=[-30,-30,-20]", "sigma_n=0.005",
-                  f"plot={tmp_path / 'loop.png'}", cwd=tmp_path)
+    proc = run_cli(
+        "simulate",
+        "plant=m1d",
+        "lambdas=[-30,-30,-20]",
+        "sigma_n=0.005",
+        f"plot={tmp_path / 'loop.png'}",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in ("IAE", "IAC", "IACD", "IADEE"):
         assert f"{name} = " in proc.stdout
@@ -24,8 +31,14 @@ def test_simulate_prints_criteria_and_saves_plot(tmp_path):
 
 
 def test_simulate_user_plant_from_its_own_config(tmp_path):
-    proc = run_cli("simulate", "plant=pendulum", f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
-                  "plot=null", "params.c1=7.5", cwd=tmp_path)
+    proc = run_cli(
+        "simulate",
+        "plant=pendulum",
+        f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
+        "plot=null",
+        "params.c1=7.5",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "IAE = " in proc.stdout
 
@@ -56,19 +69,34 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
     from esojax import recording
 
     run_dir, _ = tiny_run
-    basic = esojax.simulate("m1d", dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0),
-                            esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01)
+    basic = esojax.simulate(
+        "m1d",
+        dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0),
+        esojax.bandwidth(25.0),
+        [-0.5, -0.5],
+        sigma_n=0.01,
+    )
     recording.write_csv(tmp_path / "rec.csv", basic.z_hat, sigma_n=0.01, x_test0=[-0.5, -0.5])
-    proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", "x0=[0.5,0.5]", "weights.IAE=1",
-                  "weights.IAC=2", "smooth=1.0", f"checkpoint={run_dir / 'estimator'}",
-                  f"out={tmp_path / 'r.json'}", f"plot={tmp_path / 'l.png'}", cwd=tmp_path)
+    proc = run_cli(
+        "tune",
+        f"experiment={tmp_path / 'rec.csv'}",
+        "x0=[0.5,0.5]",
+        "weights.IAE=1",
+        "weights.IAC=2",
+        "smooth=1.0",
+        f"checkpoint={run_dir / 'estimator'}",
+        f"out={tmp_path / 'r.json'}",
+        f"plot={tmp_path / 'l.png'}",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "r.json").read_text())
     assert len(result["lambdas"]) == 3 and all(-80 <= v <= -1 for v in result["lambdas"])
     assert result["x0"] == [0.5, 0.5] and result["sigma_n"] == 0.01 and result["smooth"] == 1.0
     estimator = esojax.load_estimator("m1d", run_dir / "estimator")
-    direct = esojax.tune(estimator, basic.z_hat, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2}, sigma_n=0.01,
-                         smooth=1.0)
+    direct = esojax.tune(
+        estimator, basic.z_hat, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1, "IAC": 2}, sigma_n=0.01, smooth=1.0
+    )
     np.testing.assert_allclose(result["lambdas"], direct.lambdas)
     assert "λ = " in proc.stdout and (tmp_path / "l.png").stat().st_size > 5000
 
@@ -85,8 +113,15 @@ def test_tune_bad_file_is_one_line_and_writes_nothing(tmp_path, content, overrid
     path = tmp_path / "rec.csv"
     if content is not None:
         path.write_text(content)
-    args = ["tune", f"experiment={path}", "sigma_n=0.01", "x_test0=[0,0]", "x0=[0,0]",
-            f"out={tmp_path / 'r.json'}", f"plot={tmp_path / 'l.png'}"]
+    args = [
+        "tune",
+        f"experiment={path}",
+        "sigma_n=0.01",
+        "x_test0=[0,0]",
+        "x0=[0,0]",
+        f"out={tmp_path / 'r.json'}",
+        f"plot={tmp_path / 'l.png'}",
+    ]
     proc = run_cli(*args, cwd=tmp_path)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -106,8 +141,9 @@ def test_tune_missing_metadata(tmp_path):
 
 def test_demo_runs_with_a_given_estimator(tmp_path, tiny_run):
     run_dir, _ = tiny_run
-    proc = run_cli("demo", f"checkpoint={run_dir / 'estimator'}", f"plot={tmp_path / 'demo.png'}",
-                  cwd=tmp_path)
+    proc = run_cli(
+        "demo", f"checkpoint={run_dir / 'estimator'}", f"plot={tmp_path / 'demo.png'}", cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr
     for row in ("NN-tuned", "ideal", "best bandwidth", "ω0 = 25"):
         assert row in proc.stdout
@@ -128,40 +164,84 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     proc = run_cli("simulate", plant, "plot=null", "params.c1=7.5", cwd=tmp_path)
     assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr
     for split, n in (("train", 128), ("validation", 64), ("test", 64)):
-        proc = run_cli("generate", plant, f"split={split}", f"n={n}", "group=2", "shard_size=64",
-                       "out=data", "progress=false", cwd=tmp_path)
+        proc = run_cli(
+            "generate",
+            plant,
+            f"split={split}",
+            f"n={n}",
+            "group=2",
+            "shard_size=64",
+            "out=data",
+            "progress=false",
+            cwd=tmp_path,
+        )
         assert proc.returncode == 0, proc.stderr
-    proc = run_cli("train", plant, "data=data", "model=tiny", "epochs=2", "batch_size=32", "lr=3e-3",
-                   "loss=log_mse", "rank_weight=1", "out=run", "progress=false", cwd=tmp_path)
+    proc = run_cli(
+        "train",
+        plant,
+        "data=data",
+        "model=tiny",
+        "epochs=2",
+        "batch_size=32",
+        "lr=3e-3",
+        "loss=log_mse",
+        "rank_weight=1",
+        "out=run",
+        "progress=false",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     # progress=false hides the bars, not the epoch summaries.
     assert "epoch 1: train" in proc.stderr and "batch/s" not in proc.stderr
     proc = run_cli("evaluate", plant, "data=data", "estimator=run/estimator", "out=eval", cwd=tmp_path)
     assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
     params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}
-    z = esojax.simulate("tests.plants.pendulum:PENDULUM_SHORT", params,
-                        esojax.bandwidth(25.0), [0.2, 0.0], sigma_n=0.002, seed=1).z_hat
+    z = esojax.simulate(
+        "tests.plants.pendulum:PENDULUM_SHORT",
+        params,
+        esojax.bandwidth(25.0),
+        [0.2, 0.0],
+        sigma_n=0.002,
+        seed=1,
+    ).z_hat
     recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.2, 0.0], x0=[0.1, 0.0])
-    proc = run_cli("tune", plant, "estimator=run/estimator", "experiment=rec.csv", "weights.IAE=1",
-                   "plot=null", cwd=tmp_path)
+    proc = run_cli(
+        "tune",
+        plant,
+        "estimator=run/estimator",
+        "experiment=rec.csv",
+        "weights.IAE=1",
+        "plot=null",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert result["plant"] == "pendulum_short" and np.all(np.asarray(result["lambdas"]) < 0)
 
 
 def test_a_user_yaml_naming_a_missing_module_is_one_line(tmp_path):
-    proc = run_cli("generate", "plant=missing_module", f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
-                   "split=train", "n=8", "out=data", cwd=tmp_path)
+    proc = run_cli(
+        "generate",
+        "plant=missing_module",
+        f"hydra.searchpath=[file://{REPO / 'tests/conf'}]",
+        "split=train",
+        "n=8",
+        "out=data",
+        cwd=tmp_path,
+    )
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1
     assert "No module named 'no_such_module_anywhere'" in lines[0]
     assert not (tmp_path / "data").exists()
 
 
-@pytest.mark.parametrize("plant, message", [
-    ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
-    ("tests.plants.broken:WRONG_SHAPE", "f must return one scalar per loop, it returned shape (2,)"),
-])
+@pytest.mark.parametrize(
+    "plant, message",
+    [
+        ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
+        ("tests.plants.broken:WRONG_SHAPE", "f must return one scalar per loop, it returned shape (2,)"),
+    ],
+)
 def test_a_wrong_plant_file_is_one_line_and_nothing_is_written(tmp_path, plant, message):
     proc = run_cli("generate", f"plant={plant}", "split=train", "n=8", "out=data", cwd=tmp_path)
     lines = proc.stderr.strip().splitlines()
@@ -174,8 +254,13 @@ def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
     import subprocess
 
     env = user_env()
-    proc = subprocess.Popen([*esojax_command(), "simulate", "plant=m1d", "plot=null"],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [*esojax_command(), "simulate", "plant=m1d", "plot=null"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     proc.stdout.close()
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == 0, err
@@ -203,8 +288,9 @@ def test_help_lists_every_command_with_an_example(capsys):
         assert f"  {command} " in out and cli.EXAMPLES[command][0] in out
 
 
-@pytest.mark.parametrize("command", ["tune", "train", "generate", "fit", "simulate", "evaluate", "demo",
-                                     "experiment"])
+@pytest.mark.parametrize(
+    "command", ["tune", "train", "generate", "fit", "simulate", "evaluate", "demo", "experiment"]
+)
 def test_command_help_is_in_the_projects_words(command, capsys):
     from esojax import cli
 
@@ -241,12 +327,20 @@ def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_ru
     assert proc.returncode == 0 and "λ = [-25.0, -25.0]" in proc.stdout, proc.stderr
     assert "IAE = " in proc.stdout and (tmp_path / "loop.png").exists()
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
-    z = esojax.simulate("tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4],
-                        sigma_n=0.002,
-                        seed=1).z_hat
+    z = esojax.simulate(
+        "tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4], sigma_n=0.002, seed=1
+    ).z_hat
     recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.4], x0=[0.3])
-    proc = run_cli("tune", plant, estimator, "experiment=rec.csv", "weights.IAE=1", "weights.IAC=1",
-                   "plot=landscape.png", cwd=tmp_path)
+    proc = run_cli(
+        "tune",
+        plant,
+        estimator,
+        "experiment=rec.csv",
+        "weights.IAE=1",
+        "weights.IAC=1",
+        "plot=landscape.png",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert len(result["lambdas"]) == len(result["gains"]) == 2 and np.all(np.asarray(result["lambdas"]) < 0)
@@ -265,12 +359,19 @@ def test_demo_of_the_shipped_first_order_family(tmp_path):
 
 @pytest.mark.parametrize("args", [["--help"], ["tune", "--help"], ["--version"], []])
 def test_help_and_version_answer_without_loading_jax(args, tmp_path):
-    script = ("import sys; from esojax import cli\n"
-              f"try:\n    cli.main({args!r})\nexcept SystemExit:\n    pass\n"
-              "heavy = ('jax', 'hydra', 'flax')\n"
-              "print('loaded:', sorted(m for m in heavy if m in sys.modules), file=sys.stderr)")
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
-                          env=user_env(tests_importable=False))
+    script = (
+        "import sys; from esojax import cli\n"
+        f"try:\n    cli.main({args!r})\nexcept SystemExit:\n    pass\n"
+        "heavy = ('jax', 'hydra', 'flax')\n"
+        "print('loaded:', sorted(m for m in heavy if m in sys.modules), file=sys.stderr)"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=user_env(tests_importable=False),
+    )
     assert "loaded: []" in proc.stderr, proc.stderr
     assert run_cli(*args, cwd=tmp_path).returncode == (2 if not args else 0)
 
@@ -279,8 +380,9 @@ def test_a_plant_file_beside_the_shell_imports_without_pythonpath(tmp_path):
     """The README's own-plant route through the installed script: my_pendulum.py in the working
     directory, plant=my_pendulum:PENDULUM_SHORT, nothing on PYTHONPATH."""
     (tmp_path / "my_pendulum.py").write_text((REPO / "tests/plants/pendulum.py").read_text())
-    proc = run_cli("simulate", "plant=my_pendulum:PENDULUM_SHORT", "plot=null", cwd=tmp_path,
-                   tests_importable=False)
+    proc = run_cli(
+        "simulate", "plant=my_pendulum:PENDULUM_SHORT", "plot=null", cwd=tmp_path, tests_importable=False
+    )
     assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr
 
 

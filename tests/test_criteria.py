@@ -5,8 +5,12 @@ from esojax.criteria import CRITERIA, cost, weight_vector
 
 
 def test_cost_is_weighted_sum():
-    criteria = {"IAE": np.array([1.0, 2.0]), "IAC": np.array([3.0, 4.0]),
-                "IACD": np.array([5.0, 6.0]), "IADEE": np.array([7.0, 8.0])}
+    criteria = {
+        "IAE": np.array([1.0, 2.0]),
+        "IAC": np.array([3.0, 4.0]),
+        "IACD": np.array([5.0, 6.0]),
+        "IADEE": np.array([7.0, 8.0]),
+    }
     np.testing.assert_allclose(cost(criteria, {"IAE": 1.0, "IADEE": 0.5}), [4.5, 6.0])
 
 

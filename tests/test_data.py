@@ -232,17 +232,35 @@ def test_out_that_is_a_file_or_another_configs_data(tmp_path):
 
 
 def test_cli_generate_and_bad_input(tmp_path):
-    ok = esojax_cli("generate", "plant=ns", "split=test", "n=64", "group=2", f"n_steps={SHORT}",
-                    f"out={tmp_path / 'd'}", "progress=false", stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                    text=True, cwd=tmp_path)
+    ok = esojax_cli(
+        "generate",
+        "plant=ns",
+        "split=test",
+        "n=64",
+        "group=2",
+        f"n_steps={SHORT}",
+        f"out={tmp_path / 'd'}",
+        "progress=false",
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     stdout, stderr = ok.communicate()
     assert ok.returncode == 0, stderr
     assert "64 samples" in stdout
     config = json.loads((tmp_path / "d" / "test" / "manifest.json").read_text())["config"]
     assert config["plant"] == "ns" and config["group"] == 2
     assert data.load(tmp_path / "d", "test")["criteria"].shape == (64, 2, 4)
-    bad = esojax_cli("generate", "n=-1", f"out={tmp_path / 'e'}", stdout=subprocess.PIPE,
-                     stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    bad = esojax_cli(
+        "generate",
+        "n=-1",
+        f"out={tmp_path / 'e'}",
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     _, stderr = bad.communicate()
     assert bad.returncode == 2 and len(stderr.strip().splitlines()) == 1 and "n must be" in stderr
     assert not (tmp_path / "e").exists()
@@ -251,16 +269,30 @@ def test_cli_generate_and_bad_input(tmp_path):
 #: sha256 (first 16 hex digits) of every array of small splits made before experiment designs
 #: existed: with the paper's design the bytes must not move.
 PINNED_DIGESTS = {
-    "m1d-g1": {"criteria.npy": "a0e185603a388dfe", "lambdas.npy": "82924c3e670ff44d",
-               "params.npy": "9ba4275d1e1dc1f4", "sigma_n.npy": "f8402ee40b7c8aec",
-               "x0.npy": "18919f5368b79037", "x_test0.npy": "ac7d95d8b4c295fe",
-               "z_hat_test.npy": "058a5bfba811e3ef"},
-    "m1d-g4": {"criteria.npy": "812e41054e706c8b", "lambdas.npy": "0b1d861a81fcf72f",
-               "z_hat_test.npy": "058a5bfba811e3ef"},
-    "ns-g1": {"criteria.npy": "0539e826e5b27ef8", "params.npy": "c1bf634378f7a02b",
-              "z_hat_test.npy": "45fcea63495c1327"},
-    "ns-g4": {"criteria.npy": "b68c7251a1e2ec18", "lambdas.npy": "0b1d861a81fcf72f",
-              "z_hat_test.npy": "45fcea63495c1327"},
+    "m1d-g1": {
+        "criteria.npy": "a0e185603a388dfe",
+        "lambdas.npy": "82924c3e670ff44d",
+        "params.npy": "9ba4275d1e1dc1f4",
+        "sigma_n.npy": "f8402ee40b7c8aec",
+        "x0.npy": "18919f5368b79037",
+        "x_test0.npy": "ac7d95d8b4c295fe",
+        "z_hat_test.npy": "058a5bfba811e3ef",
+    },
+    "m1d-g4": {
+        "criteria.npy": "812e41054e706c8b",
+        "lambdas.npy": "0b1d861a81fcf72f",
+        "z_hat_test.npy": "058a5bfba811e3ef",
+    },
+    "ns-g1": {
+        "criteria.npy": "0539e826e5b27ef8",
+        "params.npy": "c1bf634378f7a02b",
+        "z_hat_test.npy": "45fcea63495c1327",
+    },
+    "ns-g4": {
+        "criteria.npy": "b68c7251a1e2ec18",
+        "lambdas.npy": "0b1d861a81fcf72f",
+        "z_hat_test.npy": "45fcea63495c1327",
+    },
 }
 
 
@@ -269,8 +301,9 @@ def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
     import hashlib
 
     plant, group = case.split("-g")
-    data.generate(plant, "train", 40, 3, tmp_path, n_steps=2000, shard_size=16, group=int(group),
-                  progress=False)
+    data.generate(
+        plant, "train", 40, 3, tmp_path, n_steps=2000, shard_size=16, group=int(group), progress=False
+    )
     for name, digest in PINNED_DIGESTS[case].items():
         assert hashlib.sha256((tmp_path / "train" / name).read_bytes()).hexdigest()[:16] == digest, name
     manifest = data.manifest(tmp_path, "train")
@@ -302,8 +335,9 @@ def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_
     manifest = json.loads((root / "data" / "train" / "manifest.json").read_text())
     assert manifest["config"]["order"] == 1 and manifest["config"]["design"]["horizon"] == 2.0
     i = 7
-    basic = esojax.simulate(HEATER, d["params"][i], esojax.bandwidth(25.0, order=1), d["x_test0"][i],
-                            sigma_n=d["sigma_n"][i])
+    basic = esojax.simulate(
+        HEATER, d["params"][i], esojax.bandwidth(25.0, order=1), d["x_test0"][i], sigma_n=d["sigma_n"][i]
+    )
     assert basic.z_hat.shape == (200, 2)
     # Noise aside (its stream is the sample's), the stored ẑ is the same experiment's.
     assert np.corrcoef(basic.z_hat[:, 1], d["z_hat_test"][i][:, 1])[0, 1] > 0.99
@@ -327,8 +361,9 @@ def test_grid_share_draws_that_share_of_lambda_on_the_grid_and_leaves_the_rest(t
         np.testing.assert_array_equal(mixed[name], plain[name])
     drawn = {tuple(lam) for lam in mixed["lambdas"][on]}
     assert len(drawn) > 500  # spread over the 1 540 candidates, not a few of them
-    manifest = data.generate("m1d", "validation", 8, 0, tmp_path, n_steps=SHORT, group=2, grid_share=0.25,
-                             progress=False)
+    manifest = data.generate(
+        "m1d", "validation", 8, 0, tmp_path, n_steps=SHORT, group=2, grid_share=0.25, progress=False
+    )
     assert manifest["config"]["grid_share"] == 0.25
     with pytest.raises(ValueError, match=r"grid_share must be a share in \[0, 1\]"):
         data.generate("m1d", "train", 8, 0, tmp_path / "x", grid_share=1.5, progress=False)

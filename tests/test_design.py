@@ -19,14 +19,17 @@ def test_a_coarser_design_needs_squarings_and_sizes_follow():
     assert Design(dt=1e-2, record_rate=10.0, horizon=20.0).zoh_squarings == 4
 
 
-@pytest.mark.parametrize("fields, message", [
-    (dict(dt=4e-3, record_rate=100.0), "record_rate"),
-    (dict(horizon=10.0005), "horizon / dt"),
-    (dict(lambda_bounds=(-1.0, -80.0)), "lambda_bounds"),
-    (dict(lambda_bounds=(-80.0, 1.0)), "lambda_bounds"),
-    (dict(k=0.0), "k must be"),
-    (dict(grid_points=1), "grid_points"),
-])
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        (dict(dt=4e-3, record_rate=100.0), "record_rate"),
+        (dict(horizon=10.0005), "horizon / dt"),
+        (dict(lambda_bounds=(-1.0, -80.0)), "lambda_bounds"),
+        (dict(lambda_bounds=(-80.0, 1.0)), "lambda_bounds"),
+        (dict(k=0.0), "k must be"),
+        (dict(grid_points=1), "grid_points"),
+    ],
+)
 def test_bad_designs_are_refused_by_field(fields, message):
     with pytest.raises(ValueError, match=message):
         Design(**fields)

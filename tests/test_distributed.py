@@ -35,8 +35,17 @@ def _free_port() -> int:
 
 def train(dataset, out, epochs, layout):
     """``esojax train`` as ``layout``: "1 device", "2 devices" or "2 processes" (one device each)."""
-    args = [sys.executable, "-m", "esojax", "train", "plant=m1d", f"data={dataset}", f"out={out}",
-            f"epochs={epochs}", *TRAIN]
+    args = [
+        sys.executable,
+        "-m",
+        "esojax",
+        "train",
+        "plant=m1d",
+        f"data={dataset}",
+        f"out={out}",
+        f"epochs={epochs}",
+        *TRAIN,
+    ]
     env = dict(os.environ, PYTHONPATH=str(REPO), JAX_NUM_CPU_DEVICES="2" if layout == "2 devices" else "1")
     env.pop("SLURM_NTASKS", None), env.pop("OMPI_COMM_WORLD_SIZE", None)
     if layout == "2 devices":  # on CPUs one device per process is the default; split anyway
@@ -46,9 +55,16 @@ def train(dataset, out, epochs, layout):
         assert run.returncode == 0, run.stderr
         return run
     port = _free_port()
-    procs = [subprocess.Popen(args + [f"coordinator=127.0.0.1:{port}", "num_processes=2", f"process_id={i}"],
-                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for i in range(2)]
+    procs = [
+        subprocess.Popen(
+            args + [f"coordinator=127.0.0.1:{port}", "num_processes=2", f"process_id={i}"],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     results = [p.communicate(timeout=300) for p in procs]
     for p, (_, err) in zip(procs, results, strict=True):
         assert p.returncode == 0, err

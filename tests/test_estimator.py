@@ -69,13 +69,25 @@ def test_predict_broadcasts_over_a_grid_of_lambdas(tiny_run, tiny_dataset):
 
 @pytest.mark.parametrize(
     "change, argument",
-    [({"z_hat_test": np.zeros((999, 3))}, "z_hat_test"), ({"lambdas": [-1.0, 0.0, -3.0]}, "lambdas"),
-     ({"sigma_n": -1.0}, "sigma_n"), ({"x0": [np.nan, 0.0]}, "x0")],
+    [
+        ({"z_hat_test": np.zeros((999, 3))}, "z_hat_test"),
+        ({"lambdas": [-1.0, 0.0, -3.0]}, "lambdas"),
+        ({"sigma_n": -1.0}, "sigma_n"),
+        ({"x0": [np.nan, 0.0]}, "x0"),
+    ],
 )
 def test_predict_rejects_bad_input(tiny_run, change, argument):
     _, estimator = tiny_run
-    args = dict(z_hat_test=np.zeros((1000, 3)), lambdas=[-10.0] * 3, sigma_n=0.01,
-                x_test0=[0.0, 0.0], x0=[0.0, 0.0]) | change
+    args = (
+        dict(
+            z_hat_test=np.zeros((1000, 3)),
+            lambdas=[-10.0] * 3,
+            sigma_n=0.01,
+            x_test0=[0.0, 0.0],
+            x0=[0.0, 0.0],
+        )
+        | change
+    )
     with pytest.raises(ValueError, match=argument):
         estimator.predict(**args)
 
@@ -109,8 +121,9 @@ def test_parts_dense_and_pooling_compute_the_textbook_layers():
     assert jax.tree.map(np.shape, params) == jax.tree.map(np.shape, dense)
     np.testing.assert_array_equal(params["params"]["kernel"], dense["params"]["kernel"])  # same init
     concat = np.concatenate([np.broadcast_to(a, (6, 4, 5)), b], axis=-1)
-    np.testing.assert_allclose(PartsDense(7).apply(params, a, b), nn.Dense(7).apply(params, concat),
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        PartsDense(7).apply(params, a, b), nn.Dense(7).apply(params, concat), rtol=1e-5, atol=1e-6
+    )
     for t in (8, 7):  # an odd length drops its last sample, as the windowed max pool does
         x = rng.normal(size=(3, t, 4)).astype(np.float32)
         np.testing.assert_array_equal(_max_pool_2(x), nn.max_pool(x, (2,), strides=(2,)))
@@ -120,27 +133,39 @@ def test_the_grid_path_predicts_what_the_candidates_do():
     from esojax.tuning import _grid
 
     estimator = load_estimator("m1d")
-    z = esojax.simulate("m1d", {n: (lo + hi) / 2 for n, (lo, hi) in esojax.M1D.param_ranges.items()},
-                        esojax.bandwidth(25.0), [0.3, -0.2], sigma_n=0.005).z_hat
+    z = esojax.simulate(
+        "m1d",
+        {n: (lo + hi) / 2 for n, (lo, hi) in esojax.M1D.param_ranges.items()},
+        esojax.bandwidth(25.0),
+        [0.3, -0.2],
+        sigma_n=0.005,
+    ).z_hat
     axis, index = _grid(None, estimator.design)
     e = estimator.embed(z)
     grid = estimator.predict_on_grid(e, axis, index, 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
-    direct = estimator.predict_from_embedding(e, axis[index], 0.005, np.array([0.3, -0.2]),
-                                              np.array([0.1, 0.2]))
+    direct = estimator.predict_from_embedding(
+        e, axis[index], 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2])
+    )
     assert grid.shape == (1540, 4)
     np.testing.assert_allclose(grid, direct, rtol=1e-5)
 
 
 SHIPPED_PREDICTIONS = {
-    "m1d": [[0.13174156844615936, 2.8382480144500732, 1309.9921875, 32.839542388916016],
-            [0.20782260596752167, 2.06282114982605, 202.673828125, 7.873817443847656],
-            [4.2449951171875, 1.4660214185714722, 0.9025065898895264, 11.25992202758789]],
-    "ns": [[0.07115912437438965, 40.12718200683594, 24953.451171875, 30.285818099975586],
-           [0.0811813697218895, 8.918754577636719, 4094.230712890625, 4.700533390045166],
-           [2.065897226333618, 5.679142475128174, 24.20149040222168, 6.151795387268066]],
-    "motor_speed": [[0.0653686374425888, 0.09951674938201904, 6.035272598266602, 1.303797721862793],
-                    [0.0683211088180542, 0.09505787491798401, 3.3535947799682617, 1.3235324621200562],
-                    [0.6372709274291992, 0.0912046879529953, 0.5335097908973694, 6.087874889373779]],
+    "m1d": [
+        [0.13174156844615936, 2.8382480144500732, 1309.9921875, 32.839542388916016],
+        [0.20782260596752167, 2.06282114982605, 202.673828125, 7.873817443847656],
+        [4.2449951171875, 1.4660214185714722, 0.9025065898895264, 11.25992202758789],
+    ],
+    "ns": [
+        [0.07115912437438965, 40.12718200683594, 24953.451171875, 30.285818099975586],
+        [0.0811813697218895, 8.918754577636719, 4094.230712890625, 4.700533390045166],
+        [2.065897226333618, 5.679142475128174, 24.20149040222168, 6.151795387268066],
+    ],
+    "motor_speed": [
+        [0.0653686374425888, 0.09951674938201904, 6.035272598266602, 1.303797721862793],
+        [0.0683211088180542, 0.09505787491798401, 3.3535947799682617, 1.3235324621200562],
+        [0.6372709274291992, 0.0912046879529953, 0.5335097908973694, 6.087874889373779],
+    ],
 }
 
 
@@ -192,8 +217,11 @@ def test_predict_rows_is_predict_row_by_row_grouped_or_not(tiny_run, tiny_datase
 
     _, estimator = tiny_run
     d = {k: np.asarray(v[:7]) for k, v in data.load(tiny_dataset, "test").items()}  # 7: padded on 2 devices
-    one = lambda i, lam: np.stack(list(estimator.predict(  # noqa: E731
-        d["z_hat_test"][i], lam, d["sigma_n"][i], d["x_test0"][i], d["x0"][i]).values()), -1)
+
+    def one(i, lam):
+        pred = estimator.predict(d["z_hat_test"][i], lam, d["sigma_n"][i], d["x_test0"][i], d["x0"][i])
+        return np.stack(list(pred.values()), -1)
+
     rows = estimator.predict_rows(d["z_hat_test"], d["lambdas"], d["sigma_n"], d["x_test0"], d["x0"])
     np.testing.assert_allclose(rows, [one(i, d["lambdas"][i]) for i in range(7)], rtol=1e-5)
     groups = np.stack([d["lambdas"], d["lambdas"][::-1]], axis=1)  # (7, 2, 3)
@@ -216,13 +244,17 @@ def test_a_first_order_estimator_round_trips_and_is_refused_for_another_order(fi
     args = (d["z_hat_test"][0], d["lambdas"][0], float(d["sigma_n"][0]), d["x_test0"][0], d["x0"][0])
     pred = loaded.predict(*args)
     assert pred["IAE"].shape == (4,)
-    np.testing.assert_array_equal(np.stack([pred[n] for n in esojax.CRITERIA], -1),
-                                  np.stack(list(estimator.predict(*args).values()), -1))
-    rows = loaded.predict_rows(d["z_hat_test"][:3], d["lambdas"][:3], d["sigma_n"][:3], d["x_test0"][:3],
-                               d["x0"][:3])
+    np.testing.assert_array_equal(
+        np.stack([pred[n] for n in esojax.CRITERIA], -1),
+        np.stack(list(estimator.predict(*args).values()), -1),
+    )
+    rows = loaded.predict_rows(
+        d["z_hat_test"][:3], d["lambdas"][:3], d["sigma_n"][:3], d["x_test0"][:3], d["x0"][:3]
+    )
     assert rows.shape == (3, 4, 4)
-    second_order = dataclasses.replace(HEATER, order=2, f=lambda p, x1, x2, t: -x2,
-                                       g=lambda p, x1, x2, t: 1.0)
+    second_order = dataclasses.replace(
+        HEATER, order=2, f=lambda p, x1, x2, t: -x2, g=lambda p, x1, x2, t: 1.0
+    )
     with pytest.raises(ValueError, match="reads ẑ of 2 channels; plant 'heater' is of order 2"):
         load_estimator(second_order, root / "run" / "estimator")
     with pytest.raises(ValueError, match=r"lambdas must have shape \(\.\.\., 2\)"):

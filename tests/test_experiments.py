@@ -1,6 +1,5 @@
 """Experiments run end to end on tiny settings (the paper-size runs live in experiments/)."""
 
-
 from pathlib import Path
 
 import pytest
@@ -14,11 +13,19 @@ def test_estimator_recipes_table(tiny_dataset, tmp_path):
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "m1d").symlink_to(tiny_dataset)
     recipe = {"model": "tiny", "lr": 3e-3, "schedule": "cosine"}
-    cfg = OmegaConf.create({
-        "plant": "m1d", "data_root": str(tmp_path / "data"), "runs_root": str(tmp_path / "runs"),
-        "train_samples": 128, "validation_samples": 64, "epochs": 2, "seed": 0, "shipped": True,
-        "recipes": {"mse": recipe | {"loss": "mse"}, "log": recipe | {"loss": "log_mse"}},
-    })
+    cfg = OmegaConf.create(
+        {
+            "plant": "m1d",
+            "data_root": str(tmp_path / "data"),
+            "runs_root": str(tmp_path / "runs"),
+            "train_samples": 128,
+            "validation_samples": 64,
+            "epochs": 2,
+            "seed": 0,
+            "shipped": True,
+            "recipes": {"mse": recipe | {"loss": "mse"}, "log": recipe | {"loss": "log_mse"}},
+        }
+    )
     text = estimator_recipes.run(cfg, tmp_path / "out")
     rows = [line for line in text.splitlines() if line.startswith("| mse") or line.startswith("| log")]
     assert len(rows) == 2 and all(row.count("→") == 1 for row in rows)
@@ -43,13 +50,32 @@ def test_first_order_writes_its_table_transients_and_landscape(first_order_run, 
 
     plant = "tests.plants.heater:HEATER"
     estimator = str(first_order_run[0] / "run" / "estimator")
-    cfg = OmegaConf.create({
-        "systems": 2, "seed": 0, "checkpoints": {},
-        "setups": [{"plant": plant, "estimator_plant": plant, "checkpoint": estimator,
-                    "weights": {"IAE": 1.0, "IAC": 1.0}, "label": "heater, J = IAE + IAC"}],
-        "landscape": {"label": "heater", "plant": plant, "checkpoint": estimator, "weights": {"IAE": 1.0},
-                      "params": [1.0, 0.2, 4.0, 1.0, 1.0], "sigma_n": 0.005, "x_test0": [0.4], "x0": [0.3]},
-    })
+    cfg = OmegaConf.create(
+        {
+            "systems": 2,
+            "seed": 0,
+            "checkpoints": {},
+            "setups": [
+                {
+                    "plant": plant,
+                    "estimator_plant": plant,
+                    "checkpoint": estimator,
+                    "weights": {"IAE": 1.0, "IAC": 1.0},
+                    "label": "heater, J = IAE + IAC",
+                }
+            ],
+            "landscape": {
+                "label": "heater",
+                "plant": plant,
+                "checkpoint": estimator,
+                "weights": {"IAE": 1.0},
+                "params": [1.0, 0.2, 4.0, 1.0, 1.0],
+                "sigma_n": 0.005,
+                "x_test0": [0.4],
+                "x0": [0.3],
+            },
+        }
+    )
     text = first_order.run(cfg, tmp_path)
     assert "| heater, J = IAE + IAC | 2 |" in text and "| best bandwidth |" in text
     for name in ("transients_0_heater.png", "regret_0_heater.png", "landscape.png"):

@@ -74,30 +74,54 @@ def test_tune_a_recording_logged_at_the_rigs_rate_with_the_fitted_estimator(fitt
 
     rig = dataclasses.replace(plant, design=dataclasses.replace(plant.design, record_rate=1000.0))
     z_fine = esojax.simulate(rig, params, esojax.bandwidth(25.0), [0.3, 0.0]).z_hat
-    recording.write_csv(tmp_path / "rig.csv", z_fine, period=1e-3, sigma_n=0.0, x_test0=[0.3, 0.0],
-                        x0=[0.2, 0.0])
-    command, kw = cli("tune", f"plant={PLANT}", f"estimator={out / 'estimator'}",
-                      f"experiment={tmp_path / 'rig.csv'}", "weights.IAE=1", "weights.IAC=1",
-                      f"out={tmp_path / 'result.json'}", "plot=null", cwd=tmp_path)
+    recording.write_csv(
+        tmp_path / "rig.csv", z_fine, period=1e-3, sigma_n=0.0, x_test0=[0.3, 0.0], x0=[0.2, 0.0]
+    )
+    command, kw = cli(
+        "tune",
+        f"plant={PLANT}",
+        f"estimator={out / 'estimator'}",
+        f"experiment={tmp_path / 'rig.csv'}",
+        "weights.IAE=1",
+        "weights.IAC=1",
+        f"out={tmp_path / 'result.json'}",
+        "plot=null",
+        cwd=tmp_path,
+    )
     proc = subprocess.run(command, capture_output=True, text=True, **kw)
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "result.json").read_text())
-    expected = esojax.tune(esojax.load_estimator(PLANT, out / "estimator"), z_fine[::10], [0.3, 0.0],
-                           [0.2, 0.0],
-                           {"IAE": 1, "IAC": 1}, sigma_n=0.0)
+    expected = esojax.tune(
+        esojax.load_estimator(PLANT, out / "estimator"),
+        z_fine[::10],
+        [0.3, 0.0],
+        [0.2, 0.0],
+        {"IAE": 1, "IAC": 1},
+        sigma_n=0.0,
+    )
     np.testing.assert_array_equal(result["lambdas"], expected.lambdas)
 
     # A 250 Hz log, and the estimator under the family's 10 s design: one line each, nothing written.
-    recording.write_csv(tmp_path / "r250.csv", z_fine[::4], period=4e-3, sigma_n=0.0, x_test0=[0.3, 0.0],
-                        x0=[0.2, 0.0])
+    recording.write_csv(
+        tmp_path / "r250.csv", z_fine[::4], period=4e-3, sigma_n=0.0, x_test0=[0.3, 0.0], x0=[0.2, 0.0]
+    )
     for plant_arg, file, message in (
         (PLANT, "r250.csv", "sampled at 250 Hz; accepted: 100 Hz or a whole multiple"),
-        ("tests.plants.broken:ANOTHER_DESIGN", "rig.csv", "another experiment design than plant "
-                                                          "'pendulum_short': horizon is 2.0, not 3.0"),
+        (
+            "tests.plants.broken:ANOTHER_DESIGN",
+            "rig.csv",
+            "another experiment design than plant 'pendulum_short': horizon is 2.0, not 3.0",
+        ),
     ):
-        command, kw = cli("tune", f"plant={plant_arg}", f"estimator={out / 'estimator'}",
-                          f"experiment={tmp_path / file}", f"out={tmp_path / 'bad.json'}",
-                          f"plot={tmp_path / 'bad.png'}", cwd=tmp_path)
+        command, kw = cli(
+            "tune",
+            f"plant={plant_arg}",
+            f"estimator={out / 'estimator'}",
+            f"experiment={tmp_path / file}",
+            f"out={tmp_path / 'bad.json'}",
+            f"plot={tmp_path / 'bad.png'}",
+            cwd=tmp_path,
+        )
         proc = subprocess.run(command, capture_output=True, text=True, **kw)
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
@@ -120,11 +144,22 @@ def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_pat
 
     from esojax.experiments import monte_carlo
 
-    cfg = OmegaConf.create({
-        "name": "monte_carlo", "systems": 2, "seed": 0, "checkpoints": {},
-        "setups": [{"plant": PLANT, "checkpoint": str(fitted[0] / "estimator"), "weights": {"IAE": 1.0},
-                    "label": "short pendulum, J = IAE"}],
-    })
+    cfg = OmegaConf.create(
+        {
+            "name": "monte_carlo",
+            "systems": 2,
+            "seed": 0,
+            "checkpoints": {},
+            "setups": [
+                {
+                    "plant": PLANT,
+                    "checkpoint": str(fitted[0] / "estimator"),
+                    "weights": {"IAE": 1.0},
+                    "label": "short pendulum, J = IAE",
+                }
+            ],
+        }
+    )
     table = monte_carlo.run(cfg, tmp_path)
     assert "| short pendulum, J = IAE | 2 |" in table
     assert (tmp_path / "transients_0_pendulum_short.png").exists()
@@ -132,8 +167,15 @@ def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_pat
 
 def test_a_first_order_family_fits_within_its_budget(tmp_path):
     out = tmp_path / "fit"
-    command, kw = cli("fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25", "model=tiny",
-                      "progress=false", cwd=tmp_path)
+    command, kw = cli(
+        "fit",
+        "plant=tests.plants.heater:HEATER",
+        f"out={out}",
+        "minutes=0.25",
+        "model=tiny",
+        "progress=false",
+        cwd=tmp_path,
+    )
     start = time.monotonic()
     proc = subprocess.run(command, capture_output=True, text=True, **kw)
     assert proc.returncode == 0, proc.stderr

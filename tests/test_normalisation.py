@@ -24,7 +24,6 @@ def test_ns_iacd_below_the_log_floor_maps_to_zero_and_back_consistently():
     np.testing.assert_allclose(esojax.NS.criteria_normaliser.denormalise(y)[:, 2], 4 + np.exp(3.0), rtol=1e-6)
 
 
-
 def test_declared_normalisers_are_the_papers():
     c = jnp.asarray([[4.0, 5.0, 2000.0, 50.0]])
     np.testing.assert_allclose(esojax.M1D.criteria_normaliser.normalise(c), [[0.5, 0.5, 0.5, 0.5]])

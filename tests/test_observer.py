@@ -56,20 +56,32 @@ def test_zoh_increment_reproduces_exact_discretisation(lambdas):
     np.testing.assert_allclose(psi @ gains, gamma_y, rtol=1e-4)
 
 
-@pytest.mark.parametrize("lambdas, problem", [
-    ([1.0, -2.0, -3.0], "must all be < 0"), ([np.nan, -2.0, -3.0], "NaN or inf"),
-    ([-1.0], r"shape \(\.\.\., 3\) or \(\.\.\., 2\)"), ([-1.0, -2.0, -3.0, -4.0], "or"),
-    (np.zeros((0, 3)), "empty"), ("fast", "numeric"),
-])
+@pytest.mark.parametrize(
+    "lambdas, problem",
+    [
+        ([1.0, -2.0, -3.0], "must all be < 0"),
+        ([np.nan, -2.0, -3.0], "NaN or inf"),
+        ([-1.0], r"shape \(\.\.\., 3\) or \(\.\.\., 2\)"),
+        ([-1.0, -2.0, -3.0, -4.0], "or"),
+        (np.zeros((0, 3)), "empty"),
+        ("fast", "numeric"),
+    ],
+)
 def test_observer_gains_refuses_what_is_not_a_stable_observer(lambdas, problem):
     with pytest.raises(ValueError, match=problem) as info:
         observer_gains(lambdas)
     assert "lambdas" in str(info.value)
 
 
-@pytest.mark.parametrize("omega0, problem", [
-    (-5.0, "must be > 0"), (0.0, "must be > 0"), (np.nan, "NaN or inf"), ([], "empty"),
-])
+@pytest.mark.parametrize(
+    "omega0, problem",
+    [
+        (-5.0, "must be > 0"),
+        (0.0, "must be > 0"),
+        (np.nan, "NaN or inf"),
+        ([], "empty"),
+    ],
+)
 def test_bandwidth_refuses_what_is_not_a_bandwidth(omega0, problem):
     with pytest.raises(ValueError, match=problem) as info:
         bandwidth(omega0)
@@ -99,15 +111,22 @@ def test_order_one_gains_place_both_eigenvalues(lambdas):
 
 def test_order_one_bandwidth():
     np.testing.assert_array_equal(bandwidth(25.0, order=1), [-25.0, -25.0])
-    np.testing.assert_allclose(observer_gains(bandwidth(np.array([3.0, 7.0]), order=1)),
-                               [[6.0, 9.0], [14.0, 49.0]])
+    np.testing.assert_allclose(
+        observer_gains(bandwidth(np.array([3.0, 7.0]), order=1)), [[6.0, 9.0], [14.0, 49.0]]
+    )
     with pytest.raises(ValueError, match="order must be one of"):
         bandwidth(25.0, order=3)
 
 
-@pytest.mark.parametrize("lambdas, dt, squarings", [
-    ((-80.0, -80.0), 1e-3, 0), ((-1.0, -1.0), 1e-3, 0), ((-200.0, -5.0), 1e-3, 2), ((-4.0, -0.1), 0.02, 0),
-])
+@pytest.mark.parametrize(
+    "lambdas, dt, squarings",
+    [
+        ((-80.0, -80.0), 1e-3, 0),
+        ((-1.0, -1.0), 1e-3, 0),
+        ((-200.0, -5.0), 1e-3, 2),
+        ((-4.0, -0.1), 0.02, 0),
+    ],
+)
 def test_order_one_zoh_increment_reproduces_exact_discretisation(lambdas, dt, squarings):
     g_hat = 100.0
     phi, gamma_u, gamma_y = discretise_ref_order1(np.array(lambdas), g_hat, dt)

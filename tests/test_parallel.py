@@ -32,8 +32,9 @@ def test_a_global_batch_pads_with_zero_weight_rows():
 
 
 def test_a_device_count_set_through_jax_config_before_import_is_kept():
-    script = ("import jax; jax.config.update('jax_num_cpu_devices', 1); import esojax; "
-              "print(jax.device_count())")
+    script = (
+        "import jax; jax.config.update('jax_num_cpu_devices', 1); import esojax; print(jax.device_count())"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("JAX_NUM_CPU_DEVICES", "XLA_FLAGS")}
     run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
     assert run.stdout.strip() == "1"

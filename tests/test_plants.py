@@ -4,14 +4,19 @@ import esojax
 from esojax.plants import get_plant
 
 
-@pytest.mark.parametrize("path, message", [
-    ("tests.plants.broken:WRONG_SHAPE",
-     "plant 'wrong_shape': f must return one scalar per loop, it returned shape (2,)"),
-    ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
-    ("tests.plants.broken:NOT_A_PLANT", "is a dict, not a Plant"),
-    ("tests.plants.broken:MISSING", "cannot be imported"),
-    ("no_such_module_anywhere:PLANT", "cannot be imported: No module named 'no_such_module_anywhere'"),
-])
+@pytest.mark.parametrize(
+    "path, message",
+    [
+        (
+            "tests.plants.broken:WRONG_SHAPE",
+            "plant 'wrong_shape': f must return one scalar per loop, it returned shape (2,)",
+        ),
+        ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
+        ("tests.plants.broken:NOT_A_PLANT", "is a dict, not a Plant"),
+        ("tests.plants.broken:MISSING", "cannot be imported"),
+        ("no_such_module_anywhere:PLANT", "cannot be imported: No module named 'no_such_module_anywhere'"),
+    ],
+)
 def test_a_wrong_plant_file_is_named_before_any_work(path, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         get_plant(path)

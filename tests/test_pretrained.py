@@ -18,12 +18,20 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     # Fresh samples from a seed the training data never used.
     data.generate(plant, "test", 64, 12345, tmp_path, progress=False)
     d = data.load(tmp_path, "test")
-    pred = np.stack([
-        np.asarray(estimator.predict_from_embedding(
-            estimator.embed(d["z_hat_test"][i]), d["lambdas"][i], d["sigma_n"][i], d["x_test0"][i],
-            d["x0"][i]))
-        for i in range(64)
-    ])
+    pred = np.stack(
+        [
+            np.asarray(
+                estimator.predict_from_embedding(
+                    estimator.embed(d["z_hat_test"][i]),
+                    d["lambdas"][i],
+                    d["sigma_n"][i],
+                    d["x_test0"][i],
+                    d["x0"][i],
+                )
+            )
+            for i in range(64)
+        ]
+    )
     true = d["criteria"][:]
     mape = 100 * np.mean(np.abs(pred - true) / true, axis=0)
     # Far from an untrained network (hundreds of %); the README reports the full test split

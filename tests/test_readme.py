@@ -35,8 +35,15 @@ COMMANDS = readme_commands()
 
 
 def test_the_readme_has_its_commands():
-    assert len(COMMANDS) >= 15 and {c.split()[1] for c in COMMANDS} >= {"simulate", "generate", "train",
-                                                                        "evaluate", "tune", "demo", "fit"}
+    assert len(COMMANDS) >= 15 and {c.split()[1] for c in COMMANDS} >= {
+        "simulate",
+        "generate",
+        "train",
+        "evaluate",
+        "tune",
+        "demo",
+        "fit",
+    }
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -67,5 +74,10 @@ def test_a_readme_python_example_runs_as_written(index):
     exec(compile(PYTHON_BLOCKS[index], f"README.md python block {index}", "exec"), namespace)
     for value in namespace.values():
         if isinstance(value, esojax.Plant):
-            esojax.simulate(value, {n: sum(r) / 2 for n, r in value.param_ranges.items()},
-                            esojax.bandwidth(25.0, order=value.order), [0.1] * value.order, n_steps=1000)
+            esojax.simulate(
+                value,
+                {n: sum(r) / 2 for n, r in value.param_ranges.items()},
+                esojax.bandwidth(25.0, order=value.order),
+                [0.1] * value.order,
+                n_steps=1000,
+            )

@@ -37,8 +37,11 @@ GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
         ("empty.csv", "", "is empty"),
         ("short.csv", csv_text(GOOD_ROWS[:999]), "expected 1000 samples"),
         ("cols.csv", csv_text([r[:3] for r in GOOD_ROWS], "t,z1,z2"), "header must name"),
-        ("nan.csv", csv_text(GOOD_ROWS[:10] + [[0.1, "nan", 0, 0]] + GOOD_ROWS[11:]),
-         "non-finite value in sample 10"),
+        (
+            "nan.csv",
+            csv_text(GOOD_ROWS[:10] + [[0.1, "nan", 0, 0]] + GOOD_ROWS[11:]),
+            "non-finite value in sample 10",
+        ),
         ("garbage.csv", "t,z1,z2,z3\nhello,world,1,2\n", "data row 1: 'hello' is not a number"),
         ("ragged.csv", "t,z1,z2,z3\n0,1,2\n", "data row 1 has 3 values; the header names 4 columns"),
         ("truncated.csv", csv_text(GOOD_ROWS)[:-9], "data row 1000 has 2 values.*truncated"),

@@ -70,8 +70,15 @@ def test_noise_free_runs_match_float64_reference(name):
 def test_a_non_default_design_matches_the_float64_reference():
     # Half the step, half the horizon, λ to -200 (so the ZOH integral is doubled once), a record
     # rate of 200 Hz and another k and divergence bound: every field off the paper's.
-    design = esojax.Design(dt=5e-4, horizon=5.0, record_rate=200.0, basic_omega0=30.0, k=3.0,
-                           lambda_bounds=(-200.0, -5.0), divergence_bound=500.0)
+    design = esojax.Design(
+        dt=5e-4,
+        horizon=5.0,
+        record_rate=200.0,
+        basic_omega0=30.0,
+        k=3.0,
+        lambda_bounds=(-200.0, -5.0),
+        divergence_bound=500.0,
+    )
     assert design.zoh_squarings == 1
     plant = dataclasses.replace(PENDULUM, design=design)
     params, _, x0 = draw_cases(plant, 12, np.random.default_rng(11))
@@ -83,8 +90,17 @@ def test_a_non_default_design_matches_the_float64_reference():
     m = design.decimation  # 10 steps of 0.5 ms per 200 Hz sample
     xi = [np.asarray(unit_noise(key, 10_000, size=m), np.float64) for key in loop_keys(4, np.arange(12))]
     named = dict(zip(plant.param_names, params.T, strict=True))
-    ref = simulate_ref(PENDULUM_REF, named, lambdas, x0, noise=sigma[:, None] * np.stack(xi), k=3.0,
-                       n_steps=10_000, dt=5e-4, decimation=m)
+    ref = simulate_ref(
+        PENDULUM_REF,
+        named,
+        lambdas,
+        x0,
+        noise=sigma[:, None] * np.stack(xi),
+        k=3.0,
+        n_steps=10_000,
+        dt=5e-4,
+        decimation=m,
+    )
     assert_matches_reference(result, ref, rtol=5e-3)
 
 
@@ -160,8 +176,9 @@ def test_loop_result_depends_only_on_its_own_inputs_and_index():
 
 def test_common_noise_gives_every_loop_loop_zeros_noise():
     lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]))
-    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01, seed=8,
-                        common_noise=True)
+    r = esojax.simulate(
+        "m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01, seed=8, common_noise=True
+    )
     np.testing.assert_array_equal(r.z_hat[0], r.z_hat[1])
     single = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas[2], [1.0, 0.0], sigma_n=0.01, seed=8)
     np.testing.assert_array_equal(single.z_hat, r.z_hat[2])
@@ -179,6 +196,7 @@ def test_divergence_is_flagged_with_inf_and_no_nan():
 def test_wrong_sign_g_hat_diverges_as_spec_says():
     # The paper's NS table prints g_hat = -1; docs/method.md §2.1: that loop diverges.
     import dataclasses
+
     paper_ns = dataclasses.replace(esojax.NS, name="ns_paper", g_hat=-1.0)
     r = esojax.simulate(paper_ns, np.array([1.0, 0.5, 1.0, 1.0, 0.15, 1.0]), [-25.0] * 3, [0.2, 0.1])
     assert r.diverged and np.isposinf(r.criteria["IAE"])
@@ -237,6 +255,7 @@ def test_runs_on_every_local_device():
     # since the device count is fixed at JAX start-up).
     import subprocess
     import sys
+
     code = (
         "import jax, numpy as np, esojax;"
         "r = esojax.simulate('m1d', np.array([-8.8255, -20.169, .25, .25, 2., 1., 1.]),"
@@ -320,8 +339,9 @@ def draw_first_order_cases(plant, n, rng):
 def reference_run(plant, ref_plant, params, lambdas, x0, noise=None):
     d = plant.design
     named = dict(zip(plant.param_names, params.T, strict=True))
-    return simulate_ref_order1(ref_plant, named, lambdas, x0, noise=noise, k=d.k, n_steps=d.n_steps, dt=d.dt,
-                               decimation=d.decimation)
+    return simulate_ref_order1(
+        ref_plant, named, lambdas, x0, noise=noise, k=d.k, n_steps=d.n_steps, dt=d.dt, decimation=d.decimation
+    )
 
 
 @pytest.mark.parametrize("name", sorted(FIRST_ORDER))
@@ -333,8 +353,10 @@ def test_first_order_loops_match_the_float64_reference(name):
     result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=5)
     assert result.z_hat.shape == (n, plant.design.n_samples, 2)
     m = plant.design.decimation
-    xi = [np.asarray(unit_noise(key, plant.design.n_steps, size=m), np.float64)
-          for key in loop_keys(5, np.arange(n))]
+    xi = [
+        np.asarray(unit_noise(key, plant.design.n_steps, size=m), np.float64)
+        for key in loop_keys(5, np.arange(n))
+    ]
     ref = reference_run(plant, ref_plant, params, lambdas, x0, noise=sigma[:, None] * np.stack(xi))
     assert_matches_reference(result, ref)
 

@@ -23,13 +23,16 @@ def test_training_lowers_the_loss(tiny_run):
 
 def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
     cfg = dict(lr=3e-3, batch_size=32)
-    straight = train("m1d", tiny_dataset, tmp_path / "a", model="tiny", config=TrainConfig(epochs=3, **cfg),
-                     progress=False)
+    straight = train(
+        "m1d", tiny_dataset, tmp_path / "a", model="tiny", config=TrainConfig(epochs=3, **cfg), progress=False
+    )
     # An interrupted run: one epoch, stop, then the same command with the full budget.
-    train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=1, **cfg),
-          progress=False)
-    resumed = train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=3, **cfg),
-                    progress=False)
+    train(
+        "m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=1, **cfg), progress=False
+    )
+    resumed = train(
+        "m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=3, **cfg), progress=False
+    )
     metrics = lambda d: [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]  # noqa: E731
     a, b = metrics(tmp_path / "a"), metrics(tmp_path / "b")
     assert [x["epoch"] for x in b] == [0, 1, 2]
@@ -53,14 +56,25 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
     from pathlib import Path
 
     repo = Path(__file__).resolve().parents[1]
-    args = [sys.executable, "-m", "esojax", "train", "model=tiny", f"data={tiny_dataset}", "epochs=4",
-            "lr=3e-3", "batch_size=32", "progress=false"]
+    args = [
+        sys.executable,
+        "-m",
+        "esojax",
+        "train",
+        "model=tiny",
+        f"data={tiny_dataset}",
+        "epochs=4",
+        "lr=3e-3",
+        "batch_size=32",
+        "progress=false",
+    ]
     env = dict(os.environ, PYTHONPATH=str(repo))
     straight = tmp_path / "straight"
     subprocess.run([*args, f"out={straight}"], env=env, check=True, capture_output=True)
     killed = tmp_path / "killed"
-    proc = subprocess.Popen([*args, f"out={killed}"], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [*args, f"out={killed}"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.time() + 120
     while time.time() < deadline:
         path = killed / "metrics.jsonl"
@@ -101,8 +115,11 @@ def test_log_loss_is_a_relative_error():
         assert (np.asarray(LOSSES["log_mse"](normaliser, target, target)) == 0.0).all()
     # 10 % too high on every criterion costs log(1.1)^2 whatever the criterion's size.
     pred = m1d.normalise(true * 1.1)
-    np.testing.assert_allclose(LOSSES["log_mse"](m1d, pred, m1d.normalise(true)),  # per row
-                               [np.log(1.1) ** 2] * 2, rtol=1e-4)
+    np.testing.assert_allclose(
+        LOSSES["log_mse"](m1d, pred, m1d.normalise(true)),  # per row
+        [np.log(1.1) ** 2] * 2,
+        rtol=1e-4,
+    )
 
 
 def test_within_group_error_sees_only_what_changes_a_ranking():
@@ -115,13 +132,16 @@ def test_within_group_error_sees_only_what_changes_a_ranking():
     target = m1d.normalise(true)
     # One factor over a whole group (however it varies between groups) ranks the group's Λ right.
     offsets = jnp.asarray([1.1, 0.8, 1.3, 1.0, 0.95, 1.2])[:, None, None]
-    error = lambda factor, k=4: float(jnp.mean(  # noqa: E731
-        within_group_error(m1d, m1d.normalise(true[:, :k] * factor), target[:, :k])))
+
+    def error(factor, k=4):
+        return float(jnp.mean(within_group_error(m1d, m1d.normalise(true[:, :k] * factor), target[:, :k])))
+
     assert error(offsets) < 1e-10
     assert error(1.3, k=1) == 0.0  # groups of one carry no ranking
     # +10 % on two members, -10 % on the other two: centred log errors of ±log(1.1).
-    np.testing.assert_allclose(error(jnp.asarray([1.1, 1 / 1.1, 1.1, 1 / 1.1])[None, :, None]),
-                               np.log(1.1) ** 2, rtol=1e-3)
+    np.testing.assert_allclose(
+        error(jnp.asarray([1.1, 1 / 1.1, 1.1, 1 / 1.1])[None, :, None]), np.log(1.1) ** 2, rtol=1e-3
+    )
 
 
 @pytest.fixture(scope="module")
@@ -164,8 +184,9 @@ def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_pat
     assert lines[-1]["train_loss"] < lines[0]["train_loss"]
     assert estimator.info["train_config"]["rank_weight"] == 1.0
     d = data.load(grouped_dataset, "validation")
-    pred = estimator.predict_from_embedding(estimator.embed(d["z_hat_test"][0]), d["lambdas"][0],
-                                            d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    pred = estimator.predict_from_embedding(
+        estimator.embed(d["z_hat_test"][0]), d["lambdas"][0], d["sigma_n"][0], d["x_test0"][0], d["x0"][0]
+    )
     assert pred.shape == (4, 4) and np.isfinite(pred).all()  # one experiment's K Λ
 
 
@@ -176,8 +197,9 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
     cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=16, loss="log_mse")
     with pytest.raises(data.DatasetError, match="no dataset split 'validation'"):
         train("m1d", fresh, tmp_path / "a", model="tiny", config=cfg, progress=False)
-    estimator = train("m1d", fresh, tmp_path / "b", model="tiny", config=cfg,
-                      validation=grouped_dataset, progress=False)
+    estimator = train(
+        "m1d", fresh, tmp_path / "b", model="tiny", config=cfg, validation=grouped_dataset, progress=False
+    )
     assert estimator.info["validation_data"] == str(grouped_dataset)
     assert estimator.info["train_samples"] == 32
     # The loss recorded is that of the other dataset's validation split.
@@ -185,9 +207,14 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
     from esojax.training import evaluate
 
     line = json.loads((tmp_path / "b" / "metrics.jsonl").read_text().splitlines()[0])
-    loss, _ = evaluate(estimator.params, data.load(grouped_dataset, "validation"),
-                            model=build_model("tiny"), normaliser=estimator.criteria_normaliser,
-                            scaler=estimator.scaler, loss="log_mse")
+    loss, _ = evaluate(
+        estimator.params,
+        data.load(grouped_dataset, "validation"),
+        model=build_model("tiny"),
+        normaliser=estimator.criteria_normaliser,
+        scaler=estimator.scaler,
+        loss="log_mse",
+    )
     assert line["val_loss"] == pytest.approx(loss, rel=1e-5)
     with pytest.raises(ValueError, match="another horizon"):
         train("m1d", fresh, tmp_path / "d", model="tiny", config=cfg, validation=tiny_dataset, progress=False)
@@ -195,9 +222,16 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [(dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(batch_size=0), "batch_size"),
-     (dict(epochs=0), "epochs"), (dict(loss="hinge"), "loss"), (dict(schedule="step"), "schedule"),
-     (dict(rank_weight=-1.0), "rank_weight"), (dict(rank_weight=float("inf")), "rank_weight")],
+    [
+        (dict(lr=0.0), "lr"),
+        (dict(lr=float("nan")), "lr"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(epochs=0), "epochs"),
+        (dict(loss="hinge"), "loss"),
+        (dict(schedule="step"), "schedule"),
+        (dict(rank_weight=-1.0), "rank_weight"),
+        (dict(rank_weight=float("inf")), "rank_weight"),
+    ],
 )
 def test_bad_train_config_names_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -208,34 +242,51 @@ def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dat
     run_dir, parent = tiny_run
     cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=32, max_train=64)
     parent_dir = run_dir / "estimator"
-    tuned = train("m1d", tiny_dataset, tmp_path / "ft", model="tiny", config=cfg, init=parent_dir,
-                  progress=False)
+    tuned = train(
+        "m1d", tiny_dataset, tmp_path / "ft", model="tiny", config=cfg, init=parent_dir, progress=False
+    )
     assert tuned.scaler == parent.scaler  # refitting on max_train rows would change it
     assert tuned.info["init"] == {"from": str(parent_dir), "plant": "m1d", "info": parent.info}
     d = data.load(tiny_dataset, "validation")
     args = (d["z_hat_test"][0], d["lambdas"][:8], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     # One epoch of small steps from the parent stays near the parent; from scratch it would not.
     scratch = train("m1d", tiny_dataset, tmp_path / "scratch", model="tiny", config=cfg, progress=False)
-    near = lambda e: np.mean([np.abs(np.log(e.predict(*args)[k] / parent.predict(*args)[k])).mean()  # noqa: E731
-                              for k in ("IAE", "IAC")])
+
+    def near(e):
+        return np.mean(
+            [np.abs(np.log(e.predict(*args)[k] / parent.predict(*args)[k])).mean() for k in ("IAE", "IAC")]
+        )
+
     assert near(tuned) < near(scratch)
 
 
 def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
     run_dir, _ = tiny_run
     with pytest.raises(ValueError, match="init=.*model"):
-        train("m1d", tiny_dataset, tmp_path / "x", model="lean", config=TrainConfig(epochs=1),
-              init=run_dir / "estimator",
-              progress=False)
+        train(
+            "m1d",
+            tiny_dataset,
+            tmp_path / "x",
+            model="lean",
+            config=TrainConfig(epochs=1),
+            init=run_dir / "estimator",
+            progress=False,
+        )
 
 
 def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normaliser(tiny_dataset, tmp_path):
     # A shipped estimator as the start of another family's: same design and model.
     ns_dir = Path(__file__).parents[1] / "esojax" / "pretrained" / "ns"
     ns = load_estimator("ns")
-    tuned = train("m1d", tiny_dataset, tmp_path / "y", model="lean",
-                  config=TrainConfig(epochs=1, max_train=128),
-                  init=ns_dir, progress=False)
+    tuned = train(
+        "m1d",
+        tiny_dataset,
+        tmp_path / "y",
+        model="lean",
+        config=TrainConfig(epochs=1, max_train=128),
+        init=ns_dir,
+        progress=False,
+    )
     assert tuned.scaler == ns.scaler
     assert tuned.criteria_normaliser == esojax.M1D.criteria_normaliser != ns.criteria_normaliser
     assert tuned.info["init"]["plant"] == "ns"
@@ -251,8 +302,14 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
     raw[-7:-5] = b"\x00\x7f"  # two bytes of one label: shapes and headers all still fine
     path.write_bytes(bytes(raw))
     with pytest.raises(data.DatasetError, match="criteria.npy"):
-        train("m1d", damaged, tmp_path / "run", model="tiny", config=TrainConfig(epochs=1, batch_size=32),
-              progress=False)
+        train(
+            "m1d",
+            damaged,
+            tmp_path / "run",
+            model="tiny",
+            config=TrainConfig(epochs=1, batch_size=32),
+            progress=False,
+        )
     assert not (tmp_path / "run").exists()  # nothing written
 
 

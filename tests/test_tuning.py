@@ -30,8 +30,12 @@ def test_default_grid_and_deduplication():
 @pytest.fixture(scope="module")
 def experiment(tiny_dataset):
     d = esojax.data.load(tiny_dataset, "test")
-    return dict(z_hat_test=np.asarray(d["z_hat_test"][3]), sigma_n=float(d["sigma_n"][3]),
-                x_test0=np.asarray(d["x_test0"][3]), x0=np.asarray(d["x0"][3]))
+    return dict(
+        z_hat_test=np.asarray(d["z_hat_test"][3]),
+        sigma_n=float(d["sigma_n"][3]),
+        x_test0=np.asarray(d["x_test0"][3]),
+        x0=np.asarray(d["x0"][3]),
+    )
 
 
 def test_tune_minimises_weighted_cost(tiny_run, experiment):
@@ -85,8 +89,12 @@ def test_refinement_never_worsens_and_stays_in_bounds(tiny_run, experiment):
 
 @pytest.mark.parametrize(
     "change, argument",
-    [({"z_hat_test": np.zeros((100, 3))}, "z_hat_test"), ({"sigma_n": np.nan}, "sigma_n"),
-     ({"x0": [0.0]}, "x0"), ({"weights": {"IAE": -1.0}}, "weights")],
+    [
+        ({"z_hat_test": np.zeros((100, 3))}, "z_hat_test"),
+        ({"sigma_n": np.nan}, "sigma_n"),
+        ({"x0": [0.0]}, "x0"),
+        ({"weights": {"IAE": -1.0}}, "weights"),
+    ],
 )
 def test_tune_rejects_bad_input(tiny_run, experiment, change, argument):
     _, estimator = tiny_run
@@ -118,8 +126,14 @@ def test_full_landscape_is_symmetric():
 def test_smoothed_landscape_is_a_gaussian_blur_of_log_j():
     cands = tuning.candidates()
     cube = np.exp(np.random.default_rng(0).normal(size=(20, 20, 20)))
-    cube = (cube + cube.transpose(1, 0, 2) + cube.transpose(2, 1, 0) + cube.transpose(0, 2, 1)
-            + cube.transpose(1, 2, 0) + cube.transpose(2, 0, 1)) / 6  # a symmetric landscape
+    cube = (
+        cube
+        + cube.transpose(1, 0, 2)
+        + cube.transpose(2, 1, 0)
+        + cube.transpose(0, 2, 1)
+        + cube.transpose(1, 2, 0)
+        + cube.transpose(2, 0, 1)
+    ) / 6  # a symmetric landscape
     i, j, k = np.searchsorted(Design().grid_axis(), cands).T
     landscape = cube[i, j, k]
     blurred = tuning.smoothed_landscape(landscape, cands, 1.5)
@@ -173,8 +187,12 @@ def test_first_order_grid_is_210_pairs():
 @pytest.fixture(scope="module")
 def heater_experiment(first_order_run):
     d = esojax.data.load(first_order_run[0] / "data", "test")
-    return dict(z_hat_test=np.asarray(d["z_hat_test"][5]), sigma_n=float(d["sigma_n"][5]),
-                x_test0=np.asarray(d["x_test0"][5]), x0=np.asarray(d["x0"][5]))
+    return dict(
+        z_hat_test=np.asarray(d["z_hat_test"][5]),
+        sigma_n=float(d["sigma_n"][5]),
+        x_test0=np.asarray(d["x_test0"][5]),
+        x0=np.asarray(d["x0"][5]),
+    )
 
 
 def test_first_order_tune_smooth_constraints_and_refine(first_order_run, heater_experiment):
@@ -185,8 +203,13 @@ def test_first_order_tune_smooth_constraints_and_refine(first_order_run, heater_
     assert result.lambdas.shape == (2,) and result.gains.shape == (2,) and result.candidates.shape == (210, 2)
     np.testing.assert_allclose(result.gains, esojax.observer_gains(result.lambdas))
     assert result.J == pytest.approx(result.landscape.min())
-    pred = estimator.predict(heater_experiment["z_hat_test"], result.candidates, heater_experiment["sigma_n"],
-                             heater_experiment["x_test0"], heater_experiment["x0"])
+    pred = estimator.predict(
+        heater_experiment["z_hat_test"],
+        result.candidates,
+        heater_experiment["sigma_n"],
+        heater_experiment["x_test0"],
+        heater_experiment["x0"],
+    )
     np.testing.assert_allclose(esojax.cost(pred, weights), result.landscape, rtol=2e-5)
     smooth = tuning.tune(estimator, weights=weights, smooth=1.0, **heater_experiment)
     blurred = tuning.smoothed_landscape(result.landscape, result.candidates, 1.0)
@@ -236,8 +259,10 @@ def test_an_estimators_own_smooth_is_the_default_of_tune(tiny_run, experiment, t
     loaded = esojax.estimator.read_estimator(tmp_path / "est")
     assert loaded.smooth == 1.5 and estimator.smooth == 0.0
     by_default = tuning.tune(loaded, weights=weights, **experiment)
-    assert by_default.lambdas.tolist() == tuning.tune(estimator, weights=weights, smooth=1.5,
-                                                      **experiment).lambdas.tolist()
+    assert (
+        by_default.lambdas.tolist()
+        == tuning.tune(estimator, weights=weights, smooth=1.5, **experiment).lambdas.tolist()
+    )
     plain = tuning.tune(loaded, weights=weights, smooth=0.0, **experiment)
     assert plain.lambdas.tolist() == tuning.tune(estimator, weights=weights, **experiment).lambdas.tolist()
     assert blurs == [1.5, 1.5]  # the estimator's blur by default, the asked one, and none when 0

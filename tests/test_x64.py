@@ -39,8 +39,9 @@ def _float64_process():
 def worst_relative_error(result, ref) -> float:
     """Over every criterion and ẑ sample (ẑ relative to each channel's largest value)."""
     assert not ref["diverged"].any() and not result.diverged.any()
-    errors = [np.max(np.abs(result.criteria[n] - ref["criteria"][n]) / np.abs(ref["criteria"][n]))
-              for n in CRITERIA]
+    errors = [
+        np.max(np.abs(result.criteria[n] - ref["criteria"][n]) / np.abs(ref["criteria"][n])) for n in CRITERIA
+    ]
     scale = np.abs(ref["z_hat"]).max(axis=1, keepdims=True)
     errors.append(np.max(np.abs(result.z_hat - ref["z_hat"]) / scale))
     return float(max(errors))
@@ -66,8 +67,9 @@ def test_noisy_runs_match_the_reference_fed_the_same_float64_noise(name):
     xi = np.stack([np.asarray(unit_noise(key, 10_000, np.float64)) for key in loop_keys(3, np.arange(6))])
     assert xi.dtype == np.float64 and np.abs(xi).max() <= 3.0
     assert 0.9 < xi.std() < 1.0  # the truncated normal's σ (0.986)
-    ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0,
-                       noise=sigma[:, None] * xi)
+    ref = simulate_ref(
+        ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0, noise=sigma[:, None] * xi
+    )
     assert worst_relative_error(result, ref) <= RTOL
 
 
@@ -75,8 +77,9 @@ def test_tune_and_ideal_tune_round_trip():
     params = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
     basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01, seed=1)
     weights = {"IAE": 1.0, "IAC": 1.0}
-    nn = esojax.tune(esojax.load_estimator("m1d"), basic.z_hat, [-0.5, -0.5], [0.5, 0.5], weights,
-                     sigma_n=0.01)
+    nn = esojax.tune(
+        esojax.load_estimator("m1d"), basic.z_hat, [-0.5, -0.5], [0.5, 0.5], weights, sigma_n=0.01
+    )
     assert np.isfinite(nn.J) and (nn.lambdas < 0).all() and np.isfinite(nn.gains).all()
     ideal = esojax.ideal_tune("m1d", params, [0.5, 0.5], weights, sigma_n=0.01, seed=2)
     again = esojax.simulate("m1d", params, ideal.lambdas, [0.5, 0.5], sigma_n=0.01, seed=2)
@@ -89,8 +92,10 @@ def test_generate_records_float64_and_a_float32_process_cannot_finish_it(tmp_pat
     out = tmp_path / "d"
     part = data.generate("m1d", "train", 64, 0, out, shard_size=32, shard_range=(0, 1), progress=False)
     assert part["complete"] is False and part["config"]["precision"] == "float64"
-    script = ("from esojax import data; "
-              f"data.generate('m1d', 'train', 64, 0, {str(out)!r}, shard_size=32, progress=False)")
+    script = (
+        "from esojax import data; "
+        f"data.generate('m1d', 'train', 64, 0, {str(out)!r}, shard_size=32, progress=False)"
+    )
     env = dict(os.environ, JAX_ENABLE_X64="0", PYTHONPATH=str(REPO))
     run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
     assert run.returncode != 0
@@ -108,8 +113,14 @@ def test_generate_records_float64_and_a_float32_process_cannot_finish_it(tmp_pat
 @pytest.mark.parametrize("command", [("demo",), ("simulate", "plant=ns")])
 def test_commands_run_in_float64(command, tmp_path):
     env = dict(os.environ, JAX_ENABLE_X64="1", PYTHONPATH=str(REPO))
-    run = subprocess.run([sys.executable, "-m", "esojax", *command], env=env, capture_output=True, text=True,
-                         cwd=tmp_path, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-m", "esojax", *command],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert "IAE" in run.stdout
 
@@ -122,7 +133,11 @@ def test_first_order_loops_match_the_reference_to_1e_9(name):
     result = esojax.simulate(plant, params, lambdas, x0, sigma_n=sigma, seed=2)
     assert result.z_hat.dtype == np.float64 and result.z_hat.shape[-1] == 2
     m = plant.design.decimation
-    xi = np.stack([np.asarray(unit_noise(key, plant.design.n_steps, np.float64, size=m))
-                   for key in loop_keys(2, np.arange(6))])
+    xi = np.stack(
+        [
+            np.asarray(unit_noise(key, plant.design.n_steps, np.float64, size=m))
+            for key in loop_keys(2, np.arange(6))
+        ]
+    )
     ref = reference_run(plant, ref_plant, params, lambdas, x0, noise=sigma[:, None] * xi)
     assert worst_relative_error(result, ref) <= RTOL

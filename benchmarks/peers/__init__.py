@@ -164,15 +164,19 @@ def check_against_esojax(module, n: int = 64, seed: int = 0, strict: bool = True
         live = ~(div | rdiv)
         crit_rel = np.max(
             np.abs(crit[live] - rcrit[live]) / np.maximum(np.abs(rcrit[live]), 1e-300),
-            axis=0, initial=0.0,
+            axis=0,
+            initial=0.0,
         )
         zscale = np.max(np.abs(rzh[live]), axis=1)  # (n_live, 3)
         zerr = np.max(np.abs(zh[live] - rzh[live]), axis=1)
         z_rel = np.max(zerr / np.maximum(zscale, 1e-300), axis=0, initial=0.0)
         ok = same_div and bool(np.all(crit_rel <= tol)) and bool(np.all(z_rel <= tol))
         report[plant] = {
-            "criteria_rel": crit_rel, "z_hat_rel": z_rel, "diverged": int(div.sum()),
-            "diverged_match": same_div, "ok": ok,
+            "criteria_rel": crit_rel,
+            "z_hat_rel": z_rel,
+            "diverged": int(div.sum()),
+            "diverged_match": same_div,
+            "ok": ok,
         }
     report["ok"] = all(report[p]["ok"] for p in ("ns", "m1d"))
     if strict and not report["ok"]:

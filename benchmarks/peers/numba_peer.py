@@ -297,8 +297,7 @@ def simulate(plant_name, params, lambdas, x0, sigma_n, seed, n_steps=10_000, *, 
 
     Loop i draws its noise from a generator seeded by (seed, i) only (:func:`loop_seeds`).
     """
-    params, lambdas, x0, sigma_n, g_hat = check_inputs(plant_name, params, lambdas, x0,
-                                                       sigma_n, n_steps)
+    params, lambdas, x0, sigma_n, g_hat = check_inputs(plant_name, params, lambdas, x0, sigma_n, n_steps)
     b = params.shape[0]
     m, q1, q2, cu = eso_coefficients(lambdas, g_hat, k)
     coef = np.ascontiguousarray(np.concatenate([m, q1, q2], axis=1))  # (B, 9)
@@ -307,8 +306,20 @@ def simulate(plant_name, params, lambdas, x0, sigma_n, seed, n_steps=10_000, *, 
     crit = np.empty((b, 4))
     z_hat = np.empty((b, n_samples, 3))
     diverged = np.empty(b, dtype=np.bool_)
-    _KERNELS[plant_name](params, coef, cu, x0, sigma_n, loop_seeds(seed, b), tgrid, n_samples,
-                         float(g_hat), crit, z_hat, diverged)
+    _KERNELS[plant_name](
+        params,
+        coef,
+        cu,
+        x0,
+        sigma_n,
+        loop_seeds(seed, b),
+        tgrid,
+        n_samples,
+        float(g_hat),
+        crit,
+        z_hat,
+        diverged,
+    )
     return crit, z_hat, diverged
 
 
@@ -316,5 +327,12 @@ def warmup() -> None:
     """Compile both kernels (on a tiny batch) so that timings exclude compilation."""
     for plant_name, n_params in (("ns", 6), ("m1d", 7)):
         params = np.full((2, n_params), 0.5)
-        simulate(plant_name, params, np.full((2, 3), -10.0), np.zeros((2, 2)),
-                 sigma_n=np.array([0.0, 0.01]), seed=0, n_steps=DECIMATION)
+        simulate(
+            plant_name,
+            params,
+            np.full((2, 3), -10.0),
+            np.zeros((2, 2)),
+            sigma_n=np.array([0.0, 0.01]),
+            seed=0,
+            n_steps=DECIMATION,
+        )

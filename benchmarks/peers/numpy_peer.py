@@ -122,19 +122,29 @@ class _InputBlock:
         self.terms = tuple(np.empty((2 * steps + 1, b)) for _ in range(n_terms))
         self.noise_rows = list(self.noise)
         # rows 2r, 2r+1, 2r+2 of each term: its values at the stage times of step r
-        self.term_rows = [tuple(tuple(t[2 * r : 2 * r + 3]) for t in self.terms)
-                          for r in range(steps)]
+        self.term_rows = [tuple(tuple(t[2 * r : 2 * r + 3]) for t in self.terms) for r in range(steps)]
 
 
-def simulate(plant_name, params, lambdas, x0, sigma_n, seed, n_steps=10_000, *,
-             block=DEFAULT_BLOCK, input_block=DEFAULT_INPUT_BLOCK, prefetch=True, k=4.0):
+def simulate(
+    plant_name,
+    params,
+    lambdas,
+    x0,
+    sigma_n,
+    seed,
+    n_steps=10_000,
+    *,
+    block=DEFAULT_BLOCK,
+    input_block=DEFAULT_INPUT_BLOCK,
+    prefetch=True,
+    k=4.0,
+):
     """B closed loops, float64; see :mod:`benchmarks.peers` for the interface.
 
     Noise: one ``numpy.random.default_rng(seed)`` stream, drawn input block by input block
     as ``(steps, B)``; deterministic for a given (seed, B, input_block).
     """
-    params, lambdas, x0, sigma_n, g_hat = check_inputs(plant_name, params, lambdas, x0,
-                                                       sigma_n, n_steps)
+    params, lambdas, x0, sigma_n, g_hat = check_inputs(plant_name, params, lambdas, x0, sigma_n, n_steps)
     b = params.shape[0]
     block = max(DECIMATION, min(block, n_steps) // DECIMATION * DECIMATION)
     input_block = max(block, min(input_block, n_steps) // block * block)
@@ -179,7 +189,14 @@ def simulate(plant_name, params, lambdas, x0, sigma_n, seed, n_steps=10_000, *,
     h_b = np.full(b, DT)
     w4 = np.array([DT / 6.0, DT / 3.0, DT / 3.0, DT / 6.0])  # RK4 weights of K1..K4
     add, sub, mul, dot, absolute, copyto, sin = (
-        np.add, np.subtract, np.multiply, np.dot, np.abs, np.copyto, np.sin)
+        np.add,
+        np.subtract,
+        np.multiply,
+        np.dot,
+        np.abs,
+        np.copyto,
+        np.sin,
+    )
     einsum = _c_einsum
     is_m1d = plant_name == "m1d"
 
@@ -314,8 +331,7 @@ def simulate(plant_name, params, lambdas, x0, sigma_n, seed, n_steps=10_000, *,
                     dev = XH[:nb, 2] - g_hat * uh - ZH[:nb, 3]  # d_k - ẑ3_k, d_k = a1 - ĝ u_k
                     acc[3] += np.abs(dev).sum(axis=0)
                     s = k0 // DECIMATION
-                    z_hat[:, s : s + nb // DECIMATION, :] = (
-                        ZH[:nb:DECIMATION, 1:4].transpose(2, 0, 1))
+                    z_hat[:, s : s + nb // DECIMATION, :] = ZH[:nb:DECIMATION, 1:4].transpose(2, 0, 1)
                     u_last[:] = uh[nb - 1]
                     XH[0, 0:2] = XH[nb, 0:2]
                     ZH[0, 1:4] = ZH[nb, 1:4]

@@ -61,7 +61,8 @@ TANK_LEVEL = Plant(
     },
     x0_range=(-0.3, 0.3),
     sigma_n_range=(0.0, 0.01),
-    design=Design(dt=0.02, horizon=100.0, record_rate=10.0, basic_omega0=1.0, k=0.2,
-                  lambda_bounds=(-4.0, -0.1)),
+    design=Design(
+        dt=0.02, horizon=100.0, record_rate=10.0, basic_omega0=1.0, k=0.2, lambda_bounds=(-4.0, -0.1)
+    ),
     order=1,
 )

@@ -68,8 +68,9 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
     params = OmegaConf.to_container(cfg.params) if cfg.get("params") is not None else {}
     unknown = sorted(set(params) - set(plant.param_names))
     if unknown:
-        raise ValueError(f"params: unknown parameters {unknown} of plant {plant.name!r}; "
-                         f"it has {list(plant.param_names)}")
+        raise ValueError(
+            f"params: unknown parameters {unknown} of plant {plant.name!r}; it has {list(plant.param_names)}"
+        )
     params = {n: params.get(n, float(np.mean(plant.param_ranges[n]))) for n in plant.param_names}
     start = [0.5 * float(plant.x0_range[1])] + [0.0] * (plant.order - 1)
     x_test0 = state(cfg.x_test0, "x_test0") if cfg.get("x_test0") is not None else start
@@ -91,6 +92,8 @@ def join_distributed(cfg: DictConfig) -> bool:
     mode = cfg.get("distributed", "auto")
     mode = {True: "true", False: "false"}.get(mode, mode)
     return distributed.initialize(
-        mode, coordinator=cfg.get("coordinator"),
+        mode,
+        coordinator=cfg.get("coordinator"),
         num_processes=option(cfg, "num_processes", int, 1, optional=True),
-        process_id=option(cfg, "process_id", int, 0, optional=True))
+        process_id=option(cfg, "process_id", int, 0, optional=True),
+    )

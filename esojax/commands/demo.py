@@ -27,22 +27,30 @@ def run(cfg: DictConfig) -> dict:
     final_seed = basic_seed + 1
     design = family.design
     omega0 = design.basic_omega0
-    print(f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {x_test0}, "
-          f"σn = {sigma_n}")
-    z_hat = simulate(family, params, bandwidth(omega0, family.order), x_test0, sigma_n=sigma_n,
-                     seed=basic_seed).z_hat
+    print(
+        f"1. basic experiment on {plant} {params}: ω0 = {omega0:g} from x_test0 = {x_test0}, σn = {sigma_n}"
+    )
+    z_hat = simulate(
+        family, params, bandwidth(omega0, family.order), x_test0, sigma_n=sigma_n, seed=basic_seed
+    ).z_hat
     estimator = load_estimator(family, estimator_path(cfg))
     tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)  # compile once, then time
     start = time.perf_counter()
     nn = tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)
     latency = time.perf_counter() - start
-    print(f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
-          f"λ = {np.round(nn.lambdas, 2).tolist()}")
+    print(
+        f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
+        f"λ = {np.round(nn.lambdas, 2).tolist()}"
+    )
     print("3. ideal tuning: every candidate simulated on the true plant (the ground truth)")
     ideal = ideal_tune(family, params, x0, weights, sigma_n=sigma_n, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
-    choices = {"NN-tuned": nn.lambdas, "ideal": ideal.lambdas, "best bandwidth": best_bw.lambdas,
-               f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0, family.order))}
+    choices = {
+        "NN-tuned": nn.lambdas,
+        "ideal": ideal.lambdas,
+        "best bandwidth": best_bw.lambdas,
+        f"ω0 = {omega0:g}": np.asarray(bandwidth(omega0, family.order)),
+    }
     rows, records = [], {}
     for name, lam in choices.items():
         rollout, record = trajectory(family, params, lam, x0, sigma_n=sigma_n, seed=final_seed)
@@ -54,8 +62,10 @@ def run(cfg: DictConfig) -> dict:
     for name, lam, j in rows:
         regret = 100 * (j / j_ideal - 1)
         table.append(f"{name:16s} {str(np.round(lam, 1).tolist()):>26s} {j:10.5g} {regret:8.2f}%")
-    table.append(f"(J = {' + '.join(f'{v:g}·{k}' for k, v in weights.items())}; the NN predicted J = "
-                 f"{nn.J:.5g} for its choice)")
+    table.append(
+        f"(J = {' + '.join(f'{v:g}·{k}' for k, v in weights.items())}; the NN predicted J = "
+        f"{nn.J:.5g} for its choice)"
+    )
     print("\n".join(table))
     if cfg.plot:
         title = f"{plant} reference case, J = IAE + IAC"

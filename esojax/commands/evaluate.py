@@ -21,8 +21,9 @@ def run(cfg: DictConfig) -> dict:
     arrays = data.load(cfg.data, "test", verify=True)
     if data.manifest(cfg.data, "test")["config"]["plant"] != plant.name:
         raise ValueError(f"data at {cfg.data} is not for plant {plant.name!r}")
-    plant.design.require_same(data.design_of(cfg.data, "test"), f"the test split at {cfg.data}",
-                              f"plant {plant.name!r}")
+    plant.design.require_same(
+        data.design_of(cfg.data, "test"), f"the test split at {cfg.data}", f"plant {plant.name!r}"
+    )
     if max_test is not None:
         arrays = {k: v[:max_test] for k, v in arrays.items()}
     true = arrays["criteria"][:]

@@ -29,18 +29,29 @@ def run(cfg: DictConfig) -> list[dict]:
         n = data.PAPER_SIZES[split] if cfg.n is None else option(cfg, "n", int)
         start = time.perf_counter()
         manifest = data.generate(
-            plant, split, n, option(cfg, "seed", int), cfg.out,
-            shard_size=option(cfg, "shard_size", int), chunk_size=option(cfg, "chunk_size", int),
-            shard_range=shard_range, group=option(cfg, "group", int, 1),
+            plant,
+            split,
+            n,
+            option(cfg, "seed", int),
+            cfg.out,
+            shard_size=option(cfg, "shard_size", int),
+            chunk_size=option(cfg, "chunk_size", int),
+            shard_range=shard_range,
+            group=option(cfg, "group", int, 1),
             grid_share=option(cfg, "grid_share", float, 0.0),
-            progress=option(cfg, "progress", bool), n_steps=option(cfg, "n_steps", int, 1, optional=True),
+            progress=option(cfg, "progress", bool),
+            n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )
         elapsed = time.perf_counter() - start
         if manifest.get("complete"):
-            print(f"{plant.name} {split}: {manifest['count']} samples in {cfg.out}/{split} "
-                  f"({manifest['diverged_redrawn']} diverged and redrawn; {elapsed:.1f} s)")
+            print(
+                f"{plant.name} {split}: {manifest['count']} samples in {cfg.out}/{split} "
+                f"({manifest['diverged_redrawn']} diverged and redrawn; {elapsed:.1f} s)"
+            )
         else:
-            print(f"{plant.name} {split}: shards {shard_range} done; the split is assembled "
-                  "when every shard exists")
+            print(
+                f"{plant.name} {split}: shards {shard_range} done; the split is assembled "
+                "when every shard exists"
+            )
         manifests.append(manifest)
     return manifests

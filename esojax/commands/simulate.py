@@ -24,11 +24,14 @@ def run(cfg: DictConfig) -> dict:
     if np.ndim(lambdas) != 1:  # one loop, traced and plotted; batches are esojax.simulate's
         names = ", ".join(f"λ{i + 1}" for i in range(plant.n_lambdas))
         what = {2: "pair", 3: "triple"}[plant.n_lambdas]
-        raise ValueError(f"lambdas must be one {what} [{names}], got {lambdas}; "
-                         "to simulate many loops at once call esojax.simulate")
+        raise ValueError(
+            f"lambdas must be one {what} [{names}], got {lambdas}; "
+            "to simulate many loops at once call esojax.simulate"
+        )
     k = option(cfg, "k", float, optional=True)
-    rollout, record = trajectory(plant, params, lambdas, x0, sigma_n=sigma_n, seed=option(cfg, "seed", int),
-                                 k=k)
+    rollout, record = trajectory(
+        plant, params, lambdas, x0, sigma_n=sigma_n, seed=option(cfg, "seed", int), k=k
+    )
     gains = observer_gains(lambdas)  # float64, from the λ as given
     print(f"plant {plant.name}  λ = {lambdas}  l = {[float(f'{g:.10g}') for g in gains]}")
     if rollout.diverged:

@@ -11,10 +11,20 @@ from esojax.training import TrainConfig, train
 
 def run(cfg: DictConfig):
     join_distributed(cfg)
-    estimator = train(get_plant(cfg.plant.name), cfg.data, cfg.out, model=cfg.model.name,
-                      config=TrainConfig.from_config(cfg), init=cfg.init, validation=cfg.validation,
-                      progress=option(cfg, "progress", bool), devices=cfg.get("devices", "auto"),
-                      log=True)  # progress=false hides the bars only
-    print(f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
-          f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator")
+    estimator = train(
+        get_plant(cfg.plant.name),
+        cfg.data,
+        cfg.out,
+        model=cfg.model.name,
+        config=TrainConfig.from_config(cfg),
+        init=cfg.init,
+        validation=cfg.validation,
+        progress=option(cfg, "progress", bool),
+        devices=cfg.get("devices", "auto"),
+        log=True,
+    )  # progress=false hides the bars only
+    print(
+        f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
+        f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator"
+    )
     return estimator

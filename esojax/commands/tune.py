@@ -23,8 +23,11 @@ def run(cfg: DictConfig) -> dict:
     constraints = criteria_values(cfg, "constraints") or None
     smooth = option(cfg, "smooth", float, 0.0, optional=True)
     refine = option(cfg, "refine", bool)
-    given = {key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
-             for key in recording.METADATA if cfg[key] is not None}
+    given = {
+        key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
+        for key in recording.METADATA
+        if cfg[key] is not None
+    }
     plant = get_plant(cfg.plant.name)
     # The estimator next: one of another design is named before the recording is read against it.
     estimator = load_estimator(plant, estimator_path(cfg))
@@ -34,15 +37,33 @@ def run(cfg: DictConfig) -> dict:
         if value is None:
             raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
     smooth = estimator.smooth if smooth is None else smooth
-    result = tune(estimator, z_hat, inputs["x_test0"], inputs["x0"], weights, sigma_n=inputs["sigma_n"],
-                  constraints=constraints, smooth=smooth, refine=refine)
+    result = tune(
+        estimator,
+        z_hat,
+        inputs["x_test0"],
+        inputs["x0"],
+        weights,
+        sigma_n=inputs["sigma_n"],
+        constraints=constraints,
+        smooth=smooth,
+        refine=refine,
+    )
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
-    summary = {"plant": plant.name, "experiment": str(cfg.recording), "weights": weights,
-               "constraints": constraints or {}, "smooth": smooth, "lambdas": result.lambdas.tolist(),
-               "gains": result.gains.tolist(), "predicted": result.predicted, "J": result.J, **inputs}
+    summary = {
+        "plant": plant.name,
+        "experiment": str(cfg.recording),
+        "weights": weights,
+        "constraints": constraints or {},
+        "smooth": smooth,
+        "lambdas": result.lambdas.tolist(),
+        "gains": result.gains.tolist(),
+        "predicted": result.predicted,
+        "J": result.J,
+        **inputs,
+    }
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
     if cfg.plot:
         fig = plotting.landscape(result, title=f"{plant.name}: predicted J")

@@ -24,24 +24,38 @@ def run(cfg, out: Path) -> str:
     path = Path(cfg.data_root) / plant
     for split in ("train", "validation"):
         paper_split(plant, split, path, seed)
-    rows = ["| recipe | model | lr | schedule | loss | validation MAPE per epoch [%] | samples/s |",
-            "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| recipe | model | lr | schedule | loss | validation MAPE per epoch [%] | samples/s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     fig, ax = subplots(figsize=(6, 4))
     for name, recipe in cfg.recipes.items():
-        config = TrainConfig(lr=float(recipe.lr), epochs=option(cfg, "epochs", int, 1), seed=seed,
-                             loss=recipe.loss, schedule=recipe.schedule,
-                             max_train=option(cfg, "train_samples", int, 1),
-                             max_validation=option(cfg, "validation_samples", int, 1))
+        config = TrainConfig(
+            lr=float(recipe.lr),
+            epochs=option(cfg, "epochs", int, 1),
+            seed=seed,
+            loss=recipe.loss,
+            schedule=recipe.schedule,
+            max_train=option(cfg, "train_samples", int, 1),
+            max_validation=option(cfg, "validation_samples", int, 1),
+        )
         run_dir = Path(cfg.runs_root) / name
         train(plant, path, run_dir, model=recipe.model, config=config, progress=False)
         lines = [json.loads(x) for x in (run_dir / "metrics.jsonl").read_text().splitlines()]
         mape = [x["val_mape"] for x in lines]
         speed = sum(x["samples_per_s"] for x in lines) / len(lines)
-        rows.append(f"| {name} | {recipe.model} | {recipe.lr:g} | {recipe.schedule} | {recipe.loss} | "
-                    + " → ".join(f"{m:.2f}" for m in mape) + f" | {speed:.0f} |")
+        rows.append(
+            f"| {name} | {recipe.model} | {recipe.lr:g} | {recipe.schedule} | {recipe.loss} | "
+            + " → ".join(f"{m:.2f}" for m in mape)
+            + f" | {speed:.0f} |"
+        )
         ax.plot(range(1, len(mape) + 1), mape, marker="o", label=name)
-    ax.set(xlabel="epoch", ylabel="validation mean MAPE [%]", yscale="log",
-           title=f"{plant}: {cfg.train_samples} train samples, equal epochs")
+    ax.set(
+        xlabel="epoch",
+        ylabel="validation mean MAPE [%]",
+        yscale="log",
+        title=f"{plant}: {cfg.train_samples} train samples, equal epochs",
+    )
     ax.legend()
     atomic_write(out / f"{plant}_validation_mape.png", lambda f: fig.savefig(f, format="png", dpi=90))
     text = "\n".join(rows) + "\n"
@@ -50,9 +64,11 @@ def run(cfg, out: Path) -> str:
         arrays = data.load(path, "validation")
         table = evaluation.accuracy(evaluation.predict_split(estimator, arrays), arrays["criteria"][:])
         info = estimator.info
-        text += (f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, {_stages(info)}): "
-                 f"mean MAPE {table['mean']['MAPE']:.2f} % on the whole validation split "
-                 f"({len(arrays['sigma_n'])} samples).\n")
+        text += (
+            f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, {_stages(info)}): "
+            f"mean MAPE {table['mean']['MAPE']:.2f} % on the whole validation split "
+            f"({len(arrays['sigma_n'])} samples).\n"
+        )
     atomic_write(out / "table.md", lambda f: f.write(text.encode()))
     return text
 
@@ -61,7 +77,9 @@ def _stages(info: dict) -> str:
     """How an estimator was trained, fine-tuning parents first."""
     stage = f"{info['train_config']['epochs']} epochs on {info['train_samples']} train samples"
     if info.get("group", 1) > 1:
-        stage += (f" of {info['group']} final experiments each (rank_weight "
-                  f"{info['train_config']['rank_weight']:g})")
+        stage += (
+            f" of {info['group']} final experiments each (rank_weight "
+            f"{info['train_config']['rank_weight']:g})"
+        )
     parent = info.get("init")
     return f"{_stages(parent['info'])}, then {stage}" if isinstance(parent, dict) else stage

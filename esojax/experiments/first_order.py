@@ -29,16 +29,25 @@ def _landscape(cfg, s, out: Path) -> str:
     estimator = load_estimator(s.plant, s.get("checkpoint") or cfg.checkpoints.get(s.plant))
     system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
     r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
-    choices = {"NN": r["lambdas"]["nn"], "ideal": r["lambdas"]["ideal"],
-               "best bandwidth": r["lambdas"]["bandwidth"]}
+    choices = {
+        "NN": r["lambdas"]["nn"],
+        "ideal": r["lambdas"]["ideal"],
+        "best bandwidth": r["lambdas"]["bandwidth"],
+    }
     fig = landscape(r["nn"], title="predicted J", truth=r["ideal"], choices=choices)
     fig.suptitle(s.label)
     fig.tight_layout()
     atomic_write(out / "landscape.png", lambda f: fig.savefig(f, format="png", dpi=100))
     j = r["J"]
-    lines = [f"Landscape, {s.label} (J = {' + '.join(f'{v:g} {k}' for k, v in weights.items())}):", "",
-             "| choice | Λ | true J | regret |", "|---|---|---|---|"]
+    lines = [
+        f"Landscape, {s.label} (J = {' + '.join(f'{v:g} {k}' for k, v in weights.items())}):",
+        "",
+        "| choice | Λ | true J | regret |",
+        "|---|---|---|---|",
+    ]
     for name, key in (("NN", "nn"), ("ideal", "ideal"), ("best bandwidth", "bandwidth")):
-        lines.append(f"| {name} | {np.round(r['lambdas'][key], 1).tolist()} | {j[key]:.5g} | "
-                     f"{100 * (j[key] / j['ideal'] - 1):.2f} % |")
+        lines.append(
+            f"| {name} | {np.round(r['lambdas'][key], 1).tolist()} | {j[key]:.5g} | "
+            f"{100 * (j[key] / j['ideal'] - 1):.2f} % |"
+        )
     return "\n".join(lines)

@@ -47,8 +47,9 @@ def setup_row(cfg, setup, index: int, out: Path) -> str:
             records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
     reg = 100 * np.asarray(regrets)
     fig = _transients_figure(records, setup.label, family.design.dt)
-    atomic_write(out / f"transients_{index}_{family.name}.png",
-                 lambda f: fig.savefig(f, format="png", dpi=90))
+    atomic_write(
+        out / f"transients_{index}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=90)
+    )
     fig, ax = subplots(figsize=(5, 3.2))
     ax.hist(reg, bins=30)
     ax.set_xlabel("regret J_NN / J_ideal - 1 [%]")
@@ -56,8 +57,10 @@ def setup_row(cfg, setup, index: int, out: Path) -> str:
     ax.set_title(setup.label, fontsize=8)
     fig.tight_layout()
     atomic_write(out / f"regret_{index}_{family.name}.png", lambda f: fig.savefig(f, format="png", dpi=100))
-    return (f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
-            f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |")
+    return (
+        f"| {setup.label} | {len(systems)} | {100 * np.mean(beats):.0f} % | {np.median(reg):.2f} % | "
+        f"{np.percentile(reg, 90):.2f} % | {reg.max():.1f} % |"
+    )
 
 
 def _transients_figure(records, title, dt: float):

@@ -45,7 +45,11 @@ def run(cfg, out: Path) -> str:
         )
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
-    fig = plotting.cost_ratios(labels, ratios, {"paper: NN": paper_ratios},
-                               title=f"{cfg.plant}: true J of each choice over the ideal's, per weighting α")
+    fig = plotting.cost_ratios(
+        labels,
+        ratios,
+        {"paper: NN": paper_ratios},
+        title=f"{cfg.plant}: true J of each choice over the ideal's, per weighting α",
+    )
     atomic_write(out / "tuning_table.png", lambda f: fig.savefig(f, format="png", dpi=110))
     return table

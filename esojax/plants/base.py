@@ -87,8 +87,9 @@ class Plant:
         if self.order not in ORDERS:
             raise ValueError(f"plant {self.name!r}: order must be one of {ORDERS}, got {self.order!r}")
         if not isinstance(self.design, Design):
-            raise ValueError(f"plant {self.name!r}: design must be an esojax.Design, "
-                             f"got {type(self.design).__name__}")
+            raise ValueError(
+                f"plant {self.name!r}: design must be an esojax.Design, got {type(self.design).__name__}"
+            )
         names = tuple(f.name for f in dataclasses.fields(self.params_type))
         if tuple(self.param_ranges) != names:
             raise ValueError(
@@ -153,19 +154,27 @@ def check_plant(plant: Plant) -> Plant:
     except Exception as exc:  # whatever the user's code raises, named as the plant's
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         state = ", ".join(f"x{i + 1}" for i in range(plant.order))
-        raise ValueError(f"plant {plant.name!r}: evaluating f, g and d* failed: {first} (an order-"
-                         f"{plant.order} plant's f and g take (params, {state}, e))") from None
+        raise ValueError(
+            f"plant {plant.name!r}: evaluating f, g and d* failed: {first} (an order-"
+            f"{plant.order} plant's f and g take (params, {state}, e))"
+        ) from None
     for name, value in zip(("f", "g", "d_star"), values, strict=True):
         if value.shape != (n,):
-            raise ValueError(f"plant {plant.name!r}: {name} must return one scalar per loop, "
-                             f"it returned shape {value.shape[1:]}")
+            raise ValueError(
+                f"plant {plant.name!r}: {name} must return one scalar per loop, "
+                f"it returned shape {value.shape[1:]}"
+            )
         bad = np.flatnonzero(~np.isfinite(np.asarray(value)))
         if bad.size:
             i = int(bad[0])
-            at = {k: round(float(v), 4) for k, v in zip(plant.param_names, np.asarray(
-                plant.params_to_array(params))[i], strict=True)}
-            raise ValueError(f"plant {plant.name!r}: {name} returned {float(value[i])} at params {at}, "
-                             f"x = {np.round(np.asarray(x[i]), 4).tolist()}, t = {float(t[i]):.4g}")
+            at = {
+                k: round(float(v), 4)
+                for k, v in zip(plant.param_names, np.asarray(plant.params_to_array(params))[i], strict=True)
+            }
+            raise ValueError(
+                f"plant {plant.name!r}: {name} returned {float(value[i])} at params {at}, "
+                f"x = {np.round(np.asarray(x[i]), 4).tolist()}, t = {float(t[i]):.4g}"
+            )
     return plant
 
 

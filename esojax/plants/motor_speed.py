@@ -78,8 +78,9 @@ MOTOR_SPEED = register(
         },
         x0_range=(-10.0, 10.0),
         sigma_n_range=(0.0, 0.2),
-        design=Design(horizon=4.0, record_rate=200.0, basic_omega0=50.0, k=10.0,
-                      lambda_bounds=(-200.0, -5.0)),
+        design=Design(
+            horizon=4.0, record_rate=200.0, basic_omega0=50.0, k=10.0, lambda_bounds=(-200.0, -5.0)
+        ),
         order=1,
     )
 )

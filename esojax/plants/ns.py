@@ -61,9 +61,13 @@ NS = register(
         sigma_n_range=(0.0, 0.01),
         # The paper's normaliser (docs/method.md §3.4): IAE/3.7, IAC/80, (log(IACD - 4) - 3)/8, IADEE/50;
         # noise-free runs can have IACD near or below 4, hence the log map's floor.
-        criteria_normaliser=CriteriaNormaliser((
-            CriterionMap(scale=3.7), CriterionMap(scale=80.0),
-            CriterionMap(log=True, offset=4.0, shift=3.0, scale=8.0), CriterionMap(scale=50.0),
-        )),
+        criteria_normaliser=CriteriaNormaliser(
+            (
+                CriterionMap(scale=3.7),
+                CriterionMap(scale=80.0),
+                CriterionMap(log=True, offset=4.0, shift=3.0, scale=8.0),
+                CriterionMap(scale=50.0),
+            )
+        ),
     )
 )
