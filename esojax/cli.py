@@ -328,6 +328,10 @@ def _in_our_words(command: str, exc: Exception) -> str | None:
         value, kind = conversion.groups()
         what = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false"}[kind]
         return f"{full_key.group(1)} must be {what}, got {value!r}"
+    not_bool = re.search(r"Error merging override ([^=\s]+)=.*Value '(.*)' is not a valid bool", text, re.S)
+    if not_bool:
+        key, value = not_bool.groups()
+        return f"{key} must be true or false (or 1 or 0), got {value!r}"
     unknown_key = re.search(r"Could not override '([^']+)'", text)
     if unknown_key:
         key = unknown_key.group(1)

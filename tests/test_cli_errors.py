@@ -175,6 +175,11 @@ CASES = {
     ),
     "train, epochs text": ([*TRAIN, "data=good", "epochs=abc"], "epochs must be an integer, got 'abc'"),
     "train, budget text": ([*TRAIN, "data=good", "max_seconds=soon"], "max_seconds must be a number"),
+    "train, fill_budget maybe": (
+        [*TRAIN, "data=good", "fill_budget=maybe"],
+        "fill_budget must be true or false (or 1 or 0), got 'maybe'",
+    ),
+    "simulate, unwritable plot": (["simulate", "plot=/proc/x.png"], "cannot write /proc/x.png"),
     "train, patience 0": ([*TRAIN, "data=good", "patience=0"], "patience must be >= 1"),
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
 }
