@@ -5,6 +5,7 @@ used (PEP 562), so the console script's ``--help`` and ``--version`` answer with
 """
 
 import importlib
+import importlib.util
 import os
 import sys
 
@@ -13,14 +14,16 @@ def _one_cpu_device_per_core() -> None:
     # XLA runs one CPU device's loop on one core: a device per core lets sharded batches
     # use them all. Only possible before JAX starts its backends, and never against an
     # explicit choice (JAX_NUM_CPU_DEVICES, XLA_FLAGS, or jax.config.update before the import).
-    if "JAX_NUM_CPU_DEVICES" in os.environ or "host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "JAX_NUM_CPU_DEVICES" in os.environ or "host_platform_device_count" in flags:
         return
     cores = len(os.sched_getaffinity(0))
     jax = sys.modules.get("jax")
     if jax is None:
-        # The setting JAX reads when it is imported, so that this import need not load JAX.
-        # Processes started from this one inherit it, as they would an exported variable.
-        os.environ["JAX_NUM_CPU_DEVICES"] = str(cores)
+        # XLA reads this flag when JAX starts its CPU backend, so this import need not load JAX.
+        # Processes started from this one inherit it as they would an exported XLA_FLAGS, and
+        # their own XLA_FLAGS or JAX_NUM_CPU_DEVICES still decides.
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={cores}".strip()
         return
     if jax.config.jax_num_cpu_devices != -1:  # -1: JAX's "not set"
         return
@@ -60,7 +63,10 @@ __all__ = sorted(_PUBLIC)
 
 def __getattr__(name: str):
     if name not in _PUBLIC:
-        raise AttributeError(f"module 'esojax' has no attribute {name!r}")
+        # A submodule (esojax.simulation, esojax.tuning, ...), as an eager package would have it.
+        if importlib.util.find_spec(f"{__name__}.{name}") is None:
+            raise AttributeError(f"module 'esojax' has no attribute {name!r}")
+        return importlib.import_module(f"{__name__}.{name}")
     module = importlib.import_module(_PUBLIC[name])
     value = module if module.__name__ == f"esojax.{name}" else getattr(module, name)
     globals()[name] = value  # loaded once

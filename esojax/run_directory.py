@@ -15,6 +15,7 @@ every process opens the directory (Orbax saves collectively); only the ``lead`` 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import warnings
 from pathlib import Path
@@ -39,7 +40,9 @@ class RunDirectory:
     with RunDirectory(out) as run:
         state, record = run.resume(state)
         ...
-        run.save_epoch(epoch, state, record, line, best=improved)
+        if improved:
+            run.save_best(epoch, state.params)
+        run.save_epoch(epoch, state, record, line)
     estimator = run.export()
     """
 
@@ -48,6 +51,7 @@ class RunDirectory:
         self.lead = jax.process_index() == 0 if lead is None else lead
         self._latest: ocp.CheckpointManager | None = None
         self._best: ocp.CheckpointManager | None = None
+        self._managers = contextlib.ExitStack()
 
     # -- the files --------------------------------------------------------------------------
 
@@ -83,15 +87,15 @@ class RunDirectory:
 
     def __enter__(self) -> RunDirectory:
         # Two latest steps: if the newest is found damaged, the run resumes one epoch earlier.
-        self._latest = checkpointing.manager(self.path / "latest", keep=2)
-        self._best = checkpointing.manager(self.path / "best", keep=1)
+        with contextlib.ExitStack() as stack:  # a manager that fails to open closes the other
+            self._latest = stack.enter_context(checkpointing.manager(self.path / "latest", keep=2))
+            self._best = stack.enter_context(checkpointing.manager(self.path / "best", keep=1))
+            self._managers = stack.pop_all()
         return self
 
     def __exit__(self, *exc) -> None:
         # Closed on every exit, a failed resume or an interrupt included.
-        for manager in (self._latest, self._best):
-            if manager is not None:
-                manager.close()
+        self._managers.close()
         self._latest = self._best = None
 
     def resume(self, state) -> tuple[object, dict]:
@@ -115,11 +119,13 @@ class RunDirectory:
                 self._best.delete(step)
         return state, record
 
-    def save_epoch(self, epoch: int, state, record: dict, line: dict, *, best: bool) -> None:
-        """Make an epoch final: its best weights (when ``best``), its metrics line, then the
-        latest checkpoint. Written in that order, a kill anywhere repeats the epoch at most."""
-        if best:
-            checkpointing.save(self._best, epoch, {"params": state.params})
+    def save_best(self, epoch: int, params) -> None:
+        """The weights of the best validation loss so far (an epoch's first write)."""
+        checkpointing.save(self._best, epoch, {"params": params})
+
+    def save_epoch(self, epoch: int, state, record: dict, line: dict) -> None:
+        """Make an epoch final: its metrics line, then the latest checkpoint. After
+        :meth:`save_best` and in this order, a kill anywhere repeats the epoch at most."""
         self.append_metrics(line)
         checkpointing.save(self._latest, epoch, _latest_item(state, record))
 

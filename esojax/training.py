@@ -375,9 +375,9 @@ def train(
             )
             elapsed = time.perf_counter() - start
             val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)
-            improved = val_loss < record["best_val"]
-            if improved:
+            if val_loss < record["best_val"]:  # saved before the clock stops: the budget counts it
                 record.update(best_val=val_loss, best_epoch=epoch)
+                run.save_best(epoch, state.params)
             record["epoch"] = epoch
             record["seconds"] += time.perf_counter() - start
             if config.fill_budget and config.max_seconds is not None and epoch == 1:
@@ -396,7 +396,7 @@ def train(
                 "elapsed": record["seconds"],
                 "samples_per_s": steps_per_epoch * config.batch_size / elapsed,
             }
-            run.save_epoch(epoch, state, record, line, best=improved)
+            run.save_epoch(epoch, state, record, line)
             if (progress if log is None else log) and run.lead:
                 print(
                     f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "

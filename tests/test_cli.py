@@ -345,6 +345,21 @@ def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_ru
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert len(result["lambdas"]) == len(result["gains"]) == 2 and np.all(np.asarray(result["lambdas"]) < 0)
     assert (tmp_path / "landscape.png").stat().st_size > 5_000
+    # An NPZ whose first-order states are plain numbers, as the command line allows.
+    np.savez(tmp_path / "rec.npz", z_hat=z, sigma_n=0.002, x_test0=0.4, x0=0.3)
+    proc = run_cli(
+        "tune",
+        plant,
+        estimator,
+        "experiment=rec.npz",
+        "weights.IAE=1",
+        "weights.IAC=1",
+        "plot=null",
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    again = json.loads((tmp_path / "tune_result.json").read_text())
+    assert again["x_test0"] == [0.4] and again["x0"] == [0.3] and again["lambdas"] == result["lambdas"]
 
 
 def test_demo_of_the_shipped_first_order_family(tmp_path):

@@ -31,6 +31,32 @@ def test_a_global_batch_pads_with_zero_weight_rows():
     assert batch["x"].sharding.spec == jax.sharding.PartitionSpec(parallel.BATCH_AXIS)
 
 
+def _devices_of(script: str, **env_vars) -> str:
+    env = {k: v for k, v in os.environ.items() if k not in ("JAX_NUM_CPU_DEVICES", "XLA_FLAGS")}
+    run = subprocess.run([sys.executable, "-c", script], env=env | env_vars, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    return run.stdout.strip()
+
+
+def test_import_esojax_loads_no_jax_and_its_submodules_load_on_use():
+    script = (
+        "import sys, esojax; print('jax' in sys.modules, end=' '); "
+        "esojax.simulation.trajectory, esojax.tuning.tune; import jax; print(jax.device_count())"
+    )
+    assert _devices_of(script) == f"False {len(os.sched_getaffinity(0))}"
+
+
+def test_a_process_started_after_import_esojax_keeps_its_own_device_choice():
+    child = "import esojax, jax; print(jax.device_count())"
+    script = (
+        "import os, subprocess, sys, esojax; "
+        "env = dict(os.environ, XLA_FLAGS='--xla_force_host_platform_device_count=1'); "
+        f"run = subprocess.run([sys.executable, '-c', {child!r}], env=env, capture_output=True, text=True); "
+        "print(run.stdout)"
+    )
+    assert _devices_of(script) == "1"
+
+
 def test_a_device_count_set_through_jax_config_before_import_is_kept():
     script = (
         "import jax; jax.config.update('jax_num_cpu_devices', 1); import esojax; print(jax.device_count())"

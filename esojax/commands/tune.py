@@ -32,10 +32,13 @@ def run(cfg: DictConfig) -> dict:
     # The estimator next: one of another design is named before the recording is read against it.
     estimator = load_estimator(plant, estimator_path(cfg))
     z_hat, meta = recording.read(cfg.recording, plant.design, plant.order)
-    inputs = {key: given.get(key, meta.get(key)) for key in recording.METADATA}
-    for key, value in inputs.items():
+    inputs = {}
+    for key in recording.METADATA:
+        value = given.get(key, meta.get(key))
         if value is None:
             raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
+        # A first-order state may be one number, in the file as on the command line.
+        inputs[key] = float(value) if key == "sigma_n" else state(value, key)
     smooth = estimator.smooth if smooth is None else smooth
     result = tune(
         estimator,
