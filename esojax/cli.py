@@ -319,19 +319,17 @@ def _options(command: str) -> list[str]:
 def _in_our_words(command: str, exc: Exception) -> str | None:
     """An unknown key or config choice, said in the project's words; None for anything else."""
     text = f"{exc}\n{exc.__cause__ or ''}"
-    # A typed option (esojax.train_config) given a value of another type.
-    conversion = re.search(
-        r"Value '(.*)' of type '\w+' could not be converted to (Integer|Float|Boolean)", text
+    # A typed option (esojax.train_config) given a value of another type: OmegaConf names the type.
+    typed = re.search(
+        r"Error merging override ([^=\s]+)=.*Value '(.*)' "
+        r"(?:of type '\w+' could not be converted to (Integer|Float)|is not a valid bool)",
+        text,
+        re.S,
     )
-    full_key = re.search(r"full_key: (\S+)", text)
-    if conversion and full_key:
-        value, kind = conversion.groups()
-        what = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false"}[kind]
-        return f"{full_key.group(1)} must be {what}, got {value!r}"
-    not_bool = re.search(r"Error merging override ([^=\s]+)=.*Value '(.*)' is not a valid bool", text, re.S)
-    if not_bool:
-        key, value = not_bool.groups()
-        return f"{key} must be true or false (or 1 or 0), got {value!r}"
+    if typed:
+        key, value, kind = typed.groups()
+        what = {"Integer": "an integer", "Float": "a number", None: "true or false (or 1 or 0)"}[kind]
+        return f"{key} must be {what}, got {value!r}"
     unknown_key = re.search(r"Could not override '([^']+)'", text)
     if unknown_key:
         key = unknown_key.group(1)

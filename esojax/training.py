@@ -210,14 +210,21 @@ def step_rate(model: PerformanceEstimator, batch, *, steps: int = 3, devices: st
 
 
 def train_epoch(
-    state: train_state.TrainState, arrays, epoch: int, *, cfg: TrainConfig, mesh, progress: bool = False, **kw
+    state: train_state.TrainState,
+    arrays,
+    epoch: int,
+    *,
+    config: TrainConfig,
+    mesh,
+    progress: bool = False,
+    **kw,
 ) -> tuple[train_state.TrainState, float]:
-    """One pass over a split's whole batches in epoch ``epoch``'s order (``(cfg.seed, epoch)``
+    """One pass over a split's whole batches in epoch ``epoch``'s order (``(config.seed, epoch)``
     only): ``(state, mean train loss)``. ``kw``: :func:`train_step`'s keywords."""
     n = len(arrays["sigma_n"])
     losses = []
-    batches = data.batch_rows(n, cfg.batch_size, cfg.seed, epoch)
-    for rows in _bar(batches, n // cfg.batch_size, f"epoch {epoch}", progress):
+    batches = data.batch_rows(n, config.batch_size, config.seed, epoch)
+    for rows in _bar(batches, n // config.batch_size, f"epoch {epoch}", progress):
         batch = parallel.global_batch(lambda r: data.gather(arrays, r), rows, mesh)
         state, value = train_step(state, batch, **kw)
         losses.append(value)
@@ -371,7 +378,7 @@ def train(
                 break
             start = time.perf_counter()
             state, train_loss = train_epoch(
-                state, train_arrays, epoch, cfg=config, mesh=mesh, progress=progress and run.lead, **kw
+                state, train_arrays, epoch, config=config, mesh=mesh, progress=progress and run.lead, **kw
             )
             elapsed = time.perf_counter() - start
             val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)

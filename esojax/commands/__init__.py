@@ -45,6 +45,11 @@ def criteria_values(cfg: DictConfig, key: str, minimum=None) -> dict[str, float]
     return {name: option(cfg, f"{key}.{name}", float, minimum) for name, v in given.items() if v is not None}
 
 
+def criterion_weights(cfg: DictConfig) -> dict[str, float]:
+    """``weights``: the criteria J weighs, each a number >= 0; those weighted 0 left out."""
+    return {name: value for name, value in criteria_values(cfg, "weights", 0.0).items() if value}
+
+
 def state(value, name: str) -> list:
     """A plant state given on the command line or in a recording: a list, or one number (a
     first-order plant's ``x0=0.5``) -> a list of floats.

@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from esojax import plotting
-from esojax.commands import criteria_values, estimator_path, option, reference_inputs
+from esojax.commands import criterion_weights, estimator_path, option, reference_inputs
 from esojax.criteria import cost
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -22,7 +22,7 @@ def run(cfg: DictConfig) -> dict:
     family = get_plant(cfg.plant.name)
     plant = family.name
     params, sigma_n, x_test0, x0 = reference_inputs(family, cfg)
-    weights = {k: v for k, v in criteria_values(cfg, "weights", 0.0).items() if v}
+    weights = criterion_weights(cfg)
     basic_seed = option(cfg, "seed", int)
     final_seed = basic_seed + 1
     design = family.design

@@ -9,7 +9,7 @@ from omegaconf import DictConfig
 
 from esojax import plotting, recording
 from esojax.cli import UserError
-from esojax.commands import criteria_values, estimator_path, option, state
+from esojax.commands import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
@@ -19,7 +19,7 @@ from esojax.tuning import tune
 
 def run(cfg: DictConfig) -> dict:
     # The options first: a mistyped one is named before any file is read.
-    weights = {k: v for k, v in criteria_values(cfg, "weights", 0.0).items() if v}
+    weights = criterion_weights(cfg)
     constraints = criteria_values(cfg, "constraints") or None
     smooth = option(cfg, "smooth", float, 0.0, optional=True)
     refine = option(cfg, "refine", bool)
@@ -34,7 +34,10 @@ def run(cfg: DictConfig) -> dict:
     z_hat, meta = recording.read(cfg.recording, plant.design, plant.order)
     inputs = {}
     for key in recording.METADATA:
-        value = given.get(key, meta.get(key))
+        if key in given:
+            inputs[key] = given[key]
+            continue
+        value = meta.get(key)
         if value is None:
             raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
         # A first-order state may be one number, in the file as on the command line.
