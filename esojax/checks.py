@@ -97,3 +97,35 @@ def batch_shape(**shapes: tuple[int, ...]) -> tuple[int, ...]:
     if 0 in shape:
         raise ValueError(f"empty batch: shapes {shapes}")
     return shape
+
+
+def real_number(name: str, value) -> float:
+    """``value`` as one finite float; a string, ``None`` or a bool is refused, naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if not np.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def whole_number(name: str, value, *, minimum: int | None = None) -> int:
+    """``value`` as an int (a float only where it is whole), at least ``minimum``."""
+    if isinstance(value, float | np.floating) and float(value).is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def criterion_numbers(name: str, value, known: tuple[str, ...]) -> dict[str, float]:
+    """A mapping ``{criterion: number}`` over ``known`` criteria, each entry checked, naming
+    ``name[criterion]`` (``weights["IAE"] must be a number, got 'abc'``)."""
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a mapping criterion -> number, got {type(value).__name__}")
+    for key in value:
+        if key not in known:
+            raise ValueError(f"{name}: unknown criterion {key!r}; known: {', '.join(known)}")
+    return {k: real_number(f"{name}[{k!r}]", v) for k, v in value.items()}

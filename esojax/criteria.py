@@ -8,6 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 from numpy.typing import ArrayLike
 
+from esojax import checks
+
 #: Order used wherever criteria are stacked into an array ``(..., 4)``.
 CRITERIA = ("IAE", "IAC", "IACD", "IADEE")
 
@@ -55,14 +57,10 @@ def weight_vector(weights: Mapping[str, float]) -> np.ndarray:
       ValueError: naming ``weights`` for an unknown criterion, a negative or
         non-finite weight, or all weights zero.
     """
-    if not isinstance(weights, Mapping):
-        raise ValueError(f"weights must be a mapping criterion -> weight, got {type(weights).__name__}")
-    unknown = set(weights) - set(CRITERIA)
-    if unknown:
-        raise ValueError(f"weights: unknown criteria {sorted(unknown)}; known: {list(CRITERIA)}")
-    alpha = np.array([float(weights.get(name, 0.0)) for name in CRITERIA])
-    if not np.all(np.isfinite(alpha)) or np.any(alpha < 0):
-        raise ValueError(f"weights must be finite and non-negative, got {dict(weights)}")
+    weights = checks.criterion_numbers("weights", weights, CRITERIA)
+    alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])
+    if np.any(alpha < 0):
+        raise ValueError(f"weights must be non-negative, got {weights}")
     if not np.any(alpha > 0):
         raise ValueError("weights: at least one weight must be positive")
     return alpha

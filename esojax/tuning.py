@@ -108,9 +108,7 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
     cost = weighted_sum(criteria, alpha)
     cost = np.where(np.isfinite(criteria).all(axis=-1), cost, np.inf)
     for name, bound in (constraints or {}).items():
-        if name not in CRITERIA:
-            raise ValueError(f"constraints: unknown criterion {name!r}; known: {list(CRITERIA)}")
-        cost = np.where(criteria[:, CRITERIA.index(name)] <= float(bound), cost, np.inf)
+        cost = np.where(criteria[:, CRITERIA.index(name)] <= bound, cost, np.inf)
     return cost
 
 
@@ -154,19 +152,26 @@ def tune(
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
+    if not isinstance(estimator, Estimator):
+        raise ValueError(
+            f"estimator must be an esojax Estimator (esojax.load_estimator(plant) gives the shipped "
+            f"one), got {type(estimator).__name__} {estimator!r:.40}"
+        )
     design, n = estimator.design, estimator.order
+    steps = checks.whole_number("refine_steps", refine_steps, minimum=1)
     z = checks.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
     sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
     xt = checks.exact_array("x_test0", x_test0, (n,))
     x0_ = checks.exact_array("x0", x0, (n,))
     alpha = weight_vector(weights)
+    constraints = checks.criterion_numbers("constraints", constraints or {}, CRITERIA)
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
     embedding = estimator.embed(z)
     criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
-        raise ValueError(f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them")
+        raise ValueError(f"constraints {constraints}: no candidate of the grid satisfies them")
     smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
     best = None
     if smooth:
@@ -185,7 +190,7 @@ def tune(
         xt,
         x0_,
         jnp.asarray(alpha, jnp.float32),
-        refine_steps,
+        steps,
         design.lambda_bounds,
     )
     pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)

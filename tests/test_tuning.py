@@ -94,13 +94,21 @@ def test_refinement_never_worsens_and_stays_in_bounds(tiny_run, experiment):
         ({"sigma_n": np.nan}, "sigma_n"),
         ({"x0": [0.0]}, "x0"),
         ({"weights": {"IAE": -1.0}}, "weights"),
+        ({"weights": {"IAE": "abc"}}, "weights['IAE'] must be a number, got 'abc'"),
+        ({"weights": {"IAE": None}}, "weights['IAE'] must be a number, got None"),
+        ({"weights": [1.0, 0.0]}, "weights must be a mapping criterion -> number, got list"),
+        ({"constraints": {"IAC": "5"}}, "constraints['IAC'] must be a number, got '5'"),
+        ({"refine_steps": -1}, "refine_steps must be >= 1, got -1"),
+        ({"refine_steps": "200"}, "refine_steps must be an integer, got '200'"),
+        ({"smooth": "a"}, "smooth must be numeric"),
+        ({"estimator": "m1d"}, "estimator must be an esojax Estimator .* got str 'm1d'"),
     ],
 )
 def test_tune_rejects_bad_input(tiny_run, experiment, change, argument):
     _, estimator = tiny_run
-    kwargs = experiment | {"weights": {"IAE": 1.0}} | change
-    with pytest.raises(ValueError, match=argument):
-        tuning.tune(estimator, **kwargs)
+    kwargs = {"estimator": estimator} | experiment | {"weights": {"IAE": 1.0}} | change
+    with pytest.raises(ValueError, match=argument.replace("[", r"\[").replace("]", r"\]")):
+        tuning.tune(**kwargs)
 
 
 def test_ideal_tune_finds_the_minimum_it_simulated():
