@@ -89,10 +89,43 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
         raise ValueError(
             f"checkpoint {where} is {what} (its files do not match {_digest_dir(manager).name}/{step}.json)"
         )
+    # Fitted on Orbax's metadata before it reads: reads of arrays that do not fit fail in
+    # TensorStore coroutines that are never awaited, each a traceback when Python exits.
+    misfit = _misfit(where, template)
+    if misfit is None:
+        try:
+            return manager.restore(step, args=ocp.args.StandardRestore(template))
+        except (ValueError, KeyError, TypeError) as exc:
+            misfit = str(exc).splitlines()[0]
+    raise ValueError(
+        f"checkpoint {where} does not fit this model and optimiser "
+        f"(was it written by another configuration?): {misfit}"
+    )
+
+
+def _shapes(tree) -> dict[str, tuple]:
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {
+        jax.tree_util.keystr(path, simple=True, separator="/"): tuple(getattr(leaf, "shape", ()))
+        for path, leaf in leaves
+    }
+
+
+def _misfit(step_dir: Path, template) -> str | None:
+    """What of ``template`` the arrays saved in ``step_dir`` do not fit, from Orbax's metadata
+    alone; None when they fit, or when there is no metadata to tell (Orbax's restore decides)."""
+    handler = ocp.StandardCheckpointHandler()
     try:
-        return manager.restore(step, args=ocp.args.StandardRestore(template))
-    except (ValueError, KeyError, TypeError) as exc:
-        raise ValueError(
-            f"checkpoint {where} does not fit this model and optimiser "
-            f"(was it written by another configuration?): {str(exc).splitlines()[0]}"
-        ) from None
+        saved = _shapes(handler.metadata(step_dir / ocp.checkpoint_manager.DEFAULT_ITEM_NAME))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    finally:
+        handler.close()
+    wanted = _shapes(template)
+    if set(saved) != set(wanted):
+        (first, *_) = sorted(set(saved) ^ set(wanted))
+        return f"{first} is {'only in the checkpoint' if first in saved else 'not in the checkpoint'}"
+    for name in sorted(wanted):
+        if saved[name] != wanted[name]:
+            return f"{name} has shape {saved[name]}, not {wanted[name]}"
+    return None

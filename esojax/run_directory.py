@@ -67,6 +67,26 @@ class RunDirectory:
     def read_run(self) -> dict:
         return json.loads((self.path / "run.json").read_text())
 
+    def recorded(self) -> dict | None:
+        """``run.json`` of the run started here before; None where none was. Reads only.
+
+        Raises:
+          ValueError: the directory holds checkpoints but no run record, or a ``run.json``
+            that is not one.
+        """
+        path = self.path / "run.json"
+        if not path.exists():
+            if any(any((self.path / name).glob("*")) for name in ("latest", "best")):
+                raise ValueError(f"out={self.path} holds checkpoints but no run.json: use another out")
+            return None
+        try:
+            run = json.loads(path.read_text())
+        except ValueError:
+            run = None
+        if not isinstance(run, dict) or not isinstance(run.get("info", {}), dict) or "plant" not in run:
+            raise ValueError(f"{path} is not an esojax run record: remove it or use another out")
+        return run
+
     def metrics(self) -> list[dict]:
         """The epochs' lines, oldest first (none before the first epoch ends)."""
         if not self.metrics_path.exists():
@@ -108,9 +128,12 @@ class RunDirectory:
         record = dict(NEW_RECORD)
         try:
             restored = self._restore_latest(_latest_item(state, record))
-        except ValueError:  # a run checkpointed before its record held the re-sized epochs
+        except ValueError as exc:  # a run checkpointed before its record held the re-sized epochs?
             legacy = {k: v for k, v in record.items() if k != "resized_epochs"}
-            restored = self._restore_latest(_latest_item(state, legacy))
+            try:
+                restored = self._restore_latest(_latest_item(state, legacy))
+            except ValueError:
+                raise exc from None  # not that: the first misfit is the one to name
         if restored is not None:
             state = restored["state"]
             record.update({k: v.item() for k, v in restored["record"].items()})

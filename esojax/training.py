@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 import sys
 import time
@@ -294,6 +295,14 @@ def train(
     ``config.max_seconds`` and ``config.patience`` end the run early (a time budget, early stopping);
     the time counts over resumptions.
 
+    A run resumes (``out/run.json`` exists) only as it was started: the same plant and model,
+    the same train and validation splits (their contents; a path may differ) and input scaling
+    and normaliser (the data's or ``init``'s), and every :class:`TrainConfig` field but
+    :data:`RESUMABLE`, which say how long it trains:
+    ``epochs`` (a larger count trains further; under the cosine schedule the rest of the decay
+    follows the new count), ``max_seconds``, ``fill_budget`` and ``patience``. Anything else is
+    refused before anything is written, naming the run's values.
+
     ``progress`` shows a bar per epoch and ``log`` (default: ``progress``) a summary line per
     epoch on stderr.
 
@@ -336,6 +345,10 @@ def train(
     }
     if validation is not None:
         info["validation_data"] = str(validation)
+    info["splits"] = {
+        "train": _split_digest(data_path, "train"),
+        "validation": _split_digest(val_path, "validation"),
+    }
     normaliser = data.criteria_normaliser(data_path, plant)
     if init is None:
         scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
@@ -347,18 +360,17 @@ def train(
             normaliser = start.criteria_normaliser
         # The parent's own record too: "pretrained" names different weights once they are replaced.
         info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
+    run_record = {
+        "plant": name,
+        "model": resolved,
+        "n_samples": n_train,
+        "scaler": dataclasses.asdict(scaler),
+        "criteria_normaliser": normaliser.to_dict(),
+        "design": plant.design.to_dict(),
+        "info": info,
+    }
     run = RunDirectory(out)
-    run.write_run(
-        {
-            "plant": name,
-            "model": resolved,
-            "n_samples": n_train,
-            "scaler": dataclasses.asdict(scaler),
-            "criteria_normaliser": normaliser.to_dict(),
-            "design": plant.design.to_dict(),
-            "info": info,
-        }
-    )
+    _require_same_run(run, run_record)
     mesh = parallel.data_mesh(devices)
     state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
     kw = dict(
@@ -366,6 +378,7 @@ def train(
     )
     with run:
         state, record = run.resume(state)
+        run.write_run(run_record)  # after every refusal: a refused run keeps the record it had
         # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
         resized = config.fill_budget and record["resized_epochs"]
         epochs = record["resized_epochs"] if resized else config.epochs
@@ -412,6 +425,71 @@ def train(
                     flush=True,
                 )
     return run.export()
+
+
+#: TrainConfig fields a resumed run may change: how long it trains, not what an epoch computes.
+RESUMABLE = ("epochs", "max_seconds", "fill_budget", "patience")
+#: What ``run.json`` holds of the data (and ``init``) a run trains on: the splits' contents, the
+#: input scaling, normaliser, design and size. Weights trained under them make no sense under others.
+_DATA_KEYS = ("splits", "scaler", "criteria_normaliser", "design", "train_samples", "group")
+
+
+def _split_digest(path, split: str) -> str:
+    """The identity of a split's contents: a digest of its manifest's per-array checksums."""
+    files = json.dumps(data.manifest(path, split)["files"], sort_keys=True)
+    return hashlib.sha256(files.encode()).hexdigest()[:16]
+
+
+def _settings(run: dict) -> dict:
+    """A run record's settings that a resumed run must keep, unset ones (older records) left out."""
+    info = run.get("info", {})
+    config = {**dataclasses.asdict(TrainConfig()), **info.get("train_config", {})}
+    settings = {
+        "plant": run.get("plant"),
+        "model": run.get("model"),
+        **{k: v for k, v in config.items() if k not in RESUMABLE},
+        **{k: run.get(k, info.get(k)) for k in _DATA_KEYS},
+    }
+    return {k: _json(v) for k, v in settings.items() if v is not None}
+
+
+def _json(value):
+    """``value`` as ``run.json`` holds it (tuples as lists): what a recorded value compares with."""
+    return json.loads(json.dumps(value))
+
+
+def _require_same_run(run: RunDirectory, new: dict) -> None:
+    """Refuse to resume the run recorded in ``run`` with settings other than its own.
+
+    Raises:
+      ValueError: naming the recorded value of every setting that differs, as ``esojax fit`` does.
+    """
+    recorded = run.recorded()
+    if recorded is None:
+        return
+    old, now = _settings(recorded), _settings(new)
+    changed = [k for k in old if now.get(k) != old[k]]
+    if not changed:
+        return
+    shown = [
+        f"{k}={(_shown_model(old[k]) if k == 'model' else old[k])!r}" for k in changed if k not in _DATA_KEYS
+    ]
+    if set(changed) & set(_DATA_KEYS):
+        info = recorded.get("info", {})
+        shown.append(f"data={info.get('data')!r}")
+        if "validation_data" in info or "validation_data" in new["info"]:
+            shown.append(f"validation={info.get('validation_data')!r}")
+        if "init" in info or "init" in new["info"]:
+            shown.append(f"init={info.get('init', {}).get('from')!r}")
+    raise ValueError(
+        f"out={run.path} holds a run made with {', '.join(shown)}: resume it with those (only "
+        f"{', '.join(RESUMABLE)} may change), or use another out"
+    )
+
+
+def _shown_model(spec: dict):
+    """A model preset by its name, any other model by its spec."""
+    return next((name for name in MODEL_PRESETS if _json(_resolved_spec(name)) == spec), spec)
 
 
 def _finished(cfg: TrainConfig, record: dict) -> bool:

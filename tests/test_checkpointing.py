@@ -54,21 +54,39 @@ def test_a_truncated_best_checkpoint_is_not_exported(tiny_run, tmp_path):
         export(run)
 
 
-# Orbax's TensorStore reads of the mismatched arrays fail in coroutines that are then dropped.
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_a_checkpoint_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
+OTHER_MODEL = {
+    "conv_features": [4, 8],
+    "embedding": 8,
+    "lambda_features": [8, 8],
+    "extras_features": [8, 8],
+    "head_features": [16],
+}
+
+
+def test_a_run_of_another_model_is_named_as_such(tiny_dataset, tmp_path):
     run = tmp_path / "run"
     train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=1, **CFG), progress=False)
-    other = {
-        "conv_features": [4, 8],
-        "embedding": 8,
-        "lambda_features": [8, 8],
-        "extras_features": [8, 8],
-        "head_features": [16],
-    }
-    with pytest.raises(ValueError, match="does not fit this model"):
-        train("m1d", tiny_dataset, run, model=other, config=TrainConfig(epochs=2, **CFG), progress=False)
-    gc.collect()  # the dropped coroutines warn here, under this test's filter, not in a later test
+    with pytest.raises(ValueError, match="holds a run made with model='tiny'"):
+        train(
+            "m1d", tiny_dataset, run, model=OTHER_MODEL, config=TrainConfig(epochs=2, **CFG), progress=False
+        )
+
+
+# Orbax's reads of arrays that do not fit fail in coroutines that are dropped, each an "unraisable"
+# traceback when collected: the misfit must be found before Orbax reads.
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
+def test_a_checkpoint_of_another_model_is_named_before_it_is_read(tiny_run):
+    import jax
+
+    from esojax import checkpointing
+    from esojax.estimator import build_model, init_params
+
+    run_dir, estimator = tiny_run
+    params = init_params(build_model(OTHER_MODEL), jax.random.key(0), estimator.design.n_samples, 2)
+    with checkpointing.manager(run_dir / "best", keep=1) as best:
+        with pytest.raises(ValueError, match=r"does not fit this model .*: \S+ has shape \(\d+,\), not"):
+            checkpointing.restore(best, best.latest_step(), {"params": params})
+    gc.collect()
 
 
 def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
