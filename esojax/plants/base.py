@@ -23,6 +23,7 @@ import functools
 import importlib
 import os
 import sys
+import traceback
 from collections.abc import Callable, Mapping
 
 import jax
@@ -209,8 +210,8 @@ def get_plant(plant: str | Plant) -> Plant:
             sys.path.append(os.getcwd())
         try:
             found = getattr(importlib.import_module(module_name), attr)
-        except (ImportError, AttributeError) as exc:
-            raise ValueError(f"plant {plant!r} cannot be imported: {exc}") from None
+        except Exception as exc:  # no such module or attribute, or the file fails as Python runs it
+            raise ValueError(f"plant {plant!r} cannot be imported: {_import_failure(exc)}") from None
         if not isinstance(found, Plant):
             raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
         return check_plant(found)
@@ -220,3 +221,26 @@ def get_plant(plant: str | Plant) -> Plant:
 
 def known_plants() -> tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
+
+
+def _import_failure(exc: Exception) -> str:
+    """``"SyntaxError in my_plant.py line 3: invalid syntax"``: what failed, and where in the user's
+    code (the innermost frame outside Python, its packages and esojax; a syntax error's own line)."""
+    if isinstance(exc, SyntaxError):
+        filename, line = exc.filename, exc.lineno
+        message = exc.msg
+    else:
+        filename, line = None, None
+        outside = (sys.prefix, sys.base_prefix, os.path.dirname(os.path.dirname(__file__)) + os.sep, "<")
+        for frame, lineno in traceback.walk_tb(exc.__traceback__):
+            if not frame.f_code.co_filename.startswith(outside):
+                filename, line = frame.f_code.co_filename, lineno
+        message = str(exc)
+    where = ""
+    if filename:
+        shown = os.path.relpath(filename) if filename.startswith(os.getcwd() + os.sep) else filename
+        where = f" in {shown}" + (f" line {line}" if line else "")
+    first = message.strip().splitlines()[0] if message.strip() else ""
+    if not where and isinstance(exc, ImportError | AttributeError):
+        return first  # "No module named 'x'": the module or attribute named on the command line
+    return f"{type(exc).__name__}{where}" + (f": {first}" if first else "")
