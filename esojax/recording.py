@@ -113,12 +113,19 @@ def _rate_multiple(path: Path, t: np.ndarray, rows: int, design: Design) -> int:
 def _read_npz(path: Path):
     try:
         with np.load(path, allow_pickle=False) as f:
-            files = {k: f[k] for k in f.files}
+            names = list(f.files)
+            files = {k: f[k] for k in names}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError):
         raise RecordingError(
             f"{path} is not an NPZ archive (a zip of .npy arrays, as numpy.savez "
             "writes); a text recording needs the .csv suffix"
         ) from None
+    # A zip may hold one name twice (numpy reads the last): which array is meant is unknowable.
+    repeated = _repeated(names)
+    if repeated:
+        raise RecordingError(
+            f"{path}: the archive holds more than one array named {', '.join(map(repr, repeated))}"
+        )
     if "z_hat" not in files:
         raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(files)})")
     meta = {k: files[k].astype(np.float64).tolist() for k in METADATA + DESIGN_METADATA if k in files}
@@ -154,6 +161,11 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
     if not body:
         raise RecordingError(f"{path} is empty")
     header = [h.strip().lower() for h in body[0].split(",")]
+    repeated = _repeated(header)
+    if repeated:
+        raise RecordingError(
+            f"{path}: the header names {', '.join(map(repr, repeated))} more than once (got {body[0]!r})"
+        )
     if not set(columns) <= set(header):
         raise RecordingError(f"{path}: the header must name columns {', '.join(columns)} (got {body[0]!r})")
     extra = sorted(set(header) & {f"z{i}" for i in range(len(columns) + 1, 10)})
@@ -195,6 +207,10 @@ def write_csv(
     rows = zip(t.tolist(), z_hat.tolist(), strict=True)
     lines += [",".join(map(repr, [ti] + zi)) for ti, zi in rows]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))
+
+
+def _repeated(names: list[str]) -> list[str]:
+    return sorted({n for n in names if names.count(n) > 1})
 
 
 def _is_number(text: str) -> bool:

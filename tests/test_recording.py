@@ -51,6 +51,11 @@ GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
         ("text.npz", csv_text(GOOD_ROWS), "not an NPZ archive .* needs the .csv suffix"),
         ("data.parquet", "x", "unknown format"),
         ("binary.csv", b"\xff\xfe\x00\x81" * 10, "not a text CSV"),
+        (
+            "repeated.csv",
+            csv_text([r + [0.1] for r in GOOD_ROWS], "t,z1,z2,z3,Z1"),
+            "the header names 'z1' more than once",
+        ),
     ],
 )
 def test_bad_files_are_rejected_with_one_clear_message(tmp_path, name, content, message):
@@ -136,3 +141,16 @@ def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
     recording.write_csv(tmp_path / "x.csv", z2, x0=[0.5, 0.0])
     with pytest.raises(recording.RecordingError, match=r"x0 must hold 1 value"):
         recording.read(tmp_path / "x.csv", order=1)
+
+
+def test_an_npz_holding_one_name_twice_is_refused(tmp_path):
+    import warnings
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "twice.npz", "w") as archive, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # zipfile's "Duplicate name": the point here
+        for scale in (1.0, 2.0):
+            with archive.open("z_hat.npy", "w") as f:
+                np.save(f, scale * z())
+    with pytest.raises(recording.RecordingError, match="more than one array named 'z_hat'"):
+        recording.read(tmp_path / "twice.npz")
