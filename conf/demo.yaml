@@ -1,6 +1,7 @@
-# esojax demo: the main job on its embedded default. The paper's reference M1D system
-# (docs/method.md §4.4) runs its basic experiment; the shipped estimator tunes the ESO for
-# J = IAE + IAC; then NN-tuned, ideal, best-bandwidth and ω0 = 25 are simulated and compared.
+# esojax demo: the main job on a reference case: tune the ESO from one basic experiment, compare.
+# By default the paper's reference M1D system (docs/method.md §4.4) runs its basic experiment; the
+# shipped estimator tunes the ESO for J = IAE + IAC; then NN-tuned, ideal, best-bandwidth and the
+# basic experiment's bandwidth (ω0 = 25 in the paper's design) are simulated and compared.
 defaults:
   - cli_defaults
   - plant: m1d

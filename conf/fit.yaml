@@ -1,5 +1,5 @@
-# esojax fit: from a plant family to a validated estimator within a wall-time budget
-# (esojax.fitting; docs/method.md §6.4). Rerun the same command after an interruption: it continues.
+# esojax fit: from a plant family to a validated estimator within a wall-time budget.
+# (esojax.fitting; docs/method.md §6.4.) Rerun the same command after an interruption: it continues.
 defaults:
   - cli_defaults
   - plant: m1d
@@ -10,5 +10,5 @@ defaults:
 out: ???            # the fit's directory: estimator/, report.md and its figures, data/, train/
 minutes: 20         # wall-time budget of the whole command, data and report included
 seed: 0             # the fit's datasets and initial weights
-init: null          # start from another estimator: a directory, or a family whose estimator ships (m1d, ns)
+init: null          # start from another estimator: a directory, or a family whose estimator ships ({shipped})
 progress: true      # stage lines and bars on stderr

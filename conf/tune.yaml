@@ -1,15 +1,15 @@
-# esojax tune: observer eigenvalues from one recorded basic experiment (ω0 = 25, docs/method.md §1.8).
+# esojax tune: observer eigenvalues from one recorded basic experiment (the design's ω0, docs/method.md §1.8).
 defaults:
   - cli_defaults
   - plant: m1d
   - _self_
 
-# `experiment=FILE` on the command line: a CSV or NPZ recording of ẑ (1000 x 3 at 100 Hz),
-# see esojax.recording. (Stored as `recording`: `experiment` names a config group too.)
+# `experiment=FILE` on the command line: a CSV or NPZ recording of ẑ (the design's samples, one
+# column per observer state: order + 1), see esojax.recording. (Stored as `recording`: `experiment` names a config group too.)
 recording: ???       # FILE: a CSV or NPZ of the basic experiment's ẑ (docs/method.md §5.1)
 sigma_n: null       # null: taken from the file's metadata
-x_test0: null       # the basic experiment's initial state [x1, x2]; null: from the file
-x0: null            # the final experiment's initial state [x1, x2]; null: from the file
+x_test0: null       # the basic experiment's initial state, one value per plant state (x1 or [x1, x2]); null: from the file
+x0: null            # the final experiment's initial state, one value per plant state (x1 or [x1, x2]); null: from the file
 weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: null         # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps; 0: the plain arg-min; null: the estimator's own (esojax fit's: 0.75, the shipped ones: 0)

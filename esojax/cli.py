@@ -145,13 +145,33 @@ def _groups(command: str) -> list[str]:
     ]
 
 
+def _shipped_estimators() -> list[str]:
+    """The families an estimator ships for (``esojax/pretrained/<family>/estimator.json``)."""
+    from importlib import resources
+
+    folder = resources.files("esojax.pretrained")
+    return sorted(p.name for p in folder.iterdir() if (p / "estimator.json").is_file())
+
+
+#: Words a config's comments may hold that its help shows filled in: what is installed, not a list
+#: kept by hand.
+FILLED = {"{shipped}": lambda: ", ".join(_shipped_estimators())}
+
+
+def _filled(comment: str) -> str:
+    for word, value in FILLED.items():
+        if word in comment:
+            comment = comment.replace(word, value())
+    return comment
+
+
 def _command_help(command: str) -> str:
     """``esojax <command> --help``: every option of the command's config with its default and
     meaning (the config's own comments), the config groups and their choices, two examples."""
     lines = [f"esojax {command}: {_summary(command)}", "", "options (key=value; default, then what it is):"]
     for key, value, comment in _entries(command):
         key = DISPLAYED_KEYS.get((command, key), key)
-        lines.append(f"  {key:<14s} {value:<28s} {comment}")
+        lines.append(f"  {key:<14s} {value:<28s} {_filled(comment)}")
     groups = _groups(command)
     if groups:
         lines += ["", "groups (group=choice):"]
@@ -193,9 +213,8 @@ def _report_errors(command: str, run):
     def wrapped(cfg: DictConfig):
         try:
             return run(cfg)
-        except BrokenPipeError:  # `esojax tune ... | head -1`: the reader has what it wanted
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout
+        except BrokenPipeError:  # `esojax tune ... | head -1`, inside Hydra, which would report it
+            _quiet_stdout()
             sys.exit(0)
         except (UserError, ValueError, OSError) as exc:
             print(f"esojax {command}: error: {exc}", file=sys.stderr)
@@ -229,6 +248,23 @@ def _persistent_compilation_cache() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    try:
+        try:
+            _main(argv)
+        finally:
+            sys.stdout.flush()  # a closed pipe fails here, caught below, not as Python exits
+    except BrokenPipeError:  # `esojax tune --help | head -2`: the reader has what it wanted
+        _quiet_stdout()
+        sys.exit(0)
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null: Python's own flush at exit then has nowhere to fail."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
+def _main(argv: list[str] | None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
         print(_overview() if argv else _usage(), file=sys.stdout if argv else sys.stderr)
@@ -247,7 +283,11 @@ def main(argv: list[str] | None = None) -> None:
         rest = [f"recording={a.partition('=')[2]}" if a.startswith("experiment=") else a for a in rest]
     rest = _plant_paths(rest)
     if command not in COMMANDS:
-        print(f"esojax: error: unknown command {command!r}\n{_usage()}", file=sys.stderr)
+        print(
+            f"esojax: error: unknown command {command!r}; commands: {', '.join(COMMANDS)} "
+            "(esojax --help says what each does)",
+            file=sys.stderr,
+        )
         sys.exit(2)
     if any(a in ("-h", "--help") for a in rest):
         print(_command_help(command))
@@ -346,6 +386,12 @@ def _in_our_words(command: str, exc: Exception) -> str | None:
         return (
             f"unknown option {key!r}; esojax {command} takes: {', '.join(_options(command))} "
             f"(esojax {command} --help says what each is)"
+        )
+    launcher = re.search(r"In 'hydra/launcher/([^']+)': Could not load 'hydra/launcher/submitit_", text)
+    if launcher:
+        return (
+            f"hydra/launcher={launcher.group(1)} runs the jobs through Hydra's submitit launcher, "
+            "which is not installed: pip install hydra-submitit-launcher"
         )
     missing_choice = re.search(r"Could not find '([^'/]+)/([^']+)'", text)
     if missing_choice:
