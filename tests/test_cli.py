@@ -56,8 +56,12 @@ def test_bad_override_is_one_line_without_traceback(tmp_path, override, message)
 
 
 def test_unknown_command(tmp_path):
+    from esojax.cli import COMMANDS
+
     proc = run_cli("fly", cwd=tmp_path)
-    assert proc.returncode == 2 and "unknown command 'fly'" in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "unknown command 'fly'" in lines[0]
+    assert ", ".join(COMMANDS) in lines[0]
 
 
 def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
@@ -265,6 +269,83 @@ def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == 0, err
     assert "Broken pipe" not in err and "BrokenPipeError" not in err
+
+
+@pytest.mark.parametrize("args", [["tune", "--help"], ["--help"], ["simulate", "--cfg", "job"]])
+def test_every_answer_survives_a_reader_that_stops_early(tmp_path, args):
+    # `esojax tune --help | head -2`: the reader closes the pipe before esojax flushes.
+    proc = subprocess.Popen(
+        [*esojax_command(), *args],
+        cwd=tmp_path,
+        env=user_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 0 and err == "", err
+
+
+def test_a_plant_file_that_fails_to_import_is_one_line_in_esojaxs_words(tmp_path):
+    (tmp_path / "my_bad.py").write_text("import math\n\nPLANT = (\n")
+    proc = run_cli("tune", "plant=my_bad:PLANT", "experiment=rec.csv", cwd=tmp_path, tests_importable=False)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith(
+        "esojax tune: error: plant 'my_bad:PLANT' cannot be imported: SyntaxError in my_bad.py"
+    )
+    assert "recording" not in proc.stderr and "overrides" not in proc.stderr
+
+
+def test_train_into_a_run_of_another_family_is_one_line_and_changes_nothing(tmp_path, tiny_run):
+    import shutil
+
+    from esojax import data
+    from tests.plants.pendulum import PENDULUM_SHORT
+
+    for split in ("train", "validation"):
+        data.generate(PENDULUM_SHORT, split, 32, 0, tmp_path / "data", shard_size=32, progress=False)
+    shutil.copytree(tiny_run[0], tmp_path / "run")
+    before = _snapshot(tmp_path / "run")
+    proc = run_cli(
+        "train",
+        "plant=tests.plants.pendulum:PENDULUM_SHORT",
+        "data=data",
+        "out=run",
+        "model=tiny",
+        "batch_size=32",
+        "lr=3e-3",
+        "epochs=4",
+        cwd=tmp_path,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr  # no Orbax tracebacks at exit
+    assert "holds a run made with plant='m1d'" in lines[0] and "use another out" in lines[0]
+    assert _snapshot(tmp_path / "run") == before, "the run's files were touched"
+
+
+def _snapshot(folder):
+    """Every file under ``folder``: its bytes and modification time."""
+    return {
+        p.relative_to(folder): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in folder.rglob("*")
+        if p.is_file()
+    }
+
+
+def test_help_names_what_is_installed_and_claims_no_fixed_design(capsys):
+    from esojax import cli
+
+    shipped = sorted(p.parent.name for p in (REPO / "esojax" / "pretrained").glob("*/estimator.json"))
+    with pytest.raises(SystemExit):
+        cli.main(["fit", "--help"])
+    assert f"({', '.join(shipped)})" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cli.main(["tune", "--help"])
+    out = capsys.readouterr().out
+    assert "ω0 = 25" not in out and "state [x1, x2]" not in out
+    for command in cli.COMMANDS:  # each summary one whole sentence, as esojax --help lists it
+        assert cli._summary(command).endswith("."), command
 
 
 def test_version_prints_the_installed_version(capsys):

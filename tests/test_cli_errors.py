@@ -6,7 +6,11 @@ Run in-process (``cli.main``) rather than as subprocesses: one JAX import serves
 
 import shutil
 import sys
+import warnings
+import zipfile
+from importlib import metadata
 
+import numpy as np
 import pytest
 from absl import logging as absl_logging
 
@@ -37,6 +41,20 @@ def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
     (tmp_path / "garbage_estimator").mkdir()
     (tmp_path / "garbage_estimator" / "estimator.json").write_text("[1, 2")
     (tmp_path / "garbage_estimator" / "params.msgpack").write_bytes(b"x")
+    # Plant files that fail as Python runs them. esojax puts the working directory on the path, as
+    # the console script finds it; restored, so that no later test imports from this one's.
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    (tmp_path / "plant_syntax.py").write_text("import math\n\ndef f(:\n    pass\n")
+    (tmp_path / "plant_raises.py").write_text(
+        "def rig():\n    raise RuntimeError('no rig attached')\n\n\nrig()\n"
+    )
+    # Recordings naming a column twice.
+    (tmp_path / "repeated.csv").write_text("t,z1,z2,z3,z1\n0,0.1,0.2,0.3,0.1\n")
+    with zipfile.ZipFile(tmp_path / "repeated.npz", "w") as archive, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # zipfile's "Duplicate name": the point here
+        for _ in range(2):
+            with archive.open("z_hat.npy", "w") as f:
+                np.save(f, np.zeros((1000, 3)))
     return tmp_path
 
 
@@ -182,7 +200,29 @@ CASES = {
     "simulate, unwritable plot": (["simulate", "plot=/proc/x.png"], "cannot write /proc/x.png"),
     "train, patience 0": ([*TRAIN, "data=good", "patience=0"], "patience must be >= 1"),
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
+    "tune, repeated column": (["tune", "experiment=repeated.csv"], "the header names 'z1' more than once"),
+    "tune, repeated array": (["tune", "experiment=repeated.npz"], "more than one array named 'z_hat'"),
 }
+# Every command that takes plant=, given a plant file that fails as Python runs it.
+PLANT_COMMANDS = {
+    "simulate": ["plot=null"],
+    "generate": ["split=test", "n=8", "out=g"],
+    "train": ["data=good", "model=tiny", "out=run"],
+    "fit": ["out=f", "minutes=1"],
+    "evaluate": ["data=good", "out=ev"],
+    "tune": ["experiment=repeated.csv"],
+    "demo": ["plot=null"],
+}
+PLANT_FILES = {
+    "plant_syntax": "SyntaxError in plant_syntax.py line 3: invalid syntax",
+    "plant_raises": "RuntimeError in plant_raises.py line 2: no rig attached",
+}
+for _command, _args in PLANT_COMMANDS.items():
+    for _module, _message in PLANT_FILES.items():
+        CASES[f"{_command}, {_module}"] = (
+            [_command, f"plant={_module}:PLANT", *_args],
+            f"plant '{_module}:PLANT' cannot be imported: {_message}",
+        )
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -190,3 +230,40 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(workdir, capfd, case):
     argv, message = CASES[case]
     line = _run_expecting_error(workdir, capfd, *argv)
     assert message in line
+    assert "recording" not in line  # tune's internal name of experiment=
+
+
+@pytest.mark.parametrize(
+    "override, recorded",
+    [("lr=1e-3", "lr=0.003"), ("batch_size=64", "batch_size=32"), ("loss=mae", "loss='mse'")],
+)
+def test_train_into_a_run_with_other_settings_is_refused_and_changes_nothing(
+    workdir, capfd, tiny_run, override, recorded
+):
+    shutil.copytree(tiny_run[0], workdir / "run")
+    before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (workdir / "run").rglob("*") if p.is_file()}
+    # tiny_run's settings, a longer run (epochs may change on resume), and one setting that may not.
+    line = _run_expecting_error(
+        workdir, capfd, *TRAIN, "data=good", "lr=3e-3", "batch_size=32", "epochs=5", override
+    )
+    assert f"holds a run made with {recorded}: resume it with those" in line
+    after = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (workdir / "run").rglob("*") if p.is_file()}
+    assert after == before
+
+
+def _installed(distribution: str) -> bool:
+    try:
+        metadata.version(distribution)
+    except metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(_installed("hydra-submitit-launcher"), reason="the Slurm launcher is installed")
+@pytest.mark.parametrize("command, launcher", [("generate", "slurm"), ("train", "slurm_train")])
+def test_a_slurm_launcher_without_its_plugin_says_what_to_install(workdir, capfd, command, launcher):
+    line = _run_expecting_error(workdir, capfd, command, "-m", f"hydra/launcher={launcher}", "out=x")
+    assert line.endswith(
+        f"hydra/launcher={launcher} runs the jobs through Hydra's submitit launcher, "
+        "which is not installed: pip install hydra-submitit-launcher"
+    )
