@@ -10,7 +10,7 @@ defaults:
 
 data: ???           # dataset directory holding train/ and validation/
 validation: null    # another dataset directory to take validation/ from (fine-tuning on a fresh train split)
-out: runs/${plant.name}-${model.name}   # checkpoints, metrics.jsonl, estimator/
+out: runs/${plant.name}-${model.name}   # checkpoints, metrics.jsonl, estimator/; a run there resumes, its settings kept
 init: null          # fine-tune: an estimator directory, or pretrained (the shipped one)
 progress: true      # a bar per epoch (the epoch summaries print either way)
 devices: auto      # split steps over: auto (all; one per process on CPUs) | all
