@@ -23,19 +23,20 @@ import json
 import shutil
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from esojax import data, evaluation
+from esojax import checks, data, evaluation
 from esojax.distributed import from_process_0
-from esojax.estimator import Estimator, load_estimator, read_estimator
+from esojax.estimator import MODEL_PRESETS, Estimator, load_estimator
 from esojax.io import atomic_write, write_json
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
-from esojax.training import TrainConfig, step_rate, train
+from esojax.training import TrainConfig, initial_estimator, step_rate, train
 from esojax.tuning import PAPER_WEIGHTINGS
 
 #: Final experiments per basic experiment in the training and validation splits.
@@ -55,6 +56,12 @@ GRID_SHARE = 0.5
 #: The blur (grid steps) the fitted estimator tunes with by default (``esojax.tune(smooth=)``):
 #: on friction_arm, 0.75 took the regret's 90th percentile from 5.5 % to 4.1 % (README).
 SMOOTH = 0.75
+#: The fit's stages, in order: their wall seconds are recorded in ``DIR/stages.json``.
+STAGES = ("plan", "data", "train", "report")
+#: The smallest splits a plan makes, whatever the budget.
+MIN_VALIDATION_GROUPS, MIN_TEST_SAMPLES = 64, 128
+#: Weight of the within-group ranking term of the loss (docs/method.md §6.4).
+RANK_WEIGHT = 2.0
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
 
@@ -100,28 +107,99 @@ def fit(
     ``out/report.md`` with ``out/scatter.png``, ``out/regret.png``, ``out/budget.png``, and
     ``out/report.json``. Rerun with the same arguments after an interruption, it continues.
 
+    In a multi-process run (after ``jax.distributed.initialize``) every process calls it with
+    the same arguments and an ``out`` they all see: process 0 plans, makes the data and writes
+    the report, every process joins the timing of the train step and the training, and each
+    returns the one estimator. A refusal or failure on process 0 ends the others too.
+
     Args:
       plant: a registered name, ``"module:attribute"`` or a :class:`~esojax.Plant`.
-      minutes: the wall-time budget of the whole command, data and report included.
+      minutes: the wall-time budget of the whole command, data and report included; a budget
+        below what the smallest plan needs on this machine is kept to as closely as it can be,
+        with a :class:`BudgetWarning`.
+      seed: an integer >= 0, the seed of every stream of the fit.
       init: start from another estimator's weights instead of random ones: a directory, or
-        the name of a family whose estimator ships (``"m1d"``); its design must be the plant's.
+        the name of a family whose estimator ships (``"m1d"``); its design, order and model
+        must be the plant's and ``model``'s. Checked before any work.
+      model: a model preset (``esojax.estimator.MODEL_PRESETS``).
 
     Raises:
-      ValueError: a bad budget, an ``out`` holding another fit, an ``init`` of another design
-        or model.
+      ValueError: a bad argument, an ``out`` holding another fit, an ``init`` of another
+        design, order or model.
     """
     plant = get_plant(plant)
-    minutes = float(minutes)
-    if not (np.isfinite(minutes) and minutes > 0):
-        raise ValueError(f"minutes must be a positive number, got {minutes!r}")
+    minutes = checks.real_number("minutes", minutes)
+    if minutes <= 0:
+        raise ValueError(f"minutes must be a positive number, got {minutes:g}")
+    seed = checks.whole_number("seed", seed, minimum=0)
+    if not isinstance(model, str) or model not in MODEL_PRESETS:
+        raise ValueError(f"model must be one of {sorted(MODEL_PRESETS)}, got {model!r}")
     out = Path(out).absolute()
     started = time.perf_counter()
-    deadline = started + 60.0 * minutes
-    init_path = _init_path(plant, init)
-    if jax.process_index() != 0:  # a multi-host fit: process 0 plans and makes the data
-        return _train_with_lead(plant, out, init_path)
-    plan = _plan(plant, out, minutes, int(seed), init, init_path, model, progress)
+    init_path = _init_path(plant, init, model)
+    asked = {
+        "plant": plant.name,
+        "minutes": minutes,
+        "seed": seed,
+        "init": init and str(init),
+        "model": model,
+    }
+    lead = jax.process_index() == 0
+    plan = _lead(lambda: _recorded_plan(out, asked, progress))
+    if from_process_0(plan is None):
+        t0 = time.perf_counter()
+        _stage(progress and lead, 1, "plan", "timing the simulator and the train step on this machine")
+        # Every process times the train step: it is data parallel over all of them, as training is.
+        groups_per_s = _train_rate(plant, model)
+        plan = _lead(lambda: _new_plan(plant, out, asked, init_path, groups_per_s, t0, progress))
+    _lead(lambda: _make_data(plant, out, plan, progress))
+    train_seconds = from_process_0(_lead(lambda: _training_time(out, plan, started)) or 0.0)
+    plan = Plan(**json.loads((out / "plan.json").read_text()))  # the epochs fixed by process 0
+    _stage(
+        progress and lead,
+        3,
+        "train",
+        f"{plan.model} model, up to {plan.epochs} epochs or "
+        f"{train_seconds / 60:.1f} min, best validation loss kept",
+    )
+    t0 = _lead(lambda: _open_stage(out, "train"))
+    estimator = train(
+        plant,
+        out / "data",
+        out / "train",
+        model=plan.model,
+        config=_train_config(plan, train_seconds),
+        init=init_path,
+        progress=progress,
+    )
+    _lead(lambda: _finish(plant, out, plan, estimator, t0, progress))
+    return load_estimator(plant, out / "estimator")
 
+
+class BudgetWarning(UserWarning):
+    """``esojax fit``'s budget is below what its smallest plan needs on this machine."""
+
+
+def _lead(work):
+    """``work()`` on process 0 alone, its result there (``None`` on the others, which wait).
+
+    A failure on process 0 reaches the others as an error of their own, so that none of them
+    waits at the next collective forever.
+    """
+    if jax.process_index() != 0:
+        if not from_process_0(True):
+            raise RuntimeError("process 0 of this multi-process fit stopped with an error: see its output")
+        return None
+    try:
+        result = work()
+    except BaseException:
+        from_process_0(False)
+        raise
+    from_process_0(True)
+    return result
+
+
+def _make_data(plant: Plant, out: Path, plan: Plan, progress: bool) -> None:
     _stage(
         progress,
         2,
@@ -129,8 +207,7 @@ def fit(
         f"{plan.train_groups} training groups of {GROUP}, "
         f"{plan.validation_groups} validation groups, {plan.test_samples} test samples",
     )
-    t0 = time.perf_counter()
-    data_dir = out / "data"
+    t0 = _open_stage(out, "data")
     splits = (
         ("train", plan.train_groups, GROUP),
         ("validation", plan.validation_groups, GROUP),
@@ -142,61 +219,51 @@ def fit(
             split,
             n,
             plan.seed,
-            data_dir,
+            out / "data",
             shard_size=min(plan.shard_size, n),
             group=group,
             grid_share=plan.grid_share if split != "test" else 0.0,
             progress=progress,
         )
-    _ledger(out, "data", time.perf_counter() - t0)
-    _sync("data")
+    _close_stage(out, "data", t0)
 
-    # Training gets all the time the report does not need: what a faster data stage saved too.
-    # The ledger (summed over resumptions) bounds a resumed fit to the one budget.
-    budget, report_reserve = 60.0 * minutes, REPORT_SHARE * 60.0 * minutes
-    spent = sum(json.loads((out / "stages.json").read_text()).values())
-    left = deadline - time.perf_counter() - report_reserve
-    train_seconds = max(1.0, min(budget - report_reserve - spent, left))
+
+def _training_time(out: Path, plan: Plan, started: float) -> float:
+    """The seconds training gets: all the report does not need, what a faster data stage saved
+    too. The ledger (summed over resumptions) bounds a resumed fit to the one budget."""
+    budget = 60.0 * plan.minutes
+    report_reserve = REPORT_SHARE * budget
+    left = started + budget - time.perf_counter() - report_reserve
+    # Training's own clock counts its time over resumptions (TrainConfig.max_seconds).
+    before = _spent(out, ("plan", "data"))
+    train_seconds = max(1.0, min(budget - report_reserve - before, left))
     if not (out / "train" / "run.json").exists():
         # Training starts now: fit the epochs (and so the cosine schedule) to the time actually
         # left, which the data stage may have used more or less of than planned. Written to the
         # plan first, so a resumed run keeps the schedule it started with.
-        plan = dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))
-        write_json(out / "plan.json", dataclasses.asdict(plan))
-    _sync("plan", train_seconds)
-    _stage(
-        progress,
-        3,
-        "train",
-        f"{plan.model} model, up to {plan.epochs} epochs or "
-        f"{train_seconds / 60:.1f} min, best validation loss kept",
-    )
-    t0 = time.perf_counter()
-    estimator = train(
-        plant,
-        data_dir,
-        out / "train",
-        model=plan.model,
-        config=_train_config(plan, train_seconds),
-        init=init_path,
-        progress=progress,
-    )
-    _ledger(out, "train", time.perf_counter() - t0)
+        write_json(
+            out / "plan.json",
+            dataclasses.asdict(dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))),
+        )
+    return train_seconds
+
+
+def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float, progress: bool) -> None:
+    """Process 0, after training: publish the estimator, then write the report."""
+    _close_stage(out, "train", t0)
     estimator = dataclasses.replace(estimator, smooth=plan.smooth)
     estimator.save(out / "train" / "estimator")
     _publish(out / "train" / "estimator", out / "estimator")
-
     _stage(progress, 4, "report", f"test split and a tuning study on {plan.report_systems} fresh systems")
-    t0 = time.perf_counter()
+    t0 = _open_stage(out, "report")
     report(plant, out, plan, estimator, progress=progress)
-    _ledger(out, "report", time.perf_counter() - t0)
+    _close_stage(out, "report", t0)
     if progress:
         print(
-            f"esojax fit: {plant.name} done in {(time.perf_counter() - started) / 60:.1f} min of "
-            f"{minutes:g}; estimator: {out / 'estimator'}; report: {out / 'report.md'}",
+            f"esojax fit: {plant.name} done in {_spent(out) / 60:.1f} min of {plan.minutes:g} (over "
+            f"{_runs(out)} run(s)); estimator: {out / 'estimator'}; report: {out / 'report.md'}",
             file=sys.stderr,
         )
-    return load_estimator(plant, out / "estimator")
 
 
 def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
@@ -206,94 +273,79 @@ def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
         epochs=plan.epochs,
         seed=plan.seed,
         loss="log_mse",
-        rank_weight=2.0,
+        rank_weight=RANK_WEIGHT,
         schedule="cosine",
         max_seconds=train_seconds,
         fill_budget=True,
     )
 
 
-def _sync(stage: str, value: float = 0.0) -> float:
-    """In a multi-host fit, wait for process 0 to finish ``stage``; every process gets its ``value``."""
-    return from_process_0(float(value))
-
-
-def _train_with_lead(plant: Plant, out: Path, init_path) -> Estimator:
-    """A process other than 0 of a multi-host fit: train on the data and plan process 0 made."""
-    _sync("data")
-    train_seconds = _sync("plan")
-    plan = Plan(**json.loads((out / "plan.json").read_text()))
-    return train(
-        plant,
-        out / "data",
-        out / "train",
-        model=plan.model,
-        config=_train_config(plan, train_seconds),
-        init=init_path,
-        progress=False,
-    )
-
-
 # --------------------------------------------------------------------------- plan
 
 
-def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progress) -> Plan:
+def _recorded_plan(out: Path, asked: dict, progress: bool) -> Plan | None:
+    """The plan of the fit in ``out`` when it is the one ``asked`` for; ``None`` for a new fit."""
     path = out / "plan.json"
-    asked = {"plant": plant.name, "minutes": minutes, "seed": seed, "init": init, "model": model}
-    if path.exists():
-        try:
-            plan = Plan(**json.loads(path.read_text()))
-        except (ValueError, TypeError):
-            raise ValueError(f"{path} is not an esojax fit plan: remove it or use another out") from None
-        recorded = {k: getattr(plan, k) for k in asked}
-        if recorded != asked:
-            changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
-            raise ValueError(
-                f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out"
-            )
-        _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
-        return plan
-    if out.exists() and any(out.iterdir()):
-        raise ValueError(f"out={out} is not empty and holds no fit plan: use another out")
-    _stage(progress, 1, "plan", "timing the simulator and the train step on this machine")
-    t0 = time.perf_counter()
+    if not path.exists():
+        if out.exists() and any(out.iterdir()):
+            raise ValueError(f"out={out} is not empty and holds no fit plan: use another out")
+        return None
+    try:
+        plan = Plan(**json.loads(path.read_text()))
+    except (ValueError, TypeError):
+        raise ValueError(f"{path} is not an esojax fit plan: remove it or use another out") from None
+    recorded = {k: getattr(plan, k) for k in asked}
+    if recorded != asked:
+        changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
+        raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out")
+    _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
+    _resume_ledger(out)
+    return plan
+
+
+def _new_plan(
+    plant: Plant, out: Path, asked: dict, init_path, groups_per_s: float, t0: float, progress
+) -> Plan:
+    """Size the splits and the report so that the fit takes ``asked["minutes"]`` on this machine;
+    ``t0``: when the plan stage started (``time.perf_counter``), the train step timed since."""
     loops_per_s = _simulator_rate(plant)
-    groups_per_s = _train_rate(plant, model)
-    budget = 60.0 * minutes
-    spent = time.perf_counter() - t0
+    budget = 60.0 * asked["minutes"]
     # Compilation of the real shapes (generation, train and eval steps, the report's loops) and
-    # process overheads are paid once more; a fixed share of the budget covers them.
-    overhead = 3.0 * spent
+    # process overheads are paid once more: about three times what timing both took.
+    overhead = 3.0 * (time.perf_counter() - t0)
     data_seconds = DATA_SHARE * budget
-    train_seconds = (1.0 - DATA_SHARE - REPORT_SHARE) * budget - overhead
     # Of the data time, the training split gets nine tenths; validation and test share the rest.
     train_groups = max(MIN_TRAIN_GROUPS, int(0.9 * data_seconds * loops_per_s / (1 + GROUP)))
-    validation_groups = max(64, train_groups // 20)
-    test_samples = max(128, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
-    epochs = 2  # sized when training starts (_epochs), from the time then left
+    validation_groups = max(MIN_VALIDATION_GROUPS, train_groups // 20)
+    test_samples = max(MIN_TEST_SAMPLES, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
     per_system = (_n_candidates(plant) + 201 + 1) / loops_per_s + 0.05
     systems = int(np.clip(0.7 * REPORT_SHARE * budget / per_system, MIN_SYSTEMS, MAX_SYSTEMS))
     plan = Plan(
-        plant=plant.name,
-        minutes=minutes,
-        seed=seed,
-        init=init,
-        model=model,
+        **asked,
         loops_per_s=loops_per_s,
         groups_per_s=groups_per_s,
         train_groups=train_groups,
         validation_groups=validation_groups,
         test_samples=test_samples,
-        epochs=epochs,
-        train_seconds=max(train_seconds, 1.0),
+        epochs=2,  # sized when training starts (_training_time), from the time then left
+        train_seconds=max((1.0 - DATA_SHARE - REPORT_SHARE) * budget - overhead, 1.0),
         report_systems=systems,
         lr=3e-4 if init_path is not None else 1e-3,
         shard_size=_shard_size(train_groups),
         grid_share=GRID_SHARE,
         smooth=SMOOTH,
     )
-    write_json(path, dataclasses.asdict(plan))
-    _ledger(out, "plan", time.perf_counter() - t0)
+    needed = _smallest_fit_seconds(plan, per_system) + overhead
+    if needed > budget:
+        warnings.warn(
+            f"minutes={asked['minutes']:g} is below the {needed / 60:.1f} min that the smallest fit "
+            f"({MIN_TRAIN_GROUPS} training groups, 2 epochs, a report on {MIN_SYSTEMS} systems) needs "
+            "on this machine: the fit will take about that long",
+            BudgetWarning,
+            stacklevel=3,
+        )
+    write_json(out / "plan.json", dataclasses.asdict(plan))
+    _close_stage(out, "plan", t0)
     if progress:
         print(
             f"  {loops_per_s:.0f} loops/s, {groups_per_s:.0f} groups/s in training: about "
@@ -304,10 +356,23 @@ def _plan(plant: Plant, out: Path, minutes, seed, init, init_path, model, progre
     return plan
 
 
+def _smallest_fit_seconds(plan: Plan, per_system: float) -> float:
+    """Seconds of the smallest fit at ``plan``'s measured rates: the minimum splits, two epochs
+    and the minimum report, compilation aside."""
+    loops = (MIN_TRAIN_GROUPS + MIN_VALIDATION_GROUPS) * (1 + GROUP) + 2 * MIN_TEST_SAMPLES
+    smallest = dataclasses.replace(
+        plan, train_groups=MIN_TRAIN_GROUPS, validation_groups=MIN_VALIDATION_GROUPS
+    )
+    return loops / plan.loops_per_s + 2 * _epoch_seconds(smallest) + MIN_SYSTEMS * per_system
+
+
 def _epochs(plan: Plan, seconds: float) -> int:
     """Whole epochs of training and validation that ``seconds`` buy at the measured step rate."""
-    per_epoch = (plan.train_groups + plan.validation_groups / 3) / plan.groups_per_s + 1.5  # + checkpoints
-    return max(2, int(seconds / per_epoch))
+    return max(2, int(seconds / _epoch_seconds(plan)))
+
+
+def _epoch_seconds(plan: Plan) -> float:
+    return (plan.train_groups + plan.validation_groups / 3) / plan.groups_per_s + 1.5  # + checkpoints
 
 
 def _n_candidates(plant: Plant) -> int:
@@ -337,7 +402,8 @@ def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
 
 
 def _train_rate(plant: Plant, model_name: str) -> float:
-    """Groups of ``GROUP`` per second through the train step, on synthetic batches of the real shapes."""
+    """Groups of ``GROUP`` per second through the train step, on synthetic batches of the real
+    shapes; a collective in a multi-process fit, as the training's steps are."""
     from esojax.estimator import InputScaler, build_model
     from esojax.normalisation import CriteriaNormaliser
 
@@ -356,22 +422,24 @@ def _train_rate(plant: Plant, model_name: str) -> float:
         normaliser=CriteriaNormaliser.fit(batch["criteria"]),
         scaler=InputScaler.fit(plant, batch["z_hat_test"]),
         loss="log_mse",
-        rank_weight=2.0,
+        rank_weight=RANK_WEIGHT,
     )
     # A dozen steps: three read 20 % slow on a friction_arm plan (925 groups/s planned, 1 140 run).
     return n * step_rate(build_model(model_name), batch, steps=12, **kw)
 
 
-def _init_path(plant: Plant, init) -> str | None:
-    """``init=`` as an estimator directory: a path, or a family name whose estimator ships."""
+def _init_path(plant: Plant, init, model: str) -> str | None:
+    """``init=`` as an estimator directory (a path, or a family name whose estimator ships),
+    checked against the plant's design and order and against ``model`` before any work starts."""
     if init is None:
         return None
+    if not isinstance(init, str | Path):
+        raise ValueError(f"init must be an estimator directory or a shipped family's name, got {init!r}")
     from importlib import resources
 
     shipped = resources.files("esojax") / "pretrained" / str(init)
     path = Path(str(shipped)) if (shipped / "estimator.json").is_file() else Path(str(init))
-    start = read_estimator(path)  # a missing or corrupt init is named before any work starts
-    plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
+    initial_estimator(plant, path, model, label=f"init={init}")
     return str(path)
 
 
@@ -411,7 +479,7 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     )
     atomic_write(out / "regret.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
-    ledger = json.loads((out / "stages.json").read_text())
+    ledger = {k: v for k, v in _read_ledger(out).items() if k in STAGES}
     metrics = [json.loads(x) for x in (out / "train" / "metrics.jsonl").read_text().splitlines() if x.strip()]
     offset = ledger.get("plan", 0.0) + ledger.get("data", 0.0)
     curve = [(offset + m["elapsed"], m["val_mape"]) for m in metrics]
@@ -451,7 +519,7 @@ def _markdown(r: dict, n_systems: int) -> str:
         f"Design: {', '.join(f'{k} = {v}' for k, v in r['design'].items())}.",
         f"Data: {plan['train_groups']} training groups of {GROUP} Λ, {plan['validation_groups']} validation "
         f"groups, {plan['test_samples']} test samples. Training: model {plan['model']}, log-ratio loss + "
-        f"within-group term (weight 2), lr {plan['lr']:g} cosine over {plan['epochs']} epochs, "
+        f"within-group term (weight {RANK_WEIGHT:g}), lr {plan['lr']:g} cosine over {plan['epochs']} epochs, "
         f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch']}.",
         "",
         "## Accuracy on the test split",
@@ -500,12 +568,49 @@ def _stage(progress: bool, i: int, name: str, what: str) -> None:
         print(f"esojax fit [{i}/4] {name}: {what}", file=sys.stderr, flush=True)
 
 
-def _ledger(out: Path, stage: str, seconds: float) -> None:
-    """Wall seconds per stage, summed over the runs of a resumed fit (``stages.json``)."""
+def _open_stage(out: Path, stage: str) -> float:
+    """Mark ``stage`` as running in ``stages.json`` (so that a kill does not lose its time) and
+    return its start on the ``time.perf_counter`` clock."""
+    ledger = _read_ledger(out)
+    ledger["running"] = {"stage": stage, "since": time.time()}
+    write_json(out / "stages.json", ledger)
+    return time.perf_counter()
+
+
+def _close_stage(out: Path, stage: str, t0: float) -> None:
+    """Add the seconds since ``t0`` to ``stage`` (summed over the runs of a resumed fit)."""
+    ledger = _read_ledger(out)
+    ledger.pop("running", None)
+    ledger[stage] = ledger.get(stage, 0.0) + time.perf_counter() - t0
+    write_json(out / "stages.json", ledger)
+
+
+def _resume_ledger(out: Path) -> None:
+    """Count one more run, and charge a stage that a kill interrupted from its start to the
+    last file it wrote: the least it used of the budget, which the resumed fit must not spend
+    again."""
+    ledger = _read_ledger(out)
+    ledger["runs"] = ledger.get("runs", 1) + 1
+    running = ledger.pop("running", None)
+    if running is not None:
+        files = (p for p in out.rglob("*") if p.is_file() and p.name != "stages.json")
+        last = max((p.stat().st_mtime for p in files), default=running["since"])
+        ledger[running["stage"]] = ledger.get(running["stage"], 0.0) + max(0.0, last - running["since"])
+    write_json(out / "stages.json", ledger)
+
+
+def _read_ledger(out: Path) -> dict:
     path = out / "stages.json"
-    ledger = json.loads(path.read_text()) if path.exists() else {}
-    ledger[stage] = ledger.get(stage, 0.0) + seconds
-    write_json(path, ledger)
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def _spent(out: Path, stages: tuple[str, ...] = STAGES) -> float:
+    """Seconds the fit in ``out`` has used of its budget in ``stages``, over every run."""
+    return sum(v for k, v in _read_ledger(out).items() if k in stages)
+
+
+def _runs(out: Path) -> int:
+    return _read_ledger(out).get("runs", 1)
 
 
 def _publish(source: Path, target: Path) -> None:

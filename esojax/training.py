@@ -354,7 +354,7 @@ def train(
         scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
         params = init_params(network, jax.random.key(config.seed), n_train, plant.order)
     else:
-        start = _initial_estimator(plant, init, resolved)
+        start = initial_estimator(plant, init, resolved)
         scaler, params = start.scaler, start.params
         if start.plant == name:
             normaliser = start.criteria_normaliser
@@ -505,19 +505,30 @@ def export(out: str | Path) -> Estimator:
     return RunDirectory(out).export()
 
 
-def _initial_estimator(plant, init: str | Path, spec: dict) -> Estimator:
+def initial_estimator(
+    plant: Plant, init: str | Path, model: str | Mapping, *, label: str | None = None
+) -> Estimator:
+    """The estimator ``init`` names as the start of a run (``train(init=)``): a directory, or
+    ``"pretrained"`` (the plant's shipped one), of the plant's design and order and of ``model``.
+
+    Raises:
+      ValueError: naming ``label`` (default ``init=<init>``) for a missing or corrupt estimator,
+        or one of another design, order or model.
+    """
+    label = f"init={init}" if label is None else label
     if str(init) == "pretrained":
         start = load_estimator(plant)
     else:  # this family's estimator or another's: one read, and the design must be the plant's
         start = read_estimator(init)
-        plant.design.require_same(start.design, f"init={init}", f"plant {plant.name!r}")
+        plant.design.require_same(start.design, label, f"plant {plant.name!r}")
     if start.order != plant.order:
         raise ValueError(
-            f"init={init} is an estimator of an order-{start.order} family; plant "
+            f"{label} is an estimator of an order-{start.order} family; plant "
             f"{plant.name!r} is of order {plant.order}"
         )
+    spec = _resolved_spec(model)
     if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
-        raise ValueError(f"init={init} holds the model {start.model_spec}, not the one asked for: {spec}")
+        raise ValueError(f"{label} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start
 
 

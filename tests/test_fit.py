@@ -2,10 +2,13 @@
 
 import json
 import os
+import re
 import signal
+import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,7 @@ import pytest
 
 import esojax
 from esojax import recording
+from tests.script import esojax_command, user_env
 
 REPO = Path(__file__).resolve().parents[1]
 PLANT = "tests.plants.pendulum:PENDULUM_SHORT"
@@ -51,6 +55,8 @@ def test_a_killed_fit_continues_without_redoing_finished_work(fitted):
     for stage in ("[1/4] plan", "[2/4] data", "[3/4] train", "[4/4] report"):
         assert stage in second.stderr  # progress on stderr, stage by stage
     assert {p: p.stat().st_mtime_ns for p in data_files} == data_files  # the data were not remade
+    ledger = json.loads((out / "stages.json").read_text())
+    assert ledger["runs"] == 2 and "running" not in ledger and "over 2 run(s)" in second.stderr
     lines = [json.loads(x) for x in (out / "train" / "metrics.jsonl").read_text().splitlines()]
     assert [x["epoch"] for x in lines] == list(range(len(lines))) and len(lines) >= epochs_before
     report = (out / "report.md").read_text()
@@ -165,24 +171,124 @@ def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_pat
     assert (tmp_path / "transients_0_pendulum_short.png").exists()
 
 
-def test_a_first_order_family_fits_within_its_budget(tmp_path):
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_first_order_family_fits_over_two_processes(tmp_path):
+    # Two local processes on the loopback, as on two hosts: both time the train step and train,
+    # process 0 alone plans, makes the data and reports; both end with the one estimator.
     out = tmp_path / "fit"
-    command, kw = cli(
-        "fit",
-        "plant=tests.plants.heater:HEATER",
-        f"out={out}",
-        "minutes=0.25",
-        "model=tiny",
-        "progress=false",
-        cwd=tmp_path,
-    )
-    start = time.monotonic()
-    proc = subprocess.run(command, capture_output=True, text=True, **kw)
-    assert proc.returncode == 0, proc.stderr
-    assert time.monotonic() - start < 0.25 * 60 * 1.1 + 30  # the budget (+10 %), process start-up aside
+    port = _free_port()
+    env = dict(user_env(), JAX_NUM_CPU_DEVICES="1")
+    env.pop("SLURM_NTASKS", None), env.pop("OMPI_COMM_WORLD_SIZE", None)
+    procs = [
+        subprocess.Popen(
+            esojax_command()
+            + ["fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25", "model=tiny"]
+            + ["progress=false", f"coordinator=127.0.0.1:{port}", "num_processes=2", f"process_id={i}"],
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
+    results = [p.communicate(timeout=600) for p in procs]
+    for p, (_, err) in zip(procs, results, strict=True):
+        assert p.returncode == 0, err
+    for stdout, _ in results:
+        assert f"estimator: {out}/estimator" in stdout
     record = json.loads((out / "report.json").read_text())
     assert set(record["tuning"]) >= {"regret_median", "regret_p90"}
+    assert json.loads((out / "train" / "run.json").read_text())["info"]["processes"] == 2
     estimator = esojax.load_estimator("tests.plants.heater:HEATER", out / "estimator")
     assert estimator.order == 1 and estimator.plant == "heater"
     assert estimator.smooth == 0.75  # the fit's estimator tunes with its blur by default
     assert "| **all** |" in (out / "report.md").read_text()
+    assert sorted(json.loads((out / "stages.json").read_text())) == ["data", "plan", "report", "train"]
+
+
+def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp_path):
+    # A user's first-order family under the paper's design: m1d's estimator differs in order only.
+    (tmp_path / "my_temp.py").write_text(
+        "import dataclasses\nfrom esojax import Design\nfrom tests.plants.heater import HEATER\n"
+        "TEMP = dataclasses.replace(HEATER, name='temp', design=Design())\n"
+    )
+    for init, message in (
+        ("m1d", "init=m1d is an estimator of an order-2 family; plant 'temp' is of order 1"),
+        ("motor_speed", "init=motor_speed was made with another experiment design"),
+        (str(tmp_path / "nowhere"), "nowhere/estimator.json is missing"),
+    ):
+        proc = subprocess.run(
+            esojax_command() + ["fit", "plant=my_temp:TEMP", f"out={tmp_path / 'fit'}", f"init={init}"],
+            cwd=tmp_path,
+            env=user_env(),
+            capture_output=True,
+            text=True,
+        )
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
+        assert not (tmp_path / "fit").exists()  # nothing planned, nothing generated
+    with pytest.raises(ValueError, match=r"init=ns holds the model .*, not the one asked for"):
+        esojax.fit("m1d", tmp_path / "m", init="ns", model="tiny")
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(minutes="abc"), "minutes must be a number, got 'abc'"),
+        (dict(minutes=None), "minutes must be a number, got None"),
+        (dict(minutes=float("nan")), "minutes must be finite"),
+        (dict(minutes=-1), "minutes must be a positive number, got -1"),
+        (dict(seed="x"), "seed must be an integer, got 'x'"),
+        (dict(seed=1.5), "seed must be an integer, got 1.5"),
+        (dict(seed=-3), "seed must be >= 0, got -3"),
+        (dict(model="huge"), "model must be one of"),
+        (dict(init=3), "init must be an estimator directory or a shipped family's name, got 3"),
+    ],
+)
+def test_fit_names_a_bad_argument_before_any_work(kw, message, tmp_path):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        esojax.fit("tests.plants.heater:HEATER", tmp_path / "fit", **kw)
+    assert not (tmp_path / "fit").exists()
+
+
+def test_a_budget_below_the_smallest_plan_is_said(tmp_path, monkeypatch):
+    from esojax import fitting
+
+    # Rates the test sets: 200 loops/s, 500 groups/s; the plan stage "took" 3 s.
+    monkeypatch.setattr(fitting, "_simulator_rate", lambda plant: 200.0)
+    heater = esojax.get_plant("tests.plants.heater:HEATER")
+    asked = dict(plant="heater", minutes=0.1, seed=0, init=None, model="tiny")
+    t0 = time.perf_counter() - 3.0
+    with pytest.warns(fitting.BudgetWarning, match=r"minutes=0.1 is below the [0-9.]+ min"):
+        small = fitting._new_plan(heater, tmp_path, dict(asked), None, 500.0, t0, False)
+    assert small.train_groups == fitting.MIN_TRAIN_GROUPS
+    assert fitting._smallest_fit_seconds(small, 0.0) > 6.0  # what the warning compared
+    # A budget that buys more than the smallest plan: no warning, and what it plans fits it.
+    asked["minutes"] = 5.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", fitting.BudgetWarning)
+        plan = fitting._new_plan(heater, tmp_path, asked, None, 500.0, t0, False)
+    data_seconds = (plan.train_groups + plan.validation_groups) * (1 + fitting.GROUP) / plan.loops_per_s
+    assert data_seconds + plan.train_seconds <= (1 - fitting.REPORT_SHARE) * 300
+    assert fitting._epochs(plan, plan.train_seconds) * fitting._epoch_seconds(plan) <= plan.train_seconds
+
+
+def test_a_killed_stage_keeps_its_time_in_the_ledger(tmp_path):
+    from esojax import fitting
+
+    (tmp_path / "data").mkdir()
+    ledger = {"plan": 5.0, "running": {"stage": "data", "since": 1000.0}}
+    (tmp_path / "stages.json").write_text(json.dumps(ledger))
+    shard = tmp_path / "data" / "shard.npy"
+    shard.write_bytes(b"x")
+    os.utime(shard, (1012.0, 1012.0))  # the killed data stage's last shard, 12 s after its start
+    fitting._resume_ledger(tmp_path)
+    assert json.loads((tmp_path / "stages.json").read_text()) == {"plan": 5.0, "data": 12.0, "runs": 2}
+    assert fitting._spent(tmp_path) == 17.0
