@@ -15,6 +15,7 @@ import pytest
 import esojax
 from esojax import data
 from esojax.normalisation import CriteriaNormaliser
+from tests import pinned
 from tests.script import esojax_command, user_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -266,46 +267,14 @@ def test_cli_generate_and_bad_input(tmp_path):
     assert not (tmp_path / "e").exists()
 
 
-#: sha256 (first 16 hex digits) of every array of small splits made before experiment designs
-#: existed: with the paper's design the bytes must not move.
-PINNED_DIGESTS = {
-    "m1d-g1": {
-        "criteria.npy": "a0e185603a388dfe",
-        "lambdas.npy": "82924c3e670ff44d",
-        "params.npy": "9ba4275d1e1dc1f4",
-        "sigma_n.npy": "f8402ee40b7c8aec",
-        "x0.npy": "18919f5368b79037",
-        "x_test0.npy": "ac7d95d8b4c295fe",
-        "z_hat_test.npy": "058a5bfba811e3ef",
-    },
-    "m1d-g4": {
-        "criteria.npy": "812e41054e706c8b",
-        "lambdas.npy": "0b1d861a81fcf72f",
-        "z_hat_test.npy": "058a5bfba811e3ef",
-    },
-    "ns-g1": {
-        "criteria.npy": "0539e826e5b27ef8",
-        "params.npy": "c1bf634378f7a02b",
-        "z_hat_test.npy": "45fcea63495c1327",
-    },
-    "ns-g4": {
-        "criteria.npy": "b68c7251a1e2ec18",
-        "lambdas.npy": "0b1d861a81fcf72f",
-        "z_hat_test.npy": "45fcea63495c1327",
-    },
-}
-
-
-@pytest.mark.parametrize("case", sorted(PINNED_DIGESTS))
+@pytest.mark.pinned
+@pytest.mark.parametrize("case", pinned.SPLIT_CASES)
 def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
-    import hashlib
-
-    plant, group = case.split("-g")
-    data.generate(
-        plant, "train", 40, 3, tmp_path, n_steps=2000, shard_size=16, group=int(group), progress=False
-    )
-    for name, digest in PINNED_DIGESTS[case].items():
-        assert hashlib.sha256((tmp_path / "train" / name).read_bytes()).hexdigest()[:16] == digest, name
+    isa = pinned.isa_class()
+    if isa is None:
+        pytest.skip("the dataset digests are pinned for x86-64 CPUs only")
+    assert pinned.split_digests(case, tmp_path) == pinned.SPLIT_DIGESTS[isa][case]
+    plant = case.split("-g")[0]
     manifest = data.manifest(tmp_path, "train")
     assert "design" not in manifest["config"]  # so configs of older splits still match
     assert data.design_of(tmp_path, "train") == esojax.Design()

@@ -7,6 +7,7 @@ import pytest
 
 import esojax
 from esojax.estimator import MODEL_PRESETS, build_model, init_params, load_estimator
+from tests import pinned
 
 
 @pytest.mark.parametrize("preset", ["paper", "lean", "tiny"])
@@ -150,44 +151,11 @@ def test_the_grid_path_predicts_what_the_candidates_do():
     np.testing.assert_allclose(grid, direct, rtol=1e-5)
 
 
-SHIPPED_PREDICTIONS = {
-    "m1d": [
-        [0.13174156844615936, 2.8382480144500732, 1309.9921875, 32.839542388916016],
-        [0.20782260596752167, 2.06282114982605, 202.673828125, 7.873817443847656],
-        [4.2449951171875, 1.4660214185714722, 0.9025065898895264, 11.25992202758789],
-    ],
-    "ns": [
-        [0.07115912437438965, 40.12718200683594, 24953.451171875, 30.285818099975586],
-        [0.0811813697218895, 8.918754577636719, 4094.230712890625, 4.700533390045166],
-        [2.065897226333618, 5.679142475128174, 24.20149040222168, 6.151795387268066],
-    ],
-    "motor_speed": [
-        [0.0653686374425888, 0.09951674938201904, 6.035272598266602, 1.303797721862793],
-        [0.0683211088180542, 0.09505787491798401, 3.3535947799682617, 1.3235324621200562],
-        [0.6372709274291992, 0.0912046879529953, 0.5335097908973694, 6.087874889373779],
-    ],
-}
-
-
-def shipped_predictions(plant):
-    """The shipped estimator's criteria for three candidates of a mid-range system."""
-    from esojax.tuning import candidates
-
-    family = esojax.get_plant(plant)
-    params = {n: (lo + hi) / 2 for n, (lo, hi) in family.param_ranges.items()}
-    n = family.order
-    x_test0, x0 = [0.3, -0.2][:n], [0.1, 0.2][:n]
-    basic = esojax.bandwidth(family.design.basic_omega0, n)
-    z = esojax.simulate(plant, params, basic, x_test0, sigma_n=0.005).z_hat
-    cands = candidates(None, family.design, family.n_lambdas)
-    pred = load_estimator(plant).predict(z, cands[[0, min(500, len(cands) // 2), -1]], 0.005, x_test0, x0)
-    return np.stack([pred[k] for k in esojax.CRITERIA], -1)
-
-
-@pytest.mark.parametrize("plant", sorted(SHIPPED_PREDICTIONS))
+@pytest.mark.pinned
+@pytest.mark.parametrize("plant", sorted(pinned.SHIPPED_PREDICTIONS))
 def test_shipped_estimators_predict_what_they_did(plant):
-    pred = shipped_predictions(plant)
-    np.testing.assert_allclose(pred, SHIPPED_PREDICTIONS[plant], rtol=1e-6)
+    pred = pinned.shipped_predictions(plant)
+    np.testing.assert_allclose(pred, pinned.SHIPPED_PREDICTIONS[plant], rtol=pinned.SHIPPED_RTOL)
 
 
 def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_path):

@@ -11,6 +11,7 @@ import esojax
 from esojax.criteria import CRITERIA
 from esojax.noise import unit_noise
 from esojax.simulation import loop_keys
+from tests import pinned
 from tests.plants.heater import HEATER
 from tests.plants.pendulum import PENDULUM
 from tests.reference import (
@@ -32,7 +33,7 @@ PENDULUM_REF = RefPlant(
     d_star=lambda p, t: p["c4"] * np.sin(2 * np.pi * p["c5"] * t),
 )
 PLANTS = {"ns": (esojax.NS, NS_REF), "m1d": (esojax.M1D, M1D_REF), "pendulum": (PENDULUM, PENDULUM_REF)}
-M1D_REFERENCE_CASE = dict(b1=-8.8255, b2=-20.169, b3=0.25, b4=0.25, b5=2.0, b6=1.0, b7=1.0)
+M1D_REFERENCE_CASE = pinned.REFERENCE_CASE
 
 
 def draw_cases(plant, n, rng):
@@ -49,7 +50,7 @@ def draw_cases(plant, n, rng):
     return params, lambdas, x0
 
 
-def assert_matches_reference(result, ref, rtol=5e-3):
+def assert_matches_reference(result, ref, rtol=pinned.FLOAT32_RTOL):
     assert not ref["diverged"].any()
     assert not result.diverged.any()
     for name in CRITERIA:
@@ -58,6 +59,7 @@ def assert_matches_reference(result, ref, rtol=5e-3):
     assert (np.abs(result.z_hat - ref["z_hat"]) <= rtol * scale).all()
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", sorted(PLANTS))
 def test_noise_free_runs_match_float64_reference(name):
     plant, ref_plant = PLANTS[name]
@@ -67,6 +69,7 @@ def test_noise_free_runs_match_float64_reference(name):
     assert_matches_reference(result, ref)
 
 
+@pytest.mark.pinned
 def test_a_non_default_design_matches_the_float64_reference():
     # Half the step, half the horizon, λ to -200 (so the ZOH integral is doubled once), a record
     # rate of 200 Hz and another k and divergence bound: every field off the paper's.
@@ -101,9 +104,10 @@ def test_a_non_default_design_matches_the_float64_reference():
         dt=5e-4,
         decimation=m,
     )
-    assert_matches_reference(result, ref, rtol=5e-3)
+    assert_matches_reference(result, ref)
 
 
+@pytest.mark.pinned
 def test_noisy_runs_match_reference_fed_the_same_noise():
     plant, ref_plant = PLANTS["m1d"]
     params, lambdas, x0 = draw_cases(plant, 6, np.random.default_rng(7))
@@ -114,13 +118,14 @@ def test_noisy_runs_match_reference_fed_the_same_noise():
     named = dict(zip(plant.param_names, params.T, strict=True))
     ref = simulate_ref(ref_plant, named, lambdas, x0, noise=noise)
     # IACD sums |Δu| of noise-driven jumps: float32 rounding of u enters it directly.
-    assert_matches_reference(result, ref, rtol=5e-3)
+    assert_matches_reference(result, ref)
 
 
+@pytest.mark.pinned
 def test_reference_case_values():
-    # The criteria-vs-ω0 case of docs/method.md §4.4 at ω0 = 25, noise-free: pinned against the reference.
-    r = esojax.simulate("m1d", M1D_REFERENCE_CASE, esojax.bandwidth(25.0), [1.0, 0.0])
-    np.testing.assert_allclose(r.criteria_array, [0.99122, 3.22508, 11.5467, 18.7682], rtol=1e-4)
+    np.testing.assert_allclose(
+        pinned.reference_case_criteria(), pinned.REFERENCE_CASE_CRITERIA, rtol=pinned.REFERENCE_CASE_RTOL
+    )
 
 
 def test_shapes_broadcast_over_leading_axes():
@@ -344,6 +349,7 @@ def reference_run(plant, ref_plant, params, lambdas, x0, noise=None):
     )
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", sorted(FIRST_ORDER))
 def test_first_order_loops_match_the_float64_reference(name):
     plant, ref_plant = FIRST_ORDER[name]

@@ -313,16 +313,55 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
     assert not (tmp_path / "run").exists()  # nothing written
 
 
-def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path):
-    # Planned for 2 epochs, but the budget buys more: after epoch 1 the run re-sizes itself.
-    cfg = TrainConfig(epochs=2, batch_size=32, lr=3e-3, max_seconds=4.0, fill_budget=True)
+class EpochClock:
+    """Training's clock, set by the test: every epoch takes exactly one second."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        return self.now
+
+
+@pytest.fixture
+def epoch_clock(monkeypatch):
+    from esojax import training
+
+    clock = EpochClock()
+    real_epoch = training.train_epoch
+
+    def one_second_epoch(*args, **kw):
+        clock.now += 1.0
+        return real_epoch(*args, **kw)
+
+    monkeypatch.setattr(training, "time", clock)  # training's clock only, not the machine's
+    monkeypatch.setattr(training, "train_epoch", one_second_epoch)
+    return clock
+
+
+def elapsed(run: Path) -> list[float]:
+    return [json.loads(x)["elapsed"] for x in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_a_time_budget_stops_training_when_its_clock_says_so(tiny_dataset, tmp_path, epoch_clock):
+    # Checked before each epoch: 2.5 s of 1 s epochs is three epochs.
+    cfg = TrainConfig(epochs=10, batch_size=32, lr=3e-3, max_seconds=2.5)
+    train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=cfg, progress=False)
+    assert elapsed(tmp_path / "b") == [1.0, 2.0, 3.0]
+    # The time counts over resumptions: a larger budget buys the two epochs it adds.
+    cfg = TrainConfig(epochs=10, batch_size=32, lr=3e-3, max_seconds=4.5)
+    train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=cfg, progress=False)
+    assert elapsed(tmp_path / "b") == [1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path, epoch_clock):
+    # Planned for 2 epochs, but the budget buys more: after epoch 1 (2 s) the 2.5 s left buy two.
+    cfg = TrainConfig(epochs=2, batch_size=32, lr=3e-3, max_seconds=4.5, fill_budget=True)
     train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
-    lines = [json.loads(x) for x in (tmp_path / "f" / "metrics.jsonl").read_text().splitlines()]
-    assert len(lines) > 2
-    assert lines[-1]["elapsed"] < 4.0 + 2 * max(x["seconds"] for x in lines[1:])
+    assert elapsed(tmp_path / "f") == [1.0, 2.0, 3.0, 4.0]
     # The re-sized count is part of the run: rerun, it is finished, nothing more is trained.
     train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
-    assert len((tmp_path / "f" / "metrics.jsonl").read_text().splitlines()) == len(lines)
+    assert elapsed(tmp_path / "f") == [1.0, 2.0, 3.0, 4.0]
 
 
 def test_the_configs_choices_are_the_trainings():

@@ -21,14 +21,13 @@ from esojax.criteria import CRITERIA
 from esojax.noise import unit_noise
 from esojax.simulation import loop_keys
 from esojax.training import TrainConfig, train
+from tests import pinned
 from tests.reference import M1D_REF, NS_REF, simulate_ref
 from tests.test_simulation import FIRST_ORDER, draw_cases, draw_first_order_cases, reference_run
 
 pytestmark = pytest.mark.x64
 REPO = Path(__file__).resolve().parents[1]
 PLANTS = {"m1d": (esojax.M1D, M1D_REF), "ns": (esojax.NS, NS_REF)}
-#: The float64 goal: every criterion and ẑ within this of the reference, relative.
-RTOL = 1e-9
 
 
 @pytest.fixture(autouse=True)
@@ -47,6 +46,7 @@ def worst_relative_error(result, ref) -> float:
     return float(max(errors))
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", sorted(PLANTS))
 def test_noise_free_runs_match_the_reference_to_1e_9(name):
     plant, ref_plant = PLANTS[name]
@@ -55,9 +55,10 @@ def test_noise_free_runs_match_the_reference_to_1e_9(name):
     result = esojax.simulate(plant, params, lambdas, x0)
     assert result.z_hat.dtype == np.float64 and result.criteria["IAE"].dtype == np.float64
     ref = simulate_ref(ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0)
-    assert worst_relative_error(result, ref) <= RTOL
+    assert worst_relative_error(result, ref) <= pinned.FLOAT64_RTOL
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", sorted(PLANTS))
 def test_noisy_runs_match_the_reference_fed_the_same_float64_noise(name):
     plant, ref_plant = PLANTS[name]
@@ -70,7 +71,7 @@ def test_noisy_runs_match_the_reference_fed_the_same_float64_noise(name):
     ref = simulate_ref(
         ref_plant, dict(zip(plant.param_names, params.T, strict=True)), lambdas, x0, noise=sigma[:, None] * xi
     )
-    assert worst_relative_error(result, ref) <= RTOL
+    assert worst_relative_error(result, ref) <= pinned.FLOAT64_RTOL
 
 
 def test_tune_and_ideal_tune_round_trip():
@@ -125,6 +126,7 @@ def test_commands_run_in_float64(command, tmp_path):
     assert "IAE" in run.stdout
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", sorted(FIRST_ORDER))
 def test_first_order_loops_match_the_reference_to_1e_9(name):
     plant, ref_plant = FIRST_ORDER[name]
@@ -140,4 +142,4 @@ def test_first_order_loops_match_the_reference_to_1e_9(name):
         ]
     )
     ref = reference_run(plant, ref_plant, params, lambdas, x0, noise=sigma[:, None] * xi)
-    assert worst_relative_error(result, ref) <= RTOL
+    assert worst_relative_error(result, ref) <= pinned.FLOAT64_RTOL
