@@ -55,6 +55,8 @@ _PUBLIC = {
     "TuneResult": "esojax.tuning",
     "ideal_tune": "esojax.tuning",
     "tune": "esojax.tuning",
+    "tune_in_units": "esojax.tuning",
+    "LoopUnits": "esojax.units",
     "data": "esojax.data",
 }
 

@@ -27,6 +27,7 @@ from esojax.estimator import Estimator
 from esojax.observer import observer_gains
 from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
+from esojax.units import CANONICAL, LoopUnits
 
 #: The weightings the paper tunes for (its Figs. 10-13 and NS table): M1D's three, then NS's four.
 PAPER_WEIGHTINGS = (
@@ -203,6 +204,69 @@ def tune(
         gains=np.asarray(observer_gains(lam)),
         J=cost,
         predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)},
+    )
+
+
+def tune_in_units(
+    estimator: Estimator,
+    units: LoopUnits,
+    z_hat_test: ArrayLike,
+    x_test0: ArrayLike,
+    x0: ArrayLike,
+    weights: Mapping[str, float],
+    *,
+    sigma_n: float,
+    constraints: Mapping[str, float] | None = None,
+    smooth: float | None = None,
+    refine: bool = False,
+) -> TuneResult:
+    """:func:`tune` for a loop in its own units, with an estimator of the canonical design
+    (docs/method.md §7.1): the loop's basic experiment, weights and constraints are mapped to
+    canonical units, tuned there, and the choice mapped back.
+
+    Args:
+      units: the loop's order, k, ĝ and state scale.
+      z_hat_test: ``(1000, n + 1)`` ẑ of the basic experiment in the loop's units: every
+        eigenvalue at ``-6.25·k``, ``40/k`` long, handed on at ``25·k`` per time unit
+        (``units.design()``).
+      x_test0, x0: ``(n,)``; sigma_n: the basic experiment's noise level; all in the loop's units.
+
+    Returns: the :class:`TuneResult` in the loop's units: ``lambdas``, ``gains``, ``candidates``
+    per its time unit, ``predicted``, ``criteria`` and ``J``, ``landscape`` in its criteria's units.
+
+    Raises:
+      ValueError: an estimator of another design than the canonical one or of another order,
+        or bad input, naming the argument.
+    """
+    if not isinstance(units, LoopUnits):
+        raise ValueError(f"units must be an esojax.units.LoopUnits, got {type(units).__name__}")
+    if not isinstance(estimator, Estimator):
+        raise ValueError(f"estimator must be an esojax Estimator, got {type(estimator).__name__}")
+    CANONICAL.require_same(estimator.design, "the estimator", "the canonical design")
+    if estimator.order != units.order:
+        raise ValueError(f"the estimator is of order {estimator.order}, the loop of order {units.order}")
+    canonical = tune(
+        estimator,
+        units.z_hat_to_canonical(z_hat_test),
+        units.states_to_canonical(x_test0),
+        units.states_to_canonical(x0),
+        units.weights_to_canonical(weights),
+        sigma_n=float(units.sigma_n_to_canonical(sigma_n)),
+        constraints=units.constraints_to_canonical(constraints or {}),
+        smooth=smooth,
+        refine=refine,
+    )
+    scale = dict(zip(CRITERIA, units.criteria_scales, strict=True))
+    lambdas = units.lambdas_from_canonical(canonical.lambdas)
+    # The canonical J is already the loop's: its weights carry the criteria's scales.
+    return TuneResult(
+        lambdas=lambdas,
+        gains=np.asarray(observer_gains(lambdas)),
+        predicted={name: value * float(scale[name]) for name, value in canonical.predicted.items()},
+        J=canonical.J,
+        candidates=units.lambdas_from_canonical(canonical.candidates),
+        criteria=units.criteria_from_canonical(canonical.criteria),
+        landscape=canonical.landscape,
     )
 
 

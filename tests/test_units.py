@@ -1,0 +1,177 @@
+"""Canonical units (docs/method.md §7.1): exact maps, and one loop in two unit systems."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from flax import struct
+
+import esojax
+from esojax.units import CANONICAL, LoopUnits
+
+LOOPS = [LoopUnits(2, 4.0, 1.0), LoopUnits(2, 7.3, -2.5, 0.2), LoopUnits(1, 0.05, 300.0, 40.0)]
+#: Degrees per radian, milliseconds per second, milliamperes per ampere.
+DEG, MS, MA = 180.0 / np.pi, 1e3, 1e3
+
+
+@pytest.mark.parametrize("loop", LOOPS, ids=str)
+def test_every_map_inverts_its_partner(loop):
+    rng = np.random.default_rng(0)
+    n = loop.order
+    z, x = rng.normal(size=(5, 7, n + 1)), rng.normal(size=(5, n))
+    lam, c = -rng.uniform(0.1, 90.0, (5, n + 1)), rng.uniform(0.1, 9.0, (5, 4))
+    pairs = [
+        (loop.z_hat_to_canonical, loop.z_hat_from_canonical, z),
+        (loop.states_to_canonical, loop.states_from_canonical, x),
+        (loop.lambdas_to_canonical, loop.lambdas_from_canonical, lam),
+        (loop.criteria_to_canonical, loop.criteria_from_canonical, c),
+        (loop.sigma_n_to_canonical, loop.sigma_n_from_canonical, np.abs(x)),
+        (loop.time_to_canonical, loop.time_from_canonical, np.abs(x)),
+        (loop.input_to_canonical, loop.input_from_canonical, x),
+    ]
+    for to, back, value in pairs:
+        np.testing.assert_allclose(back(to(value)), value, rtol=1e-14, err_msg=to.__name__)
+
+
+def test_the_canonical_loop_is_the_identity_and_its_design_the_papers():
+    loop = LoopUnits(2, CANONICAL.k, 1.0, 1.0)
+    z = np.random.default_rng(1).normal(size=(4, 3))
+    np.testing.assert_array_equal(loop.z_hat_to_canonical(z), z)
+    np.testing.assert_array_equal(loop.criteria_scales, np.ones(4))
+    assert loop.design() == CANONICAL == esojax.Design()
+
+
+def test_the_protocol_in_the_loops_units():
+    design = LoopUnits(2, 8.0, 3.0, 0.5).design()  # k = 8: twice as fast as canonical
+    assert design.k == 8.0 and design.basic_omega0 == 6.25 * 8.0
+    assert design.dt == pytest.approx(0.004 / 8.0) and design.horizon == pytest.approx(40.0 / 8.0)
+    assert design.n_samples == 1000 and design.record_rate == pytest.approx(25.0 * 8.0)
+    assert design.lambda_bounds == pytest.approx((-20.0 * 8.0, -0.25 * 8.0))
+    assert design.divergence_bound == 500.0
+
+
+def test_a_cost_is_the_canonical_cost_under_the_scaled_weights():
+    loop = LoopUnits(2, 12.0, -0.7, 3.0)
+    canonical = np.random.default_rng(2).uniform(0.1, 5.0, (10, 4))
+    weights = {"IAE": 1.0, "IACD": 0.25}
+    physical = esojax.cost(loop.criteria_from_canonical(canonical), weights)
+    np.testing.assert_allclose(
+        esojax.cost(canonical, loop.weights_to_canonical(weights)), physical, rtol=1e-6
+    )
+    bounds = loop.constraints_to_canonical({"IAC": 2.0})
+    assert bounds["IAC"] * loop.criteria_scales[1] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(order=3), "order must be 1 or 2, got 3"),
+        (dict(order=True), "order must be 1 or 2, got True"),
+        (dict(k=0.0), "k must be > 0, got 0"),
+        (dict(k=-4.0), "k must be > 0, got -4"),
+        (dict(k="fast"), "k must be a number, got 'fast'"),
+        (dict(g_hat=0.0), "g_hat must be non-zero"),
+        (dict(g_hat=float("nan")), "g_hat must be finite"),
+        (dict(x_scale=0.0), "x_scale must be > 0, got 0"),
+        (dict(x_scale=-1.0), "x_scale must be > 0, got -1"),
+    ],
+)
+def test_a_bad_loop_is_named(kw, message):
+    with pytest.raises(ValueError, match=message):
+        LoopUnits(**({"order": 2, "k": 4.0, "g_hat": 1.0} | kw))
+
+
+# --------------------------------------------------------------------------- one loop, two unit systems
+
+
+@struct.dataclass
+class ServoParams:
+    a: jnp.ndarray  # stiffness
+    b: jnp.ndarray  # viscous friction
+    c: jnp.ndarray  # input gain
+    p: jnp.ndarray  # load amplitude
+    w: jnp.ndarray  # load frequency
+
+
+def servo(loop: LoopUnits, name: str) -> esojax.Plant:
+    """``x1'' = -a x1 - b x2 + c u + p sin(w t)``, run on the canonical protocol in ``loop``'s units."""
+    return esojax.Plant(
+        name=name,
+        params_type=ServoParams,
+        f=lambda q, x1, x2, t: -q.a * x1 - q.b * x2,
+        g=lambda q, x1, x2, t: q.c,
+        d_star=lambda q, t: q.p * jnp.sin(q.w * t),
+        g_hat=loop.g_hat,
+        param_ranges={n: (0.0, 1.0) for n in ("a", "b", "c", "p", "w")},
+        x0_range=(-loop.x_scale, loop.x_scale),
+        sigma_n_range=(0.0, 0.0),
+        design=loop.design(),
+    )
+
+
+#: The servo in SI (rad, s, A) and in (degree, ms, mA): each parameter carries its units' factors.
+SI = LoopUnits(2, k=8.0, g_hat=40.0, x_scale=0.5)
+SI_PARAMS = dict(a=30.0, b=2.0, c=55.0, p=3.0, w=4.0)
+MILLI = LoopUnits(2, k=SI.k / MS, g_hat=SI.g_hat * DEG / MS**2 / MA, x_scale=SI.x_scale * DEG)
+MILLI_PARAMS = dict(
+    a=SI_PARAMS["a"] / MS**2,
+    b=SI_PARAMS["b"] / MS,
+    c=SI_PARAMS["c"] * DEG / MS**2 / MA,
+    p=SI_PARAMS["p"] * DEG / MS**2,
+    w=SI_PARAMS["w"] / MS,
+)
+#: What a recording's columns are multiplied by from SI to (degree, ms, mA): ẑ1 [deg],
+#: ẑ2 [deg/ms], ẑ3 [deg/ms²], and the states.
+Z_FACTORS = np.array([DEG, DEG / MS, DEG / MS**2])
+
+
+def basic_experiment(loop: LoopUnits, plant, params, x_test0):
+    protocol = loop.design()
+    lambdas = esojax.bandwidth(protocol.basic_omega0, loop.order)
+    return esojax.simulate(plant, params, lambdas, x_test0, sigma_n=0.0).z_hat
+
+
+def test_one_servo_in_two_unit_systems_runs_one_canonical_loop():
+    x_test0 = np.array([0.3, -0.2])
+    z_si = basic_experiment(SI, servo(SI, "servo_si"), SI_PARAMS, x_test0)
+    z_milli = basic_experiment(MILLI, servo(MILLI, "servo_milli"), MILLI_PARAMS, x_test0 * Z_FACTORS[:2])
+    canonical_si, canonical_milli = SI.z_hat_to_canonical(z_si), MILLI.z_hat_to_canonical(z_milli)
+    scale = np.abs(canonical_si).max(axis=0)
+    # Two float32 simulations of one canonical loop: equal to float32's rounding.
+    assert (np.abs(canonical_milli - canonical_si) <= 1e-4 * scale).all()
+    assert np.abs(canonical_si).max() > 0.1  # a loop that moved
+
+
+def test_a_recording_converted_exactly_gets_the_same_physical_eigenvalues():
+    # A canonical-design estimator tunes both: the shipped m1d one stands for the universal one.
+    estimator = esojax.load_estimator("m1d")
+    x_test0, x0 = np.array([0.3, -0.2]), np.array([0.1, 0.2])
+    z_si = basic_experiment(SI, servo(SI, "servo_si"), SI_PARAMS, x_test0)
+    weights = {"IAE": 1.0, "IAC": 1.0}
+    si = esojax.tune_in_units(estimator, SI, z_si, x_test0, x0, weights, sigma_n=0.0)
+    # The same recording in degrees, milliseconds and milliamperes (IAC in mA·ms: 1e6 times).
+    milli_weights = {"IAE": 1.0 / (DEG * MS), "IAC": 1.0 / (MA * MS)}
+    milli = esojax.tune_in_units(
+        estimator,
+        MILLI,
+        z_si * Z_FACTORS,
+        x_test0 * Z_FACTORS[:2],
+        x0 * Z_FACTORS[:2],
+        milli_weights,
+        sigma_n=0.0,
+    )
+    np.testing.assert_allclose(milli.lambdas * MS, si.lambdas, rtol=1e-12)  # 1/ms -> 1/s
+    np.testing.assert_allclose(milli.J, si.J, rtol=1e-5)
+    np.testing.assert_allclose(milli.predicted["IAC"], si.predicted["IAC"] * MA * MS, rtol=1e-5)
+    assert (si.lambdas >= SI.design().lambda_bounds[0] - 1e-9).all()
+    assert (si.lambdas <= SI.design().lambda_bounds[1] + 1e-9).all()
+
+
+def test_tune_in_units_refuses_an_estimator_off_the_canonical_design_or_order():
+    m1d, z = esojax.load_estimator("m1d"), np.zeros((1000, 3))
+    one = dict(weights={"IAE": 1.0}, sigma_n=0.0)
+    with pytest.raises(ValueError, match="another experiment design than the canonical design"):
+        esojax.tune_in_units(esojax.load_estimator("motor_speed"), SI, z, [0, 0], [0, 0], **one)
+    with pytest.raises(ValueError, match="the estimator is of order 2, the loop of order 1"):
+        esojax.tune_in_units(m1d, LoopUnits(1, 4.0, 1.0), z[:, :2], [0], [0], **one)
+    with pytest.raises(ValueError, match="z_hat must have shape"):
+        esojax.tune_in_units(m1d, SI, z[:, :2], [0, 0], [0, 0], **one)
