@@ -1,0 +1,2 @@
+# The universal order-2 family in canonical units of docs/method.md §7.2 (ranges live in esojax/plants/universal.py).
+name: universal2
