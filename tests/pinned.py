@@ -130,17 +130,22 @@ SPLIT_DIGESTS = {
 ISAS_WITHOUT_FMA = ("SSE4_2", "AVX")
 
 
-def isa_class() -> str | None:
+def isa_class(xla_flags: str | None = None, cpuinfo: Path = Path("/proc/cpuinfo")) -> str | None:
     """``"fma"`` or ``"no fma"``: whether XLA compiles with fused multiply-adds in this process
     (the CPU has AVX2 and FMA, and ``XLA_FLAGS`` does not cap the set below them); ``None``
-    off Linux on x86-64, where the digests were never measured."""
-    if platform.machine().lower() not in ("x86_64", "amd64") or not Path("/proc/cpuinfo").is_file():
+    off Linux on x86-64, where the digests were never measured, and where ``/proc/cpuinfo``
+    lists no flags. ``xla_flags`` (default: ``$XLA_FLAGS``) and ``cpuinfo``: for its own test."""
+    if platform.machine().lower() not in ("x86_64", "amd64") or not cpuinfo.is_file():
         return None
-    capped = re.search(r"--xla_cpu_max_isa=(\w+)", os.environ.get("XLA_FLAGS", ""))
-    if capped and capped.group(1).upper() in ISAS_WITHOUT_FMA:
+    # XLA reads the flag case-insensitively, and the last of several wins (as .ci/run appends
+    # its cap to whatever XLA_FLAGS already holds).
+    capped = re.findall(r"--xla_cpu_max_isa=(\w+)", os.environ.get("XLA_FLAGS", "") if xla_flags is None else xla_flags)
+    if capped and capped[-1].upper() in ISAS_WITHOUT_FMA:
         return "no fma"
-    flags = set(re.search(r"^flags\s*:(.*)$", Path("/proc/cpuinfo").read_text(), re.M).group(1).split())
-    return "fma" if {"avx2", "fma"} <= flags else "no fma"
+    line = re.search(r"^flags\s*:(.*)$", cpuinfo.read_text(errors="replace"), re.M)
+    if line is None:  # no feature list (some virtual machines): the class cannot be told
+        return None
+    return "fma" if {"avx2", "fma"} <= set(line.group(1).split()) else "no fma"
 
 
 #: The cases of :data:`SPLIT_DIGESTS`: ``"m1d-g4"`` is plant m1d in groups of 4.

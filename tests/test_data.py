@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import platform
 import signal
 import subprocess
 import sys
@@ -267,13 +268,32 @@ def test_cli_generate_and_bad_input(tmp_path):
     assert not (tmp_path / "e").exists()
 
 
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 only")
+def test_the_instruction_set_class_is_read_as_xla_reads_its_flags(tmp_path):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nflags\t\t: sse4_2 avx avx2 fma\n\nprocessor\t: 1\n")
+    for flags, expected in (
+        ("", "fma"),
+        ("--xla_cpu_max_isa=AVX2", "fma"),
+        ("--xla_cpu_max_isa=avx", "no fma"),  # XLA takes it in any case
+        ("--xla_force_host_platform_device_count=2 --xla_cpu_max_isa=SSE4_2", "no fma"),
+        ("--xla_cpu_max_isa=AVX --xla_cpu_max_isa=AVX2", "fma"),  # the last one wins, as in XLA
+        ("--xla_cpu_max_isa=AVX2 --xla_cpu_max_isa=AVX", "no fma"),
+    ):
+        assert pinned.isa_class(flags, cpuinfo) == expected, flags
+    cpuinfo.write_text("processor\t: 0\nflags\t\t: sse4_2 avx\n")
+    assert pinned.isa_class("--xla_cpu_max_isa=AVX2", cpuinfo) == "no fma"  # a cap is no upgrade
+    cpuinfo.write_text("processor\t: 0\nmodel name\t: a VM listing no flags\n")
+    assert pinned.isa_class("", cpuinfo) is None
+    assert pinned.isa_class("", tmp_path / "absent") is None
+
+
 @pytest.mark.pinned
 @pytest.mark.parametrize("case", pinned.SPLIT_CASES)
 def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
-    isa = pinned.isa_class()
-    if isa is None:
-        pytest.skip("the dataset digests are pinned for x86-64 CPUs only")
-    assert pinned.split_digests(case, tmp_path) == pinned.SPLIT_DIGESTS[isa][case]
+    digests, isa = pinned.split_digests(case, tmp_path), pinned.isa_class()
+    if isa is not None:  # pinned for x86-64 CPUs whose instruction set can be told only
+        assert digests == pinned.SPLIT_DIGESTS[isa][case]
     plant = case.split("-g")[0]
     manifest = data.manifest(tmp_path, "train")
     assert "design" not in manifest["config"]  # so configs of older splits still match
