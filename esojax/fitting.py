@@ -131,10 +131,16 @@ def fit(
     minutes = checks.real_number("minutes", minutes)
     if minutes <= 0:
         raise ValueError(f"minutes must be a positive number, got {minutes:g}")
+    if not np.isfinite(60.0 * minutes):
+        raise ValueError(f"minutes must be a number of minutes a fit can take, got {minutes:g}")
     seed = checks.whole_number("seed", seed, minimum=0)
     if not isinstance(model, str) or model not in MODEL_PRESETS:
         raise ValueError(f"model must be one of {sorted(MODEL_PRESETS)}, got {model!r}")
+    if not isinstance(out, str | Path) or not str(out):
+        raise ValueError(f"out must be a directory path, got {out!r}")
     out = Path(out).absolute()
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out={out} is a file, not a directory: use another out")
     started = time.perf_counter()
     init_path = _init_path(plant, init, model)
     asked = {
@@ -342,7 +348,7 @@ def _new_plan(
             f"({MIN_TRAIN_GROUPS} training groups, 2 epochs, a report on {MIN_SYSTEMS} systems) needs "
             "on this machine: the fit will take about that long",
             BudgetWarning,
-            stacklevel=3,
+            stacklevel=5,  # fit()'s caller: past _new_plan, fit's lambda, _lead and fit
         )
     write_json(out / "plan.json", dataclasses.asdict(plan))
     _close_stage(out, "plan", t0)

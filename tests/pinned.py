@@ -139,7 +139,9 @@ def isa_class(xla_flags: str | None = None, cpuinfo: Path = Path("/proc/cpuinfo"
         return None
     # XLA reads the flag case-insensitively, and the last of several wins (as .ci/run appends
     # its cap to whatever XLA_FLAGS already holds).
-    capped = re.findall(r"--xla_cpu_max_isa=(\w+)", os.environ.get("XLA_FLAGS", "") if xla_flags is None else xla_flags)
+    capped = re.findall(
+        r"--xla_cpu_max_isa=(\w+)", os.environ.get("XLA_FLAGS", "") if xla_flags is None else xla_flags
+    )
     if capped and capped[-1].upper() in ISAS_WITHOUT_FMA:
         return "no fma"
     line = re.search(r"^flags\s*:(.*)$", cpuinfo.read_text(errors="replace"), re.M)

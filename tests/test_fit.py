@@ -249,6 +249,7 @@ def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp
         (dict(seed=1.5), "seed must be an integer, got 1.5"),
         (dict(seed=-3), "seed must be >= 0, got -3"),
         (dict(model="huge"), "model must be one of"),
+        (dict(minutes=1e308), "minutes must be a number of minutes a fit can take"),
         (dict(init=3), "init must be an estimator directory or a shipped family's name, got 3"),
     ],
 )
@@ -256,6 +257,17 @@ def test_fit_names_a_bad_argument_before_any_work(kw, message, tmp_path):
     with pytest.raises(ValueError, match=re.escape(message)):
         esojax.fit("tests.plants.heater:HEATER", tmp_path / "fit", **kw)
     assert not (tmp_path / "fit").exists()
+
+
+def test_fit_names_a_bad_out_before_any_work(tmp_path):
+    (tmp_path / "a_file").write_text("not a fit")
+    for out, message in (
+        (None, "out must be a directory path, got None"),
+        (tmp_path / "a_file", "is a file"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(message)):
+            esojax.fit("tests.plants.heater:HEATER", out)
+    assert (tmp_path / "a_file").read_text() == "not a fit"
 
 
 def test_a_budget_below_the_smallest_plan_is_said(tmp_path, monkeypatch):
@@ -292,3 +304,24 @@ def test_a_killed_stage_keeps_its_time_in_the_ledger(tmp_path):
     fitting._resume_ledger(tmp_path)
     assert json.loads((tmp_path / "stages.json").read_text()) == {"plan": 5.0, "data": 12.0, "runs": 2}
     assert fitting._spent(tmp_path) == 17.0
+
+
+def test_a_resumed_fit_trains_for_what_the_ledger_leaves_of_the_budget(tmp_path):
+    from esojax import fitting
+
+    # A 1-minute fit killed in training: plan and data took 25 s over its runs; the report keeps
+    # a tenth. Training's own clock counts the seconds it trained before the kill, so the fit
+    # passes it the whole of training's share over every run: 60 - 6 - 25 = 29 s, however little
+    # time this run has used so far.
+    (tmp_path / "train").mkdir()
+    (tmp_path / "train" / "run.json").write_text("{}")  # training had started
+    (tmp_path / "stages.json").write_text(json.dumps({"plan": 5.0, "data": 20.0, "train": 13.0, "runs": 2}))
+    plan = fitting.Plan(
+        plant="heater", minutes=1.0, seed=0, init=None, model="tiny", loops_per_s=200.0,
+        groups_per_s=500.0, train_groups=256, validation_groups=64, test_samples=128, epochs=7,
+        train_seconds=30.0, report_systems=8, lr=1e-3, shard_size=64,
+    )  # fmt: skip
+    assert fitting._training_time(tmp_path, plan, time.perf_counter()) == pytest.approx(29.0)
+    # A fresh fit whose own clock says 40 s have gone: the time left binds, not the ledger.
+    assert fitting._training_time(tmp_path, plan, time.perf_counter() - 40.0) == pytest.approx(14.0, abs=0.5)
+    assert not (tmp_path / "plan.json").exists()  # a started training keeps its schedule
