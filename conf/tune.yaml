@@ -14,6 +14,13 @@ weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criteri
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: null         # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps; 0: the plain arg-min; null: the estimator's own (esojax fit's: 0.75, the shipped ones: 0)
 refine: false        # polish the best grid point by gradient descent through the estimator
+# plant=universal: a loop without a model, in its own units (docs/method.md §7), tuned by the
+# shipped universal estimator of its order; the recording is the basic experiment at that k:
+# every eigenvalue at -6.25 k, 40/k long, 1000 samples of ẑ (25 k per time unit).
+order: null          # plant=universal: the plant's order, 1 or 2
+g_hat: null          # plant=universal: the loop's nominal input gain ĝ (b0), non-zero
+k: null              # plant=universal: the loop's controller gain (closed-loop poles at -k), > 0
+x_scale: 1.0         # plant=universal: the size of the states the loop works at, > 0
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
 out: tune_result.json  # λ, gains, predicted criteria and J, as JSON

@@ -56,6 +56,7 @@ _PUBLIC = {
     "ideal_tune": "esojax.tuning",
     "tune": "esojax.tuning",
     "tune_in_units": "esojax.tuning",
+    "tune_universal": "esojax.tuning",
     "LoopUnits": "esojax.units",
     "data": "esojax.data",
 }

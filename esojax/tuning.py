@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from esojax import checks
 from esojax.criteria import CRITERIA, weight_vector, weighted_sum
 from esojax.design import PAPER, Design
-from esojax.estimator import Estimator
+from esojax.estimator import Estimator, load_estimator
 from esojax.observer import observer_gains
 from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
@@ -267,6 +267,44 @@ def tune_in_units(
         candidates=units.lambdas_from_canonical(canonical.candidates),
         criteria=units.criteria_from_canonical(canonical.criteria),
         landscape=canonical.landscape,
+    )
+
+
+def tune_universal(
+    z_hat_test: ArrayLike,
+    x_test0: ArrayLike,
+    x0: ArrayLike,
+    weights: Mapping[str, float],
+    *,
+    order: int,
+    g_hat: float,
+    k: float,
+    sigma_n: float,
+    x_scale: float = 1.0,
+    constraints: Mapping[str, float] | None = None,
+    smooth: float | None = None,
+    refine: bool = False,
+) -> TuneResult:
+    """Tune a loop without a model of its plant (docs/method.md §7.3): :func:`tune_in_units`
+    with the shipped universal estimator of its order.
+
+    Everything is in the loop's own units: ``z_hat_test (1000, order + 1)`` of the basic
+    experiment at ``k`` (every eigenvalue at ``-6.25·k``, ``40/k`` long), the states, σn, the
+    weights, constraints and the result.
+    """
+    units = LoopUnits(order, k, g_hat, x_scale)  # the loop's numbers are named before any file is read
+    estimator = load_estimator(f"universal{units.order}")
+    return tune_in_units(
+        estimator,
+        units,
+        z_hat_test,
+        x_test0,
+        x0,
+        weights,
+        sigma_n=sigma_n,
+        constraints=constraints,
+        smooth=smooth,
+        refine=refine,
     )
 
 

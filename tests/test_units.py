@@ -1,12 +1,18 @@
 """Canonical units (docs/method.md §7.1): exact maps, and one loop in two unit systems."""
 
+import json
+import subprocess
+from pathlib import Path
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from flax import struct
 
 import esojax
+from esojax import recording
 from esojax.units import CANONICAL, LoopUnits
+from tests.script import esojax_command, user_env
 
 LOOPS = [LoopUnits(2, 4.0, 1.0), LoopUnits(2, 7.3, -2.5, 0.2), LoopUnits(1, 0.05, 300.0, 40.0)]
 #: Degrees per radian, milliseconds per second, milliamperes per ampere.
@@ -175,3 +181,74 @@ def test_tune_in_units_refuses_an_estimator_off_the_canonical_design_or_order():
         esojax.tune_in_units(m1d, LoopUnits(1, 4.0, 1.0), z[:, :2], [0], [0], **one)
     with pytest.raises(ValueError, match="z_hat must have shape"):
         esojax.tune_in_units(m1d, SI, z[:, :2], [0, 0], [0, 0], **one)
+
+
+# --------------------------------------------------------------------------- esojax tune plant=universal
+
+
+def tune_loop(tmp_path, loop: LoopUnits, recording, *extra, out="result.json"):
+    command = esojax_command() + [
+        "tune",
+        "plant=universal",
+        f"order={loop.order}",
+        f"g_hat={loop.g_hat!r}",
+        f"k={loop.k!r}",
+        f"x_scale={loop.x_scale!r}",
+        f"experiment={recording}",
+        f"out={tmp_path / out}",
+        "plot=null",
+        *extra,
+    ]
+    return subprocess.run(command, cwd=tmp_path, env=user_env(), capture_output=True, text=True)
+
+
+def test_the_cli_tunes_one_loop_in_two_unit_systems_to_the_same_eigenvalues(tmp_path):
+    # The shipped m1d estimator stands for a universal one (both are of the canonical design).
+    m1d = Path(esojax.__file__).parent / "pretrained" / "m1d"
+    x_test0, x0 = np.array([0.3, -0.2]), np.array([0.1, 0.2])
+    z_si = basic_experiment(SI, servo(SI, "servo_si"), SI_PARAMS, x_test0)
+    period = 1.0 / SI.design().record_rate
+    recording.write_csv(tmp_path / "si.csv", z_si, period=period, sigma_n=0.0, x_test0=x_test0, x0=x0)
+    recording.write_csv(
+        tmp_path / "milli.csv",
+        z_si * Z_FACTORS,
+        period=period * MS,
+        sigma_n=0.0,
+        x_test0=x_test0 * Z_FACTORS[:2],
+        x0=x0 * Z_FACTORS[:2],
+    )
+    si_weights = ("weights.IAE=1", "weights.IAC=1")
+    si = tune_loop(tmp_path, SI, "si.csv", f"estimator={m1d}", *si_weights, out="si.json")
+    assert si.returncode == 0, si.stderr
+    milli_weights = (f"weights.IAE={1 / (DEG * MS)!r}", f"weights.IAC={1 / (MA * MS)!r}")
+    milli = tune_loop(tmp_path, MILLI, "milli.csv", f"estimator={m1d}", *milli_weights, out="milli.json")
+    assert milli.returncode == 0, milli.stderr
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("si.json", "milli.json"))
+    np.testing.assert_allclose(np.asarray(b["lambdas"]) * MS, a["lambdas"], rtol=1e-9)
+    assert a["plant"] == "universal2" and a["J"] == pytest.approx(b["J"], rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(k="0"), "plant=universal: k must be > 0, got 0"),
+        (dict(x_scale="-1"), "plant=universal: x_scale must be > 0, got -1"),
+        (dict(g_hat="0"), "plant=universal: g_hat must be non-zero"),
+        (dict(order="3"), "plant=universal: order must be 1 or 2, got 3"),
+        (dict(k="fast"), "k must be a number, got 'fast'"),
+        (dict(rows=999), "999"),
+        (dict(period=0.003), "sampled at"),
+    ],
+)
+def test_a_bad_loop_or_recording_is_one_line_and_writes_nothing(tmp_path, change, message):
+    m1d = Path(esojax.__file__).parent / "pretrained" / "m1d"
+    rows, period = change.pop("rows", 1000), change.pop("period", 1.0 / SI.design().record_rate)
+    z = np.zeros((rows, 3))
+    recording.write_csv(tmp_path / "r.csv", z, period=period, sigma_n=0.0, x_test0=[0.0, 0.0], x0=[0.0, 0.0])
+    loop = {"order": "2", "g_hat": "40.0", "k": "8.0", "x_scale": "0.5"} | change
+    command = esojax_command() + ["tune", "plant=universal", *(f"{k}={v}" for k, v in loop.items())]
+    command += ["experiment=r.csv", f"estimator={m1d}", "out=out.json", "plot=out.png"]
+    proc = subprocess.run(command, cwd=tmp_path, env=user_env(), capture_output=True, text=True)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
+    assert not (tmp_path / "out.json").exists() and not (tmp_path / "out.png").exists()

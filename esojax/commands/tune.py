@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -11,10 +12,14 @@ from esojax import plotting, recording
 from esojax.cli import UserError
 from esojax.commands import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
-from esojax.estimator import load_estimator
+from esojax.estimator import load_estimator, read_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
-from esojax.tuning import tune
+from esojax.tuning import tune, tune_in_units
+from esojax.units import LoopUnits
+
+#: ``plant=universal``: a loop in its own units, tuned by the universal estimator of its order.
+UNIVERSAL = "universal"
 
 
 def run(cfg: DictConfig) -> dict:
@@ -28,10 +33,8 @@ def run(cfg: DictConfig) -> dict:
         for key in recording.METADATA
         if cfg[key] is not None
     }
-    plant = get_plant(cfg.plant.name)
-    # The estimator next: one of another design is named before the recording is read against it.
-    estimator = load_estimator(plant, estimator_path(cfg))
-    z_hat, meta = recording.read(cfg.recording, plant.design, plant.order)
+    name, estimator, design, order, tuner = _loop(cfg)
+    z_hat, meta = recording.read(cfg.recording, design, order)
     inputs = {}
     for key in recording.METADATA:
         if key in given:
@@ -43,8 +46,7 @@ def run(cfg: DictConfig) -> dict:
         # A first-order state may be one number, in the file as on the command line.
         inputs[key] = float(value) if key == "sigma_n" else state(value, key)
     smooth = estimator.smooth if smooth is None else smooth
-    result = tune(
-        estimator,
+    result = tuner(
         z_hat,
         inputs["x_test0"],
         inputs["x0"],
@@ -59,7 +61,7 @@ def run(cfg: DictConfig) -> dict:
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
     summary = {
-        "plant": plant.name,
+        "plant": name,
         "experiment": str(cfg.recording),
         "weights": weights,
         "constraints": constraints or {},
@@ -72,6 +74,34 @@ def run(cfg: DictConfig) -> dict:
     }
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
     if cfg.plot:
-        fig = plotting.landscape(result, title=f"{plant.name}: predicted J")
+        fig = plotting.landscape(result, title=f"{name}: predicted J")
         atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
     return summary
+
+
+def _loop(cfg: DictConfig):
+    """``(name, estimator, design, order, tuner)`` for the plant family, or for a loop in its own
+    units (``plant=universal``: order, g_hat, k and x_scale; docs/method.md §7.3).
+
+    The estimator is read before the recording, so that one of another design is named first.
+    """
+    if cfg.plant.name != UNIVERSAL:
+        given = [key for key in ("order", "g_hat", "k") if cfg.get(key) is not None]
+        if given or option(cfg, "x_scale", float) != 1.0:
+            raise UserError(f"{', '.join(given) or 'x_scale'} describe a loop for plant=universal only")
+        plant = get_plant(cfg.plant.name)
+        estimator = load_estimator(plant, estimator_path(cfg))
+        return plant.name, estimator, plant.design, plant.order, functools.partial(tune, estimator)
+    try:
+        units = LoopUnits(
+            option(cfg, "order", int),
+            option(cfg, "k", float),
+            option(cfg, "g_hat", float),
+            option(cfg, "x_scale", float),
+        )
+    except ValueError as exc:
+        raise UserError(f"plant=universal: {exc}") from None
+    path = estimator_path(cfg)
+    estimator = load_estimator(f"universal{units.order}") if path is None else read_estimator(path)
+    tuner = functools.partial(tune_in_units, estimator, units)
+    return f"universal{units.order}", estimator, units.design(), units.order, tuner
