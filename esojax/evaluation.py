@@ -66,6 +66,7 @@ def tuning_study(
     seed: int = 0,
     n_omega: int = 200,
     smooth: float | None = None,
+    units=None,
     progress: bool = False,
 ) -> dict:
     """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
@@ -81,6 +82,9 @@ def tuning_study(
         ``x_test0 (n,)``, ``x0 (n,)``).
       smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
         the estimator's own.
+      units: an ``esojax.units.LoopUnits``: the family is a loop in its own units on the
+        canonical protocol (``design == units.design()``), tuned by a canonical-design
+        ``estimator`` through ``esojax.tune_in_units`` (docs/method.md §7.1).
 
     Returns:
       ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice
@@ -93,7 +97,7 @@ def tuning_study(
     from esojax.observer import bandwidth
     from esojax.plants import get_plant
     from esojax.simulation import simulate
-    from esojax.tuning import candidates, tune
+    from esojax.tuning import candidates, tune, tune_in_units
 
     plant = get_plant(plant)
     design = plant.design
@@ -125,7 +129,11 @@ def tuning_study(
         for w, weights in enumerate(weightings):
             j = np.asarray(cost(truth, weights), np.float64)
             j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
-            nn = tune(estimator, basic[i], s.x_test0, s.x0, weights, sigma_n=s.sigma_n, smooth=smooth)
+            experiment = (basic[i], s.x_test0, s.x0, weights)
+            if units is None:
+                nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth)
+            else:
+                nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth)
             j_nn = j_grid[int(np.argmin(np.abs(cands - nn.lambdas).sum(axis=1)))]
             j_ideal = np.min(j_grid)
             out["regret"][i, w] = j_nn / j_ideal - 1.0
