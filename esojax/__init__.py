@@ -40,6 +40,7 @@ _PUBLIC = {
     "CRITERIA": "esojax.criteria",
     "cost": "esojax.criteria",
     "Design": "esojax.design",
+    "default_lambdas": "esojax.defaults",
     "Estimator": "esojax.estimator",
     "load_estimator": "esojax.estimator",
     "fit": "esojax.fitting",

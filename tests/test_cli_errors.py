@@ -9,12 +9,14 @@ import sys
 import warnings
 import zipfile
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
 from absl import logging as absl_logging
 
-from esojax import cli
+import esojax
+from esojax import cli, recording
 
 
 @pytest.fixture
@@ -55,6 +57,15 @@ def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
         for _ in range(2):
             with archive.open("z_hat.npy", "w") as f:
                 np.save(f, np.zeros((1000, 3)))
+    # A loop's basic experiment at k = 8 (docs/method.md §7.1: 1000 samples every 1/(25 k)), and two off it.
+    for name, rows, period in (
+        ("loop.csv", 1000, 0.005),
+        ("short.csv", 999, 0.005),
+        ("fast.csv", 1000, 0.003),
+    ):
+        recording.write_csv(
+            tmp_path / name, np.zeros((rows, 3)), period=period, sigma_n=0.0, x_test0=[0, 0], x0=[0, 0]
+        )
     return tmp_path
 
 
@@ -72,6 +83,14 @@ def _run_expecting_error(workdir, capfd, *argv):
 
 
 TRAIN = ["train", "model=tiny", "out=run"]
+#: A loop without a model, tuned by a canonical-design estimator (the shipped m1d one stands in).
+LOOP = [
+    "tune",
+    "plant=universal",
+    "order=2",
+    "g_hat=40",
+    f"estimator={Path(esojax.__file__).parent / 'pretrained' / 'm1d'}",
+]
 CASES = {
     "train, data unset": (TRAIN, "data"),
     "train, missing data": ([*TRAIN, "data=nope"], "no dataset split 'train'"),
@@ -98,7 +117,8 @@ CASES = {
     ),
     "train, unknown plant": (
         [*TRAIN, "data=truncated", "plant=cartpole"],
-        "unknown plant 'cartpole'; choices: m1d | motor_speed | ns, or plant=module:ATTRIBUTE",
+        "unknown plant 'cartpole'; choices: m1d | motor_speed | ns | universal | universal1 | universal2, "
+        "or plant=module:ATTRIBUTE",
     ),
     "evaluate, data unset": (["evaluate", "out=ev"], "data"),
     "evaluate, missing data": (["evaluate", "data=nope", "out=ev"], "no dataset split 'test'"),
@@ -202,6 +222,24 @@ CASES = {
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
     "tune, repeated column": (["tune", "experiment=repeated.csv"], "the header names 'z1' more than once"),
     "tune, repeated array": (["tune", "experiment=repeated.npz"], "more than one array named 'z_hat'"),
+    "tune universal, k 0": ([*LOOP, "k=0", "experiment=loop.csv"], "plant=universal: k must be > 0, got 0"),
+    "tune universal, x_scale -1": (
+        [*LOOP, "k=8", "x_scale=-1", "experiment=loop.csv"],
+        "plant=universal: x_scale must be > 0, got -1",
+    ),
+    "tune universal, g_hat 0": ([*LOOP, "k=8", "g_hat=0", "experiment=loop.csv"], "g_hat must be non-zero"),
+    "tune universal, order 3": (
+        [*LOOP, "k=8", "order=3", "experiment=loop.csv"],
+        "order must be 1 or 2, got 3",
+    ),
+    "tune universal, k a word": ([*LOOP, "k=fast", "experiment=loop.csv"], "k must be a number, got 'fast'"),
+    "tune universal, too short": ([*LOOP, "k=8", "experiment=short.csv"], "999"),
+    "tune universal, another rate": ([*LOOP, "k=8", "experiment=fast.csv"], "sampled at"),
+    "tune, a loop's k for a family": (["tune", "k=8", "experiment=loop.csv"], "for plant=universal only"),
+    "train, plant=universal": (
+        [*TRAIN, "plant=universal", "data=good"],
+        "its families are universal1 and universal2",
+    ),
 }
 # Every command that takes plant=, given a plant file that fails as Python runs it.
 PLANT_COMMANDS = {

@@ -226,29 +226,3 @@ def test_the_cli_tunes_one_loop_in_two_unit_systems_to_the_same_eigenvalues(tmp_
     a, b = (json.loads((tmp_path / f).read_text()) for f in ("si.json", "milli.json"))
     np.testing.assert_allclose(np.asarray(b["lambdas"]) * MS, a["lambdas"], rtol=1e-9)
     assert a["plant"] == "universal2" and a["J"] == pytest.approx(b["J"], rel=1e-5)
-
-
-@pytest.mark.parametrize(
-    "change, message",
-    [
-        (dict(k="0"), "plant=universal: k must be > 0, got 0"),
-        (dict(x_scale="-1"), "plant=universal: x_scale must be > 0, got -1"),
-        (dict(g_hat="0"), "plant=universal: g_hat must be non-zero"),
-        (dict(order="3"), "plant=universal: order must be 1 or 2, got 3"),
-        (dict(k="fast"), "k must be a number, got 'fast'"),
-        (dict(rows=999), "999"),
-        (dict(period=0.003), "sampled at"),
-    ],
-)
-def test_a_bad_loop_or_recording_is_one_line_and_writes_nothing(tmp_path, change, message):
-    m1d = Path(esojax.__file__).parent / "pretrained" / "m1d"
-    rows, period = change.pop("rows", 1000), change.pop("period", 1.0 / SI.design().record_rate)
-    z = np.zeros((rows, 3))
-    recording.write_csv(tmp_path / "r.csv", z, period=period, sigma_n=0.0, x_test0=[0.0, 0.0], x0=[0.0, 0.0])
-    loop = {"order": "2", "g_hat": "40.0", "k": "8.0", "x_scale": "0.5"} | change
-    command = esojax_command() + ["tune", "plant=universal", *(f"{k}={v}" for k, v in loop.items())]
-    command += ["experiment=r.csv", f"estimator={m1d}", "out=out.json", "plot=out.png"]
-    proc = subprocess.run(command, cwd=tmp_path, env=user_env(), capture_output=True, text=True)
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and message in lines[0], proc.stderr
-    assert not (tmp_path / "out.json").exists() and not (tmp_path / "out.png").exists()

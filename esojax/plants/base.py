@@ -215,6 +215,11 @@ def get_plant(plant: str | Plant) -> Plant:
         if not isinstance(found, Plant):
             raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
         return check_plant(found)
+    if plant == "universal":
+        raise ValueError(
+            "plant=universal is a loop without a model, for esojax tune plant=universal order= g_hat= k= "
+            "(docs/method.md §7.3); its families are universal1 and universal2"
+        )
     known = ", ".join(sorted(_REGISTRY))
     raise ValueError(f"unknown plant {plant!r}; known plants: {known} (or 'module:attribute')")
 

@@ -1,0 +1,66 @@
+"""The fixed eigenvalues for a loop that runs no experiment (docs/method.md §7.4): every canonical
+grid candidate simulated on fresh systems of each universal family, the table ``esojax.defaults``
+ships (``esojax/pretrained/defaults/``), and per weighting the default's mean regret beside the
+best single bandwidth ω0's on the grid."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from esojax import defaults
+from esojax.commands import option
+from esojax.experiments.common import draw_systems
+from esojax.io import atomic_write
+from esojax.simulation import simulate
+from esojax.tuning import PAPER_WEIGHTINGS, candidates
+from esojax.units import CANONICAL
+
+
+def run(cfg, out: Path) -> str:
+    seed = option(cfg, "seed", int)
+    lines = [
+        "| order | weighting | default Λ (in k) | mean regret | best one ω0 (in k) | its regret |",
+        "|---|---|---|---|---|---|",
+    ]
+    for order, systems in ((1, option(cfg, "systems_order1", int)), (2, option(cfg, "systems_order2", int))):
+        arrays = build_table(order, systems, seed)
+        target = Path(str(resources.files("esojax") / "pretrained" / "defaults" / f"universal{order}.npz"))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(target, lambda f, a=arrays: np.savez_compressed(f, **a))
+        defaults.table.cache_clear()
+        cands = arrays["candidates"]
+        bandwidth = np.flatnonzero(np.ptp(cands, axis=1) == 0)  # λ1 = … = λ_{n+1}: one ω0
+        for weights in PAPER_WEIGHTINGS:
+            regret = defaults.mean_regret(order, weights)
+            best, best_bw = int(np.argmin(regret)), int(bandwidth[np.argmin(regret[bandwidth])])
+            label = " + ".join(f"{v:g} {k}" for k, v in weights.items())
+            lines.append(
+                f"| {order} | {label} | {np.round(cands[best] / CANONICAL.k, 3).tolist()} | "
+                f"{100 * regret[best]:.1f} % | {-cands[best_bw, 0] / CANONICAL.k:.3g} | "
+                f"{100 * regret[best_bw]:.1f} % |"
+            )
+    table = "\n".join(lines) + "\n"
+    atomic_write(out / "table.md", lambda f: f.write(table.encode()))
+    return table
+
+
+def build_table(order: int, systems: int, seed: int) -> dict[str, np.ndarray]:
+    """Every canonical candidate on ``systems`` fresh systems of the universal family of ``order``,
+    one noise realisation per system (common random numbers): the arrays ``esojax.defaults`` reads."""
+    plant = f"universal{order}"
+    cands = candidates(None, CANONICAL, order + 1)
+    rows = [
+        simulate(
+            plant, s.params, cands, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
+        ).criteria_array
+        for i, s in enumerate(draw_systems(plant, systems, seed))
+    ]
+    return {
+        "candidates": cands,
+        "criteria": np.stack(rows).astype(np.float32),
+        "systems": systems,
+        "seed": seed,
+    }
