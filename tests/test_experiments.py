@@ -115,3 +115,18 @@ def test_every_experiment_runs_at_a_tiny_size(name, tiny_dataset, tmp_path):
     assert text.strip() and (out / "table.md").read_text() == text
     figures = list(out.glob("*.png"))
     assert figures and all(f.stat().st_size > 5_000 for f in figures), figures
+
+
+def test_default_lambdas_writes_its_tables_and_choices(tmp_path):
+    import numpy as np
+
+    from esojax.experiments import default_lambdas
+
+    cfg = OmegaConf.create(
+        {"systems_order1": 2, "systems_order2": 2, "seed": 0, "table_dir": str(tmp_path / "t")}
+    )
+    text = default_lambdas.run(cfg, tmp_path / "out")
+    assert text.count("\n| 1 |") == 7 and text.count("\n| 2 |") == 7  # the paper's weightings, per order
+    with np.load(tmp_path / "t" / "universal2.npz") as z:
+        assert z["criteria"].shape == (2, 1540, 4) and z["candidates"].shape == (1540, 3)
+    assert (tmp_path / "out" / "table.md").read_text() == text

@@ -4,3 +4,4 @@ name: default_lambdas
 systems_order1: 300
 systems_order2: 100
 seed: 11
+table_dir: null   # where the tables go; null: esojax/pretrained/defaults (what esojax.default_lambdas reads)

@@ -21,20 +21,19 @@ from esojax.units import CANONICAL
 
 def run(cfg, out: Path) -> str:
     seed = option(cfg, "seed", int)
+    # The package's own table unless told: what esojax.default_lambdas reads.
+    table_dir = Path(cfg.get("table_dir") or str(resources.files("esojax") / "pretrained" / "defaults"))
     lines = [
         "| order | weighting | default Λ (in k) | mean regret | best one ω0 (in k) | its regret |",
         "|---|---|---|---|---|---|",
     ]
     for order, systems in ((1, option(cfg, "systems_order1", int)), (2, option(cfg, "systems_order2", int))):
         arrays = build_table(order, systems, seed)
-        target = Path(str(resources.files("esojax") / "pretrained" / "defaults" / f"universal{order}.npz"))
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(target, lambda f, a=arrays: np.savez_compressed(f, **a))
-        defaults.table.cache_clear()
+        atomic_write(table_dir / f"universal{order}.npz", lambda f, a=arrays: np.savez_compressed(f, **a))
         cands = arrays["candidates"]
         bandwidth = np.flatnonzero(np.ptp(cands, axis=1) == 0)  # λ1 = … = λ_{n+1}: one ω0
         for weights in PAPER_WEIGHTINGS:
-            regret = defaults.mean_regret(order, weights)
+            regret = defaults.mean_regret_on(arrays["criteria"].astype(np.float64), weights)
             best, best_bw = int(np.argmin(regret)), int(bandwidth[np.argmin(regret[bandwidth])])
             label = " + ".join(f"{v:g} {k}" for k, v in weights.items())
             lines.append(
