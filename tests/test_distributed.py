@@ -3,7 +3,6 @@ loopback) against one process with two devices and against one device."""
 
 import json
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 from esojax import data, distributed
+from tests.script import run_processes
 
 REPO = Path(__file__).resolve().parents[1]
 #: Odd batch of 14 groups: two devices hold 7 each; an epoch of 72 groups ends on a batch of 2
@@ -25,12 +25,6 @@ def dataset(tmp_path_factory):
     for split, n in (("train", 72), ("validation", 38)):
         data.generate("m1d", split, n, 0, out, n_steps=1000, shard_size=72, group=4, progress=False)
     return out
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def train(dataset, out, epochs, layout):
@@ -54,20 +48,9 @@ def train(dataset, out, epochs, layout):
         run = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stderr
         return run
-    port = _free_port()
-    procs = [
-        subprocess.Popen(
-            args + [f"coordinator=127.0.0.1:{port}", "num_processes=2", f"process_id={i}"],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for i in range(2)
-    ]
-    results = [p.communicate(timeout=300) for p in procs]
-    for p, (_, err) in zip(procs, results, strict=True):
-        assert p.returncode == 0, err
+    results = run_processes(args, 2, env=env, timeout=300)
+    for returncode, _, stderr in results:
+        assert returncode == 0, stderr
     return results
 
 

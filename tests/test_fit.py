@@ -4,7 +4,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -16,7 +15,7 @@ import pytest
 
 import esojax
 from esojax import recording
-from tests.script import esojax_command, user_env
+from tests.script import esojax_command, run_processes, user_env
 
 REPO = Path(__file__).resolve().parents[1]
 PLANT = "tests.plants.pendulum:PENDULUM_SHORT"
@@ -171,36 +170,14 @@ def test_the_monte_carlo_experiment_runs_on_a_fitted_user_family(fitted, tmp_pat
     assert (tmp_path / "transients_0_pendulum_short.png").exists()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_a_first_order_family_fits_over_two_processes(tmp_path):
     # Two local processes on the loopback, as on two hosts: both time the train step and train,
     # process 0 alone plans, makes the data and reports; both end with the one estimator.
     out = tmp_path / "fit"
-    port = _free_port()
-    env = dict(user_env(), JAX_NUM_CPU_DEVICES="1")
-    env.pop("SLURM_NTASKS", None), env.pop("OMPI_COMM_WORLD_SIZE", None)
-    procs = [
-        subprocess.Popen(
-            esojax_command()
-            + ["fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25", "model=tiny"]
-            + ["progress=false", f"coordinator=127.0.0.1:{port}", "num_processes=2", f"process_id={i}"],
-            cwd=tmp_path,
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for i in range(2)
-    ]
-    results = [p.communicate(timeout=600) for p in procs]
-    for p, (_, err) in zip(procs, results, strict=True):
-        assert p.returncode == 0, err
-    for stdout, _ in results:
+    command = esojax_command() + ["fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25"]
+    results = run_processes(command + ["model=tiny", "progress=false"], 2, env=user_env(), cwd=tmp_path)
+    for returncode, stdout, stderr in results:
+        assert returncode == 0, stderr
         assert f"estimator: {out}/estimator" in stdout
     record = json.loads((out / "report.json").read_text())
     assert set(record["tuning"]) >= {"regret_median", "regret_p90"}
