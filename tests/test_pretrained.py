@@ -7,12 +7,12 @@ import esojax
 from esojax import data
 
 
-@pytest.mark.parametrize("plant", ["m1d", "motor_speed", "ns"])
+@pytest.mark.parametrize("plant", ["m1d", "motor_speed", "ns", "universal1"])
 def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     estimator = esojax.load_estimator(plant)
     stages, info = [], estimator.info
     while isinstance(info, dict):  # the training stages, fine-tuning parents after their children
-        stages.append(info["train_samples"])
+        stages.append(info["train_samples"] * info.get("group", 1))  # final experiments
         info = info.get("init", {}).get("info")
     assert estimator.plant == plant and max(stages) >= 80_000  # paper size or more, at some stage
     # Fresh samples from a seed the training data never used.
@@ -35,7 +35,7 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     true = d["criteria"][:]
     mape = 100 * np.mean(np.abs(pred - true) / true, axis=0)
     # Far from an untrained network (hundreds of %); the README reports the full test split
-    # (mean 1.86 % M1D, 2.59 % NS, 2.33 % motor_speed): 64 samples give a noisier figure, hence
-    # the margin.
+    # (mean 1.86 % M1D, 2.59 % NS, 2.33 % motor_speed, 4.42 % universal1): 64 samples give a
+    # noisier figure, hence the margin.
     assert np.isfinite(pred).all()
     assert (mape < 15).all() and mape.mean() < 6, mape
