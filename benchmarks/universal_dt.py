@@ -33,18 +33,18 @@ def main():
     from esojax import evaluation
     from esojax.experiments.common import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
-    from esojax.units import CANONICAL, LoopUnits
+    from esojax.units import CANONICAL
 
     family = esojax.get_plant(f"universal{args.order}")
     estimator = esojax.load_estimator(family)
-    units = LoopUnits(args.order, CANONICAL.k, 1.0)  # the family is canonical already
     systems = draw_systems(family, args.systems, args.seed)
     print(f"universal{args.order}, {args.systems} systems, the paper's 7 weightings: regret [%]")
     print(f"{'dt·k':>7s} | {'median':>7s} {'90th pct':>9s} | {'basic ω0 kept: median':>22s}")
     for dtk in args.dtk:
         rig = dataclasses.replace(family, design=dataclasses.replace(CANONICAL, dt=dtk / CANONICAL.k))
-        kw = dict(seed=args.seed, units=units)
-        study = evaluation.tuning_study(estimator, rig, systems, PAPER_WEIGHTINGS, **kw)
+        # Canonical but for dt: tuned as is (no units=, which asks for the protocol's dt), as a
+        # rig at this period would be by the canonical estimator.
+        study = evaluation.tuning_study(estimator, rig, systems, PAPER_WEIGHTINGS, seed=args.seed)
         s = evaluation.tuning_summary(study)
         regret = f"{s['regret_median']:7.2f} {s['regret_p90']:9.2f}"
         print(f"{dtk:7.3f} | {regret} | {s['basic_regret_median']:22.2f}", flush=True)

@@ -18,13 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from esojax.criteria import weight_vector, weighted_sum
-from esojax.units import LoopUnits
+from esojax.units import CANONICAL, LoopUnits
 
 
 @functools.lru_cache(maxsize=2)
 def table(order: int) -> dict[str, np.ndarray]:
     """The shipped table of the universal family of ``order``: ``candidates (M, n + 1)`` canonical,
-    ``criteria (S, M, 4)`` float64 (``inf`` where the loop diverged), ``systems``, ``seed``."""
+    ``criteria (S, M, 4)`` float64 (``inf`` where the loop diverged), ``systems``, ``seed``.
+
+    Cached and shared between calls: not to be modified.
+    """
+    order = LoopUnits(order, CANONICAL.k, 1.0).order  # a bad order named, not a missing file
     path = Path(str(resources.files("esojax") / "pretrained" / "defaults" / f"universal{order}.npz"))
     with np.load(path) as z:
         return {
@@ -53,9 +57,11 @@ def default_lambdas(order: int, k: float, weights: Mapping[str, float]) -> np.nd
     ``k`` (in the loop's time unit): the canonical candidate of the lowest mean regret over the
     universal family for ``weights``, times ``k / 4``.
 
-    Weights are those of the canonical criteria (the loop's weights times the scales of
-    ``LoopUnits.weights_to_canonical``, which need ĝ and X too); the paper's weightings are
-    in these units already for a loop with ĝ = 1, X = 1.
+    Weights are those of the canonical criteria: a loop's own weights mapped by
+    ``LoopUnits(order, k, ĝ, X).weights_to_canonical``, whose scales depend on k as well as
+    ĝ and X. A weighting of one criterion is the same in any units (a cost's scale does not
+    move its arg-min); one of several is the loop's only for the canonical loop (k = 4, ĝ = 1,
+    X = 1).
 
     Raises:
       ValueError: an order other than 1 or 2, a k that is not > 0, bad weights.

@@ -89,7 +89,12 @@ def tuning_study(
     Returns:
       ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice
       beats), ``"beats_basic": (S, W)`` bool, ``"ideal_beats_random": (S, W)``}; regret is
-      ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged).
+      ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged); ``"basic_regret": (S, W)``
+      that of keeping the basic experiment's observer.
+
+    Raises:
+      ValueError: ``units`` of another order than the family's, or whose protocol
+        (``units.design()``) is not the family's design.
     """
     from tqdm.auto import tqdm
 
@@ -98,9 +103,18 @@ def tuning_study(
     from esojax.plants import get_plant
     from esojax.simulation import simulate
     from esojax.tuning import candidates, tune, tune_in_units
+    from esojax.units import LoopUnits
 
     plant = get_plant(plant)
     design = plant.design
+    if units is not None:
+        # The NN choice is matched to the family's grid: one off the loop's protocol would be
+        # matched to the nearest wrong candidate, silently.
+        if not isinstance(units, LoopUnits) or units.order != plant.order:
+            raise ValueError(
+                f"units must be an esojax.units.LoopUnits of the family's order {plant.order}, got {units!r}"
+            )
+        units.design().require_same(design, f"plant {plant.name!r}", f"units {units} (units.design())")
     cands = candidates(None, design, plant.n_lambdas)
     low, high = design.lambda_bounds
     omegas = np.linspace(-high, -low, n_omega)

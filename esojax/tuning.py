@@ -231,8 +231,10 @@ def tune_in_units(
         (``units.design()``).
       x_test0, x0: ``(n,)``; sigma_n: the basic experiment's noise level; all in the loop's units.
 
-    Returns: the :class:`TuneResult` in the loop's units: ``lambdas``, ``gains``, ``candidates``
-    per its time unit, ``predicted``, ``criteria`` and ``J``, ``landscape`` in its criteria's units.
+    Returns: the :class:`TuneResult` in the loop's units: ``lambdas``, ``gains`` (``l_i`` per
+    its time unit to the i), ``candidates`` per its time unit, ``predicted`` and ``criteria`` in
+    its criteria's units; ``J`` and ``landscape`` (J of every candidate) are the canonical ones,
+    which are the loop's: the canonical weights carry the criteria's scales.
 
     Raises:
       ValueError: an estimator of another design than the canonical one or of another order,
@@ -245,20 +247,30 @@ def tune_in_units(
     CANONICAL.require_same(estimator.design, "the estimator", "the canonical design")
     if estimator.order != units.order:
         raise ValueError(f"the estimator is of order {estimator.order}, the loop of order {units.order}")
-    canonical = tune(
-        estimator,
-        units.z_hat_to_canonical(z_hat_test),
-        units.states_to_canonical(x_test0),
-        units.states_to_canonical(x0),
-        units.weights_to_canonical(weights),
-        sigma_n=float(units.sigma_n_to_canonical(sigma_n)),
-        constraints=units.constraints_to_canonical(constraints or {}),
-        smooth=smooth,
-        refine=refine,
-    )
+    canonical_constraints = units.constraints_to_canonical(constraints or {})
+    try:
+        canonical = tune(
+            estimator,
+            units.z_hat_to_canonical(z_hat_test, "z_hat_test"),
+            units.states_to_canonical(x_test0, "x_test0"),
+            units.states_to_canonical(x0, "x0"),
+            units.weights_to_canonical(weights),
+            # Left an array: tune names a sigma_n that is not one number.
+            sigma_n=units.sigma_n_to_canonical(sigma_n),
+            constraints=canonical_constraints,
+            smooth=smooth,
+            refine=refine,
+        )
+    except ValueError as exc:
+        # tune names infeasible bounds in canonical units; the caller gave them in the loop's.
+        if canonical_constraints and str(exc).startswith(f"constraints {canonical_constraints}:"):
+            raise ValueError(
+                f"constraints {dict(constraints)}: no candidate of the grid satisfies them"
+            ) from None
+        raise
     scale = dict(zip(CRITERIA, units.criteria_scales, strict=True))
     lambdas = units.lambdas_from_canonical(canonical.lambdas)
-    # The canonical J is already the loop's: its weights carry the criteria's scales.
+    # The canonical J and landscape are already the loop's: its weights carry the criteria's scales.
     return TuneResult(
         lambdas=lambdas,
         gains=np.asarray(observer_gains(lambdas)),
@@ -289,10 +301,15 @@ def tune_universal(
     with the shipped universal estimator of its order.
 
     Everything is in the loop's own units: ``z_hat_test (1000, order + 1)`` of the basic
-    experiment at ``k`` (every eigenvalue at ``-6.25·k``, ``40/k`` long), the states, σn, the
-    weights, constraints and the result.
+    experiment at ``k`` (every eigenvalue at ``-6.25·k``, ``40/k`` long), ``x_test0`` and ``x0``
+    ``(order,)``, σn, the weights, constraints and the result.
+
+    Raises:
+      ValueError: an order other than 1 or 2, a k or x_scale not > 0, a g_hat of 0, or bad
+        input, naming the argument.
     """
-    units = LoopUnits(order, k, g_hat, x_scale)  # the loop's numbers are named before any file is read
+    # A bad loop is named before the estimator is loaded.
+    units = LoopUnits(order, k, g_hat, x_scale)
     estimator = load_estimator(f"universal{units.order}")
     return tune_in_units(
         estimator,

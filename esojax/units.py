@@ -12,9 +12,9 @@ which the loop runs the canonical design — the paper's: k = 4, ĝ = 1, dt = 1 
   ``IADEE = X·s^(n-1) · IADEE_c``; so a cost ``Σ w_i C_i`` is the canonical cost with weights
   ``w_i`` times those factors, and has the same arg-min.
 
-Every map is a multiplication by a power of two numbers, exact up to float64 rounding: the same
-loop written in radians or degrees, seconds or milliseconds, amperes or milliamperes gets the
-same physical eigenvalues.
+Every map is a multiplication by a product of powers of s, X and |ĝ|, exact up to float64
+rounding: the same loop written in radians or degrees, seconds or milliseconds, amperes or
+milliamperes gets the same physical eigenvalues.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ class LoopUnits:
       order: the plant's order n, 1 or 2.
       k: the controller gain of the loop (its closed-loop poles at ``-k``), 1/time unit, > 0.
       g_hat: the nominal input gain ĝ (b0), non-zero; its sign is the loop's.
-      x_scale: X > 0, the size of the states the loop works at (``x0``, ``x_test0`` in [-X, X]).
+      x_scale: X > 0, the size of the output the loop works at (``x1`` of ``x0``, ``x_test0`` in
+        [-X, X]); the canonical states are in [-1, 1] when each ``x_i`` is within ``X·s^(i-1)``.
     """
 
     order: int
@@ -50,8 +51,10 @@ class LoopUnits:
     x_scale: float = 1.0
 
     def __post_init__(self):
-        if isinstance(self.order, bool) or self.order not in (1, 2):
-            raise ValueError(f"order must be 1 or 2, got {self.order!r}")
+        # A whole float (2.0) is taken as its int: the order names files (``universal2``).
+        order = checks.whole_number("order", self.order)
+        if order not in (1, 2):
+            raise ValueError(f"order must be 1 or 2, got {order!r}")
         k = checks.real_number("k", self.k)
         if k <= 0:
             raise ValueError(f"k must be > 0, got {k:g}")
@@ -61,6 +64,7 @@ class LoopUnits:
         x_scale = checks.real_number("x_scale", self.x_scale)
         if x_scale <= 0:
             raise ValueError(f"x_scale must be > 0, got {x_scale:g}")
+        object.__setattr__(self, "order", order)
         object.__setattr__(self, "k", k)
         object.__setattr__(self, "g_hat", g_hat)
         object.__setattr__(self, "x_scale", x_scale)
@@ -93,13 +97,13 @@ class LoopUnits:
     def time_to_canonical(self, t: ArrayLike) -> np.ndarray:
         return np.asarray(t, np.float64) * self.s
 
-    def states_to_canonical(self, x: ArrayLike) -> np.ndarray:
-        """``(..., n)`` states (``x0``, ``x_test0``) in canonical units."""
-        return checks.finite_array("x", x, (self.order,)) / self.z_scales[: self.order]
+    def states_to_canonical(self, x: ArrayLike, name: str = "x") -> np.ndarray:
+        """``(..., n)`` states (``x0``, ``x_test0``) in canonical units; ``name`` for errors."""
+        return checks.finite_array(name, x, (self.order,)) / self.z_scales[: self.order]
 
-    def z_hat_to_canonical(self, z_hat: ArrayLike) -> np.ndarray:
-        """``(..., n + 1)`` ẑ in canonical units."""
-        return checks.finite_array("z_hat", z_hat, (self.order + 1,)) / self.z_scales
+    def z_hat_to_canonical(self, z_hat: ArrayLike, name: str = "z_hat") -> np.ndarray:
+        """``(..., n + 1)`` ẑ in canonical units; ``name`` for errors."""
+        return checks.finite_array(name, z_hat, (self.order + 1,)) / self.z_scales
 
     def input_to_canonical(self, u: ArrayLike) -> np.ndarray:
         return np.asarray(u, np.float64) / self.input_scale
@@ -155,10 +159,12 @@ class LoopUnits:
 
     def design(self, canonical: Design = CANONICAL) -> Design:
         """The canonical design in the loop's units: dt ``0.004/k``, horizon ``40/k``, ẑ at
-        ``25·k`` Hz (the same 1 000 samples), the basic experiment's eigenvalues at ``-6.25·k``,
+        ``25·k`` per time unit (the same 1 000 samples), the basic experiment's eigenvalues at ``-6.25·k``,
         the controller gain ``k``, λ in ``[-20·k, -0.25·k]`` (at the paper's design).
 
-        The divergence bound, one number for every state, is the first state's: ``1e3·X``.
+        The divergence bound, one number for every state, is the first state's: ``1e3·X``. It is
+        the one map that is not exact: at order 2 with ``s ≠ 1`` the loop's x2 diverges at
+        ``1e3·X``, not the canonical ``1e3·X·s``.
         """
         s = self.s
         return dataclasses.replace(

@@ -43,3 +43,8 @@ def test_a_bad_order_or_k_is_named():
         esojax.default_lambdas(2, 0.0, {"IAE": 1.0})
     with pytest.raises(ValueError, match="weights: unknown criterion 'ISE'"):
         esojax.default_lambdas(2, 4.0, {"ISE": 1.0})
+    with pytest.raises(ValueError, match="order must be 1 or 2, got 3"):
+        defaults.mean_regret(3, {"IAE": 1.0})
+    np.testing.assert_array_equal(
+        esojax.default_lambdas(2.0, 4.0, {"IAE": 1.0}), esojax.default_lambdas(2, 4.0, {"IAE": 1.0})
+    )

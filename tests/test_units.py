@@ -71,7 +71,8 @@ def test_a_cost_is_the_canonical_cost_under_the_scaled_weights():
     "kw, message",
     [
         (dict(order=3), "order must be 1 or 2, got 3"),
-        (dict(order=True), "order must be 1 or 2, got True"),
+        (dict(order=True), "order must be an integer, got True"),
+        (dict(order=1.5), "order must be an integer, got 1.5"),
         (dict(k=0.0), "k must be > 0, got 0"),
         (dict(k=-4.0), "k must be > 0, got -4"),
         (dict(k="fast"), "k must be a number, got 'fast'"),
@@ -84,6 +85,11 @@ def test_a_cost_is_the_canonical_cost_under_the_scaled_weights():
 def test_a_bad_loop_is_named(kw, message):
     with pytest.raises(ValueError, match=message):
         LoopUnits(**({"order": 2, "k": 4.0, "g_hat": 1.0} | kw))
+
+
+def test_a_whole_float_order_is_the_int():
+    loop = LoopUnits(2.0, 4.0, 1.0)
+    assert loop.order == 2 and type(loop.order) is int
 
 
 # --------------------------------------------------------------------------- one loop, two unit systems
@@ -144,7 +150,26 @@ def test_one_servo_in_two_unit_systems_runs_one_canonical_loop():
     scale = np.abs(canonical_si).max(axis=0)
     # Two float32 simulations of one canonical loop: equal to float32's rounding.
     assert (np.abs(canonical_milli - canonical_si) <= 1e-4 * scale).all()
-    assert np.abs(canonical_si).max() > 0.1  # a loop that moved
+    # A loop that moved: ẑ1 away from x_test0, ẑ2 and ẑ3 (started at 0) off zero.
+    assert (np.ptp(canonical_si, axis=0) > 0.1).all()
+
+
+def test_one_servo_in_two_unit_systems_has_one_set_of_canonical_criteria():
+    # The criteria's scales (IAE X/s, IAC X s^(n-1)/|ĝ|, IACD X s^n/|ĝ|, IADEE X s^(n-1)) against
+    # two simulations, not against the code that defines them.
+    x0, lambdas = np.array([0.3, -0.2]), np.array([-20.0, -12.0, -30.0])  # 1/s
+    si = esojax.simulate(servo(SI, "servo_si"), SI_PARAMS, lambdas, x0, sigma_n=0.0)
+    milli = esojax.simulate(
+        servo(MILLI, "servo_milli"), MILLI_PARAMS, lambdas / MS, x0 * Z_FACTORS[:2], sigma_n=0.0
+    )
+    c_si, c_milli = np.asarray(si.criteria_array), np.asarray(milli.criteria_array)
+    # IAE in deg·ms, IAC in mA·ms, IACD in mA, IADEE in deg/ms² · ms.
+    factors = np.array([DEG * MS, MA * MS, MA, DEG / MS])
+    np.testing.assert_allclose(c_milli, c_si * factors, rtol=1e-4)
+    np.testing.assert_allclose(
+        SI.criteria_to_canonical(c_si), MILLI.criteria_to_canonical(c_milli), rtol=1e-4
+    )
+    assert (c_si > 0).all()
 
 
 def test_a_recording_converted_exactly_gets_the_same_physical_eigenvalues():
@@ -179,8 +204,28 @@ def test_tune_in_units_refuses_an_estimator_off_the_canonical_design_or_order():
         esojax.tune_in_units(esojax.load_estimator("motor_speed"), SI, z, [0, 0], [0, 0], **one)
     with pytest.raises(ValueError, match="the estimator is of order 2, the loop of order 1"):
         esojax.tune_in_units(m1d, LoopUnits(1, 4.0, 1.0), z[:, :2], [0], [0], **one)
-    with pytest.raises(ValueError, match="z_hat must have shape"):
+    with pytest.raises(ValueError, match="z_hat_test must have shape"):
         esojax.tune_in_units(m1d, SI, z[:, :2], [0, 0], [0, 0], **one)
+    with pytest.raises(ValueError, match="x0 must have shape"):
+        esojax.tune_in_units(m1d, SI, z, [0, 0], [0], **one)
+    with pytest.raises(ValueError, match="sigma_n must have shape"):
+        esojax.tune_in_units(m1d, SI, z, [0, 0], [0, 0], {"IAE": 1.0}, sigma_n=[0.0, 0.1])
+
+
+def test_tune_in_units_names_infeasible_constraints_in_the_loops_units():
+    x_test0, x0 = np.array([0.3, -0.2]), np.array([0.1, 0.2])
+    z_si = basic_experiment(SI, servo(SI, "servo_si"), SI_PARAMS, x_test0)
+    with pytest.raises(ValueError, match=r"constraints \{'IAE': 1e-12\}: no candidate"):
+        esojax.tune_in_units(
+            esojax.load_estimator("m1d"),
+            SI,
+            z_si,
+            x_test0,
+            x0,
+            {"IAE": 1.0},
+            sigma_n=0.0,
+            constraints={"IAE": 1e-12},
+        )
 
 
 # --------------------------------------------------------------------------- esojax tune plant=universal
@@ -226,3 +271,11 @@ def test_the_cli_tunes_one_loop_in_two_unit_systems_to_the_same_eigenvalues(tmp_
     a, b = (json.loads((tmp_path / f).read_text()) for f in ("si.json", "milli.json"))
     np.testing.assert_allclose(np.asarray(b["lambdas"]) * MS, a["lambdas"], rtol=1e-9)
     assert a["plant"] == "universal2" and a["J"] == pytest.approx(b["J"], rel=1e-5)
+
+
+def test_a_tuning_study_in_units_refuses_a_family_off_the_loops_protocol():
+    m1d = esojax.load_estimator("m1d")
+    with pytest.raises(ValueError, match="plant 'm1d' was made with another experiment design than units"):
+        esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(2, 8.0, 1.0))
+    with pytest.raises(ValueError, match="units must be an esojax.units.LoopUnits of the family's order 2"):
+        esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(1, 4.0, 1.0))

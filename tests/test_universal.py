@@ -39,9 +39,7 @@ UNIVERSAL2_REF = RefPlant(
     name="universal2",
     param_names=esojax.get_plant("universal2").param_names,
     g_hat=1.0,
-    f=lambda p, x1, x2, t: (
-        -_stiffness(p, "k1", t) * x1 - p["k3"] * x1**3 + p["q2"] * x2**2 - _friction(p, x2)
-    ),
+    f=_f2,
     g=lambda p, x1, x2, t: np.exp(p["lg"]) * (1 + p["gv"] * np.tanh(2 * x1) + p["gw"] * np.sin(2 * x2)),
     d_star=_load,
 )
@@ -65,6 +63,9 @@ def test_the_universal_families_are_canonical_and_well_formed(name):
     lo, hi = plant.param_bounds()
     lg = plant.param_names.index("lg")
     np.testing.assert_allclose(np.exp([lo[lg], hi[lg]]), [0.5, 1.8])
+    # |tanh| and |sin| reach 1: the state can take the gain's variation to its bounds.
+    variation = sum(max(abs(lo[i]), abs(hi[i])) for i, p in enumerate(plant.param_names) if p in ("gv", "gw"))
+    assert 0.0 < variation < 1.0
 
 
 @pytest.mark.pinned

@@ -27,7 +27,10 @@ def run(cfg, out: Path) -> str:
         "| order | weighting | default Λ (in k) | mean regret | best one ω0 (in k) | its regret |",
         "|---|---|---|---|---|---|",
     ]
-    for order, systems in ((1, option(cfg, "systems_order1", int)), (2, option(cfg, "systems_order2", int))):
+    systems_of = {
+        order: option(cfg, f"systems_order{order}", int, 1) for order in (1, 2)
+    }  # named before any run
+    for order, systems in systems_of.items():
         arrays = build_table(order, systems, seed)
         atomic_write(table_dir / f"universal{order}.npz", lambda f, a=arrays: np.savez_compressed(f, **a))
         cands = arrays["candidates"]

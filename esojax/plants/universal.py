@@ -41,7 +41,8 @@ STEP_RISE = 0.02
 
 @struct.dataclass
 class LoadParams:
-    """What both families share: the external load ``d*(t)``, a time-varying stiffness, friction."""
+    """What both families share: the external load ``d*(t)``, a time-varying stiffness, friction
+    and the input gain's scale and dependence on x1."""
 
     d0: jax.Array  # constant load
     ds: jax.Array  # step amplitude
@@ -92,7 +93,7 @@ def exogenous(p, t):
     step = p.ds * jax.nn.sigmoid((t - p.ts) / STEP_RISE)
     ramp = p.dr * jnp.maximum(t - p.tr, 0.0)
     cycles = p.fw * t + p.ph / (2.0 * jnp.pi)
-    saw = 2.0 * (cycles - jnp.floor(cycles + 0.5))  # in [-1, 1), 0 where the sine is
+    saw = 2.0 * (cycles - jnp.floor(cycles + 0.5))  # in [-1, 1), rising through 0 with the sine
     periodic = p.da * ((1.0 - p.sh) * jnp.sin(2.0 * jnp.pi * cycles) + p.sh * saw)
     return p.d0 + step + ramp + periodic, jnp.sin(2.0 * jnp.pi * p.fk * t)
 
