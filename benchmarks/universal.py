@@ -10,7 +10,8 @@ units (``units.design()``: basic experiment at −6.25·k for 40/k, 1 000 sample
 J_NN / J_ideal − 1 against ``ideal_tune`` (median, 90th percentile) of the universal estimator
 of the family's order, zero-shot, through ``esojax.tune_in_units``. The peers, on the same
 systems in the same run: the regret of keeping the basic experiment's observer (what the
-engineer has without esojax) and, where one ships, the family's own estimator on its own design.
+engineer has without esojax), that of ``esojax.default_lambdas`` (which runs no experiment at
+all) and, where one ships, the family's own estimator on its own design.
 
 Goal: median ≤ 1 %, 90th percentile ≤ 10 % on every family.
 """
@@ -89,7 +90,7 @@ def main():
     rows = []
     print(f"zero-shot regret J_NN / J_ideal - 1 [%] on {args.systems} systems, the paper's 7 weightings")
     head = f"{'family':16s} {'k':>6s} {'g_hat':>8s} {'X':>6s}"
-    print(f"{head} | {'universal':>17s} | {'basic ω0 kept':>17s} | shipped")
+    print(f"{head} | {'universal':>17s} | {'basic ω0 kept':>17s} | {'default_lambdas':>17s} | shipped")
     for name in args.families:
         row = study(name, args.systems, args.seed)
         rows.append(row)
@@ -102,7 +103,8 @@ def main():
         print(
             f"{row['family']:16s} {units['k']:6g} {units['g_hat']:8g} {units['x_scale']:6g} | "
             f"{u['regret_median']:6.2f} / {u['regret_p90']:8.2f} | "
-            f"{u['basic_regret_median']:6.2f} (median)  | {shipped}",
+            f"{u['basic_regret_median']:6.2f} (median)  | "
+            f"{u['default_regret_median']:6.2f} / {u['default_regret_p90']:8.2f} | {shipped}",
             flush=True,
         )
         write_json(args.out, {"systems": args.systems, "seed": args.seed, "rows": rows})

@@ -90,7 +90,8 @@ def tuning_study(
       ``{"regret": (S, W), "beats_random": (S, W)`` (the share of the ω0 sweep the NN choice
       beats), ``"beats_basic": (S, W)`` bool, ``"ideal_beats_random": (S, W)``}; regret is
       ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged); ``"basic_regret": (S, W)``
-      that of keeping the basic experiment's observer.
+      that of keeping the basic experiment's observer; with ``units``, ``"default_regret":
+      (S, W)`` that of ``esojax.default_lambdas`` (docs/method.md §7.4), which runs no experiment.
 
     Raises:
       ValueError: ``units`` of another order than the family's, or whose protocol
@@ -99,6 +100,7 @@ def tuning_study(
     from tqdm.auto import tqdm
 
     from esojax.criteria import cost
+    from esojax.defaults import default_lambdas
     from esojax.observer import bandwidth
     from esojax.plants import get_plant
     from esojax.simulation import simulate
@@ -131,10 +133,19 @@ def tuning_study(
     basic = simulate(
         plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma_n=sigma, seed=seed
     ).z_hat
+    keys = ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
     out = {
-        k: np.zeros((len(systems), len(weightings)))
-        for k in ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
+        k: np.zeros((len(systems), len(weightings))) for k in keys + (("default_regret",) if units else ())
     }
+    # The fixed default of each weighting (a grid candidate): the same on every system.
+    fixed = [
+        int(
+            np.argmin(
+                np.abs(cands - default_lambdas(units.order, units.k, units.weights_to_canonical(w))).sum(1)
+            )
+        )
+        for w in (weightings if units else ())
+    ]
     bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
     for i, s in enumerate(bar):
         truth = simulate(
@@ -155,6 +166,8 @@ def tuning_study(
             out["beats_basic"][i, w] = j_nn < j_basic
             out["ideal_beats_random"][i, w] = np.mean(j_ideal < j_sweep)
             out["basic_regret"][i, w] = j_basic / j_ideal - 1.0
+            if units is not None:
+                out["default_regret"][i, w] = j_grid[fixed[w]] / j_ideal - 1.0
     return out
 
 
@@ -168,4 +181,11 @@ def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:
         "beats_basic": float(100 * study["beats_basic"].mean()),
         "ideal_beats_random": float(100 * study["ideal_beats_random"].mean()),
         "basic_regret_median": float(100 * np.median(study["basic_regret"])),
-    }
+    } | (
+        {
+            "default_regret_median": float(100 * np.median(study["default_regret"])),
+            "default_regret_p90": float(100 * np.percentile(study["default_regret"], 90)),
+        }
+        if "default_regret" in study
+        else {}
+    )

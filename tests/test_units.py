@@ -279,3 +279,26 @@ def test_a_tuning_study_in_units_refuses_a_family_off_the_loops_protocol():
         esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(2, 8.0, 1.0))
     with pytest.raises(ValueError, match="units must be an esojax.units.LoopUnits of the family's order 2"):
         esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(1, 4.0, 1.0))
+
+
+def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
+    from esojax.experiments.common import draw_systems
+    from esojax.tuning import candidates
+
+    family, units, weights = esojax.get_plant("universal1"), LoopUnits(1, 4.0, 1.0), {"IAE": 1.0, "IAC": 1.0}
+    systems = draw_systems(family, 2, 3)
+    study = esojax.evaluation.tuning_study(
+        esojax.load_estimator("universal1"), family, systems, [weights], seed=9, units=units
+    )
+    assert study["default_regret"].shape == (2, 1)
+    # System 1 by hand: the default and every grid candidate on the study's noise (seed + 1 + i).
+    s = systems[1]
+    grid = candidates(None, family.design, 2)
+    run = dict(sigma_n=s.sigma_n, seed=9 + 1 + 1, common_noise=True)
+    ideal = np.min(
+        np.asarray(esojax.cost(esojax.simulate(family, s.params, grid, s.x0, **run).criteria, weights))
+    )
+    fixed = esojax.simulate(family, s.params, esojax.default_lambdas(1, 4.0, weights), s.x0, **run).criteria
+    np.testing.assert_allclose(
+        study["default_regret"][1, 0], float(esojax.cost(fixed, weights)) / ideal - 1, rtol=1e-5
+    )
