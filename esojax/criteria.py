@@ -80,6 +80,12 @@ def weighted_sum(criteria, alpha, xp=np):
     return (xp.where(alpha > 0, criteria, 0.0) * alpha).sum(axis=-1)
 
 
+def finite_cost(criteria: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """``Σ α_i · criteria[..., i]`` (:func:`weighted_sum`), ``inf`` where any criterion is not
+    finite: a diverged loop costs ``inf`` whatever the weights."""
+    return np.where(np.isfinite(criteria).all(axis=-1), weighted_sum(criteria, alpha), np.inf)
+
+
 def relative_error(pred, true, xp=np):
     """``|pred - true| / |true|``, elementwise: what a MAPE averages (training's validation and
     ``esojax evaluate`` both). ``xp``: ``numpy`` or ``jax.numpy``."""

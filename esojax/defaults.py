@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from esojax.criteria import weight_vector, weighted_sum
+from esojax.criteria import finite_cost, weight_vector
 from esojax.units import CANONICAL, LoopUnits
 
 
@@ -47,8 +47,7 @@ def mean_regret(order: int, weights: Mapping[str, float]) -> np.ndarray:
 def mean_regret_on(criteria: np.ndarray, weights: Mapping[str, float]) -> np.ndarray:
     """``(M,)`` from ``criteria (S, M, 4)``: each candidate's mean over the S systems of its
     regret ``J / J_best − 1`` for ``weights`` (``inf`` for one that diverged on any of them)."""
-    j = weighted_sum(criteria, weight_vector(weights))
-    j = np.where(np.isfinite(criteria).all(axis=-1), j, np.inf)
+    j = finite_cost(criteria, weight_vector(weights))
     return (j / j.min(axis=1, keepdims=True) - 1.0).mean(axis=0)
 
 

@@ -139,11 +139,7 @@ def tuning_study(
     }
     # The fixed default of each weighting (a grid candidate): the same on every system.
     fixed = [
-        int(
-            np.argmin(
-                np.abs(cands - default_lambdas(units.order, units.k, units.weights_to_canonical(w))).sum(1)
-            )
-        )
+        _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(w)))
         for w in (weightings if units else ())
     ]
     bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
@@ -159,7 +155,7 @@ def tuning_study(
                 nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth)
             else:
                 nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth)
-            j_nn = j_grid[int(np.argmin(np.abs(cands - nn.lambdas).sum(axis=1)))]
+            j_nn = j_grid[_nearest(cands, nn.lambdas)]
             j_ideal = np.min(j_grid)
             out["regret"][i, w] = j_nn / j_ideal - 1.0
             out["beats_random"][i, w] = np.mean(j_nn < j_sweep)
@@ -169,6 +165,12 @@ def tuning_study(
             if units is not None:
                 out["default_regret"][i, w] = j_grid[fixed[w]] / j_ideal - 1.0
     return out
+
+
+def _nearest(cands: np.ndarray, lambdas: np.ndarray) -> int:
+    """The index of the candidate of ``cands (M, n + 1)`` nearest ``lambdas (n + 1,)`` (a choice
+    mapped back from another unit system lands a rounding off its grid point)."""
+    return int(np.argmin(np.abs(cands - lambdas).sum(axis=1)))
 
 
 def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -527,7 +527,7 @@ def initial_estimator(
             f"{plant.name!r} is of order {plant.order}"
         )
     spec = _resolved_spec(model)
-    if json.loads(json.dumps(start.model_spec)) != json.loads(json.dumps(spec)):
+    if _json(start.model_spec) != _json(spec):
         raise ValueError(f"{label} holds the model {start.model_spec}, not the one asked for: {spec}")
     return start
 

@@ -21,7 +21,7 @@ from flax import struct
 from numpy.typing import ArrayLike
 
 from esojax import checks
-from esojax.criteria import CRITERIA, weight_vector, weighted_sum
+from esojax.criteria import CRITERIA, finite_cost, weight_vector
 from esojax.design import PAPER, Design
 from esojax.estimator import Estimator, load_estimator
 from esojax.observer import observer_gains
@@ -105,9 +105,26 @@ def _result(cands, criteria, landscape, best=None) -> TuneResult:
     )
 
 
+class InfeasibleConstraints(ValueError):
+    """No candidate of the grid satisfies the constraints :func:`tune` was given."""
+
+
+def require_canonical(estimator: Estimator, order: int, what: str = "the estimator") -> None:
+    """Refuse, naming ``what``, an estimator that cannot tune a loop of ``order`` in its own units
+    (:func:`tune_in_units`): one of another design than the canonical one, or of another order.
+
+    Raises:
+      ValueError: naming the design fields or the orders that differ.
+    """
+    if not isinstance(estimator, Estimator):
+        raise ValueError(f"estimator must be an esojax Estimator, got {type(estimator).__name__}")
+    CANONICAL.require_same(estimator.design, what, "the canonical design")
+    if estimator.order != order:
+        raise ValueError(f"{what} is of order {estimator.order}, the loop of order {order}")
+
+
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
-    cost = weighted_sum(criteria, alpha)
-    cost = np.where(np.isfinite(criteria).all(axis=-1), cost, np.inf)
+    cost = finite_cost(criteria, alpha)
     for name, bound in (constraints or {}).items():
         cost = np.where(criteria[:, CRITERIA.index(name)] <= bound, cost, np.inf)
     return cost
@@ -172,7 +189,7 @@ def tune(
     criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
     landscape = _constrained_cost(criteria, alpha, constraints)
     if not np.isfinite(landscape).any():
-        raise ValueError(f"constraints {constraints}: no candidate of the grid satisfies them")
+        raise InfeasibleConstraints(f"constraints {constraints}: no candidate of the grid satisfies them")
     smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
     best = None
     if smooth:
@@ -242,12 +259,7 @@ def tune_in_units(
     """
     if not isinstance(units, LoopUnits):
         raise ValueError(f"units must be an esojax.units.LoopUnits, got {type(units).__name__}")
-    if not isinstance(estimator, Estimator):
-        raise ValueError(f"estimator must be an esojax Estimator, got {type(estimator).__name__}")
-    CANONICAL.require_same(estimator.design, "the estimator", "the canonical design")
-    if estimator.order != units.order:
-        raise ValueError(f"the estimator is of order {estimator.order}, the loop of order {units.order}")
-    canonical_constraints = units.constraints_to_canonical(constraints or {})
+    require_canonical(estimator, units.order)
     try:
         canonical = tune(
             estimator,
@@ -257,24 +269,22 @@ def tune_in_units(
             units.weights_to_canonical(weights),
             # Left an array: tune names a sigma_n that is not one number.
             sigma_n=units.sigma_n_to_canonical(sigma_n),
-            constraints=canonical_constraints,
+            constraints=units.constraints_to_canonical(constraints or {}),
             smooth=smooth,
             refine=refine,
         )
-    except ValueError as exc:
-        # tune names infeasible bounds in canonical units; the caller gave them in the loop's.
-        if canonical_constraints and str(exc).startswith(f"constraints {canonical_constraints}:"):
-            raise ValueError(
-                f"constraints {dict(constraints)}: no candidate of the grid satisfies them"
-            ) from None
-        raise
-    scale = dict(zip(CRITERIA, units.criteria_scales, strict=True))
+    except InfeasibleConstraints:
+        # tune names the bounds in canonical units; the caller gave them in the loop's.
+        raise InfeasibleConstraints(
+            f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them"
+        ) from None
     lambdas = units.lambdas_from_canonical(canonical.lambdas)
+    predicted = units.criteria_from_canonical([canonical.predicted[name] for name in CRITERIA])
     # The canonical J and landscape are already the loop's: its weights carry the criteria's scales.
     return TuneResult(
         lambdas=lambdas,
         gains=np.asarray(observer_gains(lambdas)),
-        predicted={name: value * float(scale[name]) for name, value in canonical.predicted.items()},
+        predicted=dict(zip(CRITERIA, predicted.tolist(), strict=True)),
         J=canonical.J,
         candidates=units.lambdas_from_canonical(canonical.candidates),
         criteria=units.criteria_from_canonical(canonical.criteria),

@@ -123,14 +123,15 @@ class LoopUnits:
         """The weights of the canonical cost whose arg-min is the loop's cost's: ``w_i`` times
         the criterion's scale, so that ``Σ w_i C_i = Σ w_c,i C_c,i``."""
         weights = checks.criterion_numbers("weights", weights, CRITERIA)
-        scale = dict(zip(CRITERIA, self.criteria_scales, strict=True))
-        return {name: w * float(scale[name]) for name, w in weights.items()}
+        return {name: w * self._scale(name) for name, w in weights.items()}
 
     def constraints_to_canonical(self, constraints: Mapping[str, float]) -> dict[str, float]:
         """Bounds on criteria in the loop's units -> the same bounds on canonical criteria."""
         constraints = checks.criterion_numbers("constraints", constraints, CRITERIA)
-        scale = dict(zip(CRITERIA, self.criteria_scales, strict=True))
-        return {name: bound / float(scale[name]) for name, bound in constraints.items()}
+        return {name: bound / self._scale(name) for name, bound in constraints.items()}
+
+    def _scale(self, criterion: str) -> float:
+        return float(self.criteria_scales[CRITERIA.index(criterion)])
 
     # ------------------------------------------------------------------ canonical -> loop
 

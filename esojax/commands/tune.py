@@ -15,8 +15,8 @@ from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator, read_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
-from esojax.tuning import tune, tune_in_units
-from esojax.units import CANONICAL, LoopUnits
+from esojax.tuning import require_canonical, tune, tune_in_units
+from esojax.units import LoopUnits
 
 #: ``plant=universal``: a loop in its own units, tuned by the universal estimator of its order.
 UNIVERSAL = "universal"
@@ -103,13 +103,6 @@ def _loop(cfg: DictConfig):
         raise UserError(f"plant=universal: {exc}") from None
     path = estimator_path(cfg)
     estimator = load_estimator(f"universal{units.order}") if path is None else read_estimator(path)
-    if path is not None:  # named here, before the recording is read (tune_in_units checks too late)
-        CANONICAL.require_same(
-            estimator.design, f"estimator {path}", "the canonical design of plant=universal"
-        )
-        if estimator.order != units.order:
-            raise UserError(
-                f"estimator {path} is of order {estimator.order}, the loop (order=) of order {units.order}"
-            )
+    require_canonical(estimator, units.order, f"estimator {path}")  # before the recording is read
     tuner = functools.partial(tune_in_units, estimator, units)
     return f"universal{units.order}", estimator, units.design(), units.order, tuner
