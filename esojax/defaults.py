@@ -20,6 +20,9 @@ import numpy as np
 from esojax.criteria import finite_cost, weight_vector
 from esojax.units import CANONICAL, LoopUnits
 
+#: Where the tables ship: ``universal{n}.npz`` for order n.
+TABLE_DIR = Path(str(resources.files("esojax") / "pretrained" / "defaults"))
+
 
 @functools.lru_cache(maxsize=2)
 def table(order: int) -> dict[str, np.ndarray]:
@@ -29,8 +32,7 @@ def table(order: int) -> dict[str, np.ndarray]:
     Cached and shared between calls: not to be modified.
     """
     order = LoopUnits(order, CANONICAL.k, 1.0).order  # a bad order named, not a missing file
-    path = Path(str(resources.files("esojax") / "pretrained" / "defaults" / f"universal{order}.npz"))
-    with np.load(path) as z:
+    with np.load(TABLE_DIR / f"universal{order}.npz") as z:
         return {
             "candidates": z["candidates"].astype(np.float64),
             "criteria": z["criteria"].astype(np.float64),

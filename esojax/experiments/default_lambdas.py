@@ -5,7 +5,6 @@ best single bandwidth ω0's on the grid."""
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,7 @@ from esojax.units import CANONICAL
 def run(cfg, out: Path) -> str:
     seed = option(cfg, "seed", int)
     # The package's own table unless told: what esojax.default_lambdas reads.
-    table_dir = Path(cfg.get("table_dir") or str(resources.files("esojax") / "pretrained" / "defaults"))
+    table_dir = Path(cfg.get("table_dir") or defaults.TABLE_DIR)
     lines = [
         "| order | weighting | default Λ (in k) | mean regret | best one ω0 (in k) | its regret |",
         "|---|---|---|---|---|---|",
