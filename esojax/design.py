@@ -90,10 +90,12 @@ class Design:
         """Doublings the ESO's ZOH integral needs beyond the default design's ``dt · max|λ|``.
 
         The φ1 series of :func:`esojax.observer.zoh_integral` is sized for ``dt · |λ| ≤ 0.08``;
-        a coarser design computes it on ``dt / 2^s`` and doubles ``s`` times.
+        a coarser design computes it on ``dt / 2^s`` and doubles ``s`` times
+        (:func:`esojax.observer.zoh_squarings` of the design's largest ``dt · |λ|``).
         """
-        reach = self.dt * max(abs(self.lambda_bounds[0]), self.basic_omega0)
-        return max(0, math.ceil(math.log2(reach / 0.08 * (1 - 1e-12))))
+        from esojax.observer import zoh_squarings  # here: the observer imports JAX, a Design need not
+
+        return zoh_squarings(self.dt * max(abs(self.lambda_bounds[0]), self.basic_omega0))
 
     def grid_axis(self) -> np.ndarray:
         """The ``grid_points`` values of each λi: ``linspace(*lambda_bounds, grid_points)``."""

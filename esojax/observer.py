@@ -6,6 +6,8 @@ Continuous ESO of a plant of order n (docs/method.md §1.2, §6.5):  ``ż = H z 
 period. Functions take the n + 1 eigenvalues or gains on the last axis, 3 or 2.
 """
 
+import math
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -77,6 +79,14 @@ def h_matrix(gains: Array) -> Array:
 
 
 PHI1_TERMS = 18  # ‖H̃ dt‖∞ < 0.75 at the default design (docs/method.md §1.4): tail < 1e-17
+#: The largest ``dt · max|λ|`` the series of :data:`PHI1_TERMS` terms is sized for, in one step.
+ZOH_REACH = 0.08
+
+
+def zoh_squarings(reach: float) -> int:
+    """Doublings :func:`zoh_integral` needs for ``reach = dt · max|λ|``: the series runs on
+    ``dt / 2^s`` with ``dt · max|λ| / 2^s ≤`` :data:`ZOH_REACH`; 0 up to the default design's reach."""
+    return max(0, math.ceil(math.log2(reach / ZOH_REACH * (1 - 1e-12))))
 
 
 def zoh_integral(lambdas: Array, dt: float, squarings: int = 0) -> Array:
