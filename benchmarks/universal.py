@@ -38,20 +38,15 @@ DEFAULT_FAMILIES = [
 ]
 
 
-def loop_units(plant):
-    from esojax.units import LoopUnits
-
-    return LoopUnits(plant.order, plant.design.k, plant.g_hat, max(abs(b) for b in plant.x0_range))
-
-
 def study(name: str, systems: int, seed: int) -> dict:
     import esojax
     from esojax import evaluation
     from esojax.experiments.common import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
+    from esojax.units import LoopUnits
 
     plant = esojax.get_plant(name)
-    units = loop_units(plant)
+    units = LoopUnits.of_plant(plant)
     in_units = dataclasses.replace(plant, design=units.design())
     drawn = draw_systems(in_units, systems, seed)
     start = time.perf_counter()

@@ -10,5 +10,5 @@ defaults:
 out: ???            # the fit's directory: estimator/, report.md and its figures, data/, train/
 minutes: 20         # wall-time budget of the whole command, data and report included
 seed: 0             # the fit's datasets and initial weights
-init: null          # start from another estimator: a directory, or a family whose estimator ships ({shipped})
+init: null          # start from another estimator: a directory, a family whose estimator ships ({shipped}), or universal
 progress: true      # stage lines and bars on stderr

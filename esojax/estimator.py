@@ -32,6 +32,7 @@ from esojax.design import Design
 from esojax.io import atomic_write
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
+from esojax.units import CANONICAL, LoopUnits
 
 # --------------------------------------------------------------------------- normalisation
 
@@ -43,7 +44,9 @@ class InputScaler:
     Attributes:
       z_low, z_high: ``(n + 1,)`` per-channel 0.1 % and 99.9 % quantiles of the training ẑ
         (quantiles rather than extremes: a few fast transients would squeeze the rest).
-      sigma_max: top of the plant's σn range; x_low, x_high: its x0 range.
+      sigma_max: top of the plant's σn range.
+      x_low, x_high: its x0 range, one for every state; or ``(n,)``, one per state (an estimator
+        moved to another loop's units, :meth:`in_units`, where x2 scales unlike x1).
       lambda_low, lambda_high: the design's λ bounds (absent from records older than designs:
         the paper's).
     """
@@ -51,8 +54,8 @@ class InputScaler:
     z_low: tuple[float, ...]
     z_high: tuple[float, ...]
     sigma_max: float
-    x_low: float
-    x_high: float
+    x_low: float | tuple[float, ...]
+    x_high: float | tuple[float, ...]
     lambda_low: float = -80.0
     lambda_high: float = -1.0
 
@@ -83,6 +86,22 @@ class InputScaler:
         """The plant order n of the ẑ ``(..., n + 1)`` it scales."""
         return len(self.z_low) - 1
 
+    def in_units(self, units: LoopUnits) -> InputScaler:
+        """This canonical scaler for raw inputs in ``units``' loop units: the same normalised
+        inputs from the loop's ẑ, λ, σn and states as from their canonical values."""
+        z, n = units.z_scales, units.order
+        x_low = np.broadcast_to(np.asarray(self.x_low, np.float64), (n,))
+        x_high = np.broadcast_to(np.asarray(self.x_high, np.float64), (n,))
+        return InputScaler(
+            tuple((np.asarray(self.z_low) * z).tolist()),
+            tuple((np.asarray(self.z_high) * z).tolist()),
+            self.sigma_max * units.x_scale,
+            tuple((x_low * z[:n]).tolist()),
+            tuple((x_high * z[:n]).tolist()),
+            self.lambda_low * units.s,
+            self.lambda_high * units.s,
+        )
+
     def z_hat(self, z):
         low, high = jnp.asarray(self.z_low), jnp.asarray(self.z_high)
         return (jnp.asarray(z, jnp.float32) - low) / (high - low)
@@ -93,10 +112,14 @@ class InputScaler:
 
     def extras(self, sigma_n, x_test0, x0):
         """``[σn, x_test0 (..., n), x0 (..., n)]`` -> ``(..., 2n + 1)``."""
-        span = self.x_high - self.x_low
+        if isinstance(self.x_low, tuple):  # one range per state
+            low = jnp.asarray(self.x_low, jnp.float32)
+            span = jnp.asarray(np.subtract(self.x_high, self.x_low), jnp.float32)
+        else:
+            low, span = self.x_low, self.x_high - self.x_low
         sigma = jnp.asarray(sigma_n, jnp.float32)[..., None] / self.sigma_max
-        xt = (jnp.asarray(x_test0, jnp.float32) - self.x_low) / span
-        x0 = (jnp.asarray(x0, jnp.float32) - self.x_low) / span
+        xt = (jnp.asarray(x_test0, jnp.float32) - low) / span
+        x0 = (jnp.asarray(x0, jnp.float32) - low) / span
         shape = jnp.broadcast_shapes(sigma.shape[:-1], xt.shape[:-1], x0.shape[:-1])
         parts = [jnp.broadcast_to(a, shape + a.shape[-1:]) for a in (sigma, xt, x0)]
         return jnp.concatenate(parts, axis=-1)
@@ -345,6 +368,33 @@ class Estimator:
         x0_ = checks.finite_array("x0", x0, (n,))
         out = np.asarray(self.predict_from_embedding(self.embed(z), lam, sigma, xt, x0_))
         return {name: out[..., i] for i, name in enumerate(CRITERIA)}
+
+    def in_units(self, units: LoopUnits, plant: Plant) -> Estimator:
+        """This canonical-design estimator as one of ``plant``'s family in ``units`` (docs/method.md
+        §7.4): the same weights, with inputs and criteria scaled so that its predictions in the
+        loop's units are this estimator's canonical ones mapped through ``units`` (to float32
+        rounding). ``plant``'s design must be the canonical one in ``units``
+        (:meth:`~esojax.units.LoopUnits.require_design`); the result carries it.
+
+        Raises:
+          ValueError: naming the field, an estimator not of the canonical design or of another
+            order than ``units``, or a ``plant`` whose design is not ``units.design()``.
+        """
+        CANONICAL.require_same(self.design, f"the estimator of {self.plant!r}", "the canonical design")
+        if self.order != units.order or plant.order != units.order:
+            raise ValueError(
+                f"the estimator of {self.plant!r} is of order {self.order}, plant {plant.name!r} of "
+                f"order {plant.order}, the loop units of order {units.order}: all three must agree"
+            )
+        units.require_design(plant.design, f"plant {plant.name!r}")
+        return dataclasses.replace(
+            self,
+            plant=plant.name,
+            scaler=self.scaler.in_units(units),
+            criteria_normaliser=self.criteria_normaliser.rescaled(units.criteria_scales),
+            design=plant.design,
+            info={"in_units_of": self.plant, "units": dataclasses.asdict(units), "from_info": self.info},
+        )
 
     # -- persistence: one msgpack of weights + one JSON of everything else.
 

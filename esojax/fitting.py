@@ -118,8 +118,10 @@ def fit(
         below what the smallest plan needs on this machine is kept to as closely as it can be,
         with a :class:`BudgetWarning`.
       seed: an integer >= 0, the seed of every stream of the fit.
-      init: start from another estimator's weights instead of random ones: a directory, or
-        the name of a family whose estimator ships (``"m1d"``); its design, order and model
+      init: start from another estimator's weights instead of random ones: a directory, the
+        name of a family whose estimator ships (``"m1d"``), or ``"universal"`` (the shipped
+        universal estimator of the plant's order, moved to the plant's units: the plant's design
+        must be the canonical one in them, docs/method.md §7.4); its design, order and model
         must be the plant's and ``model``'s. Checked before any work.
       model: a model preset (``esojax.estimator.MODEL_PRESETS``).
 
@@ -440,7 +442,12 @@ def _init_path(plant: Plant, init, model: str) -> str | None:
     if init is None:
         return None
     if not isinstance(init, str | Path):
-        raise ValueError(f"init must be an estimator directory or a shipped family's name, got {init!r}")
+        raise ValueError(
+            f"init must be an estimator directory, a shipped family's name or 'universal', got {init!r}"
+        )
+    if str(init) == "universal":  # made from the shipped universal estimator when training starts
+        initial_estimator(plant, "universal", model)
+        return "universal"
     from importlib import resources
 
     shipped = resources.files("esojax") / "pretrained" / str(init)

@@ -41,6 +41,15 @@ class CriterionMap:
             return self.offset + jnp.exp(self.scale * y + self.shift)
         return y * self.scale if self.shift == 0.0 else y * self.scale + self.shift
 
+    def rescaled(self, factor: float) -> CriterionMap:
+        """The map of the criterion ``factor · c`` (``factor > 0``): ``rescaled(f).forward(f·c) ==
+        forward(c)``, exactly but for a log map's ``LOG_FLOOR``, which stays where it is."""
+        if self.log:
+            return dataclasses.replace(
+                self, offset=self.offset * factor, shift=self.shift + float(np.log(factor))
+            )
+        return dataclasses.replace(self, shift=self.shift * factor, scale=self.scale * factor)
+
 
 @dataclasses.dataclass(frozen=True)
 class CriteriaNormaliser:
@@ -71,6 +80,12 @@ class CriteriaNormaliser:
             high = float(np.log(column.max())) + FIT_MARGIN
             maps.append(CriterionMap(log=True, shift=low, scale=high - low))
         return cls(tuple(maps))
+
+    def rescaled(self, factors) -> CriteriaNormaliser:
+        """The normaliser of the criteria ``factors (4,) · c``: each map :meth:`CriterionMap.rescaled`."""
+        return CriteriaNormaliser(
+            tuple(m.rescaled(float(f)) for m, f in zip(self.maps, factors, strict=True))
+        )
 
     def normalise(self, criteria):
         """Criteria ``(..., 4)`` in their own units -> targets in [0, 1]."""

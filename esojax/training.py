@@ -46,6 +46,7 @@ from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
 from esojax.run_directory import RunDirectory
 from esojax.train_config import TrainConfig
+from esojax.units import LoopUnits
 
 #: Normalised targets are floored here before the log loss takes their log: a criterion clipped
 #: to 0 by the normalisation would otherwise give log 0.
@@ -508,8 +509,10 @@ def export(out: str | Path) -> Estimator:
 def initial_estimator(
     plant: Plant, init: str | Path, model: str | Mapping, *, label: str | None = None
 ) -> Estimator:
-    """The estimator ``init`` names as the start of a run (``train(init=)``): a directory, or
-    ``"pretrained"`` (the plant's shipped one), of the plant's design and order and of ``model``.
+    """The estimator ``init`` names as the start of a run (``train(init=)``): a directory,
+    ``"pretrained"`` (the plant's shipped one) or ``"universal"`` (the shipped universal
+    estimator of the plant's order in the plant's units, :meth:`Estimator.in_units`, where its
+    design is the canonical one in them), of the plant's design and order and of ``model``.
 
     Raises:
       ValueError: naming ``label`` (default ``init=<init>``) for a missing or corrupt estimator,
@@ -518,6 +521,13 @@ def initial_estimator(
     label = f"init={init}" if label is None else label
     if str(init) == "pretrained":
         start = load_estimator(plant)
+    elif str(init) == "universal":
+        units = LoopUnits.of_plant(plant)
+        try:
+            units.require_design(plant.design, f"plant {plant.name!r}")
+        except ValueError as exc:
+            raise ValueError(f"{label}: {exc}") from None
+        start = load_estimator(f"universal{plant.order}").in_units(units, plant)
     else:  # this family's estimator or another's: one read, and the design must be the plant's
         start = read_estimator(init)
         plant.design.require_same(start.design, label, f"plant {plant.name!r}")

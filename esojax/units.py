@@ -156,6 +156,12 @@ class LoopUnits:
     def criteria_from_canonical(self, criteria: ArrayLike) -> np.ndarray:
         return np.asarray(criteria, np.float64) * self.criteria_scales
 
+    @classmethod
+    def of_plant(cls, plant) -> LoopUnits:
+        """A plant family's loop units: its order, its design's k, its ĝ, and X the largest |x0|
+        it draws (``plant.x0_range``)."""
+        return cls(plant.order, plant.design.k, plant.g_hat, max(abs(b) for b in plant.x0_range))
+
     # ------------------------------------------------------------------ the protocol
 
     def design(self, canonical: Design = CANONICAL) -> Design:
@@ -178,3 +184,25 @@ class LoopUnits:
             lambda_bounds=tuple(b * s for b in canonical.lambda_bounds),
             divergence_bound=canonical.divergence_bound * self.x_scale,
         )
+
+    def require_design(self, design: Design, what: str, canonical: Design = CANONICAL) -> None:
+        """Refuse ``what`` (of ``design``) unless its design is :meth:`design` in these units, to
+        float64 rounding (a family written by hand has ``dt = 5e-05`` where ``0.001 / 20`` rounds
+        otherwise), naming every field that differs. The divergence bound is not compared: it only
+        decides which loops count as diverged (see :meth:`design`).
+
+        Raises:
+          ValueError: ``"<what>'s design is not the canonical one in its units (k=…, ĝ=…, X=…):
+            dt is 0.0004, not 0.001; …"``.
+        """
+        expected = self.design(canonical)
+        differ = []
+        for f in dataclasses.fields(Design):
+            have, want = getattr(design, f.name), getattr(expected, f.name)
+            if f.name != "divergence_bound" and not np.allclose(have, want, rtol=1e-9, atol=0.0):
+                differ.append(f"{f.name} is {have}, not {want}")
+        if differ:
+            raise ValueError(
+                f"{what}'s design is not the canonical one in its units (order {self.order}, "
+                f"k={self.k:g}, g_hat={self.g_hat:g}, x_scale={self.x_scale:g}): " + "; ".join(differ)
+            )

@@ -194,14 +194,21 @@ def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp
     (tmp_path / "my_temp.py").write_text(
         "import dataclasses\nfrom esojax import Design\nfrom tests.plants.heater import HEATER\n"
         "TEMP = dataclasses.replace(HEATER, name='temp', design=Design())\n"
+        "SLOW = dataclasses.replace(HEATER, name='slow', design=Design(horizon=20.0))\n"
     )
-    for init, message in (
-        ("m1d", "init=m1d is an estimator of an order-2 family; plant 'temp' is of order 1"),
-        ("motor_speed", "init=motor_speed was made with another experiment design"),
-        (str(tmp_path / "nowhere"), "nowhere/estimator.json is missing"),
+    for plant, init, message in (
+        ("TEMP", "m1d", "init=m1d is an estimator of an order-2 family; plant 'temp' is of order 1"),
+        ("TEMP", "motor_speed", "init=motor_speed was made with another experiment design"),
+        ("TEMP", str(tmp_path / "nowhere"), "nowhere/estimator.json is missing"),
+        (
+            "SLOW",
+            "universal",
+            "init=universal: plant 'slow''s design is not the canonical one in its units (order 1, k=4, "
+            "g_hat=5, x_scale=1): horizon is 20.0, not 10.0",
+        ),
     ):
         proc = subprocess.run(
-            esojax_command() + ["fit", "plant=my_temp:TEMP", f"out={tmp_path / 'fit'}", f"init={init}"],
+            esojax_command() + ["fit", f"plant=my_temp:{plant}", f"out={tmp_path / 'fit'}", f"init={init}"],
             cwd=tmp_path,
             env=user_env(),
             capture_output=True,
@@ -227,7 +234,7 @@ def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp
         (dict(seed=-3), "seed must be >= 0, got -3"),
         (dict(model="huge"), "model must be one of"),
         (dict(minutes=1e308), "minutes must be a number of minutes a fit can take"),
-        (dict(init=3), "init must be an estimator directory or a shipped family's name, got 3"),
+        (dict(init=3), "init must be an estimator directory, a shipped family's name or 'universal', got 3"),
     ],
 )
 def test_fit_names_a_bad_argument_before_any_work(kw, message, tmp_path):

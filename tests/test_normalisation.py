@@ -50,3 +50,16 @@ def test_fit_refuses_a_criterion_without_positive_labels():
     c[:, 2] = 0.0
     with pytest.raises(ValueError, match="criterion 2"):
         CriteriaNormaliser.fit(c)
+
+
+def test_a_rescaled_normaliser_maps_the_scaled_criteria_as_the_original_maps_its_own():
+    rng = np.random.default_rng(2)
+    factors = np.array([0.05, 30.0, 2e3, 7.0])
+    for normaliser in (esojax.M1D.criteria_normaliser, esojax.NS.criteria_normaliser):  # linear, log
+        c = rng.uniform([0.1, 0.1, 30, 0.1], [3.6, 9.9, 3999, 49], (50, 4))
+        scaled = normaliser.rescaled(factors)
+        np.testing.assert_allclose(
+            scaled.normalise(c * factors), normaliser.normalise(c), rtol=1e-5, atol=1e-6
+        )
+        y = normaliser.normalise(c)
+        np.testing.assert_allclose(scaled.denormalise(y), normaliser.denormalise(y) * factors, rtol=1e-5)

@@ -10,6 +10,7 @@ from esojax.estimator import load_estimator
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
+from esojax.units import LoopUnits
 
 
 def test_training_lowers_the_loss(tiny_run):
@@ -290,6 +291,23 @@ def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normalise
     assert tuned.scaler == ns.scaler
     assert tuned.criteria_normaliser == esojax.M1D.criteria_normaliser != ns.criteria_normaliser
     assert tuned.info["init"]["plant"] == "ns"
+
+
+def test_init_universal_starts_from_the_universal_estimator_in_the_familys_units(tiny_dataset, tmp_path):
+    # M1D runs the canonical protocol in its own units (ĝ = -20, X = π): the divergence bound aside.
+    moved = load_estimator("universal2").in_units(LoopUnits.of_plant(esojax.M1D), esojax.M1D)
+    tuned = train(
+        "m1d",
+        tiny_dataset,
+        tmp_path / "u",
+        model="lean",
+        config=TrainConfig(epochs=1, max_train=128),
+        init="universal",
+        progress=False,
+    )
+    assert tuned.scaler == moved.scaler and tuned.criteria_normaliser == moved.criteria_normaliser
+    assert tuned.info["init"]["from"] == "universal"
+    assert tuned.info["init"]["info"]["in_units_of"] == "universal2"
 
 
 def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp_path):

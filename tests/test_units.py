@@ -1,5 +1,6 @@
 """Canonical units (docs/method.md §7.1): exact maps, and one loop in two unit systems."""
 
+import dataclasses
 import json
 import subprocess
 from pathlib import Path
@@ -302,3 +303,60 @@ def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
     np.testing.assert_allclose(
         study["default_regret"][1, 0], float(esojax.cost(fixed, weights)) / ideal - 1, rtol=1e-5
     )
+
+
+def _family_in(units: LoopUnits):
+    """The pendulum family as a loop of ``units`` (its x0 range ±X, the canonical design in them)."""
+    from tests.plants.pendulum import PENDULUM
+
+    x = units.x_scale
+    return dataclasses.replace(
+        PENDULUM, name="pendulum_in_units", g_hat=units.g_hat, x0_range=(-x, x), design=units.design()
+    )
+
+
+def test_the_universal_estimator_in_a_loops_units_predicts_its_canonical_criteria_in_them():
+    units = LoopUnits(2, 37.0, -6.0, 0.3)
+    family = _family_in(units)
+    assert LoopUnits.of_plant(family) == units
+    universal = esojax.load_estimator("universal2")
+    moved = universal.in_units(units, family)
+    assert moved.plant == family.name and moved.design == family.design and moved.params is universal.params
+    rng = np.random.default_rng(4)
+    z, lam = (
+        rng.normal(size=(1000, 3)) * [0.3, 0.5, 5.0],
+        np.array([[-60.0, -12.0, -4.0], [-9.0, -3.0, -1.5]]),
+    )
+    sigma, xt, x0 = 0.02, np.array([0.4, -0.2]), np.array([-0.5, 0.1])
+    canonical = universal.predict(z, lam, sigma, xt, x0)
+    loop = moved.predict(
+        units.z_hat_from_canonical(z),
+        units.lambdas_from_canonical(lam),
+        units.sigma_n_from_canonical(sigma),
+        units.states_from_canonical(xt),
+        units.states_from_canonical(x0),
+    )
+    as_array = lambda p: np.stack([p[c] for c in esojax.CRITERIA], -1)  # noqa: E731
+    # Float32 rounding of the moved scalers only: the weights are the same.
+    np.testing.assert_allclose(units.criteria_to_canonical(as_array(loop)), as_array(canonical), rtol=1e-4)
+
+
+def test_a_design_off_the_canonical_protocol_in_the_loops_units_is_named():
+    units = LoopUnits(2, 37.0, -6.0, 0.3)
+    family = _family_in(units)
+    units.require_design(family.design, "it")  # float64 rounding of a hand-written design passes
+    units.require_design(dataclasses.replace(family.design, dt=0.004 / 37.0 * (1 + 1e-12)), "it")
+    slower = dataclasses.replace(family.design, horizon=2 * family.design.horizon, divergence_bound=1.0)
+    with pytest.raises(
+        ValueError,
+        match=r"^plant 'p''s design is not the canonical one .*: horizon is 2\.16\d*, not 1\.08\d*$",
+    ):
+        units.require_design(slower, "plant 'p'")
+    with pytest.raises(
+        ValueError, match="is of order 2, plant 'pendulum_in_units' of order 2, the loop units of order 1"
+    ):
+        esojax.load_estimator("universal2").in_units(LoopUnits(1, 4.0, 1.0), family)
+    with pytest.raises(
+        ValueError, match="the estimator of 'motor_speed' was made with another experiment design"
+    ):
+        esojax.load_estimator("motor_speed").in_units(units, family)
