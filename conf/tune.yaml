@@ -25,3 +25,5 @@ estimator: null     # an estimator directory; null: the pretrained one shipped f
 checkpoint: null    # the older name of estimator=
 out: tune_result.json  # λ, gains, predicted criteria and J, as JSON
 plot: tune_landscape.png  # null: no figure
+export: null        # DIR: write the tuned observer and controller for a rig, DIR/observer.json and DIR/observer.h (C99; docs/method.md §5.4)
+export_dt: null     # the rig's sample period for export=DIR, > 0; null: the design's (for plant=universal: 0.004/k, in the loop's time unit)

@@ -24,8 +24,10 @@ from esojax import checks
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
 from esojax.design import PAPER, Design
 from esojax.estimator import Estimator, load_estimator
+from esojax.export import discrete_observer, sample_period
+from esojax.export import write as write_observer
 from esojax.observer import observer_gains
-from esojax.plants import Plant, get_plant
+from esojax.plants import Plant, get_plant, known_plants
 from esojax.simulation import simulate
 from esojax.units import CANONICAL, LoopUnits
 
@@ -80,6 +82,10 @@ class TuneResult:
       J: the cost at the choice.
       candidates: ``(M, n + 1)``; criteria: ``(M, 4)``; landscape: ``(M,)`` J of every candidate
         (``inf`` where infeasible under the constraints or diverged).
+      g_hat, k, dt: the loop the choice is for (its ĝ, controller gain and the design's sample
+        period, in the loop's units), which :meth:`export` writes the observer for; ``None``
+        where the maker did not know them (``tune`` with an estimator of a family that is not
+        registered leaves ``g_hat`` unknown: ``result.replace(g_hat=plant.g_hat)``).
     """
 
     lambdas: np.ndarray
@@ -89,9 +95,43 @@ class TuneResult:
     candidates: np.ndarray
     criteria: np.ndarray
     landscape: np.ndarray
+    g_hat: float | None = struct.field(pytree_node=False, default=None)
+    k: float | None = struct.field(pytree_node=False, default=None)
+    dt: float | None = struct.field(pytree_node=False, default=None)
+
+    def export(self, directory, dt: float | None = None) -> dict:
+        """Write the chosen observer and controller for a rig: ``directory/observer.json`` and
+        ``directory/observer.h`` (C99), the exact zero-order-hold update at sample period ``dt``
+        (docs/method.md §5.4, :mod:`esojax.export`).
+
+        Args:
+          directory: made if missing; both files are replaced atomically.
+          dt: the rig's sample period, in the loop's time unit; ``None``: the design's (:attr:`dt`).
+
+        Returns:
+          ``observer.json``'s record (``Phi``, ``Gamma_u``, ``Gamma_y``, ``K``, ...).
+
+        Raises:
+          ValueError: naming ``dt`` when it is not a positive finite number; naming what this
+            result does not know (``g_hat``, ``k`` or ``dt``) when it cannot say the loop.
+        """
+        if dt is not None:
+            dt = sample_period(dt)
+        loop = {"g_hat": self.g_hat, "k": self.k, "dt": self.dt if dt is None else dt}
+        unknown = [name for name, value in loop.items() if value is None]
+        if unknown:
+            given = ", ".join(f"{name}=..." for name in unknown)
+            raise ValueError(
+                f"this TuneResult does not record the loop's {', '.join(unknown)}, which the export "
+                f"needs: give {'it' if len(unknown) == 1 else 'them'} with result.replace({given})"
+            )
+        observer = discrete_observer(self.lambdas, **loop)
+        write_observer(directory, observer)
+        return observer
 
 
-def _result(cands, criteria, landscape, best=None) -> TuneResult:
+def _result(cands, criteria, landscape, best=None, **loop) -> TuneResult:
+    """The choice ``best`` (default: the arg-min of ``landscape``); ``loop``: the result's g_hat, k, dt."""
     best = int(np.argmin(landscape)) if best is None else best
     lam = np.sort(cands[best])
     return TuneResult(
@@ -102,7 +142,14 @@ def _result(cands, criteria, landscape, best=None) -> TuneResult:
         candidates=cands,
         criteria=criteria,
         landscape=landscape,
+        **loop,
     )
+
+
+def _family_g_hat(name: str) -> float | None:
+    """ĝ of the registered plant family ``name`` (an estimator's); ``None`` for one esojax cannot
+    look up by name (a family imported from the user's file)."""
+    return get_plant(name).g_hat if name in known_plants() else None
 
 
 class InfeasibleConstraints(ValueError):
@@ -197,7 +244,8 @@ def tune(
         # cost), then masked: the choice stays feasible.
         blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None), cands, smooth)
         best = int(np.argmin(np.where(np.isfinite(landscape), blurred, np.inf)))
-    result = _result(cands, criteria, landscape, best=best)
+    loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
+    result = _result(cands, criteria, landscape, best=best, **loop)
     if not refine:
         return result
     lam = _refine(
@@ -289,6 +337,9 @@ def tune_in_units(
         candidates=units.lambdas_from_canonical(canonical.candidates),
         criteria=units.criteria_from_canonical(canonical.criteria),
         landscape=canonical.landscape,
+        g_hat=units.g_hat,
+        k=units.k,
+        dt=units.design().dt,
     )
 
 
@@ -425,14 +476,18 @@ def ideal_tune(
     cands = candidates(grid, plant.design, plant.n_lambdas)
     rollout = simulate(plant, params, cands, x0, sigma_n=sigma_n, seed=seed, k=k, common_noise=True)
     criteria = rollout.criteria_array.astype(np.float64)
-    return _result(cands, criteria, _constrained_cost(criteria, alpha, None))
+    # simulate has checked k; one number (not a batch of them) is the loop's.
+    k = plant.design.k if k is None else (np.asarray(k, np.float64).item() if np.size(k) == 1 else None)
+    loop = {"g_hat": plant.g_hat, "k": k, "dt": plant.design.dt}
+    return _result(cands, criteria, _constrained_cost(criteria, alpha, None), **loop)
 
 
 def bandwidth_choice(result: TuneResult) -> TuneResult:
     """The best λ1 = … = λ_{n+1} of a landscape (the bandwidth baseline on the same axis)."""
     diagonal = np.flatnonzero(result.candidates[:, 0] == result.candidates[:, -1])
     best = diagonal[int(np.argmin(result.landscape[diagonal]))]
-    return _result(result.candidates, result.criteria, result.landscape, best=best)
+    loop = {"g_hat": result.g_hat, "k": result.k, "dt": result.dt}
+    return _result(result.candidates, result.criteria, result.landscape, best=best, **loop)
 
 
 def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:

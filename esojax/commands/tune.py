@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig
@@ -13,6 +14,7 @@ from esojax.cli import UserError
 from esojax.commands import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator, read_estimator
+from esojax.export import FILES, sample_period
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.tuning import require_canonical, tune, tune_in_units
@@ -28,6 +30,7 @@ def run(cfg: DictConfig) -> dict:
     constraints = criteria_values(cfg, "constraints") or None
     smooth = option(cfg, "smooth", float, 0.0, optional=True)
     refine = option(cfg, "refine", bool)
+    export_dir, export_dt = _export_options(cfg)
     given = {
         key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
         for key in recording.METADATA
@@ -76,7 +79,21 @@ def run(cfg: DictConfig) -> dict:
     if cfg.plot:
         fig = plotting.landscape(result, title=f"{name}: predicted J")
         atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
+    if export_dir is not None:
+        observer = result.export(export_dir, export_dt)
+        files = ", ".join(str(Path(export_dir) / name) for name in FILES)
+        print(f"observer at dt = {observer['dt']:.6g}: {files}")
     return summary
+
+
+def _export_options(cfg: DictConfig) -> tuple[str | None, float | None]:
+    """``export=DIR`` and ``export_dt=`` (the rig's sample period; null: the design's)."""
+    export_dir = cfg.get("export")
+    if cfg.get("export_dt") is None:
+        return export_dir, None
+    if export_dir is None:
+        raise UserError("export_dt is the sample period of the exported observer: give export=DIR too")
+    return export_dir, sample_period(cfg.export_dt, "export_dt")
 
 
 def _loop(cfg: DictConfig):
@@ -91,7 +108,11 @@ def _loop(cfg: DictConfig):
             raise UserError(f"{', '.join(given) or 'x_scale'} describe a loop for plant=universal only")
         plant = get_plant(cfg.plant.name)
         estimator = load_estimator(plant, estimator_path(cfg))
-        return plant.name, estimator, plant.design, plant.order, functools.partial(tune, estimator)
+
+        def tuner(*args, **kwargs):  # the family's ĝ, also where tune cannot look it up by name
+            return tune(estimator, *args, **kwargs).replace(g_hat=plant.g_hat)
+
+        return plant.name, estimator, plant.design, plant.order, tuner
     try:
         units = LoopUnits(
             option(cfg, "order", int),
