@@ -3,9 +3,11 @@ esojax's own observer, in Python and compiled with the system C compiler."""
 
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -35,6 +37,7 @@ LOOPS = {
 }
 SEED = 3
 RTOL = 1e-12
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def _result(lambdas, g_hat, k, dt) -> TuneResult:
@@ -160,6 +163,44 @@ def test_the_compiled_header_reproduces_esojaxs_observer(recorded, tmp_path):
     assert z_all.shape == (len(u), plant.order + 1)
     assert _agreement(z_all, plant, z_hat, d_hat) <= RTOL
     assert _worst(u_c, u) <= RTOL  # esojax_control on the C observer's ẑ: the loop's u
+
+
+RIG = r"""
+#define U_MIN (-0.25)
+#define U_MAX 0.25
+static double sensor = 0.5, applied = 0.0;
+static double read_sensor(void) { return sensor; }
+static void write_actuator(double u) { applied = u; }
+#include "readme.c"
+#include <stdio.h>
+int main(void)
+{
+    controller_start(sensor);
+    for (int q = 0; q < 3; q++) {
+        controller_tick();
+        printf("%.17g\n", applied);
+    }
+    return 0;
+}
+"""
+
+
+def test_the_readmes_rig_code_compiles_around_the_header(tmp_path):
+    compiler = shutil.which("cc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc) on this machine")
+    (block,) = re.findall(r"```c\n(.*?)```", README.read_text(), re.S)
+    (tmp_path / "readme.c").write_text(block)
+    (tmp_path / "rig.c").write_text(RIG)
+    _result([-40.0, -40.0, -10.0], -20.0, 4.0, 1e-3).export(tmp_path)
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
+    command = [compiler, *flags, "-I", str(tmp_path), str(tmp_path / "rig.c"), "-o", str(tmp_path / "rig")]
+    build = subprocess.run(command, capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    out = subprocess.run([str(tmp_path / "rig")], capture_output=True, text=True, check=True).stdout
+    # ẑ_0 = [0.5, 0, 0]: u_0 = -16·0.5/(-20) = 0.4, clipped to the actuator's 0.25.
+    applied = [float(v) for v in out.split()]
+    assert len(applied) == 3 and applied[0] == 0.25 and all(abs(u) <= 0.25 for u in applied)
 
 
 def test_the_header_holds_the_json_numbers_exactly(tmp_path):
