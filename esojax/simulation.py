@@ -37,13 +37,17 @@ UNROLL = 5
 class LoopState(NamedTuple):
     x: tuple  # the n plant states (x1, …, xn)
     z: tuple  # the n + 1 observer states (ẑ1, …, ẑ_{n+1})
-    u_prev: jax.Array
+    u_prev: jax.Array  # the input of the step before, for IACD (no jump at q = 0)
     acc: Accumulators
     diverged: jax.Array
+    # The actuator's output of the step before, u_a,q−1 (u_a,−1 = 0), which its rate limit
+    # starts from; None (no leaf: the carry of a loop without limits is what it always was).
+    u_applied: jax.Array | None = None
 
 
 class StepRecord(NamedTuple):
-    """Per-step signals kept only when a full-rate trajectory is asked for."""
+    """Per-step signals kept only when a full-rate trajectory is asked for (``u``: the input the
+    plant received, the applied one where the plant's actuator limits it)."""
 
     x1: jax.Array
     u: jax.Array
@@ -85,6 +89,29 @@ def _rk4(plant: Plant, params, x: tuple, u, e, h):
         xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
     )
     return new, k1[-1]
+
+
+def actuator(plant: Plant, u, u_before):
+    """The input the actuator applies, ``u_a,q``, for the commanded ``u_q`` and its output of the
+    step before ``u_before = u_a,q−1`` (docs/method.md §1.9): ``clip(u, low, high)``, then at most
+    ``du_max · dt`` away from ``u_before``. Scalars or matching arrays; the plant's limits are static.
+
+    Clipping the magnitude first keeps both limits: from a ``u_before`` within the range, the
+    rate step towards a value within it stays within it.
+    """
+    if plant.u_limits is not None:
+        u = jnp.clip(u, *plant.u_limits)
+    if plant.du_max is not None:
+        step = plant.du_max * plant.design.dt
+        u = jnp.clip(u, u_before - step, u_before + step)
+    return u
+
+
+def actuator_start(plant: Plant, like):
+    """``u_a,−1``, where the rate limit starts from: the actuator at rest, 0 (brought within the
+    range where that excludes 0), shaped and typed as ``like``."""
+    rest = jnp.zeros_like(like)
+    return jnp.clip(rest, *plant.u_limits) if plant.u_limits is not None else rest
 
 
 def rollout(
@@ -136,6 +163,9 @@ def rollout(
         noise, e = inputs
         y = s.x[0] + noise
         u = control(s.z, k, g_hat)
+        if plant.limited:  # static: a family without limits traces the loop it always had
+            # Plant, observer, d and the criteria all see what the actuator applied.
+            u = actuator(plant, u, s.u_applied)
         x_next, accel0 = _rk4(plant, params, s.x, u, e, dt)
         d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
         dz = eso_increment(psi, gains, g_hat, s.z, u, y)
@@ -147,6 +177,7 @@ def rollout(
             u_prev=u,
             acc=s.acc.add(s.x[0], u, s.u_prev, d, s.z[-1], dt),
             diverged=diverged,
+            u_applied=u if plant.limited else None,
         )
         return nxt, (StepRecord(s.x[0], u, d, s.z[-1]) if record else None)
 
@@ -164,12 +195,19 @@ def rollout(
 
     x = tuple(x0[i] for i in range(plant.order))
     z = x + (jnp.zeros_like(x[0]),)
+    u0 = control(z, k, g_hat)
+    u_applied = None
+    if plant.limited:
+        u_applied = actuator_start(plant, u0)
+        # IACD has no jump at q = 0 (u_prev = u_a,0); the rate limit starts from u_a,−1.
+        u0 = actuator(plant, u0, u_applied)
     init = LoopState(
         x=x,
         z=z,
-        u_prev=control(z, k, g_hat),
+        u_prev=u0,
         acc=Accumulators.zeros_like(x[0]),
         diverged=~within(x),
+        u_applied=u_applied,
     )
     final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
     criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())

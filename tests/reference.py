@@ -17,6 +17,10 @@ Choices docs/method.md leaves open, made here and written down so a mismatch can
   cancelled analytically, which keeps exact phases exact.
 - Sample and RK4 stage times are formed as k / r, (2k+1) / (2r), (k+1) / r with r = 1/dt when
   1/dt is an integer (r = 1000 by default), so boundary times such as 2.5 s are exact floats.
+- Actuator limits (docs/method.md §1.9), literally: the applied u_a,k = clip(clip(u_k, low, high),
+  u_a,k-1 - du_max dt, u_a,k-1 + du_max dt) from u_a,-1 = clip(0, low, high); plant, observer,
+  the total disturbance d_k and IAC/IACD all take u_a,k. ``observer_input="commanded"`` feeds the
+  observer u_k instead (not docs/method.md's loop: a test's counterfactual, to show it matters).
 """
 
 from __future__ import annotations
@@ -203,6 +207,26 @@ def _time_fns(dt: float):
     return (lambda k: k * dt), (lambda k: (k + 0.5) * dt), (lambda k: (k + 1) * dt)
 
 
+def _actuator_ref(u_limits, du_max, dt):
+    """``(start, apply)``: u_a,-1 for B loops and ``apply(u_k, u_a,k-1) -> u_a,k`` (docs/method.md
+    §1.9); with neither limit, ``apply`` returns u_k itself."""
+
+    def apply(u, before):
+        if u_limits is not None:
+            u = np.minimum(np.maximum(u, float(u_limits[0])), float(u_limits[1]))
+        if du_max is not None:
+            u = np.minimum(np.maximum(u, before - du_max * dt), before + du_max * dt)
+        return u
+
+    def start(bsz):
+        rest = np.zeros(bsz)
+        if u_limits is not None:
+            rest = np.minimum(np.maximum(rest, float(u_limits[0])), float(u_limits[1]))
+        return rest
+
+    return start, apply
+
+
 def simulate_ref(
     plant: RefPlant,
     params: Mapping[str, object],
@@ -213,8 +237,11 @@ def simulate_ref(
     n_steps: int = 10000,
     dt: float = 1e-3,
     decimation: int = 10,
+    u_limits=None,
+    du_max=None,
+    observer_input: str = "applied",
 ) -> dict:
-    """Closed-loop simulation of B independent loops, literally as docs/method.md §1.4–§1.7 (and §6.1).
+    """Closed-loop simulation of B independent loops, literally as docs/method.md §1.4–§1.9 (and §6.1).
 
     Args:
         plant: a RefPlant (NS_REF, M1D_REF or user-defined).
@@ -226,6 +253,9 @@ def simulate_ref(
         n_steps: N, number of samples.
         dt: sample period.
         decimation: steps per recorded z_hat sample (10: 100 Hz at dt = 1 ms).
+        u_limits: (low, high) of the applied input, or None (docs/method.md §1.9).
+        du_max: the applied input's rate limit per second, or None.
+        observer_input: "applied" (docs/method.md) or "commanded" (the observer fed u_k).
 
     Returns:
         dict with
@@ -233,7 +263,8 @@ def simulate_ref(
           "z_hat": (B, n_steps // decimation, 3), z_hat_k for k = 0, m, 2m, ... (m = decimation),
           "diverged": (B,) bool,
           "x1": (B, n_steps), x1(t_k),
-          "u": (B, n_steps), u_k.
+          "u": (B, n_steps), the applied u_a,k (u_k without limits),
+          "u_commanded": (B, n_steps), u_k.
         Nothing returned is NaN; a diverged loop's trajectories stay at its last good state.
     """
     lam = np.atleast_2d(np.asarray(lambdas, dtype=np.float64))
@@ -262,6 +293,8 @@ def simulate_ref(
         phi[i], gam_u[i], gam_y[i] = discretise_ref(lam[i], g_hat, dt)
 
     t_at, t_mid, t_next = _time_fns(dt)
+    actuator_start, actuator = _actuator_ref(u_limits, du_max, dt)
+    u_applied = actuator_start(bsz)
 
     def rhs(x1, x2, u, t):
         return x2, plant.f(p, x1, x2, t) + plant.g(p, x1, x2, t) * u + plant.d_star(p, t)
@@ -287,6 +320,7 @@ def simulate_ref(
     z_rec = np.zeros((bsz, n_rec, 3))
     x1_rec = np.zeros((bsz, n_steps))
     u_rec = np.zeros((bsz, n_steps))
+    u_cmd_rec = np.zeros((bsz, n_steps))
     iae = np.zeros(bsz)
     iac = np.zeros(bsz)
     iacd = np.zeros(bsz)
@@ -302,8 +336,12 @@ def simulate_ref(
             x1_rec[:, step] = x1
 
             # control from the estimate *before* this step's observer update
-            u = (-k1 * z[:, 0] - k2 * z[:, 1] - z[:, 2]) / g_hat
+            u_cmd = (-k1 * z[:, 0] - k2 * z[:, 1] - z[:, 2]) / g_hat
+            u = actuator(u_cmd, u_applied)  # what the actuator applies (§1.9)
+            u_applied = u
             u_rec[:, step] = u
+            u_cmd_rec[:, step] = u_cmd
+            u_eso = u if observer_input == "applied" else u_cmd
             y = x1 + noise_a[:, step]
 
             d_true = plant.f(p, x1, x2, tk) + (plant.g(p, x1, x2, tk) - g_hat) * u + plant.d_star(p, tk)
@@ -323,7 +361,7 @@ def simulate_ref(
             x1n = x1 + (h / 6.0) * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             x2n = x2 + (h / 6.0) * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
 
-            zn = np.einsum("bij,bj->bi", phi, z) + gam_u * u[:, None] + gam_y * y[:, None]
+            zn = np.einsum("bij,bj->bi", phi, z) + gam_u * u_eso[:, None] + gam_y * y[:, None]
 
             newly = bad(x1n, x2n) | ~np.all(np.isfinite(zn), axis=-1) | ~np.isfinite(u)
             diverged = diverged | newly
@@ -342,12 +380,14 @@ def simulate_ref(
     # u comes from the (always finite, frozen) estimate, so this is only a guard that keeps the
     # "nothing is NaN" promise even for user plants with odd f/g
     u_rec = np.nan_to_num(u_rec, nan=0.0, posinf=0.0, neginf=0.0)
+    u_cmd_rec = np.nan_to_num(u_cmd_rec, nan=0.0, posinf=0.0, neginf=0.0)
     return {
         "criteria": criteria,
         "z_hat": z_rec,
         "diverged": diverged,
         "x1": x1_rec,
         "u": u_rec,
+        "u_commanded": u_cmd_rec,
     }
 
 
@@ -396,16 +436,19 @@ def simulate_ref_order1(
     n_steps: int = 10000,
     dt: float = 1e-3,
     decimation: int = 10,
+    u_limits=None,
+    du_max=None,
 ) -> dict:
-    """B first-order closed loops, literally as docs/method.md §6.5 (discrete time as §1.4–§1.7).
+    """B first-order closed loops, literally as docs/method.md §6.5 (discrete time as §1.4–§1.9).
 
     Args:
         lambdas: (B, 2) ESO eigenvalues; x0: (B, 1) initial x1; noise: (B, n_steps) or None.
         k: controller gain, u = (-k ẑ1 - ẑ2) / ĝ.
+        u_limits, du_max: the actuator limits of docs/method.md §1.9, or None.
 
     Returns:
         dict: "criteria" name -> (B,) (+inf when diverged), "z_hat" (B, n_steps // decimation, 2),
-        "diverged" (B,), "x1", "u" (B, n_steps).
+        "diverged" (B,), "x1", "u" (B, n_steps; the applied input).
     """
     lam = np.atleast_2d(np.asarray(lambdas, dtype=np.float64))
     x0a = np.atleast_2d(np.asarray(x0, dtype=np.float64))
@@ -428,6 +471,8 @@ def simulate_ref_order1(
     gam_u = np.stack([m[1] for m in mats])
     gam_y = np.stack([m[2] for m in mats])
     t_at, t_mid, t_next = _time_fns(dt)
+    actuator_start, actuator = _actuator_ref(u_limits, du_max, dt)
+    u_applied = actuator_start(bsz)
 
     def rhs(x1, u, t):
         return plant.f(p, x1, t) + plant.g(p, x1, t) * u + plant.d_star(p, t)
@@ -448,7 +493,8 @@ def simulate_ref_order1(
             if step % decimation == 0:
                 z_rec[:, step // decimation] = z
             x1_rec[:, step] = x1
-            u = (-k * z[:, 0] - z[:, 1]) / g_hat
+            u = actuator((-k * z[:, 0] - z[:, 1]) / g_hat, u_applied)
+            u_applied = u
             u_rec[:, step] = u
             y = x1 + noise_a[:, step]
             d_true = plant.f(p, x1, tk) + (plant.g(p, x1, tk) - g_hat) * u + plant.d_star(p, tk)

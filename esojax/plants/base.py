@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
+import math
 import os
 import sys
 import traceback
@@ -68,6 +69,11 @@ class Plant:
         (the usual case) fits it on the training split (docs/method.md §6.2).
       order: n, the plant's relative degree: 2 (``x1'' = f + g u + d*``) or 1 (``x1' = …``).
         The ESO has n + 1 states and eigenvalues, ẑ is ``(T, n + 1)``, x0 ``(n,)``.
+      u_limits: ``(low, high)``, the actuator's range: the applied input is
+        ``clip(u, low, high)`` (docs/method.md §1.9); ``None``: no magnitude limit.
+      du_max: the actuator's rate limit, input units per second: the applied input moves by at
+        most ``du_max · dt`` per step; ``None``: no rate limit. Plant and observer both receive
+        the applied input, and IAC, IACD are of it.
     """
 
     name: str
@@ -83,8 +89,11 @@ class Plant:
     design: Design = Design()
     criteria_normaliser: CriteriaNormaliser | None = None
     order: int = 2
+    u_limits: tuple[float, float] | None = None
+    du_max: float | None = None
 
     def __post_init__(self):
+        _check_limits(self)
         if self.order not in ORDERS:
             raise ValueError(f"plant {self.name!r}: order must be one of {ORDERS}, got {self.order!r}")
         if not isinstance(self.design, Design):
@@ -99,6 +108,12 @@ class Plant:
             )
         if self.g_hat == 0:
             raise ValueError(f"plant {self.name!r}: g_hat must be non-zero")
+
+    @property
+    def limited(self) -> bool:
+        """Whether the actuator limits the input (static: the loop is traced without the limiter
+        when not, so a family without limits computes what it did before limits existed)."""
+        return self.u_limits is not None or self.du_max is not None
 
     @property
     def n_lambdas(self) -> int:
@@ -129,6 +144,36 @@ class Plant:
         """``(low (P,), high (P,))`` of the sampling box."""
         lo, hi = zip(*self.param_ranges.values(), strict=True)
         return np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+
+
+def _check_limits(plant: Plant) -> None:
+    """Validate and normalise ``u_limits`` (a tuple of two floats) and ``du_max`` (a float).
+
+    Raises:
+      ValueError: one line naming the plant and the field: not two finite numbers with
+        low < high, or a rate limit that is not a finite number > 0.
+    """
+    if plant.u_limits is not None:
+        try:
+            low, high = (float(b) for b in plant.u_limits)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"plant {plant.name!r}: u_limits must be (low, high), two numbers, got {plant.u_limits!r}"
+            ) from None
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise ValueError(f"plant {plant.name!r}: u_limits must be finite, got {(low, high)}")
+        if low >= high:
+            raise ValueError(f"plant {plant.name!r}: u_limits must have low < high, got {(low, high)}")
+        # Floats in a tuple: hashable (the plant is a static argument of jax.jit) and one repr.
+        object.__setattr__(plant, "u_limits", (low, high))
+    if plant.du_max is not None:
+        try:
+            du_max = float(plant.du_max)
+        except (TypeError, ValueError):
+            raise ValueError(f"plant {plant.name!r}: du_max must be a number, got {plant.du_max!r}") from None
+        if not (math.isfinite(du_max) and du_max > 0):
+            raise ValueError(f"plant {plant.name!r}: du_max must be a finite number > 0, got {du_max}")
+        object.__setattr__(plant, "du_max", du_max)
 
 
 @functools.lru_cache(maxsize=64)
