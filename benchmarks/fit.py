@@ -58,7 +58,7 @@ def run_fit(plant: str, out: Path, minutes: float, init: str | None) -> float:
 
 def study(estimator, plant, systems: int, smooth: float | None = None) -> dict:
     from esojax import evaluation
-    from esojax.experiments.common import draw_systems
+    from esojax.systems import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
 
     drawn = draw_systems(plant, systems, seed=7_777)

@@ -41,7 +41,7 @@ DEFAULT_FAMILIES = [
 def study(name: str, systems: int, seed: int) -> dict:
     import esojax
     from esojax import evaluation
-    from esojax.experiments.common import draw_systems
+    from esojax.systems import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
     from esojax.units import LoopUnits
 

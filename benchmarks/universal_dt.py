@@ -31,7 +31,7 @@ def main():
     sys.path.insert(0, str(REPO))
     import esojax
     from esojax import evaluation
-    from esojax.experiments.common import draw_systems
+    from esojax.systems import draw_systems
     from esojax.tuning import PAPER_WEIGHTINGS
     from esojax.units import CANONICAL
 

@@ -78,7 +78,7 @@ def tuning_study(
     random-ω0 baseline in expectation) and of the basic experiment's ω0.
 
     Args:
-      systems: ``esojax.experiments.common.System`` s (``params (P,)``, ``sigma_n``,
+      systems: ``esojax.systems.System`` s (``params (P,)``, ``sigma_n``,
         ``x_test0 (n,)``, ``x0 (n,)``).
       smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
         the estimator's own.

@@ -36,6 +36,7 @@ from esojax.io import atomic_write, write_json
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
+from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
 from esojax.tuning import PAPER_WEIGHTINGS
 
@@ -462,7 +463,6 @@ def _init_path(plant: Plant, init, model: str) -> str | None:
 def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progress: bool = False) -> dict:
     """Test accuracy and the tuning study; writes ``report.md``, ``report.json`` and figures."""
     from esojax import plotting
-    from esojax.experiments.common import draw_systems
 
     test = data.load(out / "data", "test", verify=True)
     true = np.asarray(test["criteria"])

@@ -283,7 +283,7 @@ def test_a_tuning_study_in_units_refuses_a_family_off_the_loops_protocol():
 
 
 def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
-    from esojax.experiments.common import draw_systems
+    from esojax.systems import draw_systems
     from esojax.tuning import candidates
 
     family, units, weights = esojax.get_plant("universal1"), LoopUnits(1, 4.0, 1.0), {"IAE": 1.0, "IAC": 1.0}

@@ -1,8 +1,7 @@
-"""Pieces shared by the tuning experiments: random systems, and NN vs ideal vs baselines."""
+"""Pieces shared by the tuning experiments: paper-size splits, and NN vs ideal vs baselines."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -13,15 +12,8 @@ from esojax.criteria import CRITERIA, cost
 from esojax.observer import bandwidth
 from esojax.plants import get_plant
 from esojax.simulation import simulate, trajectory
+from esojax.systems import System
 from esojax.tuning import bandwidth_choice, ideal_tune, random_omega0, tune
-
-
-@dataclasses.dataclass
-class System:
-    params: np.ndarray
-    sigma_n: float
-    x_test0: np.ndarray
-    x0: np.ndarray
 
 
 def paper_split(plant, split: str, path: Path, seed: int) -> None:
@@ -31,22 +23,6 @@ def paper_split(plant, split: str, path: Path, seed: int) -> None:
     if manifest.exists() and json.loads(manifest.read_text()).get("complete"):
         return
     data.generate(plant, split, data.PAPER_SIZES[split], seed, path)
-
-
-def draw_systems(plant: str, n: int, seed: int) -> list[System]:
-    """``n`` systems from the plant's sampling ranges (docs/method.md §2.3; a stream of its own per seed)."""
-    p = get_plant(plant)
-    rng = np.random.default_rng(seed)
-    lo, hi = p.param_bounds()
-    return [
-        System(
-            rng.uniform(lo, hi),
-            float(rng.uniform(*p.sigma_n_range)),
-            rng.uniform(*p.x0_range, p.order),
-            rng.uniform(*p.x0_range, p.order),
-        )
-        for _ in range(n)
-    ]
 
 
 def compare(plant: str, estimator, system: System, weights: dict, seed: int, rng=None, ideal: bool = True):

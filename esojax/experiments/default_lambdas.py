@@ -11,9 +11,9 @@ import numpy as np
 
 from esojax import defaults
 from esojax.commands import option
-from esojax.experiments.common import draw_systems
 from esojax.io import atomic_write
 from esojax.simulation import simulate
+from esojax.systems import draw_systems
 from esojax.tuning import PAPER_WEIGHTINGS, candidates
 from esojax.units import CANONICAL
 

@@ -9,9 +9,10 @@ from omegaconf import OmegaConf
 
 from esojax.commands import option
 from esojax.estimator import load_estimator
-from esojax.experiments.common import System, compare
+from esojax.experiments.common import compare
 from esojax.io import atomic_write
 from esojax.plotting import landscape
+from esojax.systems import System
 
 
 def run(cfg, out: Path) -> str:

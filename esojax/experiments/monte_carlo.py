@@ -9,10 +9,11 @@ from omegaconf import OmegaConf
 
 from esojax.commands import option
 from esojax.estimator import load_estimator
-from esojax.experiments.common import compare, draw_systems, transients
+from esojax.experiments.common import compare, transients
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.plotting import subplots
+from esojax.systems import draw_systems
 
 HEADER = [
     "| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",

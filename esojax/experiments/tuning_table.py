@@ -10,8 +10,9 @@ from omegaconf import OmegaConf
 from esojax import plotting
 from esojax.commands import option
 from esojax.estimator import load_estimator
-from esojax.experiments.common import System, compare
+from esojax.experiments.common import compare
 from esojax.io import atomic_write
+from esojax.systems import System
 
 
 def _fmt(lam):
