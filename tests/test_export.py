@@ -1,6 +1,7 @@
 """The tuned observer outside esojax (docs/method.md §5.4): observer.json and observer.h against
 esojax's own observer, in Python and compiled with the system C compiler."""
 
+import dataclasses
 import json
 import math
 import re
@@ -23,10 +24,19 @@ from esojax.tuning import TuneResult, bandwidth_choice
 from tests.script import esojax_command, user_env
 
 M1D_PARAMS = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
-#: (plant, params, λ, x0, σn): a second-order loop with an eigenvalue at the grid's edge, and a
-#: first-order one whose λ need fewer ZOH doublings than its design's simulator takes.
+#: (plant, params, λ, x0, σn): a second-order loop with an eigenvalue at the grid's edge, the same
+#: with an actuator that saturates (±0.7 binds on 12 % of its steps: the observer is fed the
+#: applied input), and a first-order one whose λ need fewer ZOH doublings than its design's
+#: simulator takes.
 LOOPS = {
     "m1d": (esojax.M1D, M1D_PARAMS, [-80.0, -30.0, -5.0], [0.5, -0.3], 0.02),
+    "m1d, saturating": (
+        dataclasses.replace(esojax.M1D, name="m1d_saturating", u_limits=(-0.7, 0.7)),
+        M1D_PARAMS,
+        [-80.0, -30.0, -5.0],
+        [0.5, -0.3],
+        0.02,
+    ),
     "motor_speed": (
         esojax.MOTOR_SPEED,
         {n: sum(r) / 2 for n, r in esojax.MOTOR_SPEED.param_ranges.items()},
@@ -77,6 +87,11 @@ def _worst(got: np.ndarray, want: np.ndarray) -> float:
     return float(np.max(np.abs(got - want) / np.abs(want).max(axis=0)))
 
 
+def _applied(u: np.ndarray, plant) -> np.ndarray:
+    """The rig's actuator: ``u`` clipped to the family's limits (these loops have no rate limit)."""
+    return u if plant.u_limits is None else np.clip(u, *plant.u_limits)
+
+
 def _agreement(z_all: np.ndarray, plant, z_hat: np.ndarray, d_hat: np.ndarray) -> float:
     """ẑ_q of every step ``(N, n+1)`` against esojax's record: ẑ at its record rate and the last
     channel at every step."""
@@ -105,10 +120,10 @@ def test_observer_json_holds_the_results_numbers_and_steps_as_esojax(recorded, t
         z_all[q] = z
         z = phi @ z + gamma_u * u[q] + gamma_y * y[q]
     assert _agreement(z_all, plant, z_hat, d_hat) <= RTOL
-    # The controller's law as stated: u_q = -(K·ẑ_q)/ĝ on esojax's own ẑ_q.
+    # The controller's law as stated: u_q = -(K·ẑ_q)/ĝ on esojax's own ẑ_q, then the actuator.
     m = plant.design.decimation
     u_json = -(z_hat @ np.array(obs["K"])) / obs["g_hat"]
-    assert _worst(u_json, u[::m]) <= RTOL
+    assert _worst(_applied(u_json, plant), u[::m]) <= RTOL
     np.testing.assert_allclose(u_json, control(tuple(z_hat.T), k, plant.g_hat), rtol=0, atol=1e-12)
 
 
@@ -162,7 +177,9 @@ def test_the_compiled_header_reproduces_esojaxs_observer(recorded, tmp_path):
     z_all, u_c = out[:, :-1], out[:, -1]
     assert z_all.shape == (len(u), plant.order + 1)
     assert _agreement(z_all, plant, z_hat, d_hat) <= RTOL
-    assert _worst(u_c, u) <= RTOL  # esojax_control on the C observer's ẑ: the loop's u
+    assert _worst(_applied(u_c, plant), u) <= RTOL  # esojax_control on the C observer's ẑ: the loop's u
+    if plant.u_limits is not None:
+        assert np.mean(_applied(u_c, plant) != u_c) > 0.05  # the limit binds: what was applied matters
 
 
 RIG = r"""
