@@ -47,6 +47,7 @@ _PUBLIC = {
     "bandwidth": "esojax.observer",
     "observer_gains": "esojax.observer",
     "M1D": "esojax.plants",
+    "M1D_LIMITED": "esojax.plants",
     "MOTOR_SPEED": "esojax.plants",
     "NS": "esojax.plants",
     "Plant": "esojax.plants",
