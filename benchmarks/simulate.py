@@ -1,6 +1,7 @@
 """Throughput of the closed-loop simulator: esojax against its Numba and NumPy peers.
 
     python benchmarks/simulate.py [--loops 16384] [--repeats 2] [--quick]
+    python benchmarks/simulate.py --limits [--loops 16384] [--repeats 5]
     python benchmarks/simulate.py --paper-dataset
 
 The job timed is the whole of ``esojax.simulate``'s: N noisy loops of each plant, 10 s at
@@ -20,6 +21,11 @@ esojax >= 1.0x Numba and >= 8x NumPy (combined, median).
 Then, each in a fresh subprocess: esojax with ``JAX_NUM_CPU_DEVICES=1`` for reference, and
 the peak RSS (``ru_maxrss``) of one ``esojax.simulate`` of N and of 4 N M1D loops, compilation
 included (goal: <= 2 GB at 16 384).
+
+``--limits`` times, instead (and the full run too, after the peers), esojax with actuator limits
+(docs/method.md §1.9: :data:`LIMITS`, magnitude and rate, binding in most loops) against the same
+plants without them, on the same inputs, alternated (A B A B ...), and prints the ratio of their
+throughputs (goal: the limits cost at most 5 %, combined, median).
 
 ``--paper-dataset`` times, instead, esojax simulating the paper's whole dataset: 224 000
 loops per plant (112 000 samples, each a basic and a final experiment), streamed in chunks of
@@ -55,6 +61,11 @@ NUMPY_SMALL = 4096
 PAPER_LOOPS = 224_000  # per plant: 112 000 samples x (basic + final experiment)
 GOAL_NUMBA = 1.0
 GOAL_NUMPY = 8.0
+#: Actuator limits timed by ``--limits``: (u_limits, du_max) per plant, each binding in most loops
+#: of the sampling ranges (M1D: the shipped m1d_limited's ±1.5 plus a rate limit; NS: its commands
+#: reach ±25).
+LIMITS = {"m1d": ((-1.5, 1.5), 50.0), "ns": ((-5.0, 5.0), 200.0)}
+GOAL_LIMITS = 0.95
 
 
 def msteps(loops: int, seconds: float, n_steps: int = N_STEPS) -> float:
@@ -225,6 +236,77 @@ def throughput(loops: int, repeats: int) -> dict:
     return summary
 
 
+def limits_cost(loops: int, repeats: int) -> dict:
+    """esojax's throughput with the actuator limits of :data:`LIMITS` over that without, same inputs."""
+    import dataclasses
+
+    import jax
+
+    import esojax
+
+    plain = {p: esojax.get_plant(p) for p in PLANTS}
+    limited = {
+        p: dataclasses.replace(plain[p], name=f"{p}_limits", u_limits=LIMITS[p][0], du_max=LIMITS[p][1])
+        for p in PLANTS
+    }
+    data = {p: inputs(p, loops) for p in PLANTS}
+    print(
+        f"\n== actuator limits: {loops} noisy loops per plant, {N_STEPS} steps, esojax on "
+        f"{jax.device_count()} CPU devices, with (u_limits, du_max) = "
+        + ", ".join(f"{p} {LIMITS[p]}" for p in PLANTS)
+        + " against without"
+    )
+    share = {}
+    for p in PLANTS:  # compile both, and say how much the limits bind
+        run_esojax(plain[p], data[p])
+        run_esojax(limited[p], data[p])
+        a = tuple(x[:64] for x in data[p])
+        _, rec = esojax.simulation.trajectory(plain[p], *a[:3], sigma_n=a[3])
+        low, high = LIMITS[p][0]
+        step = np.abs(np.diff(rec.u, axis=1)) > LIMITS[p][1] * plain[p].design.dt
+        beyond = (rec.u < low) | (rec.u > high)
+        share[p] = float((beyond.any(axis=1) | step.any(axis=1)).mean())
+        print(
+            f"  {p}: the limits bind in {100 * share[p]:.0f} % of 64 loops (the commanded u goes beyond them)"
+        )
+    times = {kind: {p: [] for p in PLANTS} for kind in ("plain", "limited")}
+    print(f"  load before timing: {load()}")
+    for rep in range(repeats):
+        for kind, family in (("plain", plain), ("limited", limited)):
+            for p in PLANTS:
+                dt, div = run_esojax(family[p], data[p])
+                times[kind][p].append(dt)
+                print(
+                    f"  run {rep + 1} {kind:7s} {p:4s} {dt:7.2f} s {msteps(loops, dt):8.1f} M steps/s "
+                    f"(diverged {div})",
+                    flush=True,
+                )
+    print(f"  load after timing: {load()}")
+    rates = {}
+    for kind in times:
+        r = {p: [msteps(loops, t) for t in times[kind][p]] for p in PLANTS}
+        total = [sum(times[kind][p][i] for p in PLANTS) for i in range(repeats)]
+        r["combined"] = [len(PLANTS) * loops * N_STEPS / t / 1e6 for t in total]
+        rates[kind] = r
+    cols = (*PLANTS, "combined")
+    print("  " + f"{'':9s}" + "".join(f"{c:>22s}" for c in cols) + "   (M loop-steps/s, best / median)")
+    for kind in rates:
+        cells = "".join(
+            f"{max(rates[kind][c]):10.1f} / {statistics.median(rates[kind][c]):9.1f}" for c in cols
+        )
+        print(f"  {kind:9s}{cells}")
+    ratio = {c: statistics.median(rates["limited"][c]) / statistics.median(rates["plain"][c]) for c in cols}
+    print(
+        "  " + f"{'ratio':9s}" + "".join(f"{ratio[c]:21.3f}x" for c in cols) + "   (with / without, median)"
+    )
+    verdict = "MET" if ratio["combined"] >= GOAL_LIMITS else "NOT MET"
+    print(
+        f"  goal: with limits >= {GOAL_LIMITS:.2f}x without (combined, median): "
+        f"{ratio['combined']:.3f}x {verdict}"
+    )
+    return {"rates": rates, "ratio": ratio, "binding": share}
+
+
 def _numba_threads() -> int:
     import numba
 
@@ -357,6 +439,11 @@ def main() -> None:
         action="store_true",
         help=f"only time esojax on the paper's dataset ({PAPER_LOOPS} loops per plant)",
     )
+    ap.add_argument(
+        "--limits",
+        action="store_true",
+        help="only time esojax with actuator limits against without (docs/method.md §1.9)",
+    )
     ap.add_argument("--check-loops", type=int, default=64, help="loops per plant in the agreement check")
     ap.add_argument("--_worker", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -371,6 +458,12 @@ def main() -> None:
     if args.paper_dataset:
         paper_dataset(args.loops * 4 if args.quick else PAPER_LOOPS)
         return
+    if args.limits:
+        import jax
+
+        print(f"# jax {jax.__version__}, numpy {np.__version__}")
+        limits_cost(args.loops, args.repeats)
+        return
     import jax
     import numba
 
@@ -379,6 +472,7 @@ def main() -> None:
     if not ok:
         print("  WARNING: a peer disagrees with esojax; its timings are not comparable")
     throughput(args.loops, args.repeats)
+    limits_cost(args.loops, args.repeats)
     one_device_reference(args.loops, args.repeats)
     memory([args.loops, 4 * args.loops])
 

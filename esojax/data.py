@@ -259,6 +259,10 @@ def dataset_config(
     config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"grid_share": grid_share} if grid_share else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
+    # The actuator limits change every loop's bytes (docs/method.md §1.9): a split resumed under
+    # other limits is refused by name.
+    config |= {"u_limits": list(plant.u_limits)} if plant.u_limits is not None else {}
+    config |= {"du_max": plant.du_max} if plant.du_max is not None else {}
     return config | ({"design": plant.design.to_dict()} if plant.design != Design() else {})
 
 
@@ -296,7 +300,7 @@ def _check_out_dir(out: Path, config: dict) -> None:
                 f"or use another out"
             )
         if same_split and other != config:
-            changed = sorted(k for k in config if other.get(k) != config[k])
+            changed = sorted(k for k in set(config) | set(other) if other.get(k) != config.get(k))
             raise DatasetError(
                 f"out={out} already holds split {config['split']!r} made with a different "
                 f"{', '.join(changed)}: use another out or remove {out / config['split']}"

@@ -6,7 +6,9 @@ of the scan), each running ``decimation`` unrolled steps of ``dt`` — 10 steps 
 the paper's design; the plant's :class:`~esojax.design.Design` sets them. What does not depend on the loop
 state (the sample's noise, d*(t) at the RK4 stage times) is computed per sample as one
 vectorised op, outside the chain of steps. Batches are ``vmap`` of that function,
-padded and sharded over the local devices.
+padded and sharded over the local devices. A plant with actuator limits (docs/method.md §1.9)
+adds its limiter to the one step function; whether it has limits is static, so a plant without
+them traces the loop it always had.
 """
 
 from __future__ import annotations
@@ -43,6 +45,11 @@ class LoopState(NamedTuple):
     # The actuator's output of the step before, u_a,q−1 (u_a,−1 = 0), which its rate limit
     # starts from; None (no leaf: the carry of a loop without limits is what it always was).
     u_applied: jax.Array | None = None
+    # With limits, `acc` sums one record period and `totals` = (sums (4,), compensations (4,))
+    # adds the periods up with Kahan's compensation: a saturated actuator adds the same |u_a| dt,
+    # or the same rate step, thousands of times, and float32 rounds each such addition to a large
+    # sum the same way (IACD 9e-5 off on a loop at its rate limit 95 % of the time, summed plainly).
+    totals: tuple | None = None
 
 
 class StepRecord(NamedTuple):
@@ -178,6 +185,7 @@ def rollout(
             acc=s.acc.add(s.x[0], u, s.u_prev, d, s.z[-1], dt),
             diverged=diverged,
             u_applied=u if plant.limited else None,
+            totals=s.totals,
         )
         return nxt, (StepRecord(s.x[0], u, d, s.z[-1]) if record else None)
 
@@ -190,7 +198,11 @@ def rollout(
         e_half = plant.exogenous(params, times)
         stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * m : 2], e_half) for i in range(3))
         z = jnp.stack(s.z)
+        if plant.limited:
+            s = s._replace(acc=Accumulators.zeros_like(s.acc.iae))
         s, rec = jax.lax.scan(step, s, (measurement_noise, stages), unroll=UNROLL)
+        if plant.limited:
+            s = s._replace(totals=_compensated_add(s.totals, s.acc.stack()))
         return s, (z, rec)
 
     x = tuple(x0[i] for i in range(plant.order))
@@ -208,11 +220,22 @@ def rollout(
         acc=Accumulators.zeros_like(x[0]),
         diverged=~within(x),
         u_applied=u_applied,
+        totals=(jnp.zeros(4, dtype), jnp.zeros(4, dtype)) if plant.limited else None,
     )
     final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
-    criteria = jnp.where(final.diverged, jnp.inf, final.acc.stack())
+    sums = final.totals[0] if plant.limited else final.acc.stack()
+    criteria = jnp.where(final.diverged, jnp.inf, sums)
     steps = jax.tree.map(lambda r: r.reshape(-1), rec) if record else None
     return LoopResult(criteria, z_hat.reshape(-1, plant.n_lambdas), final.diverged, steps)
+
+
+def _compensated_add(totals: tuple, x: jax.Array) -> tuple:
+    """Kahan's ``sum + x`` for ``totals = (sum, compensation)`` (each ``(4,)``): the low-order bits
+    each addition drops are carried into the next, so the error does not grow with the count."""
+    total, compensation = totals
+    y = x - compensation
+    new = total + y
+    return new, (new - total) - y
 
 
 @functools.partial(jax.jit, static_argnames=("plant", "n_steps", "record"))
