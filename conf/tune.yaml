@@ -14,6 +14,7 @@ weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criteri
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: null         # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps; 0: the plain arg-min; null: the estimator's own (esojax fit's: 0.75, the shipped ones: 0)
 refine: false        # polish the best grid point by gradient descent through the estimator
+level: 0.9           # coverage of the printed intervals of the criteria and J at the choice (docs/method.md §8.1)
 # plant=universal: a loop without a model, in its own units (docs/method.md §7), tuned by the
 # shipped universal estimator of its order; the recording is the basic experiment at that k:
 # every eigenvalue at -6.25 k, 40/k long, 1000 samples of ẑ (25 k per time unit).

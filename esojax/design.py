@@ -11,6 +11,8 @@ they were made with, so one of another design is refused by name.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import itertools
 import math
 from collections.abc import Mapping
 
@@ -101,6 +103,13 @@ class Design:
         """The ``grid_points`` values of each λi: ``linspace(*lambda_bounds, grid_points)``."""
         return np.linspace(self.lambda_bounds[0], self.lambda_bounds[1], self.grid_points)
 
+    def grid(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """The tuning grid of Λ with ``size`` eigenvalues (n + 1): :meth:`grid_axis` ``(m,)`` and the
+        ascending positions in it of each distinct candidate up to permutation ``(M, size)``
+        (``axis[index]`` are the candidates)."""
+        axis = self.grid_axis()
+        return axis, ascending_tuples(len(axis), size)
+
     # -- records
 
     def to_dict(self) -> dict:
@@ -141,6 +150,15 @@ class Design:
             raise ValueError(
                 f"{what} was made with another experiment design than {against}: " + "; ".join(diff)
             )
+
+
+@functools.cache
+def ascending_tuples(m: int, size: int) -> np.ndarray:
+    """``(M, size)`` every ascending tuple of ``size`` positions in ``range(m)``, repeats allowed:
+    ``M = m (m + 1) (m + 2) / 6`` at size 3, ``m (m + 1) / 2`` at size 2. Read-only (shared)."""
+    index = np.array(list(itertools.combinations_with_replacement(range(m), size)), np.int32)
+    index.flags.writeable = False
+    return index
 
 
 def _whole(name: str, value: float) -> None:

@@ -32,6 +32,7 @@ from esojax.design import Design
 from esojax.io import atomic_write
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
+from esojax.trust import Calibration
 from esojax.units import CANONICAL, LoopUnits
 
 # --------------------------------------------------------------------------- normalisation
@@ -274,6 +275,8 @@ class Estimator:
         that design's basic experiment only (n: :attr:`order`, the family's).
       smooth: the blur ``esojax.tune`` uses with this estimator unless told otherwise (grid
         steps, docs/method.md §4.2); 0, the plain arg-min, for estimators that record none.
+      calibration: what ``esojax.tune``'s intervals and familiarity need (:mod:`esojax.trust`,
+        docs/method.md §8); ``None`` for an estimator that carries none.
     """
 
     plant: str
@@ -284,6 +287,7 @@ class Estimator:
     design: Design = Design()
     info: dict = dataclasses.field(default_factory=dict)
     smooth: float = 0.0
+    calibration: Calibration | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def model(self) -> PerformanceEstimator:
@@ -394,6 +398,8 @@ class Estimator:
             criteria_normaliser=self.criteria_normaliser.rescaled(units.criteria_scales),
             design=plant.design,
             info={"in_units_of": self.plant, "units": dataclasses.asdict(units), "from_info": self.info},
+            # Of the canonical family: the moved estimator's intervals are the universal family's.
+            calibration=self.calibration and self.calibration.rescaled(units.criteria_scales),
         )
 
     # -- persistence: one msgpack of weights + one JSON of everything else.
@@ -408,6 +414,9 @@ class Estimator:
             "design": self.design.to_dict(),
             "info": self.info,
         } | ({"smooth": self.smooth} if self.smooth else {})
+        if self.calibration is not None:
+            self.calibration.save(directory)
+            meta["calibration"] = self.calibration.record()
         atomic_write(directory / "params.msgpack", lambda f: f.write(serialization.to_bytes(self.params)))
         atomic_write(directory / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
@@ -548,4 +557,5 @@ def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
         design,
         meta.get("info", {}),
         float(meta.get("smooth", 0.0)),
+        Calibration.read(path, meta["calibration"]) if "calibration" in meta else None,
     )

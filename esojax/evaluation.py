@@ -91,7 +91,9 @@ def tuning_study(
       beats), ``"beats_basic": (S, W)`` bool, ``"ideal_beats_random": (S, W)``}; regret is
       ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged); ``"basic_regret": (S, W)``
       that of keeping the basic experiment's observer; with ``units``, ``"default_regret":
-      (S, W)`` that of ``esojax.default_lambdas`` (docs/method.md §7.4), which runs no experiment.
+      (S, W)`` that of ``esojax.default_lambdas`` (docs/method.md §7.4), which runs no experiment;
+      ``"predicted"``, ``"true"``: ``(S, M, 4)`` the estimator's and the simulated criteria of
+      every grid candidate (a calibration's arrays, ``esojax.trust.from_arrays``).
 
     Raises:
       ValueError: ``units`` of another order than the family's, or whose protocol
@@ -137,6 +139,8 @@ def tuning_study(
     out = {
         k: np.zeros((len(systems), len(weightings))) for k in keys + (("default_regret",) if units else ())
     }
+    out["predicted"] = np.zeros((len(systems), len(cands), 4))
+    out["true"] = np.zeros((len(systems), len(cands), 4))
     # The fixed default of each weighting (a grid candidate): the same on every system.
     fixed = [
         _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(w)))
@@ -147,6 +151,7 @@ def tuning_study(
         truth = simulate(
             plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
         ).criteria_array.astype(np.float64)
+        out["true"][i] = truth[: len(cands)]
         for w, weights in enumerate(weightings):
             j = np.asarray(cost(truth, weights), np.float64)
             j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
@@ -155,6 +160,7 @@ def tuning_study(
                 nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth)
             else:
                 nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth)
+            out["predicted"][i] = nn.criteria  # the same grid for every weighting
             j_nn = j_grid[_nearest(cands, nn.lambdas)]
             j_ideal = np.min(j_grid)
             out["regret"][i, w] = j_nn / j_ideal - 1.0
@@ -165,6 +171,46 @@ def tuning_study(
             if units is not None:
                 out["default_regret"][i, w] = j_grid[fixed[w]] / j_ideal - 1.0
     return out
+
+
+def interval_coverage(
+    calibration, predicted, true, cands, weightings, *, levels=(0.5, 0.7, 0.8, 0.9, 0.95), smooth: float = 0.0
+) -> dict[str, np.ndarray]:
+    """How often ``esojax.tune``'s intervals hold the truth on systems the calibration never saw.
+
+    ``predicted``, ``true``: ``(S, M, 4)`` on the design grid ``cands (M, n + 1)``, as
+    :func:`tuning_study` returns them. For each weighting the choice rule picks each system's
+    candidate from ``predicted``; its J interval at each level comes from ``calibration``.
+
+    Returns:
+      ``{"levels": (L,), "coverage": (L, W)`` the share of systems whose true J lies inside,
+      ``"criteria_coverage": (L, W, 4)``, ``"width": (W,)`` the median relative width
+      ``(high - low) / J`` of the J interval at level 0.9 (``inf`` where it is unbounded)``}``.
+    """
+    from esojax.tuning import choose, interval_bounds
+
+    predicted, true = np.asarray(predicted, np.float64), np.asarray(true, np.float64)
+    rows = np.arange(len(predicted))
+    coverage = np.zeros((len(levels), len(weightings)))
+    criteria_coverage = np.zeros((len(levels), len(weightings), 4))
+    width = np.zeros(len(weightings))
+    for w, weights in enumerate(weightings):
+        alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])
+        best = choose(predicted, cands, weights, smooth=smooth)
+        pred, truth = predicted[rows, best], true[rows, best]
+        j_pred, j_true = pred @ alpha, np.where(np.isfinite(truth).all(-1), truth @ alpha, np.inf)
+        for i, level in enumerate(levels):
+            low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
+            coverage[i, w] = np.mean((j_pred * low[-1] <= j_true) & (j_true <= j_pred * high[-1]))
+            criteria_coverage[i, w] = np.mean((pred * low[:4] <= truth) & (truth <= pred * high[:4]), axis=0)
+        low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=0.9))
+        width[w] = high[-1] - low[-1]
+    return {
+        "levels": np.asarray(levels),
+        "coverage": coverage,
+        "criteria_coverage": criteria_coverage,
+        "width": width,
+    }
 
 
 def _nearest(cands: np.ndarray, lambdas: np.ndarray) -> int:

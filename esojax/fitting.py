@@ -29,7 +29,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from esojax import checks, data, evaluation
+from esojax import checks, data, evaluation, trust
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, load_estimator
 from esojax.io import atomic_write, write_json
@@ -38,7 +38,7 @@ from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
-from esojax.tuning import PAPER_WEIGHTINGS
+from esojax.tuning import PAPER_WEIGHTINGS, candidates
 
 #: Final experiments per basic experiment in the training and validation splits.
 GROUP = 8
@@ -65,6 +65,8 @@ MIN_VALIDATION_GROUPS, MIN_TEST_SAMPLES = 64, 128
 RANK_WEIGHT = 2.0
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
+#: Recordings that fit the familiarity score, and as many again that set its threshold.
+NOVELTY_SYSTEMS = 500
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,7 +267,10 @@ def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float
     _publish(out / "train" / "estimator", out / "estimator")
     _stage(progress, 4, "report", f"test split and a tuning study on {plan.report_systems} fresh systems")
     t0 = _open_stage(out, "report")
-    report(plant, out, plan, estimator, progress=progress)
+    _, calibration = report(plant, out, plan, estimator, progress=progress)
+    # Published again with what its intervals and familiarity need, measured by the report.
+    dataclasses.replace(estimator, calibration=calibration).save(out / "train" / "estimator")
+    _publish(out / "train" / "estimator", out / "estimator")
     _close_stage(out, "report", t0)
     if progress:
         print(
@@ -286,6 +291,7 @@ def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
         schedule="cosine",
         max_seconds=train_seconds,
         fill_budget=True,
+        calibration_systems=0,  # the report's systems calibrate the fit's estimator (report())
     )
 
 
@@ -480,6 +486,7 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
         seed=2 * (plan.seed + REPORT_SEED_OFFSET),
         progress=progress,
     )
+    calibration, trust_record = _calibration(plant, out, plan, estimator, study, test)
     summary = evaluation.tuning_summary(study)
     per_weighting = [
         evaluation.tuning_summary({k: v[:, [w]] for k, v in study.items()})
@@ -511,10 +518,69 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
         "budget_curve": curve,
         "best_epoch": estimator.info.get("best_epoch"),
         "epochs_run": estimator.info.get("epochs_run"),
+        "trust": trust_record,
     }
     write_json(out / "report.json", record)
     atomic_write(out / "report.md", lambda f: f.write(_markdown(record, len(systems)).encode()))
-    return record
+    return record, calibration
+
+
+#: The family a fit's familiarity is checked against: another of the same order.
+OTHER_FAMILY = {2: ("ns", "m1d"), 1: ("motor_speed", "universal1")}
+
+
+def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, study: dict, test: dict):
+    """The fit's calibration (docs/method.md §8) from the report's tuning study, and what the
+    report says of it: the coverage of each half's intervals on the other half, and the share of
+    the test split's recordings and of another family's flagged unfamiliar."""
+    from esojax import plotting
+
+    seed = plan.seed + REPORT_SEED_OFFSET + 1
+    familiar = trust.familiarity(estimator, plant, NOVELTY_SYSTEMS, seed)
+    calibration = trust.from_arrays(study["predicted"], study["true"], familiar, {"plant": plant.name})
+    cands = candidates(None, plant.design, plant.n_lambdas)
+    halves = [np.arange(len(study["true"]))[h::2] for h in (0, 1)]
+    coverage = []
+    for a, b in (halves, halves[::-1]):
+        half = trust.from_arrays(study["predicted"][a], study["true"][a], familiar)
+        coverage.append(
+            evaluation.interval_coverage(
+                half,
+                study["predicted"][b],
+                study["true"][b],
+                cands,
+                PAPER_WEIGHTINGS,
+                smooth=estimator.smooth,
+            )
+        )
+    # Pooled over both directions, each weighted by the systems it was measured on.
+    sizes = len(halves[1]), len(halves[0])
+    observed = {
+        k: (coverage[0][k] * sizes[0] + coverage[1][k] * sizes[1]) / sum(sizes) for k in ("coverage", "width")
+    }
+    levels = coverage[0]["levels"]
+    fig = plotting.coverage_curve(
+        levels,
+        observed["coverage"],
+        [_weights_label(w) for w in PAPER_WEIGHTINGS],
+        title=f"{plant.name}: J intervals of one half of the systems on the other",
+    )
+    atomic_write(out / "calibration.png", lambda f: fig.savefig(f, format="png", dpi=100))
+    own = calibration.novelty(np.asarray(estimator.embed(test["z_hat_test"][:NOVELTY_SYSTEMS])))
+    other_name = next(n for n in OTHER_FAMILY[plant.order] if n != plant.name)
+    other = dataclasses.replace(get_plant(other_name), design=plant.design)
+    other_scores = calibration.novelty(
+        trust.basic_embeddings(estimator, other, draw_systems(other, NOVELTY_SYSTEMS, seed + 1), seed + 1)
+    )
+    return calibration, {
+        "levels": levels.tolist(),
+        "coverage": observed["coverage"].tolist(),
+        "width_90": observed["width"].tolist(),
+        "threshold": calibration.threshold,
+        "test_flagged": float(np.mean(own > calibration.threshold)),
+        "other_family": other_name,
+        "other_flagged": float(np.mean(other_scores > calibration.threshold)),
+    }
 
 
 def _weights_label(weights: dict) -> str:
@@ -522,7 +588,7 @@ def _weights_label(weights: dict) -> str:
 
 
 def _markdown(r: dict, n_systems: int) -> str:
-    plan, t, s = r["plan"], r["test"], r["tuning"]
+    plan, t, s, trust_r = r["plan"], r["test"], r["tuning"], r["trust"]
     lines = [
         f"# esojax fit: {r['plant']}",
         "",
@@ -564,6 +630,28 @@ def _markdown(r: dict, n_systems: int) -> str:
         f"(The ideal choice itself beats a random ω0 in {s['ideal_beats_random']:.1f} %.)",
         "",
         "![regret](regret.png)",
+        "",
+        "## How far to trust a choice (docs/method.md §8)",
+        "",
+        "Intervals made from one half of the systems above, checked on the other (both ways): "
+        "observed coverage of the true J at the choice against the nominal level, and the 90 % "
+        "interval's relative width.",
+        "",
+        "| weighting | " + " | ".join(f"{100 * x:g} %" for x in trust_r["levels"]) + " | width at 90 % |",
+        "|---|" + "---|" * (len(trust_r["levels"]) + 1),
+        *[
+            f"| {_weights_label(w)} | "
+            + " | ".join(f"{100 * trust_r['coverage'][i][j]:.0f} %" for i in range(len(trust_r["levels"])))
+            + f" | {100 * trust_r['width_90'][j]:.1f} % |"
+            for j, w in enumerate(PAPER_WEIGHTINGS)
+        ],
+        "",
+        "![coverage](calibration.png)",
+        "",
+        f"Familiarity (threshold {trust_r['threshold']:.3g}, set for a 2 % false alarm on the "
+        f"family's own recordings): {100 * trust_r['test_flagged']:.1f} % of the test split's "
+        f"recordings flagged unfamiliar, {100 * trust_r['other_flagged']:.1f} % of "
+        f"{trust_r['other_family']}'s (run on this design).",
         "",
         "## Budget curve",
         "",

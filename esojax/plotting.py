@@ -172,3 +172,19 @@ def cost_ratios(labels, ratios: dict, reference: dict | None = None, title: str 
     ax.set_ylabel("J / J_ideal")
     ax.legend(fontsize=8)
     return _finish(fig, [ax], title)
+
+
+def coverage_curve(levels, coverage, labels, title: str = "") -> Figure:
+    """Observed against nominal coverage of the J interval: ``levels (L,)``, ``coverage (L, W)``
+    one line per weighting of ``labels (W,)``, beside the diagonal a calibrated estimator follows."""
+    fig, ax = subplots(figsize=(5.5, 5))
+    levels = np.asarray(levels)
+    ax.plot([0, 1], [0, 1], "k--", lw=1, label="calibrated")
+    for w, label in enumerate(labels):
+        ax.plot(levels, np.asarray(coverage)[:, w], "o-", ms=3, label=label)
+    ax.set_xlabel("nominal coverage")
+    ax.set_ylabel("observed coverage of J")
+    ax.set_xlim(0.4, 1.0)
+    ax.set_ylim(0.4, 1.0)
+    ax.legend(fontsize=7)
+    return _finish(fig, [ax], title)

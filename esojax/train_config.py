@@ -41,12 +41,22 @@ class TrainConfig:
         False, "with max_seconds: re-size the epochs (and schedule) to the budget at the rate of epoch 1"
     )
     patience: int | None = _option(None, "stop after this many epochs without a better validation loss")
+    calibration_systems: int = _option(
+        200, "fresh systems the trained estimator's intervals and familiarity are calibrated on; 0: none"
+    )
 
     def __post_init__(self):
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise ValueError(f"lr must be a positive number, got {self.lr!r}")
         if not (self.rank_weight >= 0 and math.isfinite(self.rank_weight)):
             raise ValueError(f"rank_weight must be a non-negative number, got {self.rank_weight!r}")
+        if isinstance(self.calibration_systems, bool) or not (
+            isinstance(self.calibration_systems, int)
+            and (self.calibration_systems == 0 or self.calibration_systems >= 2)
+        ):
+            raise ValueError(
+                f"calibration_systems must be 0 or an integer >= 2, got {self.calibration_systems!r}"
+            )
         for name in ("batch_size", "epochs", "max_train", "max_validation", "patience"):
             value = getattr(self, name)
             if value is not None and value < 1:

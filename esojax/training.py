@@ -29,7 +29,7 @@ import numpy as np
 import optax
 from flax.training import train_state
 
-from esojax import data, parallel
+from esojax import data, parallel, trust
 from esojax.criteria import relative_error
 from esojax.distributed import from_process_0
 from esojax.estimator import (
@@ -425,11 +425,38 @@ def train(
                     file=sys.stderr,
                     flush=True,
                 )
-    return run.export()
+    return _calibrated(run, plant, run.export(), config, progress)
+
+
+#: The calibration systems' stream is ``config.seed + CALIBRATION_SEED``: fresh, unlike the data's.
+CALIBRATION_SEED = 50_000
+
+
+def _calibrated(
+    run: RunDirectory, plant: Plant, estimator: Estimator, config: TrainConfig, progress
+) -> Estimator:
+    """``estimator`` with its calibration (docs/method.md §8), measured by the lead process on
+    ``config.calibration_systems`` fresh systems and saved with it in ``out/estimator``."""
+    if not config.calibration_systems:
+        return estimator
+    if run.lead:
+        if progress:
+            print(f"calibrating on {config.calibration_systems} fresh systems", file=sys.stderr, flush=True)
+        calibration = trust.calibrate(
+            estimator,
+            plant,
+            systems=config.calibration_systems,
+            seed=config.seed + CALIBRATION_SEED,
+            progress=progress,
+        )
+        estimator = dataclasses.replace(estimator, calibration=calibration)
+        estimator.save(run.path / "estimator")
+    from_process_0(True)  # the others wait for it, then read it
+    return estimator if run.lead else read_estimator(run.path / "estimator")
 
 
 #: TrainConfig fields a resumed run may change: how long it trains, not what an epoch computes.
-RESUMABLE = ("epochs", "max_seconds", "fill_budget", "patience")
+RESUMABLE = ("epochs", "max_seconds", "fill_budget", "patience", "calibration_systems")
 #: What ``run.json`` holds of the data (and ``init``) a run trains on: the splits' contents, the
 #: input scaling, normaliser, design and size. Weights trained under them make no sense under others.
 _DATA_KEYS = ("splits", "scaler", "criteria_normaliser", "design", "train_samples", "group")

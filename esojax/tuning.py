@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import warnings
 from collections.abc import Mapping
 
 import jax
@@ -20,9 +21,9 @@ import optax
 from flax import struct
 from numpy.typing import ArrayLike
 
-from esojax import checks
+from esojax import checks, trust
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
-from esojax.design import PAPER, Design
+from esojax.design import PAPER, Design, ascending_tuples
 from esojax.estimator import Estimator, load_estimator
 from esojax.export import discrete_observer, sample_period
 from esojax.export import write as write_observer
@@ -57,19 +58,11 @@ def candidates(axis=None, design: Design = PAPER, size: int = 3) -> np.ndarray:
 def _grid(axis, design: Design, size: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, size)``."""
     if axis is None:
-        axis = design.grid_axis()
-    else:
-        axis = np.asarray(axis, np.float64).ravel()
-        checks.hurwitz_lambdas(axis[:, None], name="grid", size=1)
+        return design.grid(size)
+    axis = np.asarray(axis, np.float64).ravel()
+    checks.hurwitz_lambdas(axis[:, None], name="grid", size=1)
     axis = np.unique(axis)
-    return axis, _ascending_tuples(len(axis), size)
-
-
-@functools.cache
-def _ascending_tuples(m: int, size: int) -> np.ndarray:
-    index = np.array(list(itertools.combinations_with_replacement(range(m), size)), np.int32)
-    index.flags.writeable = False  # cached and shared between calls
-    return index
+    return axis, ascending_tuples(len(axis), size)
 
 
 @struct.dataclass
@@ -86,6 +79,11 @@ class TuneResult:
         period, in the loop's units), which :meth:`export` writes the observer for; ``None``
         where the maker did not know them (``tune`` with an estimator of a family that is not
         registered leaves ``g_hat`` unknown: ``result.replace(g_hat=plant.g_hat)``).
+      interval: ``{criterion: (low, high)}``, J_interval: ``(low, high)``, the ``level``
+        prediction intervals of the true criteria and J of the final experiment at the choice
+        (docs/method.md §8.1); novelty, novelty_threshold, familiar: the recording's familiarity
+        score, the estimator's threshold and whether it is at most that (§8.2). ``None`` where
+        the estimator carries no calibration (intervals also on a grid other than the design's).
     """
 
     lambdas: np.ndarray
@@ -98,6 +96,12 @@ class TuneResult:
     g_hat: float | None = struct.field(pytree_node=False, default=None)
     k: float | None = struct.field(pytree_node=False, default=None)
     dt: float | None = struct.field(pytree_node=False, default=None)
+    interval: dict | None = struct.field(pytree_node=False, default=None)
+    J_interval: tuple | None = struct.field(pytree_node=False, default=None)
+    level: float | None = struct.field(pytree_node=False, default=None)
+    novelty: float | None = struct.field(pytree_node=False, default=None)
+    novelty_threshold: float | None = struct.field(pytree_node=False, default=None)
+    familiar: bool | None = struct.field(pytree_node=False, default=None)
 
     def export(self, directory, dt: float | None = None) -> dict:
         """Write the chosen observer and controller for a rig: ``directory/observer.json`` and
@@ -171,10 +175,90 @@ def require_canonical(estimator: Estimator, order: int, what: str = "the estimat
 
 
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
+    """J ``(..., M)`` of criteria ``(..., M, 4)``, ``inf`` where a constraint is broken or a loop diverged."""
     cost = finite_cost(criteria, alpha)
     for name, bound in (constraints or {}).items():
-        cost = np.where(criteria[:, CRITERIA.index(name)] <= bound, cost, np.inf)
+        cost = np.where(criteria[..., CRITERIA.index(name)] <= bound, cost, np.inf)
     return cost
+
+
+def _choose(criteria, landscape, cands, alpha, smooth: float) -> np.ndarray:
+    """The choice rule of :func:`tune`: the arg-min over the last axis of ``landscape (..., M)``
+    (the constrained J of ``criteria (..., M, 4)``), or with ``smooth`` that of the blurred
+    log J among the feasible candidates. ``(...)`` indices, ``-1`` where none is feasible."""
+    if smooth:
+        # Blurred without the constraints (an infeasible neighbour says nothing about a point's
+        # cost), then masked: the choice stays feasible.
+        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None), cands, smooth)
+        landscape = np.where(np.isfinite(landscape), blurred, np.inf)
+    best = np.argmin(landscape, axis=-1)
+    return np.where(np.isfinite(landscape).any(axis=-1), best, -1)
+
+
+class TrustUnavailable(UserWarning):
+    """The estimator carries no calibration: no intervals, no familiarity (docs/method.md §8)."""
+
+
+def interval_bounds(
+    calibration: trust.Calibration,
+    cands: np.ndarray,
+    weights: Mapping[str, float],
+    *,
+    constraints: Mapping[str, float] | None = None,
+    smooth: float = 0.0,
+    level: float = trust.LEVEL,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The log-ratio bounds ``(low (5,), high (5,))`` of the true IAE, IAC, IACD, IADEE and J over
+    their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
+    choice rule replayed on each calibration system, split-conformal at ``level``
+    (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds."""
+    alpha = weight_vector(weights)
+    predicted = calibration.predicted.astype(np.float64)
+    chosen = _choose(predicted, _constrained_cost(predicted, alpha, constraints), cands, alpha, smooth)
+    return trust.conformal_bounds(trust.choice_scores(calibration, chosen, alpha), level)
+
+
+def choose(criteria, cands, weights: Mapping[str, float], *, constraints=None, smooth: float = 0.0):
+    """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, 4)``: indices
+    ``(...)``, ``-1`` where no candidate is feasible."""
+    alpha = weight_vector(weights)
+    criteria = np.asarray(criteria, np.float64)
+    return _choose(criteria, _constrained_cost(criteria, alpha, constraints), cands, alpha, smooth)
+
+
+def _trust(estimator: Estimator, embedding, on_design_grid: bool, cands, weights, constraints, smooth, level):
+    """The familiarity of ``embedding`` and the log-ratio bounds of the choice rule's criteria and J
+    on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields."""
+    calibration = estimator.calibration
+    if calibration is None:
+        warnings.warn(
+            f"the estimator of {estimator.plant!r} carries no calibration: no intervals or familiarity "
+            "(esojax.trust.calibrate measures one; docs/method.md §8)",
+            TrustUnavailable,
+            stacklevel=3,
+        )
+        return {}
+    novelty = float(calibration.novelty(np.asarray(embedding)))
+    out = {"novelty": novelty, "novelty_threshold": calibration.threshold}
+    out["familiar"] = bool(novelty <= calibration.threshold)
+    if not on_design_grid:  # the calibration holds the design grid's candidates only
+        return out
+    bounds = interval_bounds(calibration, cands, weights, constraints=constraints, smooth=smooth, level=level)
+    return out | {"level": level, "bounds": bounds}
+
+
+def _with_intervals(result: TuneResult, trusted: dict) -> TuneResult:
+    """``result`` with ``trusted``'s familiarity, and its log-ratio bounds made intervals around
+    the result's own predictions."""
+    bounds = trusted.pop("bounds", None)
+    if bounds is not None:
+        low, high = np.exp(bounds[0]), np.exp(bounds[1])
+        trusted["interval"] = {
+            name: (float(result.predicted[name] * low[i]), float(result.predicted[name] * high[i]))
+            for i, name in enumerate(CRITERIA)
+        }
+        trusted["J_interval"] = (float(result.J * low[-1]), float(result.J * high[-1]))
+    return result.replace(**trusted)
 
 
 def tune(
@@ -190,6 +274,7 @@ def tune(
     smooth: float | None = None,
     refine: bool = False,
     refine_steps: int = 200,
+    level: float = trust.LEVEL,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
 
@@ -213,6 +298,13 @@ def tune(
       weights: ``{criterion: α}`` of J (docs/method.md §1.9).
       sigma_n: scalar, the basic experiment's noise level; required, as the estimator's input.
       grid: the axis values (default: the design's).
+      level: the coverage of ``interval`` and ``J_interval`` (docs/method.md §8.1): replayed on
+        the estimator's calibration systems with these weights, constraints and blur, so the
+        selection effect of the arg-min is in them. With ``refine`` they are the grid
+        choice's bounds around the refined prediction.
+
+    Warns:
+      TrustUnavailable: once per family, for an estimator without a calibration.
 
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
@@ -230,6 +322,7 @@ def tune(
     x0_ = checks.exact_array("x0", x0, (n,))
     alpha = weight_vector(weights)
     constraints = checks.criterion_numbers("constraints", constraints or {}, CRITERIA)
+    level = trust.check_level(level)
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
     embedding = estimator.embed(z)
@@ -238,16 +331,12 @@ def tune(
     if not np.isfinite(landscape).any():
         raise InfeasibleConstraints(f"constraints {constraints}: no candidate of the grid satisfies them")
     smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
-    best = None
-    if smooth:
-        # Blurred without the constraints (an infeasible neighbour says nothing about a point's
-        # cost), then masked: the choice stays feasible.
-        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None), cands, smooth)
-        best = int(np.argmin(np.where(np.isfinite(landscape), blurred, np.inf)))
+    best = int(_choose(criteria, landscape, cands, alpha, smooth))
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
+    trusted = _trust(estimator, embedding, grid is None, cands, weights, constraints, smooth, level)
     if not refine:
-        return result
+        return _with_intervals(result, trusted)
     lam = _refine(
         estimator,
         embedding,
@@ -261,15 +350,15 @@ def tune(
     )
     pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)
     cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
-    if not cost < result.J:  # refinement must not make the choice worse or infeasible
-        return result
-    lam = np.sort(lam)
-    return result.replace(
-        lambdas=lam,
-        gains=np.asarray(observer_gains(lam)),
-        J=cost,
-        predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)},
-    )
+    if cost < result.J:  # refinement must not make the choice worse or infeasible
+        lam = np.sort(lam)
+        result = result.replace(
+            lambdas=lam,
+            gains=np.asarray(observer_gains(lam)),
+            J=cost,
+            predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)},
+        )
+    return _with_intervals(result, trusted)
 
 
 def tune_in_units(
@@ -284,6 +373,7 @@ def tune_in_units(
     constraints: Mapping[str, float] | None = None,
     smooth: float | None = None,
     refine: bool = False,
+    level: float = trust.LEVEL,
 ) -> TuneResult:
     """:func:`tune` for a loop in its own units, with an estimator of the canonical design
     (docs/method.md §7.1): the loop's basic experiment, weights and constraints are mapped to
@@ -320,6 +410,7 @@ def tune_in_units(
             constraints=units.constraints_to_canonical(constraints or {}),
             smooth=smooth,
             refine=refine,
+            level=level,
         )
     except InfeasibleConstraints:
         # tune names the bounds in canonical units; the caller gave them in the loop's.
@@ -328,15 +419,19 @@ def tune_in_units(
         ) from None
     lambdas = units.lambdas_from_canonical(canonical.lambdas)
     predicted = units.criteria_from_canonical([canonical.predicted[name] for name in CRITERIA])
-    # The canonical J and landscape are already the loop's: its weights carry the criteria's scales.
-    return TuneResult(
+    interval = canonical.interval and {
+        name: tuple(bounds * units.criteria_scales[i] for bounds in canonical.interval[name])
+        for i, name in enumerate(CRITERIA)
+    }
+    # The canonical J, its interval and the landscape are already the loop's: its weights carry
+    # the criteria's scales. Novelty is of the canonical recording, the same in any units.
+    return canonical.replace(
         lambdas=lambdas,
         gains=np.asarray(observer_gains(lambdas)),
         predicted=dict(zip(CRITERIA, predicted.tolist(), strict=True)),
-        J=canonical.J,
         candidates=units.lambdas_from_canonical(canonical.candidates),
         criteria=units.criteria_from_canonical(canonical.criteria),
-        landscape=canonical.landscape,
+        interval=interval,
         g_hat=units.g_hat,
         k=units.k,
         dt=units.design().dt,
@@ -357,6 +452,7 @@ def tune_universal(
     constraints: Mapping[str, float] | None = None,
     smooth: float | None = None,
     refine: bool = False,
+    level: float = trust.LEVEL,
 ) -> TuneResult:
     """Tune a loop without a model of its plant (docs/method.md §7.3): :func:`tune_in_units`
     with the shipped universal estimator of its order.
@@ -383,24 +479,26 @@ def tune_universal(
         constraints=constraints,
         smooth=smooth,
         refine=refine,
+        level=level,
     )
 
 
 def smoothed_landscape(landscape: np.ndarray, cands: np.ndarray, sigma: float) -> np.ndarray:
-    """log J of distinct ``cands (M, n + 1)`` blurred by a Gaussian of ``sigma`` grid steps.
+    """log J ``(..., M)`` of distinct ``cands (M, n + 1)`` blurred by a Gaussian of ``sigma`` grid steps.
 
     The blur runs over the ordered m^(n+1) grid (each distinct candidate stands for all its
     permutations), one axis at a time, edges extended by their nearest value; the same
-    kernel on every axis keeps the result permutation-invariant. Returns ``(M,)``.
+    kernel on every axis keeps the result permutation-invariant. Returns ``(..., M)``.
     """
     axis = np.unique(cands)
     m, size = len(axis), cands.shape[-1]
+    lead = np.shape(landscape)[:-1]
     order = _ordered_index(m, size)
-    full = np.log(np.maximum(landscape, np.finfo(np.float64).tiny))[order].reshape((m,) * size)
+    full = np.log(np.maximum(landscape, np.finfo(np.float64).tiny))[..., order].reshape(lead + (m,) * size)
     kernel = _gaussian_matrix(m, sigma)
-    for dim in range(size):
+    for dim in range(len(lead), len(lead) + size):
         full = np.moveaxis(np.tensordot(kernel, full, axes=(1, dim)), 0, dim)
-    return full[tuple(np.searchsorted(axis, cands).T)]
+    return full[(...,) + tuple(np.searchsorted(axis, cands).T)]
 
 
 @functools.cache
@@ -499,7 +597,7 @@ def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:
 @functools.cache
 def _ordered_index(m: int, size: int = 3) -> np.ndarray:
     """For each of the m^size ordered candidates, the row of its sorted tuple in ``candidates``."""
-    cands = {tuple(c): i for i, c in enumerate(_ascending_tuples(m, size).tolist())}
+    cands = {tuple(c): i for i, c in enumerate(ascending_tuples(m, size).tolist())}
     return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=size)])
 
 

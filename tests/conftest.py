@@ -29,7 +29,7 @@ def tiny_run(tiny_dataset, tmp_path_factory):
         tiny_dataset,
         out,
         model="tiny",
-        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32),
+        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, calibration_systems=0),
         progress=False,
     )
     return out, estimator
@@ -50,7 +50,7 @@ def first_order_run(tmp_path_factory):
         root / "data",
         root / "run",
         model="tiny",
-        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse"),
+        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse", calibration_systems=60),
         progress=False,
     )
     return root, estimator

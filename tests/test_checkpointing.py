@@ -9,7 +9,7 @@ import pytest
 from esojax.training import TrainConfig, export, train
 from tests.script import esojax_command, user_env
 
-CFG = dict(lr=3e-3, batch_size=32)
+CFG = dict(lr=3e-3, batch_size=32, calibration_systems=0)
 
 
 def _metrics(run_dir):
@@ -104,6 +104,7 @@ def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
         "epochs=3",
         "lr=3e-3",
         "batch_size=32",
+        "calibration_systems=0",
         "progress=false",
     ]
     proc = subprocess.run([*esojax_command(), *command], capture_output=True, text=True, env=user_env())

@@ -190,6 +190,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
         "lr=3e-3",
         "loss=log_mse",
         "rank_weight=1",
+        "calibration_systems=20",
         "out=run",
         "progress=false",
         cwd=tmp_path,
@@ -219,8 +220,14 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
+    assert "90 % interval of J: [" in proc.stdout
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert result["plant"] == "pendulum_short" and np.all(np.asarray(result["lambdas"]) < 0)
+    # The estimator train wrote carries its calibration: the intervals and familiarity are recorded.
+    low, high = result["J_interval"]
+    assert result["level"] == 0.9 and low <= result["J"] <= high
+    assert set(result["interval"]) == set(esojax.CRITERIA)
+    assert isinstance(result["familiar"], bool) and result["novelty"] >= 0 and result["novelty_threshold"] > 0
 
 
 def test_a_user_yaml_naming_a_missing_module_is_one_line(tmp_path):

@@ -61,13 +61,19 @@ def test_a_killed_fit_continues_without_redoing_finished_work(fitted):
     report = (out / "report.md").read_text()
     for heading in ("## Accuracy on the test split", "## Tuning on", "## Budget curve", "| **all** |"):
         assert heading in report
-    for figure in ("scatter.png", "regret.png", "budget.png"):
+    assert "## How far to trust a choice" in report and "flagged unfamiliar" in report
+    for figure in ("scatter.png", "regret.png", "budget.png", "calibration.png"):
         assert (out / figure).stat().st_size > 5_000
     record = json.loads((out / "report.json").read_text())
     assert record["design"]["horizon"] == 2.0 and set(record["tuning"]) >= {"regret_median", "beats_random"}
     estimator = esojax.load_estimator(PLANT, out / "estimator")
     assert estimator.design == esojax.get_plant(PLANT).design and estimator.plant == "pendulum_short"
     assert estimator.criteria_normaliser.maps[0].log  # fitted on the family's own labels
+    # The report's systems calibrate the fitted estimator; the report says how well, both ways.
+    trust = record["trust"]
+    assert estimator.calibration.systems == record["plan"]["report_systems"]
+    assert len(trust["coverage"]) == len(trust["levels"]) and 0.0 <= trust["coverage"][3][0] <= 1.0
+    assert trust["threshold"] == estimator.calibration.threshold and trust["other_family"] == "ns"
 
 
 def test_tune_a_recording_logged_at_the_rigs_rate_with_the_fitted_estimator(fitted, tmp_path):

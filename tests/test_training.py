@@ -25,14 +25,29 @@ def test_training_lowers_the_loss(tiny_run):
 def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
     cfg = dict(lr=3e-3, batch_size=32)
     straight = train(
-        "m1d", tiny_dataset, tmp_path / "a", model="tiny", config=TrainConfig(epochs=3, **cfg), progress=False
+        "m1d",
+        tiny_dataset,
+        tmp_path / "a",
+        model="tiny",
+        config=TrainConfig(calibration_systems=0, epochs=3, **cfg),
+        progress=False,
     )
     # An interrupted run: one epoch, stop, then the same command with the full budget.
     train(
-        "m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=1, **cfg), progress=False
+        "m1d",
+        tiny_dataset,
+        tmp_path / "b",
+        model="tiny",
+        config=TrainConfig(calibration_systems=0, epochs=1, **cfg),
+        progress=False,
     )
     resumed = train(
-        "m1d", tiny_dataset, tmp_path / "b", model="tiny", config=TrainConfig(epochs=3, **cfg), progress=False
+        "m1d",
+        tiny_dataset,
+        tmp_path / "b",
+        model="tiny",
+        config=TrainConfig(calibration_systems=0, epochs=3, **cfg),
+        progress=False,
     )
     metrics = lambda d: [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]  # noqa: E731
     a, b = metrics(tmp_path / "a"), metrics(tmp_path / "b")
@@ -95,7 +110,7 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
 
 def test_same_config_and_seed_give_the_same_first_epoch_loss(tiny_dataset, tmp_path):
     def first_epoch(name, seed):
-        cfg = TrainConfig(epochs=1, seed=seed, lr=3e-3, batch_size=32)
+        cfg = TrainConfig(calibration_systems=0, epochs=1, seed=seed, lr=3e-3, batch_size=32)
         train("m1d", tiny_dataset, tmp_path / name, model="tiny", config=cfg, progress=False)
         (line,) = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
         return line["train_loss"], line["val_loss"]
@@ -179,7 +194,9 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
 
 
 def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_path):
-    cfg = TrainConfig(epochs=3, lr=3e-3, batch_size=16, loss="log_mse", rank_weight=1.0)
+    cfg = TrainConfig(
+        calibration_systems=0, epochs=3, lr=3e-3, batch_size=16, loss="log_mse", rank_weight=1.0
+    )
     estimator = train("m1d", grouped_dataset, tmp_path / "g", model="tiny", config=cfg, progress=False)
     lines = [json.loads(x) for x in (tmp_path / "g" / "metrics.jsonl").read_text().splitlines()]
     assert lines[-1]["train_loss"] < lines[0]["train_loss"]
@@ -195,7 +212,7 @@ def test_validation_from_another_dataset(grouped_dataset, tiny_dataset, tmp_path
     # A fresh train split on its own, validated on the split of an earlier stage.
     fresh = tmp_path / "fresh"
     data.generate("m1d", "train", 32, 1, fresh, n_steps=1000, shard_size=32, group=4, progress=False)
-    cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=16, loss="log_mse")
+    cfg = TrainConfig(calibration_systems=0, epochs=1, lr=1e-3, batch_size=16, loss="log_mse")
     with pytest.raises(data.DatasetError, match="no dataset split 'validation'"):
         train("m1d", fresh, tmp_path / "a", model="tiny", config=cfg, progress=False)
     estimator = train(
@@ -241,7 +258,7 @@ def test_bad_train_config_names_the_field(kwargs, message):
 
 def test_init_fine_tunes_from_an_estimator_keeping_its_scaler(tiny_run, tiny_dataset, tmp_path):
     run_dir, parent = tiny_run
-    cfg = TrainConfig(epochs=1, lr=1e-3, batch_size=32, max_train=64)
+    cfg = TrainConfig(calibration_systems=0, epochs=1, lr=1e-3, batch_size=32, max_train=64)
     parent_dir = run_dir / "estimator"
     tuned = train(
         "m1d", tiny_dataset, tmp_path / "ft", model="tiny", config=cfg, init=parent_dir, progress=False
@@ -269,7 +286,7 @@ def test_init_with_another_model_is_refused(tiny_run, tiny_dataset, tmp_path):
             tiny_dataset,
             tmp_path / "x",
             model="lean",
-            config=TrainConfig(epochs=1),
+            config=TrainConfig(calibration_systems=0, epochs=1),
             init=run_dir / "estimator",
             progress=False,
         )
@@ -284,7 +301,7 @@ def test_init_from_another_family_keeps_its_scaler_and_takes_the_datas_normalise
         tiny_dataset,
         tmp_path / "y",
         model="lean",
-        config=TrainConfig(epochs=1, max_train=128),
+        config=TrainConfig(calibration_systems=0, epochs=1, max_train=128),
         init=ns_dir,
         progress=False,
     )
@@ -301,7 +318,7 @@ def test_init_universal_starts_from_the_universal_estimator_in_the_familys_units
         tiny_dataset,
         tmp_path / "u",
         model="lean",
-        config=TrainConfig(epochs=1, max_train=128),
+        config=TrainConfig(calibration_systems=0, epochs=1, max_train=128),
         init="universal",
         progress=False,
     )
@@ -325,7 +342,7 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
             damaged,
             tmp_path / "run",
             model="tiny",
-            config=TrainConfig(epochs=1, batch_size=32),
+            config=TrainConfig(calibration_systems=0, epochs=1, batch_size=32),
             progress=False,
         )
     assert not (tmp_path / "run").exists()  # nothing written
@@ -363,18 +380,20 @@ def elapsed(run: Path) -> list[float]:
 
 def test_a_time_budget_stops_training_when_its_clock_says_so(tiny_dataset, tmp_path, epoch_clock):
     # Checked before each epoch: 2.5 s of 1 s epochs is three epochs.
-    cfg = TrainConfig(epochs=10, batch_size=32, lr=3e-3, max_seconds=2.5)
+    cfg = TrainConfig(calibration_systems=0, epochs=10, batch_size=32, lr=3e-3, max_seconds=2.5)
     train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=cfg, progress=False)
     assert elapsed(tmp_path / "b") == [1.0, 2.0, 3.0]
     # The time counts over resumptions: a larger budget buys the two epochs it adds.
-    cfg = TrainConfig(epochs=10, batch_size=32, lr=3e-3, max_seconds=4.5)
+    cfg = TrainConfig(calibration_systems=0, epochs=10, batch_size=32, lr=3e-3, max_seconds=4.5)
     train("m1d", tiny_dataset, tmp_path / "b", model="tiny", config=cfg, progress=False)
     assert elapsed(tmp_path / "b") == [1.0, 2.0, 3.0, 4.0, 5.0]
 
 
 def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path, epoch_clock):
     # Planned for 2 epochs, but the budget buys more: after epoch 1 (2 s) the 2.5 s left buy two.
-    cfg = TrainConfig(epochs=2, batch_size=32, lr=3e-3, max_seconds=4.5, fill_budget=True)
+    cfg = TrainConfig(
+        calibration_systems=0, epochs=2, batch_size=32, lr=3e-3, max_seconds=4.5, fill_budget=True
+    )
     train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
     assert elapsed(tmp_path / "f") == [1.0, 2.0, 3.0, 4.0]
     # The re-sized count is part of the run: rerun, it is finished, nothing more is trained.

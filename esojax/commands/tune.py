@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,12 @@ from esojax.units import LoopUnits
 
 #: ``plant=universal``: a loop in its own units, tuned by the universal estimator of its order.
 UNIVERSAL = "universal"
+#: What ``tune_result.json`` holds of docs/method.md §8 (``null`` without a calibration).
+TRUST_KEYS = ("level", "interval", "J_interval", "novelty", "novelty_threshold", "familiar")
+
+
+class UnfamiliarRecording(UserWarning):
+    """The recording's novelty is above the estimator's threshold (docs/method.md §8.2)."""
 
 
 def run(cfg: DictConfig) -> dict:
@@ -30,6 +37,7 @@ def run(cfg: DictConfig) -> dict:
     constraints = criteria_values(cfg, "constraints") or None
     smooth = option(cfg, "smooth", float, 0.0, optional=True)
     refine = option(cfg, "refine", bool)
+    level = option(cfg, "level", float)
     export_dir, export_dt = _export_options(cfg)
     given = {
         key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
@@ -58,11 +66,25 @@ def run(cfg: DictConfig) -> dict:
         constraints=constraints,
         smooth=smooth,
         refine=refine,
+        level=level,
     )
     print(f"λ = {np.round(result.lambdas, 3).tolist()}")
     print(f"l = {np.round(result.gains, 3).tolist()}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
+    if result.interval is not None:
+        percent = f"{100 * result.level:g} %"
+        bounds = ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, (a, b) in result.interval.items())
+        print(f"{percent} intervals: {bounds}")
+        print(f"{percent} interval of J: [{result.J_interval[0]:.6g}, {result.J_interval[1]:.6g}]")
+    if result.familiar is False:
+        warnings.warn(
+            f"{cfg.recording} is unlike the recordings the estimator of {estimator.plant!r} was trained "
+            f"on (novelty {result.novelty:.3g} > threshold {result.novelty_threshold:.3g}): its choice "
+            "and intervals may not hold for this loop",
+            UnfamiliarRecording,
+            stacklevel=2,
+        )
     summary = {
         "plant": name,
         "experiment": str(cfg.recording),
@@ -73,6 +95,7 @@ def run(cfg: DictConfig) -> dict:
         "gains": result.gains.tolist(),
         "predicted": result.predicted,
         "J": result.J,
+        **{key: _json_bounds(getattr(result, key)) for key in TRUST_KEYS},
         **inputs,
     }
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
@@ -84,6 +107,16 @@ def run(cfg: DictConfig) -> dict:
         files = ", ".join(str(Path(export_dir) / name) for name in FILES)
         print(f"observer at dt = {observer['dt']:.6g}: {files}")
     return summary
+
+
+def _json_bounds(value):
+    """An interval's unbounded side (too few calibration systems for the level) as ``null``:
+    JSON has no infinity."""
+    if isinstance(value, dict):
+        return {k: _json_bounds(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [v if np.isfinite(v) else None for v in value]
+    return value
 
 
 def _export_options(cfg: DictConfig) -> tuple[str | None, float | None]:

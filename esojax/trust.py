@@ -1,0 +1,271 @@
+"""How far to trust a tuning (docs/method.md §8): intervals at the choice, and familiarity.
+
+An estimator's :class:`Calibration` is measured once on fresh systems of its family, none of
+them seen in training:
+
+- for S *calibration* systems, the estimator's criteria of every grid candidate from the
+  system's basic experiment (``predicted (S, M, 4)``) and the truth of every candidate in the
+  final experiment, from ``x0`` with a noise realisation of its own
+  (``log_ratio = log(true / predicted)``, ``(S, M, 4)``). At tuning time the same choice rule
+  (weights, constraints, blur) is replayed on each calibration system, and the log ratios *at
+  each system's choice* are the conformity scores of a split-conformal interval: so the
+  interval carries the selection effect of the arg-min (the choice lands where the estimator
+  underestimates) and the final experiment's own noise, for any weighting;
+- for the *familiarity* score, embeddings of the basic experiments of N systems give a mean and
+  a shrunk covariance; a recording's novelty is its mean squared whitened distance from that
+  mean, and the threshold is the ``1 - FALSE_ALARM`` quantile of the scores of N other
+  (held-out) systems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from esojax.io import atomic_write
+from esojax.observer import bandwidth
+from esojax.plants import Plant, get_plant
+from esojax.simulation import simulate
+from esojax.systems import draw_systems
+
+#: The default coverage of an interval.
+LEVEL = 0.9
+#: The share of the family's own recordings the familiarity threshold flags.
+FALSE_ALARM = 0.02
+#: Covariance shrinkage towards its mean eigenvalue: an embedding of 256 ReLU features from
+#: 1 000 recordings has directions with (almost) no spread, which would make any new recording
+#: infinitely novel along them.
+SHRINKAGE = 0.05
+#: The file beside ``estimator.json`` that holds a calibration.
+FILE = "calibration.npz"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Calibration:
+    """What intervals and familiarity need, measured on fresh systems of the family.
+
+    Attributes:
+      predicted: ``(S, M, 4)`` float32, the estimator's criteria of the design grid's M candidates
+        (``esojax.tuning.candidates``) for each calibration system's basic experiment.
+      log_ratio: ``(S, M, 4)`` float16, ``log(true / predicted)``; ``+inf`` where the final
+        experiment diverged.
+      mean: ``(E,)`` embedding mean; whitening: ``(E, E)`` the inverse square root of the
+        shrunk embedding covariance.
+      threshold: novelty above it is unfamiliar; held_out: ``(H,)`` the held-out scores it is
+        the ``1 - FALSE_ALARM`` quantile of.
+      info: how it was made (family, systems, seed).
+    """
+
+    predicted: np.ndarray
+    log_ratio: np.ndarray
+    mean: np.ndarray
+    whitening: np.ndarray
+    threshold: float
+    held_out: np.ndarray
+    info: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def systems(self) -> int:
+        return len(self.predicted)
+
+    def novelty(self, embedding) -> np.ndarray:
+        """Embeddings ``(..., E)`` -> novelty scores ``(...)`` (about 1 for a typical recording)."""
+        white = (np.asarray(embedding, np.float64) - self.mean) @ self.whitening
+        score = np.mean(white**2, axis=-1)
+        return np.where(np.isfinite(score), score, np.inf)  # a diverged recording: unlike any
+
+    def rescaled(self, factors) -> Calibration:
+        """The calibration of criteria ``factors (4,) · c`` (an estimator moved to a loop's
+        units): the predictions scale, their log ratios to the truth do not."""
+        factors = np.asarray(factors, np.float64)
+        return dataclasses.replace(self, predicted=(self.predicted * factors).astype(np.float32))
+
+    # -- persistence
+
+    def save(self, directory: str | Path) -> None:
+        def write(f):
+            np.savez_compressed(
+                f,
+                predicted=self.predicted.astype(np.float32),
+                log_ratio=self.log_ratio.astype(np.float16),
+                mean=self.mean,
+                whitening=self.whitening.astype(np.float32),
+                held_out=self.held_out,
+            )
+
+        atomic_write(Path(directory) / FILE, write)
+
+    def record(self) -> dict:
+        """What ``estimator.json`` keeps of it (the arrays are in :data:`FILE`)."""
+        return {"file": FILE, "threshold": self.threshold, "info": self.info}
+
+    @classmethod
+    def read(cls, directory: str | Path, record: dict) -> Calibration:
+        path = Path(directory) / record.get("file", FILE)
+        try:
+            with np.load(path) as f:
+                arrays = {k: f[k] for k in ("predicted", "log_ratio", "mean", "whitening", "held_out")}
+        except FileNotFoundError:
+            raise ValueError(f"{path} is missing: estimator.json records a calibration there") from None
+        except Exception as exc:  # zip and npy errors of a damaged file come in several types
+            raise ValueError(f"{path} is corrupt or truncated: {exc}") from None
+        predicted, log_ratio = arrays["predicted"], arrays["log_ratio"]
+        if predicted.ndim != 3 or predicted.shape != log_ratio.shape or predicted.shape[-1] != 4:
+            raise ValueError(f"{path} holds predicted {predicted.shape} and log_ratio {log_ratio.shape}")
+        return cls(
+            predicted=predicted,
+            log_ratio=log_ratio,
+            mean=arrays["mean"].astype(np.float64),
+            whitening=arrays["whitening"].astype(np.float64),
+            threshold=float(record["threshold"]),
+            held_out=arrays["held_out"],
+            info=dict(record.get("info", {})),
+        )
+
+
+def calibrate(
+    estimator,
+    plant: str | Plant,
+    *,
+    systems: int = 200,
+    novelty_systems: int = 1000,
+    seed: int = 0,
+    progress: bool = False,
+) -> Calibration:
+    """Measure ``estimator``'s :class:`Calibration` on fresh systems of ``plant``'s family.
+
+    ``systems`` calibration systems (stream ``seed``): their basic experiments (noise seed
+    ``seed``), the estimator's criteria of every grid candidate, and the truth of every
+    candidate from ``x0`` (one noise realisation per system, ``seed + 1 + i``, shared by its
+    candidates); then :func:`familiarity` on ``novelty_systems`` more (stream ``seed + 1``). The
+    cost is ``systems · M`` closed loops (M candidates: 1 540 at order 2, 210 at order 1).
+
+    Raises:
+      ValueError: an estimator of another design or order than the family's, or a count < 2.
+    """
+    from tqdm.auto import tqdm
+
+    plant = _family_of(estimator, plant)
+    _count("systems", systems)
+    design = plant.design
+    axis, index = design.grid(plant.n_lambdas)
+    cands = axis[index]
+    drawn = draw_systems(plant, systems, seed)
+    embedded = basic_embeddings(estimator, plant, drawn, seed)
+    predicted = np.empty((systems, len(cands), 4), np.float32)
+    true = np.empty((systems, len(cands), 4), np.float64)
+    bar = tqdm(drawn, desc="calibration", unit="system", disable=None if progress else True)
+    for i, s in enumerate(bar):
+        predicted[i] = estimator.predict_on_grid(embedded[i], axis, index, s.sigma_n, s.x_test0, s.x0)
+        true[i] = simulate(
+            plant, s.params, cands, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
+        ).criteria_array
+    info = {"plant": plant.name, "systems": systems, "seed": seed}
+    return from_arrays(predicted, true, familiarity(estimator, plant, novelty_systems, seed + 1), info)
+
+
+def from_arrays(predicted, true, familiar: tuple, info: dict | None = None) -> Calibration:
+    """A :class:`Calibration` from the criteria ``(S, M, 4)`` predicted and simulated on S systems
+    of the design grid's M candidates, and :func:`familiarity`'s result."""
+    predicted = np.asarray(predicted, np.float32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ratio = np.log(np.asarray(true, np.float64) / np.maximum(predicted, np.finfo(np.float32).tiny))
+    mean, whitening, threshold, held_out = familiar
+    return Calibration(
+        predicted=predicted,
+        log_ratio=np.where(np.isfinite(ratio), ratio, np.inf).astype(np.float16),  # diverged: unbounded
+        mean=mean,
+        whitening=whitening,
+        threshold=threshold,
+        held_out=held_out,
+        info=dict(info or {}) | {"novelty_systems": len(held_out)},
+    )
+
+
+def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 1) -> tuple:
+    """The familiarity score of ``estimator`` on ``plant``'s family: the basic experiments of
+    ``2 · systems`` fresh systems (stream ``seed``), the first half fitting the score and the
+    second setting its threshold (:func:`novelty_model`)."""
+    plant = _family_of(estimator, plant)
+    _count("novelty_systems", systems)
+    embedded = basic_embeddings(estimator, plant, draw_systems(plant, 2 * systems, seed), seed)
+    return novelty_model(embedded[:systems], embedded[systems:])
+
+
+def basic_embeddings(estimator, plant: Plant, systems, seed: int, batch: int = 256) -> np.ndarray:
+    """``(S, E)`` the estimator's embeddings of the basic experiments of ``systems`` (noise ``seed``)."""
+    params = np.stack([s.params for s in systems])
+    x_test0 = np.stack([s.x_test0 for s in systems])
+    sigma = np.array([s.sigma_n for s in systems])
+    basic = bandwidth(plant.design.basic_omega0, plant.order)
+    z = simulate(plant, params, basic, x_test0, sigma_n=sigma, seed=seed).z_hat
+    return np.concatenate([np.asarray(estimator.embed(z[a : a + batch])) for a in range(0, len(z), batch)])
+
+
+def _family_of(estimator, plant) -> Plant:
+    plant = get_plant(plant)
+    what = f"the estimator of {estimator.plant!r}"
+    plant.design.require_same(estimator.design, what, f"plant {plant.name!r}")
+    if estimator.order != plant.order:
+        raise ValueError(f"{what} is of order {estimator.order}, plant {plant.name!r} of {plant.order}")
+    return plant
+
+
+def _count(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+        raise ValueError(f"{name} must be an integer >= 2, got {value!r}")
+
+
+def novelty_model(embeddings: np.ndarray, held_out: np.ndarray) -> tuple:
+    """``(mean (E,), whitening (E, E), threshold, held-out scores (H,))`` of the familiarity score,
+    from embeddings ``(N, E)`` of the family's recordings and ``(H, E)`` of others of it."""
+    e = np.asarray(embeddings, np.float64)
+    mean = e.mean(axis=0)
+    cov = np.cov(e, rowvar=False)
+    size = cov.shape[0]
+    cov = (1 - SHRINKAGE) * cov + SHRINKAGE * (np.trace(cov) / size + 1e-12) * np.eye(size)
+    values, vectors = np.linalg.eigh(cov)
+    whitening = vectors @ np.diag(values**-0.5) @ vectors.T
+    scores = np.mean(((np.asarray(held_out, np.float64) - mean) @ whitening) ** 2, axis=-1)
+    return mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores
+
+
+def check_level(level) -> float:
+    """``level`` as a float in (0, 1), or one line naming it."""
+    if isinstance(level, bool) or not isinstance(level, int | float) or not 0.0 < level < 1.0:
+        raise ValueError(f"level must be a number in (0, 1), got {level!r}")
+    return float(level)
+
+
+def conformal_bounds(scores: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Split-conformal, equal-tailed bounds of ``scores (S, ...)``: the ``⌊(S + 1)·a/2⌋``-th
+    smallest and the ``⌈(S + 1)·(1 − a/2)⌉``-th smallest (a = 1 − level) of each column, so a
+    fresh exchangeable score falls between them with probability at least ``level``; ``-inf``
+    / ``+inf`` where S is too small for that order statistic.
+    """
+    level = check_level(level)
+    s = np.sort(np.asarray(scores, np.float64), axis=0)
+    n, a = len(s), 1.0 - level
+    # The ranks rounded to 1e-9 first: 1 - 0.9 is a hair under 0.1 in binary.
+    low_rank = math.floor((n + 1) * a / 2 + 1e-9)
+    high_rank = math.ceil((n + 1) * (1 - a / 2) - 1e-9)
+    low = s[low_rank - 1] if low_rank >= 1 else np.full(s.shape[1:], -np.inf)
+    high = s[high_rank - 1] if high_rank <= n else np.full(s.shape[1:], np.inf)
+    return low, high
+
+
+def choice_scores(calibration: Calibration, best: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The conformity scores of the choices ``best (S,)`` (one candidate per calibration system,
+    ``-1`` for a system with none feasible, left out): ``(S', 5)`` the log ratios of the four
+    criteria and of J under the weights ``alpha (4,)``."""
+    keep = best >= 0
+    rows = np.flatnonzero(keep)
+    pred = calibration.predicted[rows, best[keep]].astype(np.float64)
+    ratio = calibration.log_ratio[rows, best[keep]].astype(np.float64)
+    true = pred * np.exp(ratio)
+    with np.errstate(invalid="ignore", over="ignore"):
+        j = np.log((true @ alpha) / np.maximum(pred @ alpha, np.finfo(np.float64).tiny))
+    return np.concatenate([ratio, np.where(np.isnan(j), np.inf, j)[:, None]], axis=1)

@@ -1,0 +1,134 @@
+"""Intervals at the choice and familiarity (docs/method.md §8): esojax.trust and tune's fields."""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import esojax
+from esojax import trust
+from esojax.estimator import read_estimator
+from esojax.systems import draw_systems
+from esojax.tuning import TrustUnavailable
+from tests.plants.heater import HEATER
+
+WEIGHTS = {"IAE": 1.0, "IAC": 1.0}
+
+
+def _basic(plant, system, seed):
+    lam = esojax.bandwidth(plant.design.basic_omega0, plant.order)
+    return esojax.simulate(plant, system.params, lam, system.x_test0, sigma_n=system.sigma_n, seed=seed).z_hat
+
+
+def test_the_intervals_of_a_tiny_estimator_hold_the_truth_at_their_rate_on_fresh_systems(first_order_run):
+    # first_order_run's train calibrated it on 60 systems; 80 more it never saw, each tuned and run.
+    estimator = first_order_run[1]
+    assert estimator.calibration is not None and estimator.calibration.systems == 60
+    inside, criteria_inside = [], []
+    for i, s in enumerate(draw_systems(HEATER, 80, 4242)):
+        result = esojax.tune(
+            estimator, _basic(HEATER, s, 10 + i), s.x_test0, s.x0, WEIGHTS, sigma_n=s.sigma_n
+        )
+        final = esojax.simulate(HEATER, s.params, result.lambdas, s.x0, sigma_n=s.sigma_n, seed=500 + i)
+        true_j = float(esojax.cost(final.criteria, WEIGHTS))
+        low, high = result.J_interval
+        assert low <= result.J <= high and result.level == 0.9
+        inside.append(low <= true_j <= high)
+        criteria_inside.append([a <= float(final.criteria[n]) <= b for n, (a, b) in result.interval.items()])
+    # Conformal: at least 0.9 in expectation, at most 0.9 + 1/61; 80 draws put 3 sd at ±0.10.
+    assert 0.8 <= np.mean(inside) <= 1.0
+    assert np.all((0.75 <= np.mean(criteria_inside, axis=0)) & (np.mean(criteria_inside, axis=0) <= 1.0))
+
+
+def test_a_lower_level_gives_a_narrower_interval_and_a_bad_level_is_named(first_order_run):
+    estimator = first_order_run[1]
+    s = draw_systems(HEATER, 1, 5)[0]
+    args = (_basic(HEATER, s, 1), s.x_test0, s.x0, WEIGHTS)
+    wide = esojax.tune(estimator, *args, sigma_n=s.sigma_n, level=0.95).J_interval
+    narrow = esojax.tune(estimator, *args, sigma_n=s.sigma_n, level=0.5).J_interval
+    assert wide[0] <= narrow[0] <= narrow[1] <= wide[1]
+    for level in (0.0, 1.0, float("nan"), "high", True):
+        with pytest.raises(ValueError, match=r"^level must be a number in \(0, 1\), got "):
+            esojax.tune(estimator, *args, sigma_n=s.sigma_n, level=level)
+
+
+def test_the_familys_own_recordings_are_familiar_and_another_familys_are_not(first_order_run):
+    estimator = first_order_run[1]
+    calibration = estimator.calibration
+    # The threshold is the 98th percentile of the family's held-out scores.
+    assert np.mean(calibration.held_out > calibration.threshold) == pytest.approx(0.02, abs=0.005)
+    own = [esojax.tune(estimator, _basic(HEATER, s, i), s.x_test0, s.x0, WEIGHTS, sigma_n=s.sigma_n)
+           for i, s in enumerate(draw_systems(HEATER, 40, 77))]  # fmt: skip
+    assert np.mean([r.familiar for r in own]) >= 0.9
+    motor = dataclasses.replace(esojax.MOTOR_SPEED, design=HEATER.design)  # another first-order family
+    other = [esojax.tune(estimator, _basic(motor, s, i), s.x_test0, s.x0, WEIGHTS, sigma_n=s.sigma_n)
+             for i, s in enumerate(draw_systems(motor, 40, 78))]  # fmt: skip
+    assert np.mean([not r.familiar for r in other]) >= 0.9
+    assert all(r.novelty > r.novelty_threshold for r in other if not r.familiar)
+
+
+def test_an_estimator_without_a_calibration_tunes_and_says_its_intervals_are_unavailable(
+    tiny_run, tiny_dataset
+):
+    estimator = tiny_run[1]
+    assert estimator.calibration is None
+    d = esojax.data.load(tiny_dataset, "test")
+    with pytest.warns(TrustUnavailable, match=r"the estimator of 'm1d' carries no calibration: no intervals"):
+        result = esojax.tune(
+            estimator, d["z_hat_test"][0], d["x_test0"][0], d["x0"][0], WEIGHTS, sigma_n=0.01
+        )
+    assert result.interval is result.J_interval is result.novelty is result.familiar is None
+    assert np.all(result.lambdas < 0)
+
+
+def test_a_calibration_round_trips_with_its_estimator_and_a_damaged_one_is_named(first_order_run, tmp_path):
+    estimator = first_order_run[1]
+    estimator.save(tmp_path / "e")
+    back = read_estimator(tmp_path / "e")
+    for field in ("predicted", "log_ratio", "mean", "held_out"):
+        np.testing.assert_array_equal(getattr(back.calibration, field), getattr(estimator.calibration, field))
+    np.testing.assert_allclose(back.calibration.whitening, estimator.calibration.whitening, rtol=1e-6)
+    assert back.calibration.threshold == estimator.calibration.threshold
+    (tmp_path / "e" / trust.FILE).write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match=r"calibration.npz is corrupt or truncated"):
+        read_estimator(tmp_path / "e")
+    (tmp_path / "e" / trust.FILE).unlink()
+    with pytest.raises(ValueError, match=r"calibration.npz is missing: estimator.json records a calibration"):
+        read_estimator(tmp_path / "e")
+
+
+def test_conformal_bounds_are_the_order_statistics_of_the_split_conformal_interval():
+    scores = np.arange(1.0, 20.0)[:, None]  # 19 scores: (19 + 1) · 0.05 = 1st and 19th at level 0.9
+    low, high = trust.conformal_bounds(scores, 0.9)
+    assert (low[0], high[0]) == (1.0, 19.0)
+    low, high = trust.conformal_bounds(scores, 0.5)  # the 5th and the 15th
+    assert (low[0], high[0]) == (5.0, 15.0)
+    low, high = trust.conformal_bounds(scores[:5], 0.9)  # too few for either side
+    assert low[0] == -np.inf and high[0] == np.inf
+
+
+def test_the_interval_of_a_choice_is_replayed_on_the_calibration_with_the_same_rule():
+    # Two systems, two candidates: the predictions choose candidate 1 for the first system and
+    # candidate 0 for the second; the scores are the log ratios at those choices only.
+    predicted = np.array([[[2.0, 1, 1, 1], [1.0, 1, 1, 1]], [[1.0, 1, 1, 1], [3.0, 1, 1, 1]]], np.float32)
+    true = predicted * np.exp(np.array([[[9.0], [0.5]], [[-0.25], [9.0]]]))
+    calibration = trust.from_arrays(predicted, true, (np.zeros(2), np.eye(2), 1.0, np.zeros(4)))
+    cands = np.array([[-2.0, -1.0], [-1.0, -1.0]])
+    chosen = esojax.tuning.choose(predicted, cands, {"IAE": 1.0})
+    np.testing.assert_array_equal(chosen, [1, 0])
+    scores = trust.choice_scores(calibration, chosen, np.array([1.0, 0, 0, 0]))
+    np.testing.assert_allclose(scores[:, 0], [0.5, -0.25], atol=1e-3)  # float16 log ratios
+    np.testing.assert_allclose(scores[:, 4], [0.5, -0.25], atol=1e-3)  # J = IAE here
+
+
+def test_calibrate_refuses_another_design_and_a_bad_count(first_order_run):
+    estimator = first_order_run[1]
+    with pytest.raises(ValueError, match="the estimator of 'heater' was made with another experiment design"):
+        trust.calibrate(estimator, esojax.MOTOR_SPEED, systems=2)
+    with pytest.raises(ValueError, match="systems must be an integer >= 2, got 1"):
+        trust.calibrate(estimator, HEATER, systems=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="novelty_systems must be an integer >= 2, got 0"):
+            trust.calibrate(estimator, HEATER, systems=2, novelty_systems=0)
