@@ -488,6 +488,21 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     return read_estimator(path, of=plant)
 
 
+def attach_calibration(path: str | Path, calibration: Calibration) -> None:
+    """Give the estimator saved at ``path`` ``calibration`` (docs/method.md §8), leaving its weights
+    and every other field as they are (its predictions stay bit for bit): ``calibration.npz``
+    first, then ``estimator.json`` with its record, each replaced atomically."""
+    path = Path(path)
+    meta_path = path / "estimator.json"
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (FileNotFoundError, ValueError):
+        raise ValueError(f"{meta_path} is missing or not valid JSON: no estimator there") from None
+    calibration.save(path)
+    meta["calibration"] = calibration.record()
+    atomic_write(meta_path, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+
+
 def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
     """The estimator saved at ``path``; with ``of``, it must be that family's, of its design.
 

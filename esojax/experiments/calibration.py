@@ -1,0 +1,37 @@
+"""Calibrations of the shipped estimators (docs/method.md §8): each measured on fresh systems of
+its family by ``esojax.trust.calibrate`` and attached beside its weights, which stay as they are.
+The table says what each holds; ``benchmarks/trust.py`` measures how well the intervals cover and
+how the familiarity score separates families."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from esojax import trust
+from esojax.commands import option
+from esojax.estimator import attach_calibration, read_estimator
+from esojax.io import atomic_write
+from esojax.plants import get_plant
+
+
+def run(cfg, out: Path) -> str:
+    systems = option(cfg, "systems", int, 2)
+    novelty_systems = option(cfg, "novelty_systems", int, 2)
+    seed = option(cfg, "seed", int)
+    root = Path(cfg.get("pretrained_dir") or str(resources.files("esojax") / "pretrained"))
+    families = [get_plant(name) for name in cfg.families]  # an unknown family is named before any run
+    lines = ["| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|"]
+    for plant in families:
+        path = root / plant.name
+        estimator = read_estimator(path, of=plant)
+        calibration = trust.calibrate(
+            estimator, plant, systems=systems, novelty_systems=novelty_systems, seed=seed, progress=True
+        )
+        attach_calibration(path, calibration)
+        lines.append(
+            f"| {plant.name} | {systems} | {calibration.predicted.shape[1]} | {calibration.threshold:.3g} |"
+        )
+        table = "\n".join(lines) + "\n"
+        atomic_write(out / "table.md", lambda f, t=table: f.write(t.encode()))  # each family as it lands
+    return table
