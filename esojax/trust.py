@@ -233,11 +233,21 @@ def novelty_model(embeddings: np.ndarray, held_out: np.ndarray) -> tuple:
     return mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores
 
 
-def check_level(level) -> float:
-    """``level`` as a float in (0, 1), or one line naming it."""
+def check_level(level, name: str = "level") -> float:
+    """``level`` as a float in (0, 1), or one line naming it ``name``."""
     if isinstance(level, bool) or not isinstance(level, int | float) or not 0.0 < level < 1.0:
-        raise ValueError(f"level must be a number in (0, 1), got {level!r}")
+        raise ValueError(f"{name} must be a number in (0, 1), got {level!r}")
     return float(level)
+
+
+def risk_factors(calibration: Calibration, alpha: np.ndarray, q: float) -> np.ndarray:
+    """``(M,)`` each candidate's ``q``-quantile over the calibration systems of J_true / J_pred
+    under the weights ``alpha (4,)`` (``inf`` where more than ``1 - q`` of them diverged)."""
+    pred = calibration.predicted.astype(np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        true = pred * np.exp(calibration.log_ratio.astype(np.float64))
+        ratio = np.where(np.isfinite(true).all(-1), (true @ alpha) / np.maximum(pred @ alpha, 1e-300), np.inf)
+    return np.quantile(ratio, check_level(q, "risk"), axis=0, method="inverted_cdf")
 
 
 def conformal_bounds(scores: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:

@@ -182,14 +182,17 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
     return cost
 
 
-def _choose(criteria, landscape, cands, alpha, smooth: float) -> np.ndarray:
+def _choose(criteria, landscape, cands, alpha, smooth: float, factors=None) -> np.ndarray:
     """The choice rule of :func:`tune`: the arg-min over the last axis of ``landscape (..., M)``
     (the constrained J of ``criteria (..., M, 4)``), or with ``smooth`` that of the blurred
-    log J among the feasible candidates. ``(...)`` indices, ``-1`` where none is feasible."""
+    log J among the feasible candidates; with ``factors (M,)`` (:func:`esojax.trust.risk_factors`)
+    of J times them. ``(...)`` indices, ``-1`` where none is feasible."""
+    scale = 1.0 if factors is None else factors
+    landscape = landscape * scale
     if smooth:
         # Blurred without the constraints (an infeasible neighbour says nothing about a point's
         # cost), then masked: the choice stays feasible.
-        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None), cands, smooth)
+        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None) * scale, cands, smooth)
         landscape = np.where(np.isfinite(landscape), blurred, np.inf)
     best = np.argmin(landscape, axis=-1)
     return np.where(np.isfinite(landscape).any(axis=-1), best, -1)
@@ -207,6 +210,7 @@ def interval_bounds(
     constraints: Mapping[str, float] | None = None,
     smooth: float = 0.0,
     level: float = trust.LEVEL,
+    risk: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The log-ratio bounds ``(low (5,), high (5,))`` of the true IAE, IAC, IACD, IADEE and J over
     their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
@@ -214,19 +218,25 @@ def interval_bounds(
     (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds."""
     alpha = weight_vector(weights)
     predicted = calibration.predicted.astype(np.float64)
-    chosen = _choose(predicted, _constrained_cost(predicted, alpha, constraints), cands, alpha, smooth)
+    factors = None if risk is None else trust.risk_factors(calibration, alpha, risk)
+    landscape = _constrained_cost(predicted, alpha, constraints)
+    chosen = _choose(predicted, landscape, cands, alpha, smooth, factors)
     return trust.conformal_bounds(trust.choice_scores(calibration, chosen, alpha), level)
 
 
-def choose(criteria, cands, weights: Mapping[str, float], *, constraints=None, smooth: float = 0.0):
-    """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, 4)``: indices
-    ``(...)``, ``-1`` where no candidate is feasible."""
+def choose(
+    criteria, cands, weights: Mapping[str, float], *, constraints=None, smooth: float = 0.0, factors=None
+):
+    """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, 4)`` (with
+    ``factors``: its ``risk=`` rule): indices ``(...)``, ``-1`` where no candidate is feasible."""
     alpha = weight_vector(weights)
     criteria = np.asarray(criteria, np.float64)
-    return _choose(criteria, _constrained_cost(criteria, alpha, constraints), cands, alpha, smooth)
+    return _choose(criteria, _constrained_cost(criteria, alpha, constraints), cands, alpha, smooth, factors)
 
 
-def _trust(estimator: Estimator, embedding, on_design_grid: bool, cands, weights, constraints, smooth, level):
+def _trust(
+    estimator: Estimator, embedding, on_design_grid: bool, cands, weights, constraints, smooth, level, risk
+):
     """The familiarity of ``embedding`` and the log-ratio bounds of the choice rule's criteria and J
     on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields."""
     calibration = estimator.calibration
@@ -243,7 +253,9 @@ def _trust(estimator: Estimator, embedding, on_design_grid: bool, cands, weights
     out["familiar"] = bool(novelty <= calibration.threshold)
     if not on_design_grid:  # the calibration holds the design grid's candidates only
         return out
-    bounds = interval_bounds(calibration, cands, weights, constraints=constraints, smooth=smooth, level=level)
+    bounds = interval_bounds(
+        calibration, cands, weights, constraints=constraints, smooth=smooth, level=level, risk=risk
+    )
     return out | {"level": level, "bounds": bounds}
 
 
@@ -275,6 +287,7 @@ def tune(
     refine: bool = False,
     refine_steps: int = 200,
     level: float = trust.LEVEL,
+    risk: float | None = None,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
 
@@ -302,6 +315,10 @@ def tune(
         the estimator's calibration systems with these weights, constraints and blur, so the
         selection effect of the arg-min is in them. With ``refine`` they are the grid
         choice's bounds around the refined prediction.
+      risk: ``q`` in (0, 1): choose by the predicted J times each candidate's ``q``-quantile of
+        J_true / J_pred over the calibration systems (docs/method.md §8.4), a candidate the
+        estimator often underestimates paying for it; ``None``: by the predicted J. Needs a
+        calibrated estimator and the design grid. ``J`` and ``predicted`` stay the predictions.
 
     Warns:
       TrustUnavailable: once per family, for an estimator without a calibration.
@@ -323,6 +340,12 @@ def tune(
     alpha = weight_vector(weights)
     constraints = checks.criterion_numbers("constraints", constraints or {}, CRITERIA)
     level = trust.check_level(level)
+    if risk is not None:
+        risk = trust.check_level(risk, "risk")
+        if estimator.calibration is None or grid is not None:
+            raise ValueError(
+                "risk= needs an estimator with a calibration (docs/method.md §8.3) and the design's grid"
+            )
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
     embedding = estimator.embed(z)
@@ -331,10 +354,11 @@ def tune(
     if not np.isfinite(landscape).any():
         raise InfeasibleConstraints(f"constraints {constraints}: no candidate of the grid satisfies them")
     smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
-    best = int(_choose(criteria, landscape, cands, alpha, smooth))
+    factors = None if risk is None else trust.risk_factors(estimator.calibration, alpha, risk)
+    best = int(_choose(criteria, landscape, cands, alpha, smooth, factors))
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
-    trusted = _trust(estimator, embedding, grid is None, cands, weights, constraints, smooth, level)
+    trusted = _trust(estimator, embedding, grid is None, cands, weights, constraints, smooth, level, risk)
     if not refine:
         return _with_intervals(result, trusted)
     lam = _refine(
@@ -374,6 +398,7 @@ def tune_in_units(
     smooth: float | None = None,
     refine: bool = False,
     level: float = trust.LEVEL,
+    risk: float | None = None,
 ) -> TuneResult:
     """:func:`tune` for a loop in its own units, with an estimator of the canonical design
     (docs/method.md §7.1): the loop's basic experiment, weights and constraints are mapped to
@@ -411,6 +436,7 @@ def tune_in_units(
             smooth=smooth,
             refine=refine,
             level=level,
+            risk=risk,
         )
     except InfeasibleConstraints:
         # tune names the bounds in canonical units; the caller gave them in the loop's.
@@ -453,6 +479,7 @@ def tune_universal(
     smooth: float | None = None,
     refine: bool = False,
     level: float = trust.LEVEL,
+    risk: float | None = None,
 ) -> TuneResult:
     """Tune a loop without a model of its plant (docs/method.md §7.3): :func:`tune_in_units`
     with the shipped universal estimator of its order.
@@ -480,6 +507,7 @@ def tune_universal(
         smooth=smooth,
         refine=refine,
         level=level,
+        risk=risk,
     )
 
 

@@ -132,3 +132,55 @@ def test_calibrate_refuses_another_design_and_a_bad_count(first_order_run):
         warnings.simplefilter("error")
         with pytest.raises(ValueError, match="novelty_systems must be an integer >= 2, got 0"):
             trust.calibrate(estimator, HEATER, systems=2, novelty_systems=0)
+
+
+def test_attach_calibration_leaves_the_weights_and_predictions_as_they_were(tiny_run, tiny_dataset, tmp_path):
+    import shutil
+
+    from esojax.estimator import attach_calibration
+
+    shutil.copytree(tiny_run[0] / "estimator", tmp_path / "e")
+    weights = (tmp_path / "e" / "params.msgpack").read_bytes()
+    before = read_estimator(tmp_path / "e")
+    calibration = trust.calibrate(before, "m1d", systems=2, novelty_systems=3, seed=1)
+    attach_calibration(tmp_path / "e", calibration)
+    after = read_estimator(tmp_path / "e")
+    assert (tmp_path / "e" / "params.msgpack").read_bytes() == weights
+    assert after.calibration.systems == 2 and after.calibration.threshold == calibration.threshold
+    d = esojax.data.load(tiny_dataset, "test")
+    args = (d["z_hat_test"][0], d["lambdas"][:5], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
+    for name, value in before.predict(*args).items():
+        np.testing.assert_array_equal(after.predict(*args)[name], value)
+    with pytest.raises(ValueError, match="nowhere/estimator.json is missing or not valid JSON"):
+        attach_calibration(tmp_path / "nowhere", calibration)
+
+
+def test_a_risk_aware_choice_weighs_each_candidate_by_its_quantile_of_underestimation(first_order_run):
+    estimator = first_order_run[1]
+    s = draw_systems(HEATER, 1, 6)[0]
+    args = (_basic(HEATER, s, 2), s.x_test0, s.x0, WEIGHTS)
+    result = esojax.tune(estimator, *args, sigma_n=s.sigma_n, risk=0.9)
+    alpha = np.array([1.0, 1.0, 0.0, 0.0])
+    factors = trust.risk_factors(estimator.calibration, alpha, 0.9)
+    # By hand: the predicted landscape times each candidate's factor, its arg-min (no blur here).
+    assert estimator.smooth == 0.0
+    best = int(np.argmin(result.landscape * factors))
+    np.testing.assert_array_equal(result.lambdas, np.sort(result.candidates[best]))
+    assert result.J == pytest.approx(result.landscape[best])  # the prediction, not the risk
+    ratio = estimator.calibration.predicted[:, best] * np.exp(
+        estimator.calibration.log_ratio[:, best].astype(float)
+    )
+    by_hand = np.quantile(
+        (ratio @ alpha) / (estimator.calibration.predicted[:, best] @ alpha), 0.9, method="inverted_cdf"
+    )
+    assert factors[best] == pytest.approx(by_hand, rel=1e-6)
+    with pytest.raises(ValueError, match=r"^risk must be a number in \(0, 1\), got 2"):
+        esojax.tune(estimator, *args, sigma_n=s.sigma_n, risk=2)
+
+
+def test_risk_needs_a_calibrated_estimator(tiny_run, tiny_dataset):
+    d = esojax.data.load(tiny_dataset, "test")
+    with pytest.raises(ValueError, match="risk= needs an estimator with a calibration"):
+        esojax.tune(
+            tiny_run[1], d["z_hat_test"][0], d["x_test0"][0], d["x0"][0], WEIGHTS, sigma_n=0.01, risk=0.9
+        )
