@@ -92,6 +92,7 @@ TINY = {
     "estimator_accuracy": {"plants": ["m1d"]},
     "landscapes": {"keep_setups": 1},
     "monte_carlo": {"systems": 2, "keep_setups": 1},
+    "saturation": {"systems": 1, "levels": [None, 1.0], "weights": [{"IAE": 1.0, "IAC": 1.0}]},
 }
 
 
