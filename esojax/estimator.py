@@ -288,6 +288,9 @@ class Estimator:
     info: dict = dataclasses.field(default_factory=dict)
     smooth: float = 0.0
     calibration: Calibration | None = dataclasses.field(default=None, compare=False, repr=False)
+    #: The weights placed whole on each device set ``predict_rows`` has split rows over: a cache
+    #: the object owns from construction (its contents change, the frozen fields never do).
+    _replicas: dict = dataclasses.field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
     def model(self) -> PerformanceEstimator:
@@ -343,12 +346,11 @@ class Estimator:
 
     def _replicated_params(self, mesh: jax.sharding.Mesh):
         """The weights held whole by each device of ``mesh``, made once per device set."""
-        replicas = self.__dict__.setdefault("_replicas", {})  # a cache, not state: bypasses frozen
         key = tuple(d.id for d in mesh.devices.flat)
-        if key not in replicas:
+        if key not in self._replicas:
             whole = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
-            replicas[key] = jax.device_put(self.params, whole)
-        return replicas[key]
+            self._replicas[key] = jax.device_put(self.params, whole)
+        return self._replicas[key]
 
     def predict(
         self, z_hat_test: ArrayLike, lambdas: ArrayLike, sigma_n: float, x_test0: ArrayLike, x0: ArrayLike

@@ -27,7 +27,7 @@ def transient(record, title: str = "", dt: float = PAPER.dt) -> Figure:
     axes[1].plot(t, record.u, lw=0.6)
     axes[1].set_ylabel("u")
     axes[2].plot(t, record.d, lw=1, label="d (total disturbance)")
-    axes[2].plot(t, record.d_hat, lw=0.8, label="d̂ = ẑ3", alpha=0.8)
+    axes[2].plot(t, record.d_hat, lw=0.8, label="d̂ (the extended state, ẑ_{n+1})", alpha=0.8)
     axes[2].set_ylabel("d")
     axes[2].set_xlabel("t [s]")
     axes[2].legend(loc="upper right")

@@ -294,7 +294,7 @@ def tune(
     The encoder runs once; the head evaluates every distinct grid candidate in one jitted
     call. ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With
     ``refine`` the best feasible grid point is polished by projected gradient descent on
-    the predicted J through the estimator, λ kept in [-80, -1].
+    the predicted J through the estimator, λ kept in the design's ``lambda_bounds``.
 
     ``smooth = s > 0`` chooses the arg-min of the predicted log J blurred by a Gaussian of
     s grid steps along each λ axis (:func:`smoothed_landscape`), instead of the plain

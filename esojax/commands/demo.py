@@ -62,13 +62,16 @@ def run(cfg: DictConfig) -> dict:
     for name, lam, j in rows:
         regret = 100 * (j / j_ideal - 1)
         table.append(f"{name:16s} {str(np.round(lam, 1).tolist()):>26s} {j:10.5g} {regret:8.2f}%")
-    table.append(
-        f"(J = {' + '.join(f'{v:g}·{k}' for k, v in weights.items())}; the NN predicted J = "
-        f"{nn.J:.5g} for its choice)"
+    label = " + ".join(f"{v:g}·{k}" for k, v in weights.items())
+    interval = (
+        ""
+        if nn.J_interval is None
+        else f", its 90 % interval [{nn.J_interval[0]:.5g}, {nn.J_interval[1]:.5g}]"
     )
+    table.append(f"(J = {label}; the NN predicted J = {nn.J:.5g} for its choice{interval})")
     print("\n".join(table))
     if cfg.plot:
-        title = f"{plant} reference case, J = IAE + IAC"
+        title = f"{plant} reference case, J = {label}"
         fig = plotting.compare_transients(records, title=title, dt=design.dt)
         atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
         print(f"figure: {cfg.plot}")
