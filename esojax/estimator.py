@@ -308,7 +308,7 @@ class Estimator:
     def predict_from_embedding(self, embedding, lambdas, sigma_n, x_test0, x0) -> jax.Array:
         """Criteria ``(..., 4)`` in original units, broadcasting over the leading axes."""
         args = (embedding, lambdas, sigma_n, x_test0, x0)
-        return _predict(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
+        return predict_criteria(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
     def predict_on_grid(self, embedding, axis, index, sigma_n, x_test0, x0) -> jax.Array:
         """Criteria ``(M, 4)`` of the candidates ``axis[index]`` (``axis (m,)`` λ values, ``index
@@ -431,7 +431,9 @@ def _embed(model, scaler, params, z_hat):
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
-def _predict(model, scaler, normaliser, params, embedding, lambdas, sigma_n, x_test0, x0):
+def predict_criteria(model, scaler, normaliser, params, embedding, lambdas, sigma_n, x_test0, x0):
+    """:meth:`Estimator.predict_from_embedding` as a pure, differentiable function of its raw
+    inputs (``esojax.tune(refine=True)`` descends its gradient in Λ)."""
     lam, extras = scaler.lambdas(lambdas), scaler.extras(sigma_n, x_test0, x0)
     y = model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
     return normaliser.denormalise(y)

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from esojax import checks, trust
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
 from esojax.design import PAPER, Design, ascending_tuples
-from esojax.estimator import Estimator, load_estimator
+from esojax.estimator import Estimator, load_estimator, predict_criteria
 from esojax.export import discrete_observer, sample_period
 from esojax.export import write as write_observer
 from esojax.observer import observer_gains
@@ -563,13 +563,13 @@ def _refine(estimator, embedding, start, sigma, xt, x0, alpha, steps, bounds) ->
 @functools.partial(jax.jit, static_argnums=(0, 1, 2), static_argnames=("steps", "bounds"))
 def _refine_run(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0, alpha, *, steps, bounds):
     """Projected Adam on the predicted J over Λ, compiled once per model and step count."""
-    from esojax.estimator import _predict
-
     lo, hi = bounds
     opt = optax.adam(0.5)
 
     def cost(lam):
-        return jnp.dot(_predict(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0), alpha)
+        return jnp.dot(
+            predict_criteria(model, scaler, normaliser, params, embedding, lam, sigma, xt, x0), alpha
+        )
 
     def body(carry, _):
         lam, state = carry
