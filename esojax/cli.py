@@ -266,6 +266,10 @@ def _quiet_stdout() -> None:
 
 def _main(argv: list[str] | None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
+    # plant=my_arm:ARM names a file in the working directory, as `python -m` would find it: the
+    # console script puts the directory on the path itself (the library never changes it).
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.append(os.getcwd())
     if not argv or argv[0] in ("-h", "--help"):
         print(_overview() if argv else _usage(), file=sys.stdout if argv else sys.stderr)
         sys.exit(0 if argv else 2)

@@ -28,3 +28,28 @@ def test_a_plant_object_is_checked_too():
     with pytest.raises(ValueError, match="plant 'nan_f': f returned nan"):
         esojax.simulate(NAN_F, {"c1": 5, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}, [-20.0] * 3, [0.1, 0.0])
     assert get_plant("tests.plants.pendulum:PENDULUM").name == "pendulum"
+
+
+def test_a_second_plant_under_a_taken_name_is_refused():
+    import dataclasses
+
+    from esojax.plants import register
+
+    assert register(esojax.M1D) is esojax.M1D  # the same plant again: nothing changes
+    with pytest.raises(ValueError, match="a plant named 'm1d' is registered already: give yours another name"):
+        register(dataclasses.replace(esojax.M1D, g_hat=-10.0))
+    assert esojax.get_plant("m1d") is esojax.M1D
+
+
+def test_get_plant_imports_a_users_family_without_touching_sys_path(tmp_path, monkeypatch):
+    import sys
+
+    (tmp_path / "my_family.py").write_text("from tests.plants.pendulum import PENDULUM as P\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    before = list(sys.path)
+    with pytest.raises(ValueError, match="plant 'my_family:P' cannot be imported: No module named 'my_family'"):
+        esojax.get_plant("my_family:P")
+    assert sys.path == before
+    monkeypatch.syspath_prepend(str(tmp_path))  # the caller's choice, as Python's own '' would be
+    assert esojax.get_plant("my_family:P").name == "pendulum"

@@ -228,7 +228,14 @@ _REGISTRY: dict[str, Plant] = {}
 
 
 def register(plant: Plant) -> Plant:
-    """Make ``plant`` available by name to :func:`get_plant` (and so to the CLI)."""
+    """Make ``plant`` available by name to :func:`get_plant` (and so to the CLI).
+
+    Raises:
+      ValueError: another plant is registered under its name (the same object again is a no-op).
+    """
+    taken = _REGISTRY.get(plant.name)
+    if taken is not None and taken is not plant:
+        raise ValueError(f"a plant named {plant.name!r} is registered already: give yours another name")
     _REGISTRY[plant.name] = plant
     return plant
 
@@ -249,10 +256,6 @@ def get_plant(plant: str | Plant) -> Plant:
         return _REGISTRY[plant]
     if ":" in plant:
         module_name, _, attr = plant.partition(":")
-        # A plant file in the working directory imports from the console script too (Python
-        # puts the working directory on the path for `python -m` and scripts only).
-        if os.getcwd() not in sys.path and "" not in sys.path:
-            sys.path.append(os.getcwd())
         try:
             found = getattr(importlib.import_module(module_name), attr)
         except Exception as exc:  # no such module or attribute, or the file fails as Python runs it
