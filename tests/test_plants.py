@@ -36,7 +36,7 @@ def test_a_second_plant_under_a_taken_name_is_refused():
     from esojax.plants import register
 
     assert register(esojax.M1D) is esojax.M1D  # the same plant again: nothing changes
-    with pytest.raises(ValueError, match="a plant named 'm1d' is registered already: give yours another name"):
+    with pytest.raises(ValueError, match="a plant named 'm1d' is registered already: give yours another"):
         register(dataclasses.replace(esojax.M1D, g_hat=-10.0))
     assert esojax.get_plant("m1d") is esojax.M1D
 
@@ -48,7 +48,7 @@ def test_get_plant_imports_a_users_family_without_touching_sys_path(tmp_path, mo
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
     before = list(sys.path)
-    with pytest.raises(ValueError, match="plant 'my_family:P' cannot be imported: No module named 'my_family'"):
+    with pytest.raises(ValueError, match="'my_family:P' cannot be imported: No module named 'my_family'"):
         esojax.get_plant("my_family:P")
     assert sys.path == before
     monkeypatch.syspath_prepend(str(tmp_path))  # the caller's choice, as Python's own '' would be

@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from esojax import plotting
-from esojax.commands import criterion_weights, estimator_path, option, reference_inputs
+from esojax.config import criterion_weights, estimator_path, option, reference_inputs
 from esojax.criteria import cost
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write

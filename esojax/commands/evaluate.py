@@ -8,7 +8,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from esojax import data, evaluation
-from esojax.commands import estimator_path, option
+from esojax.config import estimator_path, option
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant

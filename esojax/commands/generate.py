@@ -8,7 +8,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from esojax import data
 from esojax.cli import UserError
-from esojax.commands import option
+from esojax.config import option
 from esojax.plants import get_plant
 
 

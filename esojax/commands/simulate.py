@@ -6,7 +6,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting
-from esojax.commands import option, reference_inputs
+from esojax.config import option, reference_inputs
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth, observer_gains

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from esojax.commands import join_distributed, option
+from esojax.config import join_distributed, option
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 

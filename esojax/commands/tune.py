@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 
 from esojax import plotting, recording
 from esojax.cli import UserError
-from esojax.commands import criteria_values, criterion_weights, estimator_path, option, state
+from esojax.config import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator, read_estimator
 from esojax.export import FILES, sample_period

@@ -9,7 +9,7 @@ from importlib import resources
 from pathlib import Path
 
 from esojax import trust
-from esojax.commands import option
+from esojax.config import option
 from esojax.estimator import attach_calibration, read_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from esojax.commands import option
+from esojax.config import option
 from esojax.criteria import CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth

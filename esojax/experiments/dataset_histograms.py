@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from esojax import data
-from esojax.commands import option
+from esojax.config import option
 from esojax.criteria import CRITERIA
 from esojax.experiments.common import paper_split
 from esojax.io import atomic_write

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from esojax import defaults
-from esojax.commands import option
+from esojax.config import option
 from esojax.io import atomic_write
 from esojax.simulation import simulate
 from esojax.systems import draw_systems

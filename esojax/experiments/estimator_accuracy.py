@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from esojax import data, evaluation
-from esojax.commands import option
+from esojax.config import option
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.experiments.common import paper_split

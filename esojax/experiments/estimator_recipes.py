@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from esojax import data, evaluation
-from esojax.commands import option
+from esojax.config import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import paper_split
 from esojax.io import atomic_write

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from esojax.commands import option
+from esojax.config import option
 from esojax.estimator import load_estimator
 from esojax.experiments import monte_carlo
 from esojax.experiments.common import compare

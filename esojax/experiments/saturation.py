@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from esojax.commands import option
+from esojax.config import option
 from esojax.criteria import finite_cost, weight_vector
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write

@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from esojax import plotting
-from esojax.commands import option
+from esojax.config import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare
 from esojax.io import atomic_write
