@@ -10,5 +10,5 @@ defaults:
 out: ???            # the fit's directory: estimator/, report.md and its figures, data/, train/
 minutes: 20         # wall-time budget of the whole command, data and report included
 seed: 0             # the fit's datasets and initial weights
-init: null          # start from another estimator: a directory, a family whose estimator ships ({shipped}), or universal
+init: auto          # start from another estimator: a directory, a family whose estimator ships ({shipped}), universal, or null (random weights); auto: universal where the family's design allows it (docs/method.md §7.5), else null
 progress: true      # stage lines and bars on stderr

@@ -100,7 +100,7 @@ def fit(
     *,
     minutes: float = 20.0,
     seed: int = 0,
-    init: str | Path | None = None,
+    init: str | Path | None = "auto",
     model: str = "lean",
     progress: bool = True,
 ) -> Estimator:
@@ -125,7 +125,9 @@ def fit(
         name of a family whose estimator ships (``"m1d"``), or ``"universal"`` (the shipped
         universal estimator of the plant's order, moved to the plant's units: the plant's design
         must be the canonical one in them, docs/method.md §7.4); its design, order and model
-        must be the plant's and ``model``'s. Checked before any work.
+        must be the plant's and ``model``'s. Checked before any work. ``"auto"`` (the default):
+        ``"universal"`` where the plant's design allows it and ``model`` is the universal
+        estimator's, else random weights (``None``).
       model: a model preset (``esojax.estimator.MODEL_PRESETS``).
 
     Raises:
@@ -152,7 +154,8 @@ def fit(
         "plant": plant.name,
         "minutes": minutes,
         "seed": seed,
-        "init": init and str(init),
+        # What the fit starts from, "auto" resolved: a shipped family's name, a directory or None.
+        "init": None if init_path is None else "universal" if init_path == "universal" else str(init),
         "model": model,
     }
     lead = jax.process_index() == 0
@@ -448,6 +451,14 @@ def _init_path(plant: Plant, init, model: str) -> str | None:
     checked against the plant's design and order and against ``model`` before any work starts."""
     if init is None:
         return None
+    if isinstance(init, str) and init == "auto":
+        # Measured (docs/method.md §7.5): a 5-minute fit from the universal estimator beats one
+        # from random weights where the universal estimator can start it.
+        try:
+            initial_estimator(plant, "universal", model)
+        except ValueError:
+            return None
+        return "universal"
     if not isinstance(init, str | Path):
         raise ValueError(
             f"init must be an estimator directory, a shipped family's name or 'universal', got {init!r}"

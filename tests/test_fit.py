@@ -315,3 +315,17 @@ def test_a_resumed_fit_trains_for_what_the_ledger_leaves_of_the_budget(tmp_path)
     # A fresh fit whose own clock says 40 s have gone: the time left binds, not the ledger.
     assert fitting._training_time(tmp_path, plan, time.perf_counter() - 40.0) == pytest.approx(14.0, abs=0.5)
     assert not (tmp_path / "plan.json").exists()  # a started training keeps its schedule
+
+
+def test_init_auto_starts_from_the_universal_estimator_only_where_it_can():
+    import dataclasses
+
+    from esojax.fitting import _init_path
+    from tests.plants.heater import HEATER
+    from tests.plants.pendulum import PENDULUM
+
+    assert _init_path(PENDULUM, "auto", "lean") == "universal"  # the canonical design at k = 4
+    assert _init_path(PENDULUM, "auto", "tiny") is None  # another model than the universal one's
+    assert _init_path(HEATER, "auto", "lean") is None  # a 2 s horizon: not the canonical protocol
+    slow = dataclasses.replace(PENDULUM, design=dataclasses.replace(PENDULUM.design, horizon=20.0))
+    assert _init_path(slow, "auto", "lean") is None
