@@ -77,7 +77,7 @@ def study(name: str, systems: int, seed: int) -> dict:
         j_pred = arrays["predicted"][rows, best] @ alpha
         j_true = arrays["true"][rows, best] @ alpha
         naive.append(np.mean((j_pred * np.exp(low[-1]) <= j_true) & (j_true <= j_pred * np.exp(high[-1]))))
-    own = calibration.novelty(trust.basic_embeddings(estimator, plant, drawn, 2 * seed))
+    own = calibration.novelty(trust.basic_features(estimator, plant, drawn, 2 * seed))
     others = {}
     for other_name in ORDER2 if plant.order == 2 else ORDER1:
         other = esojax.get_plant(other_name)
@@ -85,7 +85,7 @@ def study(name: str, systems: int, seed: int) -> dict:
             continue
         other = dataclasses.replace(other, design=plant.design)
         scores = calibration.novelty(
-            trust.basic_embeddings(estimator, other, draw_systems(other, systems, seed), seed)
+            trust.basic_features(estimator, other, draw_systems(other, systems, seed), seed)
         )
         others[other.name] = float(np.mean(scores > calibration.threshold))
     regret = {"plain": _regret(arrays, cands, weightings, estimator.smooth, None)}

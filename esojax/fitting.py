@@ -577,11 +577,12 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
         title=f"{plant.name}: J intervals of one half of the systems on the other",
     )
     atomic_write(out / "calibration.png", lambda f: fig.savefig(f, format="png", dpi=100))
-    own = calibration.novelty(np.asarray(estimator.embed(test["z_hat_test"][:NOVELTY_SYSTEMS])))
+    recordings = [test[k][:NOVELTY_SYSTEMS] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
+    own = calibration.novelty(trust.recording_features(estimator, *recordings))
     other_name = next(n for n in OTHER_FAMILY[plant.order] if n != plant.name)
     other = dataclasses.replace(get_plant(other_name), design=plant.design)
     other_scores = calibration.novelty(
-        trust.basic_embeddings(estimator, other, draw_systems(other, NOVELTY_SYSTEMS, seed + 1), seed + 1)
+        trust.basic_features(estimator, other, draw_systems(other, NOVELTY_SYSTEMS, seed + 1), seed + 1)
     )
     return calibration, {
         "levels": levels.tolist(),

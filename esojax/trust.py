@@ -11,9 +11,10 @@ them seen in training:
   each system's choice* are the conformity scores of a split-conformal interval: so the
   interval carries the selection effect of the arg-min (the choice lands where the estimator
   underestimates) and the final experiment's own noise, for any weighting;
-- for the *familiarity* score, embeddings of the basic experiments of N systems give a mean and
-  a shrunk covariance; a recording's novelty is its mean squared whitened distance from that
-  mean, and the threshold is the ``1 - FALSE_ALARM`` quantile of the scores of N other
+- for the *familiarity* score, features of the basic experiments of N systems (the encoder's
+  embedding, the scaled ẑ's per-channel statistics and the scaled σn and states) give a mean
+  and a shrunk covariance; a recording's novelty is its mean squared whitened distance from
+  that mean, and the threshold is the ``1 - FALSE_ALARM`` quantile of the scores of N other
   (held-out) systems.
 """
 
@@ -35,8 +36,8 @@ from esojax.systems import draw_systems
 LEVEL = 0.9
 #: The share of the family's own recordings the familiarity threshold flags.
 FALSE_ALARM = 0.02
-#: Covariance shrinkage towards its mean eigenvalue: an embedding of 256 ReLU features from
-#: 1 000 recordings has directions with (almost) no spread, which would make any new recording
+#: Correlation shrinkage towards the identity: an embedding of 256 ReLU features from 1 000
+#: recordings has directions with (almost) no spread, which would make any new recording
 #: infinitely novel along them.
 SHRINKAGE = 0.05
 #: The file beside ``estimator.json`` that holds a calibration.
@@ -52,8 +53,8 @@ class Calibration:
         (``esojax.tuning.candidates``) for each calibration system's basic experiment.
       log_ratio: ``(S, M, 4)`` float16, ``log(true / predicted)``; ``+inf`` where the final
         experiment diverged.
-      mean: ``(E,)`` embedding mean; whitening: ``(E, E)`` the inverse square root of the
-        shrunk embedding covariance.
+      mean: ``(F,)`` the mean of the familiarity features (:func:`recording_features`);
+        whitening: ``(F, F)`` the inverse square root of their standardised, shrunk covariance.
       threshold: novelty above it is unfamiliar; held_out: ``(H,)`` the held-out scores it is
         the ``1 - FALSE_ALARM`` quantile of.
       info: how it was made (family, systems, seed).
@@ -71,9 +72,10 @@ class Calibration:
     def systems(self) -> int:
         return len(self.predicted)
 
-    def novelty(self, embedding) -> np.ndarray:
-        """Embeddings ``(..., E)`` -> novelty scores ``(...)`` (about 1 for a typical recording)."""
-        white = (np.asarray(embedding, np.float64) - self.mean) @ self.whitening
+    def novelty(self, features) -> np.ndarray:
+        """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (about 1 for a typical
+        recording of the family)."""
+        white = (np.asarray(features, np.float64) - self.mean) @ self.whitening
         score = np.mean(white**2, axis=-1)
         return np.where(np.isfinite(score), score, np.inf)  # a diverged recording: unlike any
 
@@ -154,7 +156,7 @@ def calibrate(
     axis, index = design.grid(plant.n_lambdas)
     cands = axis[index]
     drawn = draw_systems(plant, systems, seed)
-    embedded = basic_embeddings(estimator, plant, drawn, seed)
+    embedded = _embeddings(estimator, basic_experiments(plant, drawn, seed)[0])
     predicted = np.empty((systems, len(cands), 4), np.float32)
     true = np.empty((systems, len(cands), 4), np.float64)
     bar = tqdm(drawn, desc="calibration", unit="system", disable=None if progress else True)
@@ -186,22 +188,49 @@ def from_arrays(predicted, true, familiar: tuple, info: dict | None = None) -> C
 
 
 def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 1) -> tuple:
-    """The familiarity score of ``estimator`` on ``plant``'s family: the basic experiments of
-    ``2 · systems`` fresh systems (stream ``seed``), the first half fitting the score and the
-    second setting its threshold (:func:`novelty_model`)."""
+    """The familiarity score of ``estimator`` on ``plant``'s family: the :func:`recording_features`
+    of the basic experiments of ``2 · systems`` fresh systems (stream ``seed``), the first half
+    fitting the score and the second setting its threshold (:func:`novelty_model`)."""
     plant = _family_of(estimator, plant)
     _count("novelty_systems", systems)
-    embedded = basic_embeddings(estimator, plant, draw_systems(plant, 2 * systems, seed), seed)
-    return novelty_model(embedded[:systems], embedded[systems:])
+    features = basic_features(estimator, plant, draw_systems(plant, 2 * systems, seed), seed)
+    return novelty_model(features[:systems], features[systems:])
 
 
-def basic_embeddings(estimator, plant: Plant, systems, seed: int, batch: int = 256) -> np.ndarray:
-    """``(S, E)`` the estimator's embeddings of the basic experiments of ``systems`` (noise ``seed``)."""
+def basic_experiments(plant: Plant, systems, seed: int) -> tuple[np.ndarray, ...]:
+    """``(z_hat (S, T, n + 1), sigma_n (S,), x_test0 (S, n), x0 (S, n))`` of the basic experiments
+    of ``systems`` (loop i's noise from ``(seed, i)``)."""
     params = np.stack([s.params for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     basic = bandwidth(plant.design.basic_omega0, plant.order)
     z = simulate(plant, params, basic, x_test0, sigma_n=sigma, seed=seed).z_hat
+    return z, sigma, x_test0, np.stack([s.x0 for s in systems])
+
+
+def basic_features(estimator, plant: Plant, systems, seed: int) -> np.ndarray:
+    """``(S, F)`` :func:`recording_features` of the basic experiments of ``systems``."""
+    z, sigma, x_test0, x0 = basic_experiments(plant, systems, seed)
+    return recording_features(estimator, z, sigma, x_test0, x0, _embeddings(estimator, z))
+
+
+def recording_features(estimator, z_hat, sigma_n, x_test0, x0, embedding=None) -> np.ndarray:
+    """What the familiarity score compares, ``(..., F)``: the encoder's embedding ``(..., E)`` (made
+    from ``z_hat (..., T, n + 1)`` unless given), each scaled ẑ channel's mean, spread, low and high
+    over time ``(..., 4 (n + 1))`` (an amplitude or offset the estimator never saw, which a
+    saturating ReLU embedding may not show), and the scaled ``[σn, x_test0, x0]`` ``(..., 2n + 1)``."""
+    scaler = estimator.scaler
+    if embedding is None:
+        embedding = _embeddings(estimator, np.asarray(z_hat))
+    z = np.asarray(scaler.z_hat(z_hat), np.float64)
+    stats = [z.mean(axis=-2), z.std(axis=-2), z.min(axis=-2), z.max(axis=-2)]
+    extras = np.asarray(scaler.extras(sigma_n, x_test0, x0), np.float64)
+    return np.concatenate([np.asarray(embedding, np.float64), *stats, extras], axis=-1)
+
+
+def _embeddings(estimator, z: np.ndarray, batch: int = 256) -> np.ndarray:
+    if z.ndim == 2:
+        return np.asarray(estimator.embed(z))
     return np.concatenate([np.asarray(estimator.embed(z[a : a + batch])) for a in range(0, len(z), batch)])
 
 
@@ -219,16 +248,22 @@ def _count(name: str, value) -> None:
         raise ValueError(f"{name} must be an integer >= 2, got {value!r}")
 
 
-def novelty_model(embeddings: np.ndarray, held_out: np.ndarray) -> tuple:
-    """``(mean (E,), whitening (E, E), threshold, held-out scores (H,))`` of the familiarity score,
-    from embeddings ``(N, E)`` of the family's recordings and ``(H, E)`` of others of it."""
-    e = np.asarray(embeddings, np.float64)
+def novelty_model(features: np.ndarray, held_out: np.ndarray) -> tuple:
+    """``(mean (F,), whitening (F, F), threshold, held-out scores (H,))`` of the familiarity score,
+    from :func:`recording_features` ``(N, F)`` of the family's recordings and ``(H, F)`` of others.
+
+    Each feature is standardised (one that never moved keeps unit scale), their correlation
+    shrunk towards the identity by :data:`SHRINKAGE`, and the whitening is its inverse square
+    root after the standardisation."""
+    e = np.asarray(features, np.float64)
     mean = e.mean(axis=0)
-    cov = np.cov(e, rowvar=False)
-    size = cov.shape[0]
-    cov = (1 - SHRINKAGE) * cov + SHRINKAGE * (np.trace(cov) / size + 1e-12) * np.eye(size)
-    values, vectors = np.linalg.eigh(cov)
-    whitening = vectors @ np.diag(values**-0.5) @ vectors.T
+    spread = e.std(axis=0)
+    spread = np.where(spread > 1e-9 * max(spread.max(), 1e-300), spread, 1.0)
+    corr = np.corrcoef((e - mean) / spread, rowvar=False) if len(e) > 1 else np.eye(e.shape[1])
+    corr = np.nan_to_num(corr)
+    corr = (1 - SHRINKAGE) * corr + SHRINKAGE * np.eye(len(corr))
+    values, vectors = np.linalg.eigh(corr)
+    whitening = np.diag(1.0 / spread) @ vectors @ np.diag(values**-0.5) @ vectors.T
     scores = np.mean(((np.asarray(held_out, np.float64) - mean) @ whitening) ** 2, axis=-1)
     return mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores
 

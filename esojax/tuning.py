@@ -235,9 +235,19 @@ def choose(
 
 
 def _trust(
-    estimator: Estimator, embedding, on_design_grid: bool, cands, weights, constraints, smooth, level, risk
+    estimator: Estimator,
+    recording,
+    embedding,
+    on_design_grid,
+    cands,
+    weights,
+    constraints,
+    smooth,
+    level,
+    risk,
 ):
-    """The familiarity of ``embedding`` and the log-ratio bounds of the choice rule's criteria and J
+    """The familiarity of ``recording`` (``(z_hat, sigma_n, x_test0, x0)``, embedded as ``embedding``)
+    and the log-ratio bounds of the choice rule's criteria and J
     on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields."""
     calibration = estimator.calibration
     if calibration is None:
@@ -248,7 +258,7 @@ def _trust(
             stacklevel=3,
         )
         return {}
-    novelty = float(calibration.novelty(np.asarray(embedding)))
+    novelty = float(calibration.novelty(trust.recording_features(estimator, *recording, embedding=embedding)))
     out = {"novelty": novelty, "novelty_threshold": calibration.threshold}
     out["familiar"] = bool(novelty <= calibration.threshold)
     if not on_design_grid:  # the calibration holds the design grid's candidates only
@@ -358,7 +368,10 @@ def tune(
     best = int(_choose(criteria, landscape, cands, alpha, smooth, factors))
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
-    trusted = _trust(estimator, embedding, grid is None, cands, weights, constraints, smooth, level, risk)
+    recording = (z, sigma, xt, x0_)
+    trusted = _trust(
+        estimator, recording, embedding, grid is None, cands, weights, constraints, smooth, level, risk
+    )
     if not refine:
         return _with_intervals(result, trusted)
     lam = _refine(

@@ -40,3 +40,12 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     assert np.isfinite(pred).all()
     broad = plant.startswith("universal")  # families of every kind of loop: a harder fit
     assert (mape < (35 if broad else 15)).all() and mape.mean() < (15 if broad else 6), mape
+
+
+@pytest.mark.parametrize("name", ["m1d", "ns", "motor_speed", "universal1", "universal2"])
+def test_every_shipped_estimator_carries_a_calibration_of_its_own_family(name):
+    estimator = esojax.load_estimator(name)
+    calibration = estimator.calibration
+    assert calibration is not None and calibration.info["plant"] == name and calibration.systems == 200
+    n_candidates = 1540 if estimator.order == 2 else 210
+    assert calibration.predicted.shape == (200, n_candidates, 4) and calibration.threshold > 0

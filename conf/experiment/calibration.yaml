@@ -5,4 +5,5 @@ families: [m1d, ns, motor_speed, universal1, universal2]
 systems: 200          # calibration systems: each runs every grid candidate (1 540 at order 2, 210 at order 1)
 novelty_systems: 1000 # basic experiments that fit the familiarity score, and as many that set its threshold
 seed: 50000
+familiarity_only: false  # true: measure only the familiarity score again, keep the intervals' arrays
 pretrained_dir: null  # where the estimators are; null: esojax/pretrained (what esojax.load_estimator reads)

@@ -5,6 +5,7 @@ how the familiarity score separates families."""
 
 from __future__ import annotations
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -25,9 +26,18 @@ def run(cfg, out: Path) -> str:
     for plant in families:
         path = root / plant.name
         estimator = read_estimator(path, of=plant)
-        calibration = trust.calibrate(
-            estimator, plant, systems=systems, novelty_systems=novelty_systems, seed=seed, progress=True
-        )
+        if cfg.get("familiarity_only") and estimator.calibration is not None:
+            # The familiarity score anew, the intervals' arrays (the costly part) kept.
+            mean, whitening, threshold, held_out = trust.familiarity(
+                estimator, plant, novelty_systems, seed + 1
+            )
+            calibration = dataclasses.replace(
+                estimator.calibration, mean=mean, whitening=whitening, threshold=threshold, held_out=held_out
+            )
+        else:
+            calibration = trust.calibrate(
+                estimator, plant, systems=systems, novelty_systems=novelty_systems, seed=seed, progress=True
+            )
         attach_calibration(path, calibration)
         lines.append(
             f"| {plant.name} | {systems} | {calibration.predicted.shape[1]} | {calibration.threshold:.3g} |"
