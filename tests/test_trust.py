@@ -184,3 +184,32 @@ def test_risk_needs_a_calibrated_estimator(tiny_run, tiny_dataset):
         esojax.tune(
             tiny_run[1], d["z_hat_test"][0], d["x_test0"][0], d["x0"][0], WEIGHTS, sigma_n=0.01, risk=0.9
         )
+
+
+def test_esojax_tune_warns_in_one_line_for_a_recording_of_another_family(tmp_path):
+    import json
+    import subprocess
+
+    from esojax import recording
+    from tests.script import esojax_command, user_env
+
+    # The case: an NS basic experiment handed to the shipped M1D estimator.
+    s = draw_systems(esojax.NS, 1, 12)[0]
+    recording.write_csv(
+        tmp_path / "ns.csv", _basic(esojax.NS, s, 3), sigma_n=s.sigma_n, x_test0=s.x_test0, x0=s.x0
+    )
+    proc = subprocess.run(
+        esojax_command() + ["tune", "plant=m1d", "experiment=ns.csv", "weights.IAE=1", "plot=null"],
+        cwd=tmp_path,
+        env=user_env(),
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    warnings_ = [line for line in proc.stderr.splitlines() if "warning" in line]
+    assert (
+        len(warnings_) == 1
+        and "ns.csv is unlike the recordings the estimator of 'm1d' was trained on" in warnings_[0]
+    )
+    result = json.loads((tmp_path / "tune_result.json").read_text())
+    assert result["familiar"] is False and result["novelty"] > result["novelty_threshold"]
