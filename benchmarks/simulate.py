@@ -24,8 +24,10 @@ included (goal: <= 2 GB at 16 384).
 
 ``--limits`` times, instead (and the full run too, after the peers), esojax with actuator limits
 (docs/method.md §1.9: :data:`LIMITS`, magnitude and rate, binding in most loops) against the same
-plants without them, on the same inputs, alternated (A B A B ...), and prints the ratio of their
-throughputs (goal: the limits cost at most 5 %, combined, median).
+plants without them, on the same inputs, each plant's pair back to back (A B A B ...), and prints
+the ratio of their throughputs, the median of each repeat's own ratio, by the wall clock and by
+the process's CPU time (the steadier of the two on a machine shared with other jobs). Goal: the
+limits cost at most 5 % (both plants combined).
 
 ``--paper-dataset`` times, instead, esojax simulating the paper's whole dataset: 224 000
 loops per plant (112 000 samples, each a basic and a final experiment), streamed in chunks of
@@ -66,6 +68,8 @@ GOAL_NUMPY = 8.0
 #: reach ±25).
 LIMITS = {"m1d": ((-1.5, 1.5), 50.0), "ns": ((-5.0, 5.0), 200.0)}
 GOAL_LIMITS = 0.95
+#: The clocks ``--limits`` reads, and the unit of the rates it prints from each.
+CLOCKS = {"wall": "wall second", "cpu": "CPU second"}
 
 
 def msteps(loops: int, seconds: float, n_steps: int = N_STEPS) -> float:
@@ -269,42 +273,59 @@ def limits_cost(loops: int, repeats: int) -> dict:
         print(
             f"  {p}: the limits bind in {100 * share[p]:.0f} % of 64 loops (the commanded u goes beyond them)"
         )
-    times = {kind: {p: [] for p in PLANTS} for kind in ("plain", "limited")}
+    # Wall seconds, and the process's CPU seconds: on a machine shared with other jobs the CPU
+    # time a run needs moves far less with their load than its wall time does.
+    times = {clock: {kind: {p: [] for p in PLANTS} for kind in ("plain", "limited")} for clock in CLOCKS}
     print(f"  load before timing: {load()}")
     for rep in range(repeats):
-        for kind, family in (("plain", plain), ("limited", limited)):
-            for p in PLANTS:
+        # Each plant's two runs back to back, so a pair sees the same load on a shared machine.
+        for p in PLANTS:
+            for kind, family in (("plain", plain), ("limited", limited)):
+                cpu = time.process_time()
                 dt, div = run_esojax(family[p], data[p])
-                times[kind][p].append(dt)
+                cpu = time.process_time() - cpu
+                times["wall"][kind][p].append(dt)
+                times["cpu"][kind][p].append(cpu)
                 print(
-                    f"  run {rep + 1} {kind:7s} {p:4s} {dt:7.2f} s {msteps(loops, dt):8.1f} M steps/s "
-                    f"(diverged {div})",
+                    f"  run {rep + 1} {kind:7s} {p:4s} {dt:7.2f} s wall {cpu:7.2f} s CPU "
+                    f"{msteps(loops, dt):8.1f} M steps/s (diverged {div})",
                     flush=True,
                 )
     print(f"  load after timing: {load()}")
-    rates = {}
-    for kind in times:
-        r = {p: [msteps(loops, t) for t in times[kind][p]] for p in PLANTS}
-        total = [sum(times[kind][p][i] for p in PLANTS) for i in range(repeats)]
-        r["combined"] = [len(PLANTS) * loops * N_STEPS / t / 1e6 for t in total]
-        rates[kind] = r
     cols = (*PLANTS, "combined")
-    print("  " + f"{'':9s}" + "".join(f"{c:>22s}" for c in cols) + "   (M loop-steps/s, best / median)")
-    for kind in rates:
-        cells = "".join(
-            f"{max(rates[kind][c]):10.1f} / {statistics.median(rates[kind][c]):9.1f}" for c in cols
+    summary = {"binding": share}
+    for clock, unit in CLOCKS.items():
+        rates = {}
+        for kind in times[clock]:
+            t = times[clock][kind]
+            r = {p: [msteps(loops, x) for x in t[p]] for p in PLANTS}
+            total = [sum(t[p][i] for p in PLANTS) for i in range(repeats)]
+            r["combined"] = [len(PLANTS) * loops * N_STEPS / x / 1e6 for x in total]
+            rates[kind] = r
+        print(
+            "  "
+            + f"{'':9s}"
+            + "".join(f"{c:>22s}" for c in cols)
+            + f"   (M loop-steps per {unit}, best / median)"
         )
-        print(f"  {kind:9s}{cells}")
-    ratio = {c: statistics.median(rates["limited"][c]) / statistics.median(rates["plain"][c]) for c in cols}
-    print(
-        "  " + f"{'ratio':9s}" + "".join(f"{ratio[c]:21.3f}x" for c in cols) + "   (with / without, median)"
-    )
-    verdict = "MET" if ratio["combined"] >= GOAL_LIMITS else "NOT MET"
-    print(
-        f"  goal: with limits >= {GOAL_LIMITS:.2f}x without (combined, median): "
-        f"{ratio['combined']:.3f}x {verdict}"
-    )
-    return {"rates": rates, "ratio": ratio, "binding": share}
+        for kind in rates:
+            cells = "".join(
+                f"{max(rates[kind][c]):10.1f} / {statistics.median(rates[kind][c]):9.1f}" for c in cols
+            )
+            print(f"  {kind:9s}{cells}")
+        # The median of each repeat's own ratio: robust to a load that drifts between repeats.
+        paired = {
+            c: statistics.median(a / b for a, b in zip(rates["limited"][c], rates["plain"][c], strict=True))
+            for c in cols
+        }
+        cells = "".join(f"{paired[c]:21.3f}x" for c in cols)
+        print(f"  {'ratio':9s}{cells}   (with / without, {clock}: the median of each repeat's ratio)")
+        summary[clock] = {"rates": rates, "ratio": paired}
+    for clock in CLOCKS:
+        m = summary[clock]["ratio"]["combined"]
+        verdict = "MET" if m >= GOAL_LIMITS else "NOT MET"
+        print(f"  goal: with limits >= {GOAL_LIMITS:.2f}x without (both plants, {clock}): {m:.3f}x {verdict}")
+    return summary
 
 
 def _numba_threads() -> int:
