@@ -390,7 +390,7 @@ def test_command_help_is_in_the_projects_words(command, capsys):
     assert all(example in out for example in cli.EXAMPLES[command])
     if command == "tune":  # the key users type, its meaning, and the choices of a group
         assert "experiment     ???" in out and "a CSV or NPZ" in out and "recording" not in out
-        assert "m1d | motor_speed | ns" in out and "plant=module:ATTRIBUTE" in out
+        assert "m1d | m1d_limited | motor_speed | ns" in out and "plant=module:ATTRIBUTE" in out
     if command == "train":  # the options of TrainConfig and of the shared distributed block too
         assert "log_mse" in out and "model          lean | paper | tiny" in out
         assert "max_seconds    null" in out and "lr             0.0001" in out and "coordinator" in out
