@@ -98,9 +98,8 @@ def _draw_inputs(plant: Plant, group: int, grid_share: float, seed, split_id, in
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
 
     def on_grid(key, lambdas):
-        from esojax.tuning import candidates
-
-        cands = jnp.asarray(candidates(None, plant.design, plant.n_lambdas), jnp.float32)
+        axis, index = plant.design.grid(plant.n_lambdas)
+        cands = jnp.asarray(axis[index], jnp.float32)
         # A stream of its own (folded off the Λ key): the uniform draws stay what they were.
         pick, which = jax.random.split(jax.random.fold_in(key, 1))
         snapped = cands[jax.random.randint(which, lambda_shape[:-1], 0, len(cands))]
@@ -481,8 +480,12 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, pla
 # --------------------------------------------------------------------------- reading
 
 
-def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[str, np.ndarray]:
-    """Split ``split`` of the dataset at ``path`` as read-only memory-mapped arrays.
+def load(
+    path: str | os.PathLike, split: str, *, verify: bool = False, plant: Plant | None = None
+) -> dict[str, np.ndarray]:
+    """Split ``split`` of the dataset at ``path`` as read-only memory-mapped arrays; with
+    ``plant``, the split must be of that family and its design (the one check every reader of
+    data for a family makes).
 
     Returns ``z_hat_test (n, 1000, 3)``, ``lambdas (n, 3)``, ``sigma_n (n,)``,
     ``x_test0 (n, 2)``, ``x0 (n, 2)``, ``params (n, P)``, ``criteria (n, 4)`` (IAE, IAC,
@@ -493,6 +496,7 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
 
     Raises:
       DatasetError: a missing, incomplete or corrupt split.
+      ValueError: (with ``plant``) a split of another family or design, naming it.
     """
     split_dir = Path(path) / split
     manifest_path = split_dir / "manifest.json"
@@ -517,6 +521,12 @@ def load(path: str | os.PathLike, split: str, *, verify: bool = False) -> dict[s
         if verify and sha256(file) != files[name]["sha256"]:
             raise DatasetError(f"{file} fails its checksum: regenerate the split")
         arrays[name] = array
+    if plant is not None:
+        if manifest["config"]["plant"] != plant.name:
+            raise ValueError(f"data at {path} is not for plant {plant.name!r}")
+        plant.design.require_same(
+            design_of(path, split), f"the {split} split at {path}", f"plant {plant.name!r}"
+        )
     return arrays
 
 

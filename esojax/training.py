@@ -312,30 +312,90 @@ def train(
     """
     config = TrainConfig() if config is None else config
     plant = get_plant(plant)
-    name = plant.name
-    out = Path(out).absolute()
     val_path = data_path if validation is None else validation
-    # Every checksum, once per start: a flipped byte in a split would otherwise train silently.
-    train_arrays = _subset(data.load(data_path, "train", verify=True), config.max_train)
-    val_arrays = _subset(data.load(val_path, "validation", verify=True), config.max_validation)
-    for path, split in ((data_path, "train"), (val_path, "validation")):
-        if data.manifest(path, split)["config"]["plant"] != name:
-            raise ValueError(f"data at {path} is not for plant {name!r}")
-        plant.design.require_same(
-            data.design_of(path, split), f"the {split} split at {path}", f"plant {name!r}"
+    train_arrays, val_arrays = load_splits(plant, data_path, val_path, config)
+    network: PerformanceEstimator = build_model(model)
+    resolved = _resolved_spec(model if isinstance(model, str) else dict(model))
+    steps_per_epoch = len(train_arrays["sigma_n"]) // config.batch_size
+    if steps_per_epoch == 0:
+        raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
+    info = _run_info(config, data_path, validation, train_arrays, devices)
+    scaler, params, normaliser = _starting_point(
+        plant, init, network, resolved, config, data_path, train_arrays, info
+    )
+    run_record = {
+        "plant": plant.name,
+        "model": resolved,
+        "n_samples": train_arrays["z_hat_test"].shape[1],
+        "scaler": dataclasses.asdict(scaler),
+        "criteria_normaliser": normaliser.to_dict(),
+        "design": plant.design.to_dict(),
+        "info": info,
+    }
+    run = RunDirectory(Path(out).absolute())
+    _require_same_run(run, run_record)
+    mesh = parallel.data_mesh(devices)
+    state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
+    kw = dict(
+        model=network, normaliser=normaliser, scaler=scaler, loss=config.loss, rank_weight=config.rank_weight
+    )
+    with run:
+        state, record = run.resume(state)
+        run.write_run(run_record)  # after every refusal: a refused run keeps the record it had
+        # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
+        epochs = (
+            record["resized_epochs"] if config.fill_budget and record["resized_epochs"] else config.epochs
         )
+        if epochs != config.epochs:
+            state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
+        epoch = record["epoch"]
+        while (epoch := epoch + 1) < epochs:
+            # Process 0's decision: the processes' clocks differ, their epochs must not.
+            if from_process_0(_finished(config, record)):
+                break
+            state, line, took = _epoch(
+                run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw
+            )
+            if config.fill_budget and config.max_seconds is not None and epoch == 1:
+                # Epoch 1 runs compiled and warm: its time is the rate for the rest.
+                left = config.max_seconds - record["seconds"]
+                epochs = from_process_0(epoch + 1 + max(0, int(left / took)))
+                record["resized_epochs"] = epochs
+                state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
+            run.save_epoch(epoch, state, record, line)
+            if (progress if log is None else log) and run.lead:
+                print(
+                    f"epoch {epoch}: train {line['train_loss']:.5f}  val {line['val_loss']:.5f}  "
+                    f"val MAPE {line['val_mape']:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    return _calibrated(run, plant, run.export(), config, progress)
+
+
+def load_splits(plant: Plant, data_path, val_path, config: TrainConfig) -> tuple[dict, dict]:
+    """The train split of ``data_path`` and the validation split of ``val_path``, every checksum
+    verified and each checked to be of ``plant``'s family and design and of one horizon;
+    ``config.max_train`` / ``max_validation`` take their first rows only.
+
+    Raises:
+      ValueError: naming the split for another family, design or horizon, or a damaged file.
+    """
+    # Every checksum, once per start: a flipped byte in a split would otherwise train silently.
+    train_arrays = _subset(data.load(data_path, "train", verify=True, plant=plant), config.max_train)
+    val_arrays = _subset(data.load(val_path, "validation", verify=True, plant=plant), config.max_validation)
     n_val, n_train = val_arrays["z_hat_test"].shape[1], train_arrays["z_hat_test"].shape[1]
     if n_val != n_train:
         raise ValueError(
             f"the validation split at {val_path} has another horizon than the train split "
             f"({n_val} vs {n_train} steps of ẑ)"
         )
-    network: PerformanceEstimator = build_model(model)
-    spec = model if isinstance(model, str) else dict(model)
-    steps_per_epoch = len(train_arrays["sigma_n"]) // config.batch_size
-    if steps_per_epoch == 0:
-        raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
-    resolved = _resolved_spec(spec)
+    return train_arrays, val_arrays
+
+
+def _run_info(config: TrainConfig, data_path, validation, train_arrays: dict, devices: str) -> dict:
+    """The ``info`` record of a run: its config, data (the splits' digests) and machine."""
+    val_path = data_path if validation is None else validation
     info = {
         "train_config": dataclasses.asdict(config),
         "data": str(data_path),
@@ -350,82 +410,51 @@ def train(
         "train": _split_digest(data_path, "train"),
         "validation": _split_digest(val_path, "validation"),
     }
+    return info
+
+
+def _starting_point(plant, init, network, resolved, config, data_path, train_arrays, info) -> tuple:
+    """``(scaler, params, normaliser)`` a run starts from: fitted to the train split and random,
+    or ``init``'s (its scaler, weights, and its normaliser where it is of the same family; the
+    data's otherwise), recording ``init`` in ``info``."""
     normaliser = data.criteria_normaliser(data_path, plant)
     if init is None:
         scaler = InputScaler.fit(plant, train_arrays["z_hat_test"])
-        params = init_params(network, jax.random.key(config.seed), n_train, plant.order)
-    else:
-        start = initial_estimator(plant, init, resolved)
-        scaler, params = start.scaler, start.params
-        if start.plant == name:
-            normaliser = start.criteria_normaliser
-        # The parent's own record too: "pretrained" names different weights once they are replaced.
-        info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
-    run_record = {
-        "plant": name,
-        "model": resolved,
-        "n_samples": n_train,
-        "scaler": dataclasses.asdict(scaler),
-        "criteria_normaliser": normaliser.to_dict(),
-        "design": plant.design.to_dict(),
-        "info": info,
-    }
-    run = RunDirectory(out)
-    _require_same_run(run, run_record)
-    mesh = parallel.data_mesh(devices)
-    state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
-    kw = dict(
-        model=network, normaliser=normaliser, scaler=scaler, loss=config.loss, rank_weight=config.rank_weight
+        n_samples = train_arrays["z_hat_test"].shape[1]
+        return scaler, init_params(network, jax.random.key(config.seed), n_samples, plant.order), normaliser
+    start = initial_estimator(plant, init, resolved)
+    # The parent's own record too: "pretrained" names different weights once they are replaced.
+    info["init"] = {"from": str(init), "plant": start.plant, "info": start.info}
+    same_family = start.plant == plant.name
+    return start.scaler, start.params, start.criteria_normaliser if same_family else normaliser
+
+
+def _epoch(run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw):
+    """One epoch and its validation: the best weights saved, ``record`` advanced; returns the
+    state, the epoch's metrics line and the seconds both took."""
+    start = time.perf_counter()
+    state, train_loss = train_epoch(
+        state, train_arrays, epoch, config=config, mesh=mesh, progress=progress and run.lead, **kw
     )
-    with run:
-        state, record = run.resume(state)
-        run.write_run(run_record)  # after every refusal: a refused run keeps the record it had
-        # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
-        resized = config.fill_budget and record["resized_epochs"]
-        epochs = record["resized_epochs"] if resized else config.epochs
-        if epochs != config.epochs:
-            state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
-        epoch = record["epoch"]
-        while (epoch := epoch + 1) < epochs:
-            # Process 0's decision: the processes' clocks differ, their epochs must not.
-            if from_process_0(_finished(config, record)):
-                break
-            start = time.perf_counter()
-            state, train_loss = train_epoch(
-                state, train_arrays, epoch, config=config, mesh=mesh, progress=progress and run.lead, **kw
-            )
-            elapsed = time.perf_counter() - start
-            val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)
-            if val_loss < record["best_val"]:  # saved before the clock stops: the budget counts it
-                record.update(best_val=val_loss, best_epoch=epoch)
-                run.save_best(epoch, state.params)
-            record["epoch"] = epoch
-            record["seconds"] += time.perf_counter() - start
-            if config.fill_budget and config.max_seconds is not None and epoch == 1:
-                # Epoch 1 runs compiled and warm: its time is the rate for the rest.
-                left = config.max_seconds - record["seconds"]
-                epochs = from_process_0(epoch + 1 + max(0, int(left / (time.perf_counter() - start))))
-                record["resized_epochs"] = epochs
-                state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
-            line = {
-                "epoch": epoch,
-                "train_loss": train_loss,
-                "val_loss": val_loss,
-                "val_mape": val_mape,
-                "best_val": record["best_val"],
-                "seconds": elapsed,
-                "elapsed": record["seconds"],
-                "samples_per_s": steps_per_epoch * config.batch_size / elapsed,
-            }
-            run.save_epoch(epoch, state, record, line)
-            if (progress if log is None else log) and run.lead:
-                print(
-                    f"epoch {epoch}: train {train_loss:.5f}  val {val_loss:.5f}  "
-                    f"val MAPE {val_mape:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
-                    file=sys.stderr,
-                    flush=True,
-                )
-    return _calibrated(run, plant, run.export(), config, progress)
+    elapsed = time.perf_counter() - start
+    val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)
+    if val_loss < record["best_val"]:  # saved before the clock stops: the budget counts it
+        record.update(best_val=val_loss, best_epoch=epoch)
+        run.save_best(epoch, state.params)
+    record["epoch"] = epoch
+    took = time.perf_counter() - start
+    record["seconds"] += took
+    line = {
+        "epoch": epoch,
+        "train_loss": train_loss,
+        "val_loss": val_loss,
+        "val_mape": val_mape,
+        "best_val": record["best_val"],
+        "seconds": elapsed,
+        "elapsed": record["seconds"],
+        "samples_per_s": len(train_arrays["sigma_n"]) // config.batch_size * config.batch_size / elapsed,
+    }
+    return state, line, took
 
 
 #: The calibration systems' stream is ``config.seed + CALIBRATION_SEED``: fresh, unlike the data's.

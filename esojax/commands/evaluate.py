@@ -18,12 +18,7 @@ def run(cfg: DictConfig) -> dict:
     max_test = option(cfg, "max_test", int, 1, optional=True)
     plant = get_plant(cfg.plant.name)
     estimator = load_estimator(plant, estimator_path(cfg))
-    arrays = data.load(cfg.data, "test", verify=True)
-    if data.manifest(cfg.data, "test")["config"]["plant"] != plant.name:
-        raise ValueError(f"data at {cfg.data} is not for plant {plant.name!r}")
-    plant.design.require_same(
-        data.design_of(cfg.data, "test"), f"the test split at {cfg.data}", f"plant {plant.name!r}"
-    )
+    arrays = data.load(cfg.data, "test", verify=True, plant=plant)
     if max_test is not None:
         arrays = {k: v[:max_test] for k, v in arrays.items()}
     true = arrays["criteria"][:]
