@@ -20,7 +20,7 @@ expectation over ω0 ~ U[1, 80] — the fraction of 400 evenly spaced ω0 the ch
 system, averaged. Both estimate the same probability; the second without the draw's noise
 (with 100 systems, one draw each, its standard error is about 2 points at 95 %). The expected
 share is printed with its standard error over systems (std / sqrt(n)): the spread of which
-systems were drawn, which ``--seed`` changes (0 is the figure the README quotes).
+systems were drawn, which ``--seed`` changes (0 is the figure docs/performance.md quotes).
 """
 
 from __future__ import annotations

@@ -55,7 +55,7 @@ MIN_TRAIN_GROUPS, MIN_SYSTEMS, MAX_SYSTEMS = 256, 8, 100
 #: often the slowest corner, where a uniformly trained estimator erred by +30 to +190 %).
 GRID_SHARE = 0.5
 #: The blur (grid steps) the fitted estimator tunes with by default (``esojax.tune(smooth=)``):
-#: on friction_arm, 0.75 took the regret's 90th percentile from 5.5 % to 4.1 % (README).
+#: on friction_arm, 0.75 took the regret's 90th percentile from 5.5 % to 4.1 % (docs/performance.md).
 SMOOTH = 0.75
 #: The fit's stages, in order: their wall seconds are recorded in ``DIR/stages.json``.
 STAGES = ("plan", "data", "train", "report")

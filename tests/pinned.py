@@ -6,7 +6,7 @@ instruction set it finds (SSE4.2, AVX, AVX2, AVX-512: other vector widths, other
 the matrix products block for the caches they find, so sums accumulate in another order.
 Each tolerance below is the drift ``python benchmarks/isa_drift.py`` measured across XLA's
 instruction sets (``XLA_FLAGS=--xla_cpu_max_isa=...``), times a margin for CPUs none of
-them stands for; the figures are in the README's "Reproducibility" section. ``.ci/run`` runs
+them stands for; the figures are in docs/reproducibility.md. ``.ci/run`` runs
 every test marked ``pinned`` a second time under ``--xla_cpu_max_isa=AVX2``.
 """
 

@@ -1,6 +1,6 @@
 """Property: any one corrupted argument of the public API raises ValueError naming it.
 
-See README.md, "Bad input".
+See docs/commands.md, "Bad input".
 """
 
 import numpy as np
