@@ -117,8 +117,8 @@ CASES = {
     ),
     "train, unknown plant": (
         [*TRAIN, "data=truncated", "plant=cartpole"],
-        "unknown plant 'cartpole'; choices: m1d | motor_speed | ns | universal | universal1 | universal2, "
-        "or plant=module:ATTRIBUTE",
+        "unknown plant 'cartpole'; choices: m1d | m1d_limited | motor_speed | ns | universal | universal1 | "
+        "universal2, or plant=module:ATTRIBUTE",
     ),
     "evaluate, data unset": (["evaluate", "out=ev"], "data"),
     "evaluate, missing data": (["evaluate", "data=nope", "out=ev"], "no dataset split 'test'"),
