@@ -326,7 +326,7 @@ def tune(
         selection effect of the arg-min is in them. With ``refine`` they are the grid
         choice's bounds around the refined prediction.
       risk: ``q`` in (0, 1): choose by the predicted J times each candidate's ``q``-quantile of
-        J_true / J_pred over the calibration systems (docs/method.md §8.4), a candidate the
+        J_true / J_pred over the calibration systems (docs/method.md §8.3), a candidate the
         estimator often underestimates paying for it; ``None``: by the predicted J. Needs a
         calibrated estimator and the design grid. ``J`` and ``predicted`` stay the predictions.
 
@@ -354,7 +354,7 @@ def tune(
         risk = trust.check_level(risk, "risk")
         if estimator.calibration is None or grid is not None:
             raise ValueError(
-                "risk= needs an estimator with a calibration (docs/method.md §8.3) and the design's grid"
+                "risk= needs an estimator with a calibration (docs/method.md §8.4) and the design's grid"
             )
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
