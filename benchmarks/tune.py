@@ -26,11 +26,13 @@ systems were drawn, which ``--seed`` changes (0 is the figure docs/performance.m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import jax
@@ -87,6 +89,16 @@ def latency(estimator):
     naive()
     t_naive = timed(naive, 3)
     print(f"whole-grid tune (1 540 distinct, encoder once): {1e3 * t_tune:8.1f} ms   (goal <= 50 ms)")
+    if estimator.calibration is not None:  # the intervals and familiarity's share of it
+        bare = dataclasses.replace(estimator, calibration=None)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # TrustUnavailable, by construction here
+            esojax.tune(bare, *args[1:], sigma_n=0.01)
+            t_bare = timed(lambda: esojax.tune(bare, *args[1:], sigma_n=0.01).J, 30)
+        print(
+            f"of which intervals + familiarity ({estimator.calibration.systems} calibration systems): "
+            f"{1e3 * (t_tune - t_bare):.1f} ms (the choice alone: {1e3 * t_bare:.1f} ms)"
+        )
     print(
         f"peer: full model on 8 000 ordered candidates:   {1e3 * t_naive:8.1f} ms   "
         f"-> esojax.tune is {t_naive / t_tune:.0f}x faster"
