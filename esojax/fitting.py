@@ -40,33 +40,59 @@ from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
 from esojax.tuning import PAPER_WEIGHTINGS, candidates
 
-#: Final experiments per basic experiment in the training and validation splits.
-GROUP = 8
-#: Groups per train step.
-BATCH_GROUPS = 32
-#: Shares of the budget: data generation, and the report (training gets the rest).
-DATA_SHARE = 0.3
-REPORT_SHARE = 0.1
-#: Bounds on the sizes a budget buys (a tiny budget still gives a usable, if rough, estimator).
-MIN_TRAIN_GROUPS, MIN_SYSTEMS, MAX_SYSTEMS = 256, 8, 100
-#: Share of the training and validation Λ drawn on the tuning grid (docs/method.md §6.4): tuning
-#: asks the estimator about grid points only, the grid's corners and edges included, which a
-#: uniform draw over the λ box all but misses (on friction_arm the ideal IAE + IAC choice is
-#: often the slowest corner, where a uniformly trained estimator erred by +30 to +190 %).
-GRID_SHARE = 0.5
-#: The blur (grid steps) the fitted estimator tunes with by default (``esojax.tune(smooth=)``):
-#: on friction_arm, 0.75 took the regret's 90th percentile from 5.5 % to 4.1 % (docs/performance.md).
-SMOOTH = 0.75
+
+@dataclasses.dataclass(frozen=True)
+class FitRecipe:
+    """Every choice ``esojax fit`` makes in turning a budget into an estimator, once
+    (docs/method.md §6.4).
+
+    Attributes:
+      group: final experiments per basic experiment in the training and validation splits.
+      batch_groups: groups per train step.
+      data_share, report_share: the budget's shares for making the data and for the report
+        (training gets the rest).
+      grid_share: share of the training and validation Λ drawn on the tuning grid: tuning asks
+        the estimator about grid points only, the grid's corners and edges included, which a
+        uniform draw over the λ box all but misses (on friction_arm the ideal IAE + IAC choice is
+        often the slowest corner, where a uniformly trained estimator erred by +30 to +190 %).
+      smooth: the blur (grid steps) the fitted estimator tunes with by default
+        (``esojax.tune(smooth=)``): on friction_arm, 0.75 took the regret's 90th percentile from
+        5.5 % to 4.1 % (docs/performance.md).
+      loss, rank_weight, schedule: the training objective (log-ratio loss plus the within-group
+        ranking term at this weight) and the learning-rate schedule over the planned epochs.
+      lr, lr_from_init: the top learning rate from random weights, and from an ``init``.
+      min_train_groups, min_validation_groups, min_test_samples, min_systems, max_systems: the
+        sizes a budget buys are kept within these (a tiny budget still gives a usable, if rough,
+        estimator).
+      novelty_systems: recordings that fit the familiarity score, and as many that set its
+        threshold (docs/method.md §8.2).
+    """
+
+    group: int = 8
+    batch_groups: int = 32
+    data_share: float = 0.3
+    report_share: float = 0.1
+    grid_share: float = 0.5
+    smooth: float = 0.75
+    loss: str = "log_mse"
+    rank_weight: float = 2.0
+    schedule: str = "cosine"
+    lr: float = 1e-3
+    lr_from_init: float = 3e-4
+    min_train_groups: int = 256
+    min_validation_groups: int = 64
+    min_test_samples: int = 128
+    min_systems: int = 8
+    max_systems: int = 100
+    novelty_systems: int = 500
+
+
+#: The recipe of every fit.
+RECIPE = FitRecipe()
 #: The fit's stages, in order: their wall seconds are recorded in ``DIR/stages.json``.
 STAGES = ("plan", "data", "train", "report")
-#: The smallest splits a plan makes, whatever the budget.
-MIN_VALIDATION_GROUPS, MIN_TEST_SAMPLES = 64, 128
-#: Weight of the within-group ranking term of the loss (docs/method.md §6.4).
-RANK_WEIGHT = 2.0
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
-#: Recordings that fit the familiarity score, and as many again that set its threshold.
-NOVELTY_SYSTEMS = 500
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,13 +244,13 @@ def _make_data(plant: Plant, out: Path, plan: Plan, progress: bool) -> None:
         progress,
         2,
         "data",
-        f"{plan.train_groups} training groups of {GROUP}, "
+        f"{plan.train_groups} training groups of {RECIPE.group}, "
         f"{plan.validation_groups} validation groups, {plan.test_samples} test samples",
     )
     t0 = _open_stage(out, "data")
     splits = (
-        ("train", plan.train_groups, GROUP),
-        ("validation", plan.validation_groups, GROUP),
+        ("train", plan.train_groups, RECIPE.group),
+        ("validation", plan.validation_groups, RECIPE.group),
         ("test", plan.test_samples, 1),
     )
     for split, n, group in splits:
@@ -246,7 +272,7 @@ def _training_time(out: Path, plan: Plan, started: float) -> float:
     """The seconds training gets: all the report does not need, what a faster data stage saved
     too. The ledger (summed over resumptions) bounds a resumed fit to the one budget."""
     budget = 60.0 * plan.minutes
-    report_reserve = REPORT_SHARE * budget
+    report_reserve = RECIPE.report_share * budget
     left = started + budget - time.perf_counter() - report_reserve
     # Training's own clock counts its time over resumptions (TrainConfig.max_seconds).
     before = _spent(out, ("plan", "data"))
@@ -286,12 +312,12 @@ def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float
 def _train_config(plan: Plan, train_seconds: float) -> TrainConfig:
     return TrainConfig(
         lr=plan.lr,
-        batch_size=BATCH_GROUPS,
+        batch_size=RECIPE.batch_groups,
         epochs=plan.epochs,
         seed=plan.seed,
-        loss="log_mse",
-        rank_weight=RANK_WEIGHT,
-        schedule="cosine",
+        loss=RECIPE.loss,
+        rank_weight=RECIPE.rank_weight,
+        schedule=RECIPE.schedule,
         max_seconds=train_seconds,
         fill_budget=True,
         calibration_systems=0,  # the report's systems calibrate the fit's estimator (report())
@@ -331,13 +357,15 @@ def _new_plan(
     # Compilation of the real shapes (generation, train and eval steps, the report's loops) and
     # process overheads are paid once more: about three times what timing both took.
     overhead = 3.0 * (time.perf_counter() - t0)
-    data_seconds = DATA_SHARE * budget
+    data_seconds = RECIPE.data_share * budget
     # Of the data time, the training split gets nine tenths; validation and test share the rest.
-    train_groups = max(MIN_TRAIN_GROUPS, int(0.9 * data_seconds * loops_per_s / (1 + GROUP)))
-    validation_groups = max(MIN_VALIDATION_GROUPS, train_groups // 20)
-    test_samples = max(MIN_TEST_SAMPLES, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
+    train_groups = max(RECIPE.min_train_groups, int(0.9 * data_seconds * loops_per_s / (1 + RECIPE.group)))
+    validation_groups = max(RECIPE.min_validation_groups, train_groups // 20)
+    test_samples = max(RECIPE.min_test_samples, min(4000, int(0.05 * data_seconds * loops_per_s / 2)))
     per_system = (_n_candidates(plant) + 201 + 1) / loops_per_s + 0.05
-    systems = int(np.clip(0.7 * REPORT_SHARE * budget / per_system, MIN_SYSTEMS, MAX_SYSTEMS))
+    systems = int(
+        np.clip(0.7 * RECIPE.report_share * budget / per_system, RECIPE.min_systems, RECIPE.max_systems)
+    )
     plan = Plan(
         **asked,
         loops_per_s=loops_per_s,
@@ -346,18 +374,19 @@ def _new_plan(
         validation_groups=validation_groups,
         test_samples=test_samples,
         epochs=2,  # sized when training starts (_training_time), from the time then left
-        train_seconds=max((1.0 - DATA_SHARE - REPORT_SHARE) * budget - overhead, 1.0),
+        train_seconds=max((1.0 - RECIPE.data_share - RECIPE.report_share) * budget - overhead, 1.0),
         report_systems=systems,
-        lr=3e-4 if init_path is not None else 1e-3,
+        lr=RECIPE.lr_from_init if init_path is not None else RECIPE.lr,
         shard_size=_shard_size(train_groups),
-        grid_share=GRID_SHARE,
-        smooth=SMOOTH,
+        grid_share=RECIPE.grid_share,
+        smooth=RECIPE.smooth,
     )
     needed = _smallest_fit_seconds(plan, per_system) + overhead
     if needed > budget:
         warnings.warn(
             f"minutes={asked['minutes']:g} is below the {needed / 60:.1f} min that the smallest fit "
-            f"({MIN_TRAIN_GROUPS} training groups, 2 epochs, a report on {MIN_SYSTEMS} systems) needs "
+            f"({RECIPE.min_train_groups} training groups, 2 epochs, a report on {RECIPE.min_systems} "
+            "systems) needs "
             "on this machine: the fit will take about that long",
             BudgetWarning,
             stacklevel=5,  # fit()'s caller: past _new_plan, fit's lambda, _lead and fit
@@ -377,11 +406,12 @@ def _new_plan(
 def _smallest_fit_seconds(plan: Plan, per_system: float) -> float:
     """Seconds of the smallest fit at ``plan``'s measured rates: the minimum splits, two epochs
     and the minimum report, compilation aside."""
-    loops = (MIN_TRAIN_GROUPS + MIN_VALIDATION_GROUPS) * (1 + GROUP) + 2 * MIN_TEST_SAMPLES
+    groups = RECIPE.min_train_groups + RECIPE.min_validation_groups
+    loops = groups * (1 + RECIPE.group) + 2 * RECIPE.min_test_samples
     smallest = dataclasses.replace(
-        plan, train_groups=MIN_TRAIN_GROUPS, validation_groups=MIN_VALIDATION_GROUPS
+        plan, train_groups=RECIPE.min_train_groups, validation_groups=RECIPE.min_validation_groups
     )
-    return loops / plan.loops_per_s + 2 * _epoch_seconds(smallest) + MIN_SYSTEMS * per_system
+    return loops / plan.loops_per_s + 2 * _epoch_seconds(smallest) + RECIPE.min_systems * per_system
 
 
 def _epochs(plan: Plan, seconds: float) -> int:
@@ -420,27 +450,27 @@ def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
 
 
 def _train_rate(plant: Plant, model_name: str) -> float:
-    """Groups of ``GROUP`` per second through the train step, on synthetic batches of the real
+    """Groups of :attr:`FitRecipe.group` per second through the train step, on synthetic batches of the real
     shapes; a collective in a multi-process fit, as the training's steps are."""
     from esojax.estimator import InputScaler, build_model
     from esojax.normalisation import CriteriaNormaliser
 
     rng = np.random.default_rng(0)
-    n = BATCH_GROUPS
+    n = RECIPE.batch_groups
     order = plant.order
     batch = {
         "z_hat_test": rng.normal(size=(n, plant.design.n_samples, order + 1)).astype(np.float32),
-        "lambdas": rng.uniform(*plant.design.lambda_bounds, (n, GROUP, order + 1)).astype(np.float32),
+        "lambdas": rng.uniform(*plant.design.lambda_bounds, (n, RECIPE.group, order + 1)).astype(np.float32),
         "sigma_n": np.zeros(n, np.float32),
         "x_test0": np.zeros((n, order), np.float32),
         "x0": np.zeros((n, order), np.float32),
-        "criteria": rng.uniform(1, 2, (n, GROUP, 4)).astype(np.float32),
+        "criteria": rng.uniform(1, 2, (n, RECIPE.group, 4)).astype(np.float32),
     }
     kw = dict(
         normaliser=CriteriaNormaliser.fit(batch["criteria"]),
         scaler=InputScaler.fit(plant, batch["z_hat_test"]),
-        loss="log_mse",
-        rank_weight=RANK_WEIGHT,
+        loss=RECIPE.loss,
+        rank_weight=RECIPE.rank_weight,
     )
     # A dozen steps: three read 20 % slow on a friction_arm plan (925 groups/s planned, 1 140 run).
     return n * step_rate(build_model(model_name), batch, steps=12, **kw)
@@ -547,7 +577,7 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
     from esojax import plotting
 
     seed = plan.seed + REPORT_SEED_OFFSET + 1
-    familiar = trust.familiarity(estimator, plant, NOVELTY_SYSTEMS, seed)
+    familiar = trust.familiarity(estimator, plant, RECIPE.novelty_systems, seed)
     calibration = trust.from_arrays(study["predicted"], study["true"], familiar, {"plant": plant.name})
     cands = candidates(None, plant.design, plant.n_lambdas)
     halves = [np.arange(len(study["true"]))[h::2] for h in (0, 1)]
@@ -577,12 +607,14 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
         title=f"{plant.name}: J intervals of one half of the systems on the other",
     )
     atomic_write(out / "calibration.png", lambda f: fig.savefig(f, format="png", dpi=100))
-    recordings = [test[k][:NOVELTY_SYSTEMS] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
+    recordings = [test[k][: RECIPE.novelty_systems] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
     own = calibration.novelty(trust.recording_features(estimator, *recordings))
     other_name = next(n for n in OTHER_FAMILY[plant.order] if n != plant.name)
     other = dataclasses.replace(get_plant(other_name), design=plant.design)
     other_scores = calibration.novelty(
-        trust.basic_features(estimator, other, draw_systems(other, NOVELTY_SYSTEMS, seed + 1), seed + 1)
+        trust.basic_features(
+            estimator, other, draw_systems(other, RECIPE.novelty_systems, seed + 1), seed + 1
+        )
     )
     return calibration, {
         "levels": levels.tolist(),
@@ -608,9 +640,10 @@ def _markdown(r: dict, n_systems: int) -> str:
         f"init {plan['init'] or 'none: random weights'}); "
         "stage wall times: " + ", ".join(f"{k} {v:.0f} s" for k, v in r["stages_seconds"].items()) + ".",
         f"Design: {', '.join(f'{k} = {v}' for k, v in r['design'].items())}.",
-        f"Data: {plan['train_groups']} training groups of {GROUP} Λ, {plan['validation_groups']} validation "
-        f"groups, {plan['test_samples']} test samples. Training: model {plan['model']}, log-ratio loss + "
-        f"within-group term (weight {RANK_WEIGHT:g}), lr {plan['lr']:g} cosine over {plan['epochs']} epochs, "
+        f"Data: {plan['train_groups']} training groups of {RECIPE.group} Λ, {plan['validation_groups']} "
+        f"validation groups, {plan['test_samples']} test samples. Training: model {plan['model']}, "
+        f"log-ratio loss + within-group term (weight {RECIPE.rank_weight:g}), lr {plan['lr']:g} "
+        f"{RECIPE.schedule} over {plan['epochs']} epochs, "
         f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch']}.",
         "",
         "## Accuracy on the test split",

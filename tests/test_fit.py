@@ -270,15 +270,17 @@ def test_a_budget_below_the_smallest_plan_is_said(tmp_path, monkeypatch):
     t0 = time.perf_counter() - 3.0
     with pytest.warns(fitting.BudgetWarning, match=r"minutes=0.1 is below the [0-9.]+ min"):
         small = fitting._new_plan(heater, tmp_path, dict(asked), None, 500.0, t0, False)
-    assert small.train_groups == fitting.MIN_TRAIN_GROUPS
+    assert small.train_groups == fitting.RECIPE.min_train_groups
     assert fitting._smallest_fit_seconds(small, 0.0) > 6.0  # what the warning compared
     # A budget that buys more than the smallest plan: no warning, and what it plans fits it.
     asked["minutes"] = 5.0
     with warnings.catch_warnings():
         warnings.simplefilter("error", fitting.BudgetWarning)
         plan = fitting._new_plan(heater, tmp_path, asked, None, 500.0, t0, False)
-    data_seconds = (plan.train_groups + plan.validation_groups) * (1 + fitting.GROUP) / plan.loops_per_s
-    assert data_seconds + plan.train_seconds <= (1 - fitting.REPORT_SHARE) * 300
+    data_seconds = (
+        (plan.train_groups + plan.validation_groups) * (1 + fitting.RECIPE.group) / plan.loops_per_s
+    )
+    assert data_seconds + plan.train_seconds <= (1 - fitting.RECIPE.report_share) * 300
     assert fitting._epochs(plan, plan.train_seconds) * fitting._epoch_seconds(plan) <= plan.train_seconds
 
 
