@@ -16,7 +16,15 @@ from tests.script import run_processes
 REPO = Path(__file__).resolve().parents[1]
 #: Odd batch of 14 groups: two devices hold 7 each; an epoch of 72 groups ends on a batch of 2
 #: that validation pads (72 validation groups in batches of 512 -> one padded batch).
-TRAIN = ("model=tiny", "batch_size=14", "lr=3e-3", "loss=log_mse", "rank_weight=1.0", "progress=false")
+TRAIN = (
+    "model=tiny",
+    "batch_size=14",
+    "lr=3e-3",
+    "loss=log_mse",
+    "rank_weight=1.0",
+    "progress=false",
+    "calibration_systems=0",
+)
 
 
 @pytest.fixture(scope="module")

@@ -82,6 +82,7 @@ def test_sigkill_mid_training_then_rerun_continues_the_same_run(tiny_dataset, tm
         "epochs=4",
         "lr=3e-3",
         "batch_size=32",
+        "calibration_systems=0",
         "progress=false",
     ]
     env = dict(os.environ, PYTHONPATH=str(repo))
