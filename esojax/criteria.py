@@ -12,6 +12,8 @@ from esojax import checks
 
 #: Order used wherever criteria are stacked into an array ``(..., 4)``.
 CRITERIA = ("IAE", "IAC", "IACD", "IADEE")
+#: Their count: the last axis of every criteria array, the estimator's outputs.
+N_CRITERIA = len(CRITERIA)
 
 
 class Accumulators(NamedTuple):

@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from esojax.criteria import N_CRITERIA
 from esojax.design import Design
 from esojax.io import atomic_write, sha256, write_json
 from esojax.normalisation import CriteriaNormaliser
@@ -151,7 +152,7 @@ def simulate_samples(
     criteria, z_hat, diverged, _ = run_batches(plant, both, keys, n_steps, chunk_size, min_size=min_size)
     criteria, diverged_final = criteria[m:], diverged[m:].reshape(m, group).any(axis=1)
     if grouped:
-        criteria = criteria.reshape(m, group, 4)
+        criteria = criteria.reshape(m, group, N_CRITERIA)
     return z_hat[:m], criteria, diverged[:m] | diverged_final
 
 
@@ -221,7 +222,7 @@ def _shard_dtype(plant: Plant, n_steps: int, group: int) -> np.dtype:
             ("x_test0", np.float32, (plant.order,)),
             ("x0", np.float32, (plant.order,)),
             ("params", np.float32, (plant.n_params,)),
-            ("criteria", np.float32, per_final + (4,)),
+            ("criteria", np.float32, per_final + (N_CRITERIA,)),
         ]
     )
 

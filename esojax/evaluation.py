@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from esojax.criteria import CRITERIA, relative_error
+from esojax.criteria import CRITERIA, N_CRITERIA, relative_error
 from esojax.estimator import Estimator
 
 #: The paper's Table 3 (test split): mean MAPE in % per plant.
@@ -31,7 +31,7 @@ def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_
 
 def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
     """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., 4)``."""
-    pred, true = np.reshape(pred, (-1, 4)), np.reshape(true, (-1, 4))
+    pred, true = np.reshape(pred, (-1, N_CRITERIA)), np.reshape(true, (-1, N_CRITERIA))
     err = np.abs(pred - true)
     relative = relative_error(pred, true)
     table = {
@@ -139,8 +139,8 @@ def tuning_study(
     out = {
         k: np.zeros((len(systems), len(weightings))) for k in keys + (("default_regret",) if units else ())
     }
-    out["predicted"] = np.zeros((len(systems), len(cands), 4))
-    out["true"] = np.zeros((len(systems), len(cands), 4))
+    out["predicted"] = np.zeros((len(systems), len(cands), N_CRITERIA))
+    out["true"] = np.zeros((len(systems), len(cands), N_CRITERIA))
     # The fixed default of each weighting (a grid candidate): the same on every system.
     fixed = [
         _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(w)))
@@ -192,7 +192,7 @@ def interval_coverage(
     predicted, true = np.asarray(predicted, np.float64), np.asarray(true, np.float64)
     rows = np.arange(len(predicted))
     coverage = np.zeros((len(levels), len(weightings)))
-    criteria_coverage = np.zeros((len(levels), len(weightings), 4))
+    criteria_coverage = np.zeros((len(levels), len(weightings), N_CRITERIA))
     width = np.zeros(len(weightings))
     for w, weights in enumerate(weightings):
         alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])

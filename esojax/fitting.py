@@ -30,6 +30,7 @@ import jax
 import numpy as np
 
 from esojax import checks, data, evaluation, trust
+from esojax.criteria import N_CRITERIA
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, load_estimator
 from esojax.io import atomic_write, write_json
@@ -150,7 +151,7 @@ def fit(
       init: start from another estimator's weights instead of random ones: a directory, the
         name of a family whose estimator ships (``"m1d"``), or ``"universal"`` (the shipped
         universal estimator of the plant's order, moved to the plant's units: the plant's design
-        must be the canonical one in them, docs/method.md §7.4); its design, order and model
+        must be the canonical one in them, docs/method.md §7.5); its design, order and model
         must be the plant's and ``model``'s. Checked before any work. ``"auto"`` (the default):
         ``"universal"`` where the plant's design allows it and ``model`` is the universal
         estimator's, else random weights (``None``).
@@ -464,7 +465,7 @@ def _train_rate(plant: Plant, model_name: str) -> float:
         "sigma_n": np.zeros(n, np.float32),
         "x_test0": np.zeros((n, order), np.float32),
         "x0": np.zeros((n, order), np.float32),
-        "criteria": rng.uniform(1, 2, (n, RECIPE.group, 4)).astype(np.float32),
+        "criteria": rng.uniform(1, 2, (n, RECIPE.group, N_CRITERIA)).astype(np.float32),
     }
     kw = dict(
         normaliser=CriteriaNormaliser.fit(batch["criteria"]),

@@ -69,9 +69,10 @@ class CriteriaNormaliser:
         Raises:
           ValueError: a criterion without a single finite positive label.
         """
-        c = np.asarray(criteria, np.float64).reshape(-1, 4)
+        c = np.asarray(criteria, np.float64)
+        c = c.reshape(-1, c.shape[-1])
         maps = []
-        for i in range(4):
+        for i in range(c.shape[1]):
             column = c[:, i]
             column = column[np.isfinite(column) & (column > 0)]
             if column.size == 0:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from esojax.criteria import N_CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
@@ -115,7 +116,7 @@ class Calibration:
         except Exception as exc:  # zip and npy errors of a damaged file come in several types
             raise ValueError(f"{path} is corrupt or truncated: {exc}") from None
         predicted, log_ratio = arrays["predicted"], arrays["log_ratio"]
-        if predicted.ndim != 3 or predicted.shape != log_ratio.shape or predicted.shape[-1] != 4:
+        if predicted.ndim != 3 or predicted.shape != log_ratio.shape or predicted.shape[-1] != N_CRITERIA:
             raise ValueError(f"{path} holds predicted {predicted.shape} and log_ratio {log_ratio.shape}")
         return cls(
             predicted=predicted,
@@ -157,8 +158,8 @@ def calibrate(
     cands = axis[index]
     drawn = draw_systems(plant, systems, seed)
     embedded = _embeddings(estimator, basic_experiments(plant, drawn, seed)[0])
-    predicted = np.empty((systems, len(cands), 4), np.float32)
-    true = np.empty((systems, len(cands), 4), np.float64)
+    predicted = np.empty((systems, len(cands), N_CRITERIA), np.float32)
+    true = np.empty((systems, len(cands), N_CRITERIA), np.float64)
     bar = tqdm(drawn, desc="calibration", unit="system", disable=None if progress else True)
     for i, s in enumerate(bar):
         predicted[i] = estimator.predict_on_grid(embedded[i], axis, index, s.sigma_n, s.x_test0, s.x0)
