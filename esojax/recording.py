@@ -34,7 +34,7 @@ class RecordingError(ValueError):
     """A recording that cannot be used: the message names the file and the problem."""
 
 
-def read(path: str | Path, design: Design = PAPER, order: int = 2) -> tuple[np.ndarray, dict]:
+def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict]:
     """``(z_hat (T, n + 1), metadata)`` from a CSV or NPZ file of ``design``'s basic experiment
     of a family of ``order`` n.
 

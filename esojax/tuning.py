@@ -44,12 +44,13 @@ PAPER_WEIGHTINGS = (
 )
 
 
-def candidates(axis=None, design: Design = PAPER, size: int = 3) -> np.ndarray:
+def candidates(axis, design: Design, size: int) -> np.ndarray:
     """Distinct candidates up to permutation, ``(M, size)`` sorted ascending within each row.
 
     ``axis``: the values of each λi; ``None``: the design's grid axis. ``size``: eigenvalues per
-    candidate, n + 1 for a plant of order n. For an axis of m values, ``M = m (m + 1) (m + 2) / 6``
-    at size 3 (1 540 for the paper's 20), ``m (m + 1) / 2`` at size 2 (210).
+    candidate, ``plant.n_lambdas`` (n + 1 for a plant of order n). For an axis of m values,
+    ``M = m (m + 1) (m + 2) / 6`` at size 3 (1 540 for the paper's 20), ``m (m + 1) / 2`` at size 2
+    (210).
     """
     axis, index = _grid(axis, design, size)
     return axis[index]
@@ -642,7 +643,9 @@ def _ordered_index(m: int, size: int = 3) -> np.ndarray:
     return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=size)])
 
 
-def full_landscape(result: TuneResult, m: int = 20) -> np.ndarray:
-    """The landscape on all m^(n+1) ordered candidates, ``(m,) * (n + 1)`` indexed by grid position."""
+def full_landscape(result: TuneResult) -> np.ndarray:
+    """The landscape on all m^(n+1) ordered candidates of the result's grid (m values per axis),
+    ``(m,) * (n + 1)`` indexed by grid position."""
     size = result.candidates.shape[-1]
+    m = len(np.unique(result.candidates))
     return result.landscape[_ordered_index(m, size)].reshape((m,) * size)

@@ -337,12 +337,13 @@ def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_
 
 
 def test_grid_share_draws_that_share_of_lambda_on_the_grid_and_leaves_the_rest(tmp_path):
+    from esojax.design import PAPER
     from esojax.tuning import candidates
 
     n, group = 400, 8
     mixed = data.draw_inputs(esojax.M1D, 0, "train", np.arange(n), np.zeros(n), group=group, grid_share=0.5)
     plain = data.draw_inputs(esojax.M1D, 0, "train", np.arange(n), np.zeros(n), group=group)
-    grid = {tuple(c) for c in candidates().astype(np.float32)}
+    grid = {tuple(c) for c in candidates(None, PAPER, 3).astype(np.float32)}
     on = np.array([tuple(lam) in grid for lam in mixed["lambdas"].reshape(-1, 3)]).reshape(n, group)
     assert 0.45 < on.mean() < 0.55
     np.testing.assert_array_equal(mixed["lambdas"][~on], plain["lambdas"][~on])  # the uniform draws stay

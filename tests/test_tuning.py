@@ -5,7 +5,7 @@ import pytest
 
 import esojax
 from esojax import tuning
-from esojax.design import Design
+from esojax.design import PAPER, Design
 from esojax.estimator import PerformanceEstimator
 
 M1D_REF = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
@@ -16,15 +16,15 @@ def test_default_grid_and_deduplication():
     assert len(axis) == 20 and axis[0] == -80 and axis[-1] == -1
     for value in (-13.5, -17.6, -25.9, -34.3, -38.4):  # values the paper's table reports
         assert np.min(np.abs(axis - value)) < 0.05
-    cands = tuning.candidates()
+    cands = tuning.candidates(None, PAPER, 3)
     assert cands.shape == (1540, 3)
     assert (np.diff(cands, axis=1) >= 0).all()
     assert len({tuple(c) for c in cands}) == 1540
     ordered = {tuple(sorted(t)) for t in itertools.product(axis, repeat=3)}
     assert ordered == {tuple(c) for c in cands}
-    assert tuning.candidates([-1.0, -2.0, -3.0, -4.0]).shape == (20, 3)
+    assert tuning.candidates([-1.0, -2.0, -3.0, -4.0], PAPER, 3).shape == (20, 3)
     with pytest.raises(ValueError, match="grid"):
-        tuning.candidates([-1.0, 2.0])
+        tuning.candidates([-1.0, 2.0], PAPER, 3)
 
 
 @pytest.fixture(scope="module")
@@ -126,13 +126,13 @@ def test_ideal_tune_finds_the_minimum_it_simulated():
 def test_full_landscape_is_symmetric():
     axis = np.linspace(-80, -5, 4)
     result = tuning.ideal_tune("m1d", M1D_REF, [0.5, 0.5], {"IAE": 1.0}, sigma_n=0.0, grid=axis)
-    cube = tuning.full_landscape(result, m=4)
+    cube = tuning.full_landscape(result)
     np.testing.assert_array_equal(cube, cube.transpose(1, 0, 2))
     np.testing.assert_array_equal(cube, cube.transpose(2, 1, 0))
 
 
 def test_smoothed_landscape_is_a_gaussian_blur_of_log_j():
-    cands = tuning.candidates()
+    cands = tuning.candidates(None, PAPER, 3)
     cube = np.exp(np.random.default_rng(0).normal(size=(20, 20, 20)))
     cube = (
         cube
@@ -161,7 +161,7 @@ def test_smooth_prefers_a_broad_basin_to_an_isolated_dip(tiny_run, experiment, m
     # A predicted landscape with a one-candidate dip far from a broad, slightly higher basin:
     # the plain arg-min takes the dip, a blurred choice the basin's centre.
     _, estimator = tiny_run
-    cands = tuning.candidates()
+    cands = tuning.candidates(None, PAPER, 3)
     centre = np.array([-40.4, -40.4, -40.4])
     basin = 1.0 + 0.02 * np.sum(((cands - centre) / 20.0) ** 2, axis=1)
     dip = int(np.argmin(np.abs(cands - [-80.0, -80.0, -1.0]).sum(axis=1)))
@@ -243,7 +243,7 @@ def test_first_order_ideal_tune_and_its_landscape():
     assert result.candidates.shape == (21, 2) and result.J == result.landscape.min()
     again = esojax.simulate(HEATER, params, result.lambdas, [0.5], sigma_n=0.005, seed=3)
     np.testing.assert_allclose(esojax.cost(again.criteria, weights), result.J, rtol=1e-6)
-    square = tuning.full_landscape(result, m=6)
+    square = tuning.full_landscape(result)
     assert square.shape == (6, 6)
     np.testing.assert_array_equal(square, square.T)
     bw = tuning.bandwidth_choice(result)
