@@ -46,16 +46,7 @@ def run(cfg: DictConfig) -> dict:
     }
     name, estimator, design, order, tuner = _loop(cfg)
     z_hat, meta = recording.read(cfg.recording, design, order)
-    inputs = {}
-    for key in recording.METADATA:
-        if key in given:
-            inputs[key] = given[key]
-            continue
-        value = meta.get(key)
-        if value is None:
-            raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
-        # A first-order state may be one number, in the file as on the command line.
-        inputs[key] = float(value) if key == "sigma_n" else state(value, key)
+    inputs = _experiment_inputs(cfg, given, meta)
     smooth = estimator.smooth if smooth is None else smooth
     result = tuner(
         z_hat,
@@ -68,23 +59,7 @@ def run(cfg: DictConfig) -> dict:
         refine=refine,
         level=level,
     )
-    print(f"λ = {np.round(result.lambdas, 3).tolist()}")
-    print(f"l = {np.round(result.gains, 3).tolist()}")
-    print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
-    print(f"J = {result.J:.6g}  (weights {weights})")
-    if result.interval is not None:
-        percent = f"{100 * result.level:g} %"
-        bounds = ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, (a, b) in result.interval.items())
-        print(f"{percent} intervals: {bounds}")
-        print(f"{percent} interval of J: [{result.J_interval[0]:.6g}, {result.J_interval[1]:.6g}]")
-    if result.familiar is False:
-        warnings.warn(
-            f"{cfg.recording} is unlike the recordings the estimator of {estimator.plant!r} was trained "
-            f"on (novelty {result.novelty:.3g} > threshold {result.novelty_threshold:.3g}): its choice "
-            "and intervals may not hold for this loop",
-            UnfamiliarRecording,
-            stacklevel=2,
-        )
+    _report(cfg, result, weights, estimator.plant)
     summary = {
         "plant": name,
         "experiment": str(cfg.recording),
@@ -107,6 +82,43 @@ def run(cfg: DictConfig) -> dict:
         files = ", ".join(str(Path(export_dir) / name) for name in FILES)
         print(f"observer at dt = {observer['dt']:.6g}: {files}")
     return summary
+
+
+def _experiment_inputs(cfg: DictConfig, given: dict, meta: dict) -> dict:
+    """σn, x_test0 and x0 of the basic experiment: the command line's, else the recording's."""
+    inputs = {}
+    for key in recording.METADATA:
+        if key in given:
+            inputs[key] = given[key]
+            continue
+        value = meta.get(key)
+        if value is None:
+            raise UserError(f"{key} is neither in {cfg.recording} nor given as {key}=...")
+        # A first-order state may be one number, in the file as on the command line.
+        inputs[key] = float(value) if key == "sigma_n" else state(value, key)
+    return inputs
+
+
+def _report(cfg: DictConfig, result, weights: dict, family: str) -> None:
+    """The choice on stdout: λ, gains, predictions, J, the intervals; one warning line for an
+    unfamiliar recording."""
+    print(f"λ = {np.round(result.lambdas, 3).tolist()}")
+    print(f"l = {np.round(result.gains, 3).tolist()}")
+    print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
+    print(f"J = {result.J:.6g}  (weights {weights})")
+    if result.interval is not None:
+        percent = f"{100 * result.level:g} %"
+        bounds = ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, (a, b) in result.interval.items())
+        print(f"{percent} intervals: {bounds}")
+        print(f"{percent} interval of J: [{result.J_interval[0]:.6g}, {result.J_interval[1]:.6g}]")
+    if result.familiar is False:
+        warnings.warn(
+            f"{cfg.recording} is unlike the recordings the estimator of {family!r} was trained "
+            f"on (novelty {result.novelty:.3g} > threshold {result.novelty_threshold:.3g}): its choice "
+            "and intervals may not hold for this loop",
+            UnfamiliarRecording,
+            stacklevel=3,
+        )
 
 
 def _json_bounds(value):
