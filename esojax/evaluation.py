@@ -121,20 +121,13 @@ def tuning_study(
         units.design().require_same(design, f"plant {plant.name!r}", f"units {units} (units.design())")
     cands = candidates(None, design, plant.n_lambdas)
     low, high = design.lambda_bounds
-    omegas = np.linspace(-high, -low, n_omega)
-    truth_lambdas = np.concatenate(
-        [
-            cands,
-            np.asarray(bandwidth(omegas, plant.order)),
-            np.asarray(bandwidth(design.basic_omega0, plant.order))[None],
-        ]
-    )
+    sweep = np.asarray(bandwidth(np.linspace(-high, -low, n_omega), plant.order))
+    basic_lambdas = np.asarray(bandwidth(design.basic_omega0, plant.order))
+    truth_lambdas = np.concatenate([cands, sweep, basic_lambdas[None]])
     params = np.stack([s.params for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
-    basic = simulate(
-        plant, params, bandwidth(design.basic_omega0, plant.order), x_test0, sigma_n=sigma, seed=seed
-    ).z_hat
+    basic = simulate(plant, params, basic_lambdas, x_test0, sigma_n=sigma, seed=seed).z_hat
     keys = ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
     out = {
         k: np.zeros((len(systems), len(weightings))) for k in keys + (("default_regret",) if units else ())
@@ -153,24 +146,30 @@ def tuning_study(
         ).criteria_array.astype(np.float64)
         out["true"][i] = truth[: len(cands)]
         for w, weights in enumerate(weightings):
-            j = np.asarray(cost(truth, weights), np.float64)
-            j_grid, j_sweep, j_basic = j[: len(cands)], j[len(cands) : -1], j[-1]
             experiment = (basic[i], s.x_test0, s.x0, weights)
             if units is None:
                 nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth)
             else:
                 nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth)
             out["predicted"][i] = nn.criteria  # the same grid for every weighting
-            j_nn = j_grid[_nearest(cands, nn.lambdas)]
-            j_ideal = np.min(j_grid)
-            out["regret"][i, w] = j_nn / j_ideal - 1.0
-            out["beats_random"][i, w] = np.mean(j_nn < j_sweep)
-            out["beats_basic"][i, w] = j_nn < j_basic
-            out["ideal_beats_random"][i, w] = np.mean(j_ideal < j_sweep)
-            out["basic_regret"][i, w] = j_basic / j_ideal - 1.0
-            if units is not None:
-                out["default_regret"][i, w] = j_grid[fixed[w]] / j_ideal - 1.0
+            j = np.asarray(cost(truth, weights), np.float64)
+            _score(out, (i, w), j, len(cands), _nearest(cands, nn.lambdas), fixed[w] if units else None)
     return out
+
+
+def _score(out: dict, at: tuple, j: np.ndarray, m: int, chosen: int, fixed: int | None) -> None:
+    """One system and weighting of :func:`tuning_study`: ``j`` the true J of the ``m`` grid
+    candidates, then the ω0 sweep, then the basic observer; ``chosen`` and ``fixed`` (the default
+    Λ, where measured) grid positions."""
+    j_grid, j_sweep, j_basic = j[:m], j[m:-1], j[-1]
+    j_nn, j_ideal = j_grid[chosen], np.min(j_grid)
+    out["regret"][at] = j_nn / j_ideal - 1.0
+    out["beats_random"][at] = np.mean(j_nn < j_sweep)
+    out["beats_basic"][at] = j_nn < j_basic
+    out["ideal_beats_random"][at] = np.mean(j_ideal < j_sweep)
+    out["basic_regret"][at] = j_basic / j_ideal - 1.0
+    if fixed is not None:
+        out["default_regret"][at] = j_grid[fixed] / j_ideal - 1.0
 
 
 def interval_coverage(
