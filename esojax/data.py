@@ -351,31 +351,8 @@ def generate(
         ``out`` that is a file or holds another config's data; nothing is written then.
     """
     plant = get_plant(plant)
-    if split not in SPLITS:
-        raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
-    if not isinstance(n, (int, np.integer)) or n <= 0:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    if not isinstance(group, (int, np.integer)) or group < 1:
-        raise ValueError(f"group must be a positive integer, got {group!r}")
-    if not (isinstance(grid_share, (int, float)) and 0.0 <= grid_share <= 1.0):
-        raise ValueError(f"grid_share must be a share in [0, 1], got {grid_share!r}")
     n_steps = plant.design.n_steps if n_steps is None else n_steps
-    m = plant.design.decimation
-    if shard_size <= 0 or n_steps <= 0 or n_steps % m:
-        raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
-    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(
-            f"chunk_size must be a positive integer (loops simulated at once), got {chunk_size!r}"
-        )
-    n_shards = -(-int(n) // shard_size)
-    if shard_range is not None:
-        if len(shard_range) != 2 or not all(isinstance(i, (int, np.integer)) for i in shard_range):
-            raise ValueError(f"shard_range must be two shard indices [first, stop), got {list(shard_range)}")
-        if not 0 <= shard_range[0] < shard_range[1] <= n_shards:
-            raise ValueError(
-                f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
-                f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}"
-            )
+    _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share)
     out = Path(out)
     config = dataset_config(
         plant, split, int(n), int(seed), n_steps, shard_size, int(group), float(grid_share)
@@ -395,31 +372,67 @@ def generate(
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
         a, b = ranges[i]
-        arrays, redraws = generate_shard(
-            plant,
-            seed,
-            split,
-            a,
-            b,
-            n_steps=n_steps,
-            chunk_size=chunk_size,
-            min_loops=(1 + group) * shard_size,
-            group=group,
-            grid_share=float(grid_share),
-        )
-        records = np.empty(b - a, dtype)
-        for name in ARRAYS:
-            records[name] = arrays[name]
-        data_path = shard_dir / f"{i:05d}.npy"
-        atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
-        write_json(
-            shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws, "count": b - a}
+        _write_shard(
+            shard_dir, i, dtype, plant, seed, split, a, b, n_steps, chunk_size, shard_size, group, grid_share
         )
         bar.update(b - a)
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
         return _assemble(split_dir, config, len(ranges), dtype, plant)
     return {"config": config, "complete": False}
+
+
+def _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share):
+    """:func:`generate`'s arguments, each bad one named before anything is written."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
+    if not isinstance(n, (int, np.integer)) or n <= 0:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if not isinstance(group, (int, np.integer)) or group < 1:
+        raise ValueError(f"group must be a positive integer, got {group!r}")
+    if not (isinstance(grid_share, (int, float)) and 0.0 <= grid_share <= 1.0):
+        raise ValueError(f"grid_share must be a share in [0, 1], got {grid_share!r}")
+    m = plant.design.decimation
+    if shard_size <= 0 or n_steps <= 0 or n_steps % m:
+        raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
+    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(
+            f"chunk_size must be a positive integer (loops simulated at once), got {chunk_size!r}"
+        )
+    n_shards = -(-int(n) // shard_size)
+    if shard_range is not None:
+        if len(shard_range) != 2 or not all(isinstance(i, (int, np.integer)) for i in shard_range):
+            raise ValueError(f"shard_range must be two shard indices [first, stop), got {list(shard_range)}")
+        if not 0 <= shard_range[0] < shard_range[1] <= n_shards:
+            raise ValueError(
+                f"shard_range [first, stop) must satisfy 0 <= first < stop <= {n_shards} "
+                f"(the split has {n_shards} shards of {shard_size}), got {list(shard_range)}"
+            )
+
+
+def _write_shard(
+    shard_dir, i, dtype, plant, seed, split, a, b, n_steps, chunk_size, shard_size, group, grid_share
+):
+    """Shard ``i`` (samples ``a <= s < b``) simulated and written atomically, then its record
+    (checksum, redraws, count): a shard with a record is done."""
+    arrays, redraws = generate_shard(
+        plant,
+        seed,
+        split,
+        a,
+        b,
+        n_steps=n_steps,
+        chunk_size=chunk_size,
+        min_loops=(1 + group) * shard_size,
+        group=group,
+        grid_share=float(grid_share),
+    )
+    records = np.empty(b - a, dtype)
+    for name in ARRAYS:
+        records[name] = arrays[name]
+    data_path = shard_dir / f"{i:05d}.npy"
+    atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
+    write_json(shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws, "count": b - a})
 
 
 def _progress(total: int, enabled: bool):
