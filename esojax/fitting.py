@@ -65,8 +65,8 @@ class FitRecipe:
       min_train_groups, min_validation_groups, min_test_samples, min_systems, max_systems: the
         sizes a budget buys are kept within these (a tiny budget still gives a usable, if rough,
         estimator).
-      novelty_systems: recordings that fit the familiarity score, and as many that set its
-        threshold (docs/method.md §8.2).
+      novelty_systems: at most this many recordings fit the familiarity score, and as many set
+        its threshold (docs/method.md §8.2); five per report system, at least 50.
     """
 
     group: int = 8
@@ -578,7 +578,10 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
     from esojax import plotting
 
     seed = plan.seed + REPORT_SEED_OFFSET + 1
-    familiar = trust.familiarity(estimator, plant, RECIPE.novelty_systems, seed)
+    # Sized with the report (five recordings a system, at least 50): a budget too small for many
+    # report systems is too small for a thousand basic experiments too.
+    novelty_systems = int(np.clip(5 * len(study["true"]), 50, RECIPE.novelty_systems))
+    familiar = trust.familiarity(estimator, plant, novelty_systems, seed)
     calibration = trust.from_arrays(study["predicted"], study["true"], familiar, {"plant": plant.name})
     cands = candidates(None, plant.design, plant.n_lambdas)
     halves = [np.arange(len(study["true"]))[h::2] for h in (0, 1)]
@@ -608,14 +611,12 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
         title=f"{plant.name}: J intervals of one half of the systems on the other",
     )
     atomic_write(out / "calibration.png", lambda f: fig.savefig(f, format="png", dpi=100))
-    recordings = [test[k][: RECIPE.novelty_systems] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
+    recordings = [test[k][:novelty_systems] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
     own = calibration.novelty(trust.recording_features(estimator, *recordings))
     other_name = next(n for n in OTHER_FAMILY[plant.order] if n != plant.name)
     other = dataclasses.replace(get_plant(other_name), design=plant.design)
     other_scores = calibration.novelty(
-        trust.basic_features(
-            estimator, other, draw_systems(other, RECIPE.novelty_systems, seed + 1), seed + 1
-        )
+        trust.basic_features(estimator, other, draw_systems(other, novelty_systems, seed + 1), seed + 1)
     )
     return calibration, {
         "levels": levels.tolist(),
