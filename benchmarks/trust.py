@@ -110,6 +110,7 @@ def study(name: str, systems: int, seed: int) -> dict:
 def _regret(arrays, cands, weightings, smooth, risk) -> dict:
     import esojax
     from esojax import trust, tuning
+    from esojax.criteria import finite_cost
 
     rows = np.arange(len(arrays["true"]))
     regrets = []
@@ -117,7 +118,7 @@ def _regret(arrays, cands, weightings, smooth, risk) -> dict:
         alpha = np.array([weights.get(c, 0.0) for c in esojax.CRITERIA])
         factors = None if risk is None else trust.risk_factors(risk[0], alpha, risk[1])
         best = tuning.choose(arrays["predicted"], cands, weights, smooth=smooth, factors=factors)
-        j = np.where(np.isfinite(arrays["true"]).all(-1), arrays["true"] @ alpha, np.inf)
+        j = finite_cost(arrays["true"], alpha)
         regrets.append(j[rows, best] / j.min(axis=1) - 1.0)
     regrets = np.stack(regrets, 1)
     return {"median": float(100 * np.median(regrets)), "p90": float(100 * np.percentile(regrets, 90))}

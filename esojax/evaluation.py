@@ -6,7 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from esojax.criteria import CRITERIA, N_CRITERIA, relative_error
+from esojax.criteria import CRITERIA, N_CRITERIA, finite_cost, relative_error
 from esojax.estimator import Estimator
 
 #: The paper's Table 3 (test split): mean MAPE in % per plant.
@@ -197,7 +197,7 @@ def interval_coverage(
         alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])
         best = choose(predicted, cands, weights, smooth=smooth)
         pred, truth = predicted[rows, best], true[rows, best]
-        j_pred, j_true = pred @ alpha, np.where(np.isfinite(truth).all(-1), truth @ alpha, np.inf)
+        j_pred, j_true = pred @ alpha, finite_cost(truth, alpha)
         for i, level in enumerate(levels):
             low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
             coverage[i, w] = np.mean((j_pred * low[-1] <= j_true) & (j_true <= j_pred * high[-1]))

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from esojax.criteria import N_CRITERIA
+from esojax.criteria import N_CRITERIA, finite_cost
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
@@ -76,8 +76,9 @@ class Calibration:
     def novelty(self, features) -> np.ndarray:
         """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (about 1 for a typical
         recording of the family)."""
-        white = (np.asarray(features, np.float64) - self.mean) @ self.whitening
-        score = np.mean(white**2, axis=-1)
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverged recording's inf and NaN
+            white = (np.asarray(features, np.float64) - self.mean) @ self.whitening
+            score = np.mean(white**2, axis=-1)
         return np.where(np.isfinite(score), score, np.inf)  # a diverged recording: unlike any
 
     def rescaled(self, factors) -> Calibration:
@@ -279,10 +280,9 @@ def check_level(level, name: str = "level") -> float:
 def risk_factors(calibration: Calibration, alpha: np.ndarray, q: float) -> np.ndarray:
     """``(M,)`` each candidate's ``q``-quantile over the calibration systems of J_true / J_pred
     under the weights ``alpha (4,)`` (``inf`` where more than ``1 - q`` of them diverged)."""
-    pred = calibration.predicted.astype(np.float64)
-    with np.errstate(over="ignore", invalid="ignore"):
-        true = pred * np.exp(calibration.log_ratio.astype(np.float64))
-        ratio = np.where(np.isfinite(true).all(-1), (true @ alpha) / np.maximum(pred @ alpha, 1e-300), np.inf)
+    ratio = _j_ratio(
+        calibration.predicted.astype(np.float64), calibration.log_ratio.astype(np.float64), alpha
+    )
     return np.quantile(ratio, check_level(q, "risk"), axis=0, method="inverted_cdf")
 
 
@@ -311,7 +311,12 @@ def choice_scores(calibration: Calibration, best: np.ndarray, alpha: np.ndarray)
     rows = np.flatnonzero(keep)
     pred = calibration.predicted[rows, best[keep]].astype(np.float64)
     ratio = calibration.log_ratio[rows, best[keep]].astype(np.float64)
-    true = pred * np.exp(ratio)
-    with np.errstate(invalid="ignore", over="ignore"):
-        j = np.log((true @ alpha) / np.maximum(pred @ alpha, np.finfo(np.float64).tiny))
-    return np.concatenate([ratio, np.where(np.isnan(j), np.inf, j)[:, None]], axis=1)
+    return np.concatenate([ratio, np.log(_j_ratio(pred, ratio, alpha))[:, None]], axis=1)
+
+
+def _j_ratio(pred: np.ndarray, log_ratio: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """J_true / J_pred ``(...)`` under ``alpha`` from predictions and log ratios ``(..., 4)``;
+    ``inf`` where the loop diverged (:func:`esojax.criteria.finite_cost`)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # inf · 0 of a diverged loop: inf after all
+        true = pred * np.exp(log_ratio)
+        return finite_cost(true, alpha) / np.maximum(pred @ alpha, np.finfo(np.float64).tiny)
