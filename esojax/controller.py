@@ -1,4 +1,4 @@
-"""The ADRC feedback controller (docs/method.md §1.3, §6.5): cancel the estimated total disturbance.
+"""The ADRC feedback controller (docs/method.md §1.3): cancel the estimated total disturbance.
 
 Order 2: ``u = (-k1 ẑ1 - k2 ẑ2 - ẑ3) / g_hat`` with ``k1 = k²``, ``k2 = 2k``: the compensated
 loop ``x1'' ≈ -k2 x1' - k1 x1`` has a double pole at ``-k``. Order 1: ``u = (-k ẑ1 - ẑ2) / g_hat``,

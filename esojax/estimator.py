@@ -7,7 +7,7 @@ basic experiment and the cheap head over thousands of candidate Λ:
     criteria  = head(embedding, Λ, [σn, x_test0, x0])
 
 Permutation invariance over λ is built in: one MLP, shared by the n + 1 eigenvalues λi, whose
-outputs are summed. The order n of the plant family (2, or 1: docs/method.md §6.5) sets the
+outputs are summed. The order n of the plant family (2, or 1: docs/method.md §1.1) sets the
 shapes: ẑ ``(T, n + 1)``, Λ ``(n + 1,)``, x_test0 and x0 ``(n,)``; the weights are the same
 architecture either way.
 """

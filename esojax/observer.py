@@ -1,6 +1,6 @@
 """The linear extended state observer (ESO): pole placement and exact discretisation.
 
-Continuous ESO of a plant of order n (docs/method.md §1.2, §6.5):  ``ż = H z + b u + l y``,
+Continuous ESO of a plant of order n (docs/method.md §1.2):  ``ż = H z + b u + l y``,
 ``H = A - l cᵀ`` with ``A`` the (n+1)-chain of integrators and ``c = e1``; ``b = ĝ e_n``
 (``[0, ĝ, 0]`` at order 2, ``[ĝ, 0]`` at order 1). Inputs ``(u, y)`` are held over each sample
 period. Functions take the n + 1 eigenvalues or gains on the last axis, 3 or 2.

@@ -4,7 +4,7 @@ Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The defaul
 design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
 ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to permutation, and
 since the criteria do not depend on the order of Λ only those are evaluated. A first-order
-family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §6.5).
+family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §4.1).
 """
 
 from __future__ import annotations
@@ -319,7 +319,7 @@ def tune(
       z_hat_test: ``(T, n + 1)`` ẑ of the basic experiment at the record rate of the estimator's
         design (the paper's: ω0 = 25, 1000 samples at 100 Hz), n the family's order.
       x_test0, x0: ``(n,)`` the basic experiment's and the final experiment's initial states.
-      weights: ``{criterion: α}`` of J (docs/method.md §1.9).
+      weights: ``{criterion: α}`` of J (docs/method.md §4.1).
       sigma_n: scalar, the basic experiment's noise level; required, as the estimator's input.
       grid: the axis values (default: the design's).
       level: the coverage of ``interval`` and ``J_interval`` (docs/method.md §8.1): replayed on

@@ -3,7 +3,7 @@
 ``x1' = -c1 x1 - c2 x1|x1| + c3 u + c4 sin(2π c5 t)``, x1 the temperature error about the set
 point: Newtonian cooling, a radiation-like quadratic loss, a heater gain the ESO knows only as
 ĝ = 5 (to ±60 %), and a periodic heat load. ``order=1``: ``f`` and ``g`` take ``(p, x1, t)``, the
-observer has two states (docs/method.md §6.5). From the repository root it is
+observer has two states (docs/method.md §1.2). From the repository root it is
 ``plant=examples.my_heater:HEATER``; copied into your own directory, ``plant=my_heater:HEATER``.
 """
 

@@ -396,7 +396,7 @@ def simulate_ref(
 
 @dataclass(frozen=True)
 class RefPlant1:
-    """A first-order plant x1' = f + g u + d*  (docs/method.md §6.5).
+    """A first-order plant x1' = f + g u + d*  (docs/method.md §1.1).
 
     f(p, x1, t), g(p, x1, t) -> (B,); d_star(p, t) -> (B,).
     """
@@ -410,7 +410,7 @@ class RefPlant1:
 
 
 def discretise_ref_order1(lambdas, g_hat: float, dt: float) -> tuple[Array, Array, Array]:
-    """Exact ZOH of the two-state ESO of docs/method.md §6.5 for one loop.
+    """Exact ZOH of the two-state ESO of docs/method.md §1.4 for one loop.
 
     H = A2 - l c2^T with A2 = [[0, 1], [0, 0]], c2 = e1, b = [ĝ, 0], l1 = -(λ1 + λ2), l2 = λ1 λ2;
     [Φ Γu Γy] read off expm([[H, b, l], [0, 0, 0]] dt) (4x4).
@@ -439,7 +439,7 @@ def simulate_ref_order1(
     u_limits=None,
     du_max=None,
 ) -> dict:
-    """B first-order closed loops, literally as docs/method.md §6.5 (discrete time as §1.4–§1.9).
+    """B first-order closed loops, literally as docs/method.md §1 (discrete time as §1.4–§1.9).
 
     Args:
         lambdas: (B, 2) ESO eigenvalues; x0: (B, 1) initial x1; noise: (B, n_steps) or None.

@@ -311,7 +311,7 @@ def test_any_valid_input_gives_finite_criteria_or_flagged_divergence(
         assert np.isfinite(c).all() and (c >= 0).all()
 
 
-# ------------------------------------------------------------------- first order (docs/method.md §6.5)
+# ------------------------------------------------------------------- first order (docs/method.md §1)
 
 MOTOR_SPEED_REF = RefPlant1(
     name="motor_speed",

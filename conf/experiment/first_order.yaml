@@ -1,4 +1,4 @@
-# First-order ADRC (docs/method.md §6.5) on the shipped motor_speed family: 100 random systems per
+# First-order ADRC (docs/method.md §1) on the shipped motor_speed family: 100 random systems per
 # weighting tuned from one basic experiment each, against a random ω0 over the design's range
 # (U[5, 200]) and the ideal; and one landscape over λ1 × λ2 with the NN, ideal and best-bandwidth choices.
 name: first_order

@@ -1,4 +1,4 @@
-"""First-order ADRC (docs/method.md §6.5): the shipped ``motor_speed`` family tuned over many random
+"""First-order ADRC (docs/method.md §1): the shipped ``motor_speed`` family tuned over many random
 systems against a random ω0 and the ideal, and one landscape over λ1 × λ2 with the NN, ideal and
 best-bandwidth choices."""
 

@@ -1,7 +1,7 @@
 """The plant protocol: a chain of integrators of order n = 1 or 2 driven by ``f + g u + d*``.
 
 Order 2 (the paper's, the default): ``x1' = x2, x2' = f + g u + d*``; order 1 (a speed, a
-temperature, a level): ``x1' = f + g u + d*`` (docs/method.md §6.5). ``f`` and ``g`` take the
+temperature, a level): ``x1' = f + g u + d*`` (docs/method.md §1.1). ``f`` and ``g`` take the
 n state components, ``f(p, x1, x2, e)`` or ``f(p, x1, e)``.
 
 A plant is a frozen, hashable description (so it can be a static argument of
@@ -35,7 +35,7 @@ from esojax.design import Design
 from esojax.normalisation import CriteriaNormaliser
 
 Array = jax.Array
-#: The plant orders the loop is defined for (docs/method.md §1, §6.5).
+#: The plant orders the loop is defined for (docs/method.md §1).
 ORDERS = (1, 2)
 #: ``f(p, x1, x2, e)``, ``g(p, x1, x2, e)`` (order 2) or ``f(p, x1, e)`` (order 1): per-loop
 #: scalars (vmapped by the simulator).
