@@ -10,41 +10,55 @@ from numpy.typing import ArrayLike
 
 from esojax import checks
 
-#: Order used wherever criteria are stacked into an array ``(..., 4)``.
-CRITERIA = ("IAE", "IAC", "IACD", "IADEE")
+
+class Step(NamedTuple):
+    """The signals of one step q of a loop that the criteria integrate (scalars, or matching
+    arrays): the output ``x1``, the applied input ``u`` and the one before ``u_prev``, the total
+    disturbance ``d`` and its estimate ``d_hat``, the step ``dt``."""
+
+    x1: jax.Array
+    u: jax.Array
+    u_prev: jax.Array
+    d: jax.Array
+    d_hat: jax.Array
+    dt: float
+
+
+#: The one table of the criteria (docs/method.md §1.5): each by its term at step q, summed over
+#: the steps (rectangle rule). Its order is that of every criteria array ``(..., N_CRITERIA)``.
+TERMS = {
+    "IAE": lambda q: jnp.abs(q.x1) * q.dt,
+    "IAC": lambda q: jnp.abs(q.u) * q.dt,
+    # A total variation, without dt; u_prev = u at q = 0 gives no jump there.
+    "IACD": lambda q: jnp.abs(q.u - q.u_prev),
+    "IADEE": lambda q: jnp.abs(q.d - q.d_hat) * q.dt,
+}
+#: The criteria's names, in the order of :data:`TERMS`.
+CRITERIA = tuple(TERMS)
 #: Their count: the last axis of every criteria array, the estimator's outputs.
 N_CRITERIA = len(CRITERIA)
 
 
 class Accumulators(NamedTuple):
-    """Running sums of one loop (rectangle rule over the samples)."""
+    """Running sums of one loop, ``sums``: one per criterion, in :data:`CRITERIA` order."""
 
-    iae: jax.Array
-    iac: jax.Array
-    iacd: jax.Array
-    iadee: jax.Array
+    sums: tuple
 
     @classmethod
     def zeros_like(cls, x) -> "Accumulators":
         zero = jnp.zeros_like(x)
-        return cls(zero, zero, zero, zero)
+        return cls((zero,) * N_CRITERIA)
 
     def add(self, x1, u, u_prev, d, d_hat, dt) -> "Accumulators":
-        """Add step q: ``|x1| dt``, ``|u| dt``, ``|u - u_prev|``, ``|d - d̂| dt``.
-
-        IACD is a total variation, without ``dt``; passing ``u_prev = u`` at ``q = 0``
-        gives no jump there.
-        """
+        """Add step q's term of each criterion (:data:`TERMS`)."""
+        q = Step(x1, u, u_prev, d, d_hat, dt)
         return Accumulators(
-            self.iae + jnp.abs(x1) * dt,
-            self.iac + jnp.abs(u) * dt,
-            self.iacd + jnp.abs(u - u_prev),
-            self.iadee + jnp.abs(d - d_hat) * dt,
+            tuple(total + term(q) for total, term in zip(self.sums, TERMS.values(), strict=True))
         )
 
     def stack(self) -> jax.Array:
-        """``(4,)`` in :data:`CRITERIA` order."""
-        return jnp.stack(list(self))
+        """``(N_CRITERIA,)`` in :data:`CRITERIA` order."""
+        return jnp.stack(self.sums)
 
 
 def as_dict(stacked) -> dict[str, np.ndarray]:

@@ -8,7 +8,8 @@ state (the sample's noise, d*(t) at the RK4 stage times) is computed per sample 
 vectorised op, outside the chain of steps. Batches are ``vmap`` of that function,
 padded and sharded over the local devices. A plant with actuator limits (docs/method.md §1.9)
 adds its limiter to the one step function; whether it has limits is static, so a plant without
-them traces the loop it always had.
+them traces the loop it always had. Criteria arrays end in an axis of ``C`` =
+:data:`~esojax.criteria.N_CRITERIA`, in :data:`~esojax.criteria.CRITERIA` order.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from esojax import checks, parallel
 from esojax.controller import control
-from esojax.criteria import CRITERIA, Accumulators
+from esojax.criteria import CRITERIA, N_CRITERIA, Accumulators
 from esojax.noise import unit_noise_block
 from esojax.observer import eso_increment, gains_of, zoh_integral
 from esojax.plants import Plant, get_plant
@@ -45,7 +46,7 @@ class LoopState(NamedTuple):
     # The actuator's output of the step before, u_a,q−1 (u_a,−1 = 0), which its rate limit
     # starts from; None (no leaf: the carry of a loop without limits is what it always was).
     u_applied: jax.Array | None = None
-    # With limits, `acc` sums one record period and `totals` = (sums (4,), compensations (4,))
+    # With limits, `acc` sums one record period and `totals` = (sums (C,), compensations (C,))
     # adds the periods up with Kahan's compensation: a saturated actuator adds the same |u_a| dt,
     # or the same rate step, thousands of times, and float32 rounds each such addition to a large
     # sum the same way (IACD 9e-5 off on a loop at its rate limit 95 % of the time, summed plainly).
@@ -63,7 +64,7 @@ class StepRecord(NamedTuple):
 
 
 class LoopResult(NamedTuple):
-    """What :func:`rollout` returns, whether or not it records: ``criteria (4,)``, ``z_hat
+    """What :func:`rollout` returns, whether or not it records: ``criteria (C,)``, ``z_hat
     (T, n + 1)``, ``diverged ()`` and ``record`` (a :class:`StepRecord`, or ``None``); batched,
     each gains the leading axes."""
 
@@ -121,6 +122,22 @@ def actuator_start(plant: Plant, like):
     return jnp.clip(rest, *plant.u_limits) if plant.u_limits is not None else rest
 
 
+class _Loop(NamedTuple):
+    """What every step of one loop shares: the plant (static) and its ``params``, the controller's
+    gain ``k ()``, the observer's ``gains (n + 1,)`` and ``psi`` (docs/method.md §1.4), the noise's
+    ``sigma_n ()`` and ``key``, the state's dtype and whether the steps are recorded (static)."""
+
+    plant: Plant
+    params: object
+    k: jax.Array
+    gains: jax.Array
+    psi: jax.Array
+    sigma_n: jax.Array
+    key: jax.Array
+    dtype: np.dtype
+    record: bool
+
+
 def rollout(
     plant: Plant,
     params,
@@ -147,90 +164,126 @@ def rollout(
       record: also return the full-rate :class:`StepRecord` ``(n_steps,)`` each.
 
     Returns:
-      :class:`LoopResult`: ``criteria (4,)``, ``z_hat (n_steps // m, n + 1)``, ``diverged ()``
-      and, with ``record``, the step record. Diverged loops are frozen at their last
-      bounded state and report ``+inf`` criteria; nothing is NaN.
+      :class:`LoopResult`: ``criteria (C,)``, ``z_hat (n_steps // m, n + 1)``, ``diverged ()``
+      and, with ``record``, the step record. Diverged loops are frozen at their last bounded
+      state and report ``+inf`` criteria; nothing is NaN.
     """
     design = plant.design
-    dt, m, bound = design.dt, design.decimation, design.divergence_bound
     n_steps = design.n_steps if n_steps is None else n_steps
-    rate = design.steps_per_second
-    dtype = x0.dtype
-    g_hat = plant.g_hat
     gains = gains_of(lambdas)
-    psi = zoh_integral(lambdas, dt, design.zoh_squarings)
+    psi = zoh_integral(lambdas, design.dt, design.zoh_squarings)
+    loop = _Loop(plant, params, k, gains, psi, sigma_n, key, x0.dtype, record)
+    init = _initial_state(loop, x0)
+    samples = jnp.arange(n_steps // design.decimation)
+    final, (z_hat, rec) = jax.lax.scan(functools.partial(_sample, loop), init, samples)
+    return _loop_result(plant, final, z_hat, rec if record else None)
 
-    def within(x):  # ~(|x| <= bound) also catches NaN
-        ok = jnp.abs(x[0]) <= bound
-        for xi in x[1:]:
-            ok = ok & (jnp.abs(xi) <= bound)
-        return ok
 
-    def step(s: LoopState, inputs):
-        noise, e = inputs
-        y = s.x[0] + noise
-        u = control(s.z, k, g_hat)
-        if plant.limited:  # static: a family without limits traces the loop it always had
-            # Plant, observer, d and the criteria all see what the actuator applied.
-            u = actuator(plant, u, s.u_applied)
-        x_next, accel0 = _rk4(plant, params, s.x, u, e, dt)
-        d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
-        dz = eso_increment(psi, gains, g_hat, s.z, u, y)
-        diverged = s.diverged | ~within(x_next)
-        keep = lambda new, old: jnp.where(diverged, old, new)  # noqa: E731
-        nxt = LoopState(
-            x=tuple(keep(a, b) for a, b in zip(x_next, s.x, strict=True)),
-            z=tuple(keep(zi + dzi, zi) for zi, dzi in zip(s.z, dz, strict=True)),
-            u_prev=u,
-            acc=s.acc.add(s.x[0], u, s.u_prev, d, s.z[-1], dt),
-            diverged=diverged,
-            u_applied=u if plant.limited else None,
-            totals=s.totals,
-        )
-        return nxt, (StepRecord(s.x[0], u, d, s.z[-1]) if record else None)
+def _within(x: tuple, bound: float) -> jax.Array:
+    """``()`` bool: every state of ``x`` (n scalars) within ``bound``; ``~(|x| <= bound)`` also
+    catches NaN."""
+    ok = jnp.abs(x[0]) <= bound
+    for xi in x[1:]:
+        ok = ok & (jnp.abs(xi) <= bound)
+    return ok
 
-    def sample(s: LoopState, index):
-        # What does not depend on the loop state, for the m steps of sample `index`.
-        measurement_noise = sigma_n * unit_noise_block(key, index, dtype, m)
-        half_steps = (2 * index * m + jnp.arange(2 * m + 1)).astype(dtype)
-        # k / rate, with a whole rate, keeps boundary times such as 2.5 s exact.
-        times = half_steps / (2 * rate) if rate is not None else half_steps * (dt / 2)
-        e_half = plant.exogenous(params, times)
-        stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * m : 2], e_half) for i in range(3))
-        z = jnp.stack(s.z)
-        if plant.limited:
-            s = s._replace(acc=Accumulators.zeros_like(s.acc.iae))
-        s, rec = jax.lax.scan(step, s, (measurement_noise, stages), unroll=UNROLL)
-        if plant.limited:
-            s = s._replace(totals=_compensated_add(s.totals, s.acc.stack()))
-        return s, (z, rec)
 
+def _initial_state(loop: _Loop, x0: jax.Array) -> LoopState:
+    """The state at q = 0 from ``x0 (n,)``: ``ẑ_0 = [x0, 0]``, zero sums and, with actuator limits,
+    the actuator at rest (``u_a,−1``) and zero Kahan totals ``(C,)`` each."""
+    plant = loop.plant
     x = tuple(x0[i] for i in range(plant.order))
     z = x + (jnp.zeros_like(x[0]),)
-    u0 = control(z, k, g_hat)
+    u0 = control(z, loop.k, plant.g_hat)
     u_applied = None
     if plant.limited:
         u_applied = actuator_start(plant, u0)
         # IACD has no jump at q = 0 (u_prev = u_a,0); the rate limit starts from u_a,−1.
         u0 = actuator(plant, u0, u_applied)
-    init = LoopState(
+    return LoopState(
         x=x,
         z=z,
         u_prev=u0,
         acc=Accumulators.zeros_like(x[0]),
-        diverged=~within(x),
+        diverged=~_within(x, plant.design.divergence_bound),
         u_applied=u_applied,
-        totals=(jnp.zeros(4, dtype), jnp.zeros(4, dtype)) if plant.limited else None,
+        totals=_zero_totals(loop.dtype) if plant.limited else None,
     )
-    final, (z_hat, rec) = jax.lax.scan(sample, init, jnp.arange(n_steps // m))
+
+
+def _zero_totals(dtype) -> tuple:
+    """Kahan's ``(sums, compensations)`` at the start, ``(C,)`` zeros each."""
+    return jnp.zeros(N_CRITERIA, dtype), jnp.zeros(N_CRITERIA, dtype)
+
+
+def _sample_inputs(loop: _Loop, index: jax.Array) -> tuple:
+    """What does not depend on the loop state, for the m steps of sample ``index ()``: the
+    measurement noise ``(m,)`` and the plant's exogenous signals at the three RK4 stage times of
+    each step (``(m,)`` leaves each)."""
+    plant, params = loop.plant, loop.params
+    m, dt, rate = plant.design.decimation, plant.design.dt, plant.design.steps_per_second
+    measurement_noise = loop.sigma_n * unit_noise_block(loop.key, index, loop.dtype, m)
+    half_steps = (2 * index * m + jnp.arange(2 * m + 1)).astype(loop.dtype)
+    # k / rate, with a whole rate, keeps boundary times such as 2.5 s exact.
+    times = half_steps / (2 * rate) if rate is not None else half_steps * (dt / 2)
+    e_half = plant.exogenous(params, times)
+    stages = tuple(jax.tree.map(lambda a, i=i: a[i : i + 2 * m : 2], e_half) for i in range(3))
+    return measurement_noise, stages
+
+
+def _sample(loop: _Loop, s: LoopState, index: jax.Array):
+    """The m steps of sample ``index ()``: the state after them and ``(ẑ (n + 1,)`` at the sample's
+    start, the steps' :class:`StepRecord` ``(m,)`` or ``None)``. With actuator limits the period's
+    sums ``(C,)`` are added to the Kahan totals."""
+    plant = loop.plant
+    measurement_noise, stages = _sample_inputs(loop, index)
+    z = jnp.stack(s.z)
+    if plant.limited:
+        s = s._replace(acc=Accumulators.zeros_like(s.acc.sums[0]))
+    s, rec = jax.lax.scan(functools.partial(_step, loop), s, (measurement_noise, stages), unroll=UNROLL)
+    if plant.limited:
+        s = s._replace(totals=_compensated_add(s.totals, s.acc.stack()))
+    return s, (z, rec)
+
+
+def _step(loop: _Loop, s: LoopState, inputs):
+    """One step of ``dt`` from ``inputs = (noise (), e at the three stage times)``: the next state
+    (frozen once diverged) and, when recording, the step's :class:`StepRecord` of scalars."""
+    plant, dt, g_hat = loop.plant, loop.plant.design.dt, loop.plant.g_hat
+    noise, e = inputs
+    y = s.x[0] + noise
+    u = control(s.z, loop.k, g_hat)
+    if plant.limited:  # static: a family without limits traces the loop it always had
+        # Plant, observer, d and the criteria all see what the actuator applied.
+        u = actuator(plant, u, s.u_applied)
+    x_next, accel0 = _rk4(plant, loop.params, s.x, u, e, dt)
+    d = accel0 - g_hat * u  # f + (g - g_hat) u + d*
+    dz = eso_increment(loop.psi, loop.gains, g_hat, s.z, u, y)
+    diverged = s.diverged | ~_within(x_next, plant.design.divergence_bound)
+    keep = lambda new, old: jnp.where(diverged, old, new)  # noqa: E731
+    nxt = LoopState(
+        x=tuple(keep(a, b) for a, b in zip(x_next, s.x, strict=True)),
+        z=tuple(keep(zi + dzi, zi) for zi, dzi in zip(s.z, dz, strict=True)),
+        u_prev=u,
+        acc=s.acc.add(s.x[0], u, s.u_prev, d, s.z[-1], dt),
+        diverged=diverged,
+        u_applied=u if plant.limited else None,
+        totals=s.totals,
+    )
+    return nxt, (StepRecord(s.x[0], u, d, s.z[-1]) if loop.record else None)
+
+
+def _loop_result(plant: Plant, final: LoopState, z_hat: jax.Array, rec: StepRecord | None) -> LoopResult:
+    """The loop's :class:`LoopResult` from its final state, ``z_hat (T, n + 1)`` and the
+    samples' records ``(T, m)`` each (``None``: not recorded), flattened to ``(n_steps,)``."""
     sums = final.totals[0] if plant.limited else final.acc.stack()
     criteria = jnp.where(final.diverged, jnp.inf, sums)
-    steps = jax.tree.map(lambda r: r.reshape(-1), rec) if record else None
+    steps = None if rec is None else jax.tree.map(lambda r: r.reshape(-1), rec)
     return LoopResult(criteria, z_hat.reshape(-1, plant.n_lambdas), final.diverged, steps)
 
 
 def _compensated_add(totals: tuple, x: jax.Array) -> tuple:
-    """Kahan's ``sum + x`` for ``totals = (sum, compensation)`` (each ``(4,)``): the low-order bits
+    """Kahan's ``sum + x`` for ``totals = (sum, compensation)`` (each ``(C,)``): the low-order bits
     each addition drops are carried into the next, so the error does not grow with the count."""
     total, compensation = totals
     y = x - compensation
@@ -243,7 +296,7 @@ def rollout_batch(plant, params, lambdas, x0, sigma_n, k, keys, *, n_steps=None,
     """:func:`rollout` over a leading batch axis ``B`` of every argument but ``plant``.
 
     Shapes (plant of order n): params leaves ``(B,)``, lambdas ``(B, n + 1)``, x0 ``(B, n)``,
-    sigma_n, k ``(B,)``, keys ``(B,)``; returns criteria ``(B, 4)``, z_hat
+    sigma_n, k ``(B,)``, keys ``(B,)``; returns criteria ``(B, C)``, z_hat
     ``(B, n_steps // m, n + 1)``, diverged ``(B,)``.
     """
     one = functools.partial(rollout, plant, n_steps=n_steps, record=record)
@@ -265,7 +318,8 @@ class Rollout:
     """Result of :func:`simulate` for a batch of shape ``S``.
 
     Attributes:
-      criteria: ``{"IAE", "IAC", "IACD", "IADEE"} -> (*S,)``; ``+inf`` where diverged.
+      criteria: ``{name: (*S,)}`` for each name of :data:`~esojax.criteria.CRITERIA`; ``+inf``
+        where diverged.
       z_hat: ``(*S, T, n + 1)``: ``ẑ_q`` at the record rate, q = 0, m, 2m, … (the paper's design:
         T = 1000 samples at 100 Hz, q = 0, 10, …, 9990).
       diverged: ``(*S,)`` bool.
@@ -277,7 +331,7 @@ class Rollout:
 
     @property
     def criteria_array(self) -> np.ndarray:
-        """``(*S, 4)`` in :data:`esojax.criteria.CRITERIA` order."""
+        """``(*S, C)`` in :data:`esojax.criteria.CRITERIA` order."""
         return np.stack([self.criteria[n] for n in CRITERIA], axis=-1)
 
 
@@ -406,7 +460,7 @@ def run_batches(
     in chunks of at most ``chunk_size`` loops (each chunk padded to one compiled size and
     sharded over the devices); loop ``j`` draws its noise from the key ``key_data[j] (2,)``.
 
-    Returns a :class:`LoopResult` of NumPy ``criteria (n, 4)``, ``z_hat (n, n_steps // m, o + 1)``,
+    Returns a :class:`LoopResult` of NumPy ``criteria (n, C)``, ``z_hat (n, n_steps // m, o + 1)``,
     ``diverged (n,)`` and, with ``record``, the :class:`StepRecord` of ``(n, n_steps)`` arrays. Chunks are
     padded to at least ``min_size`` loops, so callers with ragged batches (the last shard of
     a dataset) reuse one compiled size instead of compiling another.
