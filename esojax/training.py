@@ -30,7 +30,7 @@ import optax
 from flax.training import train_state
 
 from esojax import data, parallel, trust
-from esojax.criteria import relative_error
+from esojax.criteria import N_CRITERIA, relative_error
 from esojax.distributed import from_process_0
 from esojax.estimator import (
     MODEL_PRESETS,
@@ -75,8 +75,9 @@ def _log_mse(normaliser, pred, target):
 
 
 #: ``loss=`` choices, each ``(normaliser, pred, target) -> (B,)`` per row of normalised criteria
-#: ``(B, K, 4)`` (or ``(B, 4)``): mse and mae on the [0, 1] targets (the paper: mse), log_mse on the
-#: log of the criteria in their own units. A batch's loss is their mean over its rows.
+#: ``(B, K, C)`` (or ``(B, C)``; C = ``N_CRITERIA``): mse and mae on the [0, 1] targets (the paper:
+#: mse), log_mse on the log of the criteria in their own units. A batch's loss is their mean over
+#: its rows.
 LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
 
 
@@ -104,7 +105,8 @@ def _grouped(a):
 
 def prepare_batch(normaliser: CriteriaNormaliser, scaler: InputScaler, batch: Mapping[str, np.ndarray]):
     """Raw dataset rows -> normalised ``z (B, T, n+1)``, ``λ (B, K, n+1)``, ``extras (B, 1, 2n+1)``,
-    ``targets (B, K, 4)`` and the true criteria ``(B, K, 4)``; K = 1 for ungrouped data."""
+    ``targets (B, K, C)`` and the true criteria ``(B, K, C)`` (C = ``N_CRITERIA``); K = 1 for
+    ungrouped data."""
     criteria = _grouped(batch["criteria"])
     return (
         scaler.z_hat(batch["z_hat_test"]),
@@ -116,13 +118,13 @@ def prepare_batch(normaliser: CriteriaNormaliser, scaler: InputScaler, batch: Ma
 
 
 def _predict_groups(model: PerformanceEstimator, params, z, lam, extras):
-    """Encode each ẑ once and run the head over its group: ``(B, K, 4)``."""
+    """Encode each ẑ once and run the head over its group: ``(B, K, C)``."""
     embedding = model.apply({"params": params}, z, method=PerformanceEstimator.encode)[:, None]
     return model.apply({"params": params}, embedding, lam, extras, method=PerformanceEstimator.head)
 
 
 def within_group_error(normaliser: CriteriaNormaliser, pred, target):
-    """Per group ``(B,)``: the mean square of its log errors ``(B, K, 4)`` about their mean over K.
+    """Per group ``(B,)``: the mean square of its log errors ``(B, K, C)`` about their mean over K.
 
     What ranks the Λ of one experiment correctly; zero for groups of one.
     """
@@ -170,7 +172,7 @@ def train_step(state: train_state.TrainState, batch, *, model, normaliser, scale
 @functools.partial(jax.jit, static_argnames=_STATIC)
 def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
     """Of a batch's (weighted) rows: the summed loss, the summed relative error per criterion
-    ``(4,)`` (original units) and the number of rows."""
+    ``(N_CRITERIA,)`` (original units) and the number of rows."""
     z, lam, extras, target, true = prepare_batch(normaliser, scaler, batch)
     weight = _batch_weight(batch)
     pred = _predict_groups(model, params, z, lam, extras)
@@ -234,7 +236,7 @@ def train_epoch(
 
 
 def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float, float]:
-    """Mean loss and mean MAPE (%, averaged over the four criteria and every label) over a split.
+    """Mean loss and mean MAPE (%, averaged over the criteria and every label) over a split.
 
     Data parallel over ``mesh``, where ``params`` are replicated already (default: every device,
     ``params`` replicated here); the last batch is padded: one compilation.
@@ -245,7 +247,7 @@ def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float,
         params = parallel.replicate(params, mesh)
     n = len(arrays["sigma_n"])
     batch_size = min(batch_size, n)
-    total, relative, rows = 0.0, np.zeros(4), 0.0
+    total, relative, rows = 0.0, np.zeros(N_CRITERIA), 0.0
     for a in range(0, n, batch_size):
         batch = parallel.global_batch(
             lambda r: data.gather(arrays, r), np.arange(a, min(a + batch_size, n)), mesh, size=batch_size
@@ -316,22 +318,12 @@ def train(
     train_arrays, val_arrays = load_splits(plant, data_path, val_path, config)
     network: PerformanceEstimator = build_model(model)
     resolved = _resolved_spec(model if isinstance(model, str) else dict(model))
-    steps_per_epoch = len(train_arrays["sigma_n"]) // config.batch_size
-    if steps_per_epoch == 0:
-        raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
+    steps_per_epoch = _steps_per_epoch(train_arrays, config)
     info = _run_info(config, data_path, validation, train_arrays, devices)
     scaler, params, normaliser = _starting_point(
         plant, init, network, resolved, config, data_path, train_arrays, info
     )
-    run_record = {
-        "plant": plant.name,
-        "model": resolved,
-        "n_samples": train_arrays["z_hat_test"].shape[1],
-        "scaler": dataclasses.asdict(scaler),
-        "criteria_normaliser": normaliser.to_dict(),
-        "design": plant.design.to_dict(),
-        "info": info,
-    }
+    run_record = _run_record(plant, resolved, train_arrays, scaler, normaliser, info)
     run = RunDirectory(Path(out).absolute())
     _require_same_run(run, run_record)
     mesh = parallel.data_mesh(devices)
@@ -342,12 +334,7 @@ def train(
     with run:
         state, record = run.resume(state)
         run.write_run(run_record)  # after every refusal: a refused run keeps the record it had
-        # A run re-sized to its budget (fill_budget) keeps that count over resumptions.
-        epochs = (
-            record["resized_epochs"] if config.fill_budget and record["resized_epochs"] else config.epochs
-        )
-        if epochs != config.epochs:
-            state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
+        state, epochs = _resumed_epochs(state, record, config, steps_per_epoch)
         epoch = record["epoch"]
         while (epoch := epoch + 1) < epochs:
             # Process 0's decision: the processes' clocks differ, their epochs must not.
@@ -356,21 +343,70 @@ def train(
             state, line, took = _epoch(
                 run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw
             )
-            if config.fill_budget and config.max_seconds is not None and epoch == 1:
-                # Epoch 1 runs compiled and warm: its time is the rate for the rest.
-                left = config.max_seconds - record["seconds"]
-                epochs = from_process_0(epoch + 1 + max(0, int(left / took)))
-                record["resized_epochs"] = epochs
-                state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
+            if epoch == 1:
+                state, epochs = _fill_budget(state, record, config, steps_per_epoch, took, epochs)
             run.save_epoch(epoch, state, record, line)
             if (progress if log is None else log) and run.lead:
-                print(
-                    f"epoch {epoch}: train {line['train_loss']:.5f}  val {line['val_loss']:.5f}  "
-                    f"val MAPE {line['val_mape']:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                _log_epoch(line)
     return _calibrated(run, plant, run.export(), config, progress)
+
+
+def _steps_per_epoch(train_arrays: dict, config: TrainConfig) -> int:
+    """Whole batches of ``config.batch_size`` rows in the train split (rows ``(N, ...)``).
+
+    Raises:
+      ValueError: the split holds fewer rows than one batch.
+    """
+    steps = len(train_arrays["sigma_n"]) // config.batch_size
+    if steps == 0:
+        raise ValueError(f"the train split has fewer samples than one batch ({config.batch_size})")
+    return steps
+
+
+def _run_record(plant: Plant, model: dict, train_arrays: dict, scaler, normaliser, info: dict) -> dict:
+    """What ``run.json`` holds: the plant, the model spec, ẑ's length (``z_hat_test (N, T, n + 1)``:
+    T), the input scaler, criteria normaliser and design, and the ``info`` record."""
+    return {
+        "plant": plant.name,
+        "model": model,
+        "n_samples": train_arrays["z_hat_test"].shape[1],
+        "scaler": dataclasses.asdict(scaler),
+        "criteria_normaliser": normaliser.to_dict(),
+        "design": plant.design.to_dict(),
+        "info": info,
+    }
+
+
+def _resumed_epochs(state, record: dict, config: TrainConfig, steps_per_epoch: int) -> tuple:
+    """``(state, epochs)``: the epoch count of a run, the count a run re-sized to its budget
+    (``fill_budget``) fixed, kept over resumptions, with the optimiser's schedule over it."""
+    resized = record["resized_epochs"]
+    epochs = resized if config.fill_budget and resized else config.epochs
+    if epochs != config.epochs:
+        state = state.replace(tx=make_optimizer(config, steps_per_epoch, epochs))
+    return state, epochs
+
+
+def _fill_budget(state, record: dict, config: TrainConfig, steps_per_epoch: int, took: float, epochs: int):
+    """After epoch 1 of a run with ``fill_budget`` and a time budget: ``(state, epochs)`` re-sized
+    to the epochs the time left buys at epoch 1's ``took`` seconds (it runs compiled and warm: its
+    time is the rate for the rest), recorded in ``record``; unchanged otherwise."""
+    if not (config.fill_budget and config.max_seconds is not None):
+        return state, epochs
+    left = config.max_seconds - record["seconds"]
+    epochs = from_process_0(2 + max(0, int(left / took)))  # epochs 0 and 1 run, and what is left buys
+    record["resized_epochs"] = epochs
+    return state.replace(tx=make_optimizer(config, steps_per_epoch, epochs)), epochs
+
+
+def _log_epoch(line: dict) -> None:
+    """The summary line of an epoch's metrics ``line`` on stderr."""
+    print(
+        f"epoch {line['epoch']}: train {line['train_loss']:.5f}  val {line['val_loss']:.5f}  "
+        f"val MAPE {line['val_mape']:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def load_splits(plant: Plant, data_path, val_path, config: TrainConfig) -> tuple[dict, dict]:
