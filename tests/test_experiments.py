@@ -131,3 +131,39 @@ def test_default_lambdas_writes_its_tables_and_choices(tmp_path):
     with np.load(tmp_path / "t" / "universal2.npz") as z:
         assert z["criteria"].shape == (2, 1540, 4) and z["candidates"].shape == (1540, 3)
     assert (tmp_path / "out" / "table.md").read_text() == text
+
+
+def test_accuracy_spread_is_the_std_of_the_per_sample_errors():
+    import numpy as np
+
+    from esojax.evaluation import accuracy
+    from esojax.experiments.estimator_accuracy import rows, spread
+
+    rng = np.random.default_rng(0)
+    true = rng.uniform(1.0, 2.0, (50, 4))
+    pred = true * rng.uniform(0.9, 1.1, (50, 4))
+    table = spread(pred, true)
+    err, pct = np.abs(pred - true), 100 * np.abs(pred - true) / true
+    for i, name in enumerate(("IAE", "IAC", "IACD", "IADEE")):
+        assert np.allclose(table[name]["MAE"], (err[:, i].mean(), err[:, i].std()))
+        assert np.allclose(table[name]["MAPE"], (pct[:, i].mean(), pct[:, i].std()))
+        assert np.isclose(table[name]["MAPE"][0], accuracy(pred, true)[name]["MAPE"])
+    # MEAN: the average of the four MAPE ± the std of all 4 n percentage errors together
+    assert np.allclose(table["MEAN"]["MAPE"], (accuracy(pred, true)["mean"]["MAPE"], pct.std()))
+    lines = rows("m1d", table)
+    mean, std = table["IAE"]["MAPE"]
+    assert lines[0].startswith("| m1d | IAE |") and f"| {mean:.2f} ± {std:.2f} |" in lines[0]
+    assert lines[-1].endswith("| 2.43 ± 6.84 |")  # the paper's MEAN row beside ours
+
+
+def test_the_papers_mean_row_is_its_criteria_pooled():
+    """The pooled definition of the MEAN ± reproduces the paper's MEAN row from its criterion rows."""
+    import numpy as np
+
+    from esojax.experiments.estimator_accuracy import PAPER_PLANTS, PAPER_TABLE
+
+    for column in range(len(PAPER_PLANTS)):
+        mean, std = np.array([PAPER_TABLE[n][2 * column + 1] for n in ("IAE", "IAC", "IACD", "IADEE")]).T
+        pooled = np.sqrt(np.mean(std**2) + np.var(mean))  # equal n per criterion
+        assert np.allclose((mean.mean(), pooled), PAPER_TABLE["MEAN"][2 * column + 1], atol=0.006)
+
