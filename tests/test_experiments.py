@@ -167,3 +167,40 @@ def test_the_papers_mean_row_is_its_criteria_pooled():
         pooled = np.sqrt(np.mean(std**2) + np.var(mean))  # equal n per criterion
         assert np.allclose((mean.mean(), pooled), PAPER_TABLE["MEAN"][2 * column + 1], atol=0.006)
 
+
+def _sorted_candidates(axis, j_of):
+    """Every ascending triple of ``axis`` and ``j_of(q, p)`` on the slice λ2 = λ3 (elsewhere large)."""
+    import itertools
+
+    import numpy as np
+
+    cands = np.array(list(itertools.combinations_with_replacement(axis, 3)), float)
+    j = []
+    for a, b, c in cands:
+        if a == b or b == c:  # two equal: q the odd one, p the pair
+            q, p = (c, a) if a == b else (a, b)
+            j.append(j_of(q, p))
+        else:
+            j.append(1e3)
+    return cands, np.array(j)
+
+
+@pytest.mark.parametrize("w, slope", [((1.0, 1.0), -1.0), ((1.0, 2.0), -0.5)])
+def test_valley_finds_the_line_it_was_built_on(w, slope):
+    import numpy as np
+
+    from esojax.experiments.landscapes import READINGS, valley
+
+    axis = np.arange(-30.0, 0.0)  # ascending, as the grid candidates are sorted
+    c = -32.0 if w == (1.0, 1.0) else -46.0
+    cands, j = _sorted_candidates(axis, lambda q, p: 1.0 + (w[0] * q + w[1] * p - c) ** 2)
+    j[0] = np.inf  # a diverged candidate is never the optimum
+    v = valley(cands, j)
+    assert np.isclose(v["slope"], slope) and v["rms"] < 1e-9
+    held = next(name for name, reading in READINGS.items() if reading == w)
+    other = next(name for name in READINGS if name != held)
+    assert np.isclose(v[held]["c"], c) and v[held]["rms"] < 1e-9 and v[other]["rms"] > 1.0
+    # floor points only where the odd eigenvalue is inside the axis, none clipped at its ends
+    q, p = v["floor"].T
+    assert np.all((q > axis.min()) & (q < axis.max())) and np.allclose(w[0] * q + w[1] * p, c)
+    assert v["near"] >= 1 and v["sum_range"][0] <= v["sum_range"][1]
