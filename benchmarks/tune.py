@@ -152,7 +152,7 @@ def quality(plant_name, estimator, n_systems, seed=0):
                 smoothed.lambdas,
                 refined.lambdas,
                 ideal.lambdas,
-                esojax.bandwidth(tuning.random_omega0(rng)),
+                esojax.bandwidth(tuning.random_omega0(rng, plant.design)),
             ]
         )
         final = esojax.simulate(

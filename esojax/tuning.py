@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from esojax import checks, trust
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
-from esojax.design import PAPER, Design, ascending_tuples
+from esojax.design import Design, ascending_tuples
 from esojax.estimator import Estimator, load_estimator, predict_criteria
 from esojax.export import discrete_observer, sample_period
 from esojax.export import write as write_observer
@@ -337,28 +337,17 @@ def tune(
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
-    if not isinstance(estimator, Estimator):
-        raise ValueError(
-            f"estimator must be an esojax Estimator (esojax.load_estimator(plant) gives the shipped "
-            f"one), got {type(estimator).__name__} {estimator!r:.40}"
-        )
+    _require_estimator(estimator)
     design, n = estimator.design, estimator.order
     steps = checks.whole_number("refine_steps", refine_steps, minimum=1)
-    z = checks.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
-    sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
-    xt = checks.exact_array("x_test0", x_test0, (n,))
-    x0_ = checks.exact_array("x0", x0, (n,))
+    recording = _checked_recording(design, n, z_hat_test, sigma_n, x_test0, x0)
     alpha = weight_vector(weights)
     constraints = checks.criterion_numbers("constraints", constraints or {}, CRITERIA)
     level = trust.check_level(level)
-    if risk is not None:
-        risk = trust.check_level(risk, "risk")
-        if estimator.calibration is None or grid is not None:
-            raise ValueError(
-                "risk= needs an estimator with a calibration (docs/method.md §8.4) and the design's grid"
-            )
+    risk = _checked_risk(risk, estimator, grid)
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
+    z, sigma, xt, x0_ = recording
     embedding = estimator.embed(z)
     criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
     landscape = _constrained_cost(criteria, alpha, constraints)
@@ -369,26 +358,57 @@ def tune(
     best = int(_choose(criteria, landscape, cands, alpha, smooth, factors))
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
-    recording = (z, sigma, xt, x0_)
     trusted = _trust(
         estimator, recording, embedding, grid is None, cands, weights, constraints, smooth, level, risk
     )
-    if not refine:
-        return _with_intervals(result, trusted)
+    if refine:
+        result = _refined(estimator, result, embedding, recording, alpha, constraints, steps)
+    return _with_intervals(result, trusted)
+
+
+def _require_estimator(estimator) -> None:
+    """Refuse anything but an :class:`Estimator`, naming what it got."""
+    if not isinstance(estimator, Estimator):
+        raise ValueError(
+            f"estimator must be an esojax Estimator (esojax.load_estimator(plant) gives the shipped "
+            f"one), got {type(estimator).__name__} {estimator!r:.40}"
+        )
+
+
+def _checked_recording(design: Design, n: int, z_hat_test, sigma_n, x_test0, x0) -> tuple:
+    """The basic experiment, checked (``ValueError`` naming the argument) for an estimator of
+    ``design`` and order ``n``: ``(z_hat_test (T, n + 1), sigma_n (float), x_test0 (n,), x0 (n,))``."""
+    z = checks.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
+    sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
+    xt = checks.exact_array("x_test0", x_test0, (n,))
+    return z, sigma, xt, checks.exact_array("x0", x0, (n,))
+
+
+def _checked_risk(risk, estimator: Estimator, grid) -> float | None:
+    """``risk=`` checked: ``None``, or a level in (0, 1) for a calibrated estimator on the design's
+    grid (``grid`` None)."""
+    if risk is None:
+        return None
+    risk = trust.check_level(risk, "risk")
+    if estimator.calibration is None or grid is not None:
+        raise ValueError(
+            "risk= needs an estimator with a calibration (docs/method.md §8.4) and the design's grid"
+        )
+    return risk
+
+
+def _refined(estimator, result: TuneResult, embedding, recording, alpha, constraints, steps) -> TuneResult:
+    """``result`` with its Λ polished by ``steps`` of projected gradient descent on the predicted J
+    (``alpha (C,)``), λ kept in the design's ``lambda_bounds``, where that lowers the constrained
+    predicted J: refinement must not make the choice worse or infeasible."""
+    _, sigma, xt, x0 = recording
+    bounds = estimator.design.lambda_bounds
     lam = _refine(
-        estimator,
-        embedding,
-        result.lambdas,
-        sigma,
-        xt,
-        x0_,
-        jnp.asarray(alpha, jnp.float32),
-        steps,
-        design.lambda_bounds,
+        estimator, embedding, result.lambdas, sigma, xt, x0, jnp.asarray(alpha, jnp.float32), steps, bounds
     )
-    pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0_), np.float64)
+    pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0), np.float64)
     cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
-    if cost < result.J:  # refinement must not make the choice worse or infeasible
+    if cost < result.J:
         lam = np.sort(lam)
         result = result.replace(
             lambdas=lam,
@@ -396,7 +416,7 @@ def tune(
             J=cost,
             predicted={name: float(pred[i]) for i, name in enumerate(CRITERIA)},
         )
-    return _with_intervals(result, trusted)
+    return result
 
 
 def tune_in_units(
@@ -630,14 +650,14 @@ def bandwidth_choice(result: TuneResult) -> TuneResult:
     return _result(result.candidates, result.criteria, result.landscape, best=best, **loop)
 
 
-def random_omega0(rng: np.random.Generator, design: Design = PAPER) -> float:
+def random_omega0(rng: np.random.Generator, design: Design) -> float:
     """The random-ω0 baseline: ω0 ~ U over the design's λ range (U[1, 80] at the paper's)."""
     low, high = design.lambda_bounds
     return float(rng.uniform(-high, -low))
 
 
 @functools.cache
-def _ordered_index(m: int, size: int = 3) -> np.ndarray:
+def _ordered_index(m: int, size: int) -> np.ndarray:
     """For each of the m^size ordered candidates, the row of its sorted tuple in ``candidates``."""
     cands = {tuple(c): i for i, c in enumerate(ascending_tuples(m, size).tolist())}
     return np.array([cands[tuple(sorted(t))] for t in itertools.product(range(m), repeat=size)])
