@@ -1,4 +1,7 @@
-"""Accuracy of an estimator on a dataset split, in the criteria's own units (docs/method.md §3.6)."""
+"""Accuracy of an estimator on a dataset split, in the criteria's own units (docs/method.md §3.6).
+
+Criteria arrays end in an axis of ``C`` = :data:`esojax.criteria.N_CRITERIA`, in ``CRITERIA`` order.
+"""
 
 from __future__ import annotations
 
@@ -6,15 +9,21 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from esojax.criteria import CRITERIA, N_CRITERIA, finite_cost, relative_error
+from esojax.criteria import CRITERIA, N_CRITERIA, cost, finite_cost, relative_error
+from esojax.defaults import default_lambdas
 from esojax.estimator import Estimator
+from esojax.observer import bandwidth
+from esojax.plants import Plant
+from esojax.simulation import simulate
+from esojax.tuning import candidates, choose, interval_bounds, tune, tune_in_units
+from esojax.units import LoopUnits
 
 #: The paper's Table 3 (test split): mean MAPE in % per plant.
 PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 
 
 def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_size: int = 512):
-    """Predicted criteria for every label of a split: ``(n, 4)``, or ``(n, K, 4)`` when grouped.
+    """Predicted criteria for every label of a split: ``(n, C)``, or ``(n, K, C)`` when grouped.
 
     Batches of ``batch_size`` rows split over the devices (:meth:`Estimator.predict_rows`).
     """
@@ -30,7 +39,7 @@ def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_
 
 
 def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
-    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., 4)``."""
+    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., C)``."""
     pred, true = np.reshape(pred, (-1, N_CRITERIA)), np.reshape(true, (-1, N_CRITERIA))
     err = np.abs(pred - true)
     relative = relative_error(pred, true)
@@ -59,7 +68,7 @@ def scatter_figure(pred: np.ndarray, true: np.ndarray, title: str):
 
 def tuning_study(
     estimator: Estimator,
-    plant,
+    plant: Plant,
     systems,
     weightings,
     *,
@@ -78,6 +87,7 @@ def tuning_study(
     random-ω0 baseline in expectation) and of the basic experiment's ω0.
 
     Args:
+      plant: the family (a :class:`~esojax.plants.Plant`: its design's grid and ω range).
       systems: ``esojax.systems.System`` s (``params (P,)``, ``sigma_n``,
         ``x_test0 (n,)``, ``x0 (n,)``).
       smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
@@ -92,7 +102,7 @@ def tuning_study(
       ``J_NN / J_ideal - 1`` (``inf`` where the NN choice diverged); ``"basic_regret": (S, W)``
       that of keeping the basic experiment's observer; with ``units``, ``"default_regret":
       (S, W)`` that of ``esojax.default_lambdas`` (docs/method.md §7.4), which runs no experiment;
-      ``"predicted"``, ``"true"``: ``(S, M, 4)`` the estimator's and the simulated criteria of
+      ``"predicted"``, ``"true"``: ``(S, M, C)`` the estimator's and the simulated criteria of
       every grid candidate (a calibration's arrays, ``esojax.trust.from_arrays``).
 
     Raises:
@@ -101,39 +111,14 @@ def tuning_study(
     """
     from tqdm.auto import tqdm
 
-    from esojax.criteria import cost
-    from esojax.defaults import default_lambdas
-    from esojax.observer import bandwidth
-    from esojax.plants import get_plant
-    from esojax.simulation import simulate
-    from esojax.tuning import candidates, tune, tune_in_units
-    from esojax.units import LoopUnits
-
-    plant = get_plant(plant)
-    design = plant.design
-    if units is not None:
-        # The NN choice is matched to the family's grid: one off the loop's protocol would be
-        # matched to the nearest wrong candidate, silently.
-        if not isinstance(units, LoopUnits) or units.order != plant.order:
-            raise ValueError(
-                f"units must be an esojax.units.LoopUnits of the family's order {plant.order}, got {units!r}"
-            )
-        units.design().require_same(design, f"plant {plant.name!r}", f"units {units} (units.design())")
-    cands = candidates(None, design, plant.n_lambdas)
-    low, high = design.lambda_bounds
-    sweep = np.asarray(bandwidth(np.linspace(-high, -low, n_omega), plant.order))
-    basic_lambdas = np.asarray(bandwidth(design.basic_omega0, plant.order))
-    truth_lambdas = np.concatenate([cands, sweep, basic_lambdas[None]])
+    _check_units(units, plant)
+    cands = candidates(None, plant.design, plant.n_lambdas)
+    truth_lambdas, basic_lambdas = _truth_lambdas(plant, cands, n_omega)
     params = np.stack([s.params for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
     basic = simulate(plant, params, basic_lambdas, x_test0, sigma_n=sigma, seed=seed).z_hat
-    keys = ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
-    out = {
-        k: np.zeros((len(systems), len(weightings))) for k in keys + (("default_regret",) if units else ())
-    }
-    out["predicted"] = np.zeros((len(systems), len(cands), N_CRITERIA))
-    out["true"] = np.zeros((len(systems), len(cands), N_CRITERIA))
+    out = _empty_study(len(systems), len(weightings), len(cands), units is not None)
     # The fixed default of each weighting (a grid candidate): the same on every system.
     fixed = [
         _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(w)))
@@ -157,6 +142,41 @@ def tuning_study(
     return out
 
 
+def _check_units(units, plant: Plant) -> None:
+    """Refuse ``units`` (where given) of another order than the family's, or whose protocol is not
+    the family's design: the NN choice is matched to the family's grid, and one off the loop's
+    protocol would be matched to the nearest wrong candidate, silently."""
+    if units is None:
+        return
+    if not isinstance(units, LoopUnits) or units.order != plant.order:
+        raise ValueError(
+            f"units must be an esojax.units.LoopUnits of the family's order {plant.order}, got {units!r}"
+        )
+    units.design().require_same(plant.design, f"plant {plant.name!r}", f"units {units} (units.design())")
+
+
+def _truth_lambdas(plant: Plant, cands: np.ndarray, n_omega: int) -> tuple[np.ndarray, np.ndarray]:
+    """The Λ whose truth :func:`tuning_study` simulates on each system, ``(M + n_omega + 1, n + 1)``:
+    the grid ``cands (M, n + 1)``, ``n_omega`` bandwidth observers evenly over the design's ω
+    range, then the basic experiment's; and that last one, ``(n + 1,)``."""
+    low, high = plant.design.lambda_bounds
+    sweep = np.asarray(bandwidth(np.linspace(-high, -low, n_omega), plant.order))
+    basic_lambdas = np.asarray(bandwidth(plant.design.basic_omega0, plant.order))
+    return np.concatenate([cands, sweep, basic_lambdas[None]]), basic_lambdas
+
+
+def _empty_study(n_systems: int, n_weightings: int, m: int, with_default: bool) -> dict:
+    """:func:`tuning_study`'s arrays, zeros: ``(S, W)`` each score (``default_regret`` only
+    ``with_default``), ``predicted`` and ``true`` ``(S, M, C)``."""
+    keys = ("regret", "beats_random", "beats_basic", "ideal_beats_random", "basic_regret")
+    out = {
+        k: np.zeros((n_systems, n_weightings)) for k in keys + (("default_regret",) if with_default else ())
+    }
+    out["predicted"] = np.zeros((n_systems, m, N_CRITERIA))
+    out["true"] = np.zeros((n_systems, m, N_CRITERIA))
+    return out
+
+
 def _score(out: dict, at: tuple, j: np.ndarray, m: int, chosen: int, fixed: int | None) -> None:
     """One system and weighting of :func:`tuning_study`: ``j`` the true J of the ``m`` grid
     candidates, then the ω0 sweep, then the basic observer; ``chosen`` and ``fixed`` (the default
@@ -177,17 +197,15 @@ def interval_coverage(
 ) -> dict[str, np.ndarray]:
     """How often ``esojax.tune``'s intervals hold the truth on systems the calibration never saw.
 
-    ``predicted``, ``true``: ``(S, M, 4)`` on the design grid ``cands (M, n + 1)``, as
+    ``predicted``, ``true``: ``(S, M, C)`` on the design grid ``cands (M, n + 1)``, as
     :func:`tuning_study` returns them. For each weighting the choice rule picks each system's
     candidate from ``predicted``; its J interval at each level comes from ``calibration``.
 
     Returns:
       ``{"levels": (L,), "coverage": (L, W)`` the share of systems whose true J lies inside,
-      ``"criteria_coverage": (L, W, 4)``, ``"width": (W,)`` the median relative width
+      ``"criteria_coverage": (L, W, C)``, ``"width": (W,)`` the median relative width
       ``(high - low) / J`` of the J interval at level 0.9 (``inf`` where it is unbounded)``}``.
     """
-    from esojax.tuning import choose, interval_bounds
-
     predicted, true = np.asarray(predicted, np.float64), np.asarray(true, np.float64)
     rows = np.arange(len(predicted))
     coverage = np.zeros((len(levels), len(weightings)))
@@ -201,7 +219,9 @@ def interval_coverage(
         for i, level in enumerate(levels):
             low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
             coverage[i, w] = np.mean((j_pred * low[-1] <= j_true) & (j_true <= j_pred * high[-1]))
-            criteria_coverage[i, w] = np.mean((pred * low[:4] <= truth) & (truth <= pred * high[:4]), axis=0)
+            criteria_coverage[i, w] = np.mean(
+                (pred * low[:N_CRITERIA] <= truth) & (truth <= pred * high[:N_CRITERIA]), axis=0
+            )
         low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=0.9))
         width[w] = high[-1] - low[-1]
     return {

@@ -277,9 +277,9 @@ def test_the_cli_tunes_one_loop_in_two_unit_systems_to_the_same_eigenvalues(tmp_
 def test_a_tuning_study_in_units_refuses_a_family_off_the_loops_protocol():
     m1d = esojax.load_estimator("m1d")
     with pytest.raises(ValueError, match="plant 'm1d' was made with another experiment design than units"):
-        esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(2, 8.0, 1.0))
+        esojax.evaluation.tuning_study(m1d, esojax.M1D, [], [{"IAE": 1.0}], units=LoopUnits(2, 8.0, 1.0))
     with pytest.raises(ValueError, match="units must be an esojax.units.LoopUnits of the family's order 2"):
-        esojax.evaluation.tuning_study(m1d, "m1d", [], [{"IAE": 1.0}], units=LoopUnits(1, 4.0, 1.0))
+        esojax.evaluation.tuning_study(m1d, esojax.M1D, [], [{"IAE": 1.0}], units=LoopUnits(1, 4.0, 1.0))
 
 
 def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():

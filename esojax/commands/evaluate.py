@@ -9,6 +9,7 @@ from omegaconf import DictConfig
 
 from esojax import data, evaluation
 from esojax.config import estimator_path, option
+from esojax.criteria import N_CRITERIA
 from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
@@ -29,7 +30,7 @@ def run(cfg: DictConfig) -> dict:
     out = Path(cfg.out)
     atomic_write(out / "table.md", lambda f: f.write(markdown.encode()))
     atomic_write(out / "metrics.json", lambda f: f.write(json.dumps(table, indent=2).encode()))
-    pred, true = pred.reshape(-1, 4), true.reshape(-1, 4)
+    pred, true = pred.reshape(-1, N_CRITERIA), true.reshape(-1, N_CRITERIA)
     fig = evaluation.scatter_figure(pred, true, f"{plant.name}: test split, n = {len(true)}")
     atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=110))
     print(f"written: {out}/table.md, {out}/scatter.png")
