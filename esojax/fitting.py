@@ -30,12 +30,12 @@ import jax
 import numpy as np
 
 from esojax import checks, data, evaluation, trust
-from esojax.criteria import N_CRITERIA
+from esojax.criteria import CRITERIA, N_CRITERIA
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, load_estimator
 from esojax.io import atomic_write, write_json
 from esojax.observer import bandwidth
-from esojax.plants import Plant, get_plant
+from esojax.plants import M1D, MOTOR_SPEED, NS, UNIVERSAL1, Plant, get_plant
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
@@ -162,19 +162,7 @@ def fit(
         design, order or model.
     """
     plant = get_plant(plant)
-    minutes = checks.real_number("minutes", minutes)
-    if minutes <= 0:
-        raise ValueError(f"minutes must be a positive number, got {minutes:g}")
-    if not np.isfinite(60.0 * minutes):
-        raise ValueError(f"minutes must be a number of minutes a fit can take, got {minutes:g}")
-    seed = checks.whole_number("seed", seed, minimum=0)
-    if not isinstance(model, str) or model not in MODEL_PRESETS:
-        raise ValueError(f"model must be one of {sorted(MODEL_PRESETS)}, got {model!r}")
-    if not isinstance(out, str | Path) or not str(out):
-        raise ValueError(f"out must be a directory path, got {out!r}")
-    out = Path(out).absolute()
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out={out} is a file, not a directory: use another out")
+    minutes, seed, out = _checked_fit_args(minutes, seed, model, out)
     started = time.perf_counter()
     init_path = _init_path(plant, init, model)
     asked = {
@@ -215,6 +203,28 @@ def fit(
     )
     _lead(lambda: _finish(plant, out, plan, estimator, t0, progress))
     return load_estimator(plant, out / "estimator")
+
+
+def _checked_fit_args(minutes, seed, model, out) -> tuple[float, int, Path]:
+    """:func:`fit`'s ``(minutes, seed, out)`` checked (``model`` too), ``out`` made absolute.
+
+    Raises:
+      ValueError: naming the argument.
+    """
+    minutes = checks.real_number("minutes", minutes)
+    if minutes <= 0:
+        raise ValueError(f"minutes must be a positive number, got {minutes:g}")
+    if not np.isfinite(60.0 * minutes):
+        raise ValueError(f"minutes must be a number of minutes a fit can take, got {minutes:g}")
+    seed = checks.whole_number("seed", seed, minimum=0)
+    if not isinstance(model, str) or model not in MODEL_PRESETS:
+        raise ValueError(f"model must be one of {sorted(MODEL_PRESETS)}, got {model!r}")
+    if not isinstance(out, str | Path) or not str(out):
+        raise ValueError(f"out must be a directory path, got {out!r}")
+    out = Path(out).absolute()
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out={out} is a file, not a directory: use another out")
+    return minutes, seed, out
 
 
 class BudgetWarning(UserWarning):
@@ -568,7 +578,7 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
 
 
 #: The family a fit's familiarity is checked against: another of the same order.
-OTHER_FAMILY = {2: ("ns", "m1d"), 1: ("motor_speed", "universal1")}
+OTHER_FAMILY = {2: (NS, M1D), 1: (MOTOR_SPEED, UNIVERSAL1)}
 
 
 def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, study: dict, test: dict):
@@ -613,8 +623,8 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
     atomic_write(out / "calibration.png", lambda f: fig.savefig(f, format="png", dpi=100))
     recordings = [test[k][:novelty_systems] for k in ("z_hat_test", "sigma_n", "x_test0", "x0")]
     own = calibration.novelty(trust.recording_features(estimator, *recordings))
-    other_name = next(n for n in OTHER_FAMILY[plant.order] if n != plant.name)
-    other = dataclasses.replace(get_plant(other_name), design=plant.design)
+    other_family = next(p for p in OTHER_FAMILY[plant.order] if p.name != plant.name)
+    other = dataclasses.replace(other_family, design=plant.design)
     other_scores = calibration.novelty(
         trust.basic_features(estimator, other, draw_systems(other, novelty_systems, seed + 1), seed + 1)
     )
@@ -624,7 +634,7 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
         "width_90": observed["width"].tolist(),
         "threshold": calibration.threshold,
         "test_flagged": float(np.mean(own > calibration.threshold)),
-        "other_family": other_name,
+        "other_family": other_family.name,
         "other_flagged": float(np.mean(other_scores > calibration.threshold)),
     }
 
@@ -634,8 +644,25 @@ def _weights_label(weights: dict) -> str:
 
 
 def _markdown(r: dict, n_systems: int) -> str:
-    plan, t, s, trust_r = r["plan"], r["test"], r["tuning"], r["trust"]
+    """``report.md`` from the report's record ``r``: the plan, then its accuracy, tuning, trust and
+    budget sections."""
     lines = [
+        *_markdown_plan(r),
+        *_markdown_accuracy(r["test"]),
+        *_markdown_tuning(r, n_systems),
+        *_markdown_trust(r["trust"]),
+        "## Budget curve",
+        "",
+        "![validation MAPE over wall time](budget.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _markdown_plan(r: dict) -> list[str]:
+    """The title and what the fit did: budget, stage times, design, data and training."""
+    plan = r["plan"]
+    return [
         f"# esojax fit: {r['plant']}",
         "",
         f"Budget {plan['minutes']:g} min (seed {plan['seed']}, "
@@ -648,15 +675,28 @@ def _markdown(r: dict, n_systems: int) -> str:
         f"{RECIPE.schedule} over {plan['epochs']} epochs, "
         f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch']}.",
         "",
+    ]
+
+
+def _markdown_accuracy(t: dict) -> list[str]:
+    """The test split's table (:func:`esojax.evaluation.accuracy`'s ``t``) and scatter plot."""
+    return [
         "## Accuracy on the test split",
         "",
         "| criterion | MAE | MAPE [%] |",
         "|---|---|---|",
-        *[f"| {n} | {t[n]['MAE']:.4g} | {t[n]['MAPE']:.2f} |" for n in ("IAE", "IAC", "IACD", "IADEE")],
+        *[f"| {n} | {t[n]['MAE']:.4g} | {t[n]['MAPE']:.2f} |" for n in CRITERIA],
         f"| mean | | **{t['mean']['MAPE']:.2f}** |",
         "",
         "![predicted vs true](scatter.png)",
         "",
+    ]
+
+
+def _markdown_tuning(r: dict, n_systems: int) -> list[str]:
+    """The tuning study's regret and shares, per weighting and over all, and the regret plot."""
+    s = r["tuning"]
+    return [
         f"## Tuning on {n_systems} fresh systems of the family",
         "",
         "Regret J_NN / J_ideal − 1 against `ideal_tune` (every grid candidate simulated on one noise "
@@ -678,17 +718,25 @@ def _markdown(r: dict, n_systems: int) -> str:
         "",
         "![regret](regret.png)",
         "",
+    ]
+
+
+def _markdown_trust(trust_r: dict) -> list[str]:
+    """The intervals' observed coverage per weighting and level (``trust_r["coverage"] (L, W)``),
+    their width, and the familiarity score's flags."""
+    levels = trust_r["levels"]
+    return [
         "## How far to trust a choice (docs/method.md §8)",
         "",
         "Intervals made from one half of the systems above, checked on the other (both ways): "
         "observed coverage of the true J at the choice against the nominal level, and the 90 % "
         "interval's relative width.",
         "",
-        "| weighting | " + " | ".join(f"{100 * x:g} %" for x in trust_r["levels"]) + " | width at 90 % |",
-        "|---|" + "---|" * (len(trust_r["levels"]) + 1),
+        "| weighting | " + " | ".join(f"{100 * x:g} %" for x in levels) + " | width at 90 % |",
+        "|---|" + "---|" * (len(levels) + 1),
         *[
             f"| {_weights_label(w)} | "
-            + " | ".join(f"{100 * trust_r['coverage'][i][j]:.0f} %" for i in range(len(trust_r["levels"])))
+            + " | ".join(f"{100 * trust_r['coverage'][i][j]:.0f} %" for i in range(len(levels)))
             + f" | {100 * trust_r['width_90'][j]:.1f} % |"
             for j, w in enumerate(PAPER_WEIGHTINGS)
         ],
@@ -700,12 +748,7 @@ def _markdown(r: dict, n_systems: int) -> str:
         f"recordings flagged unfamiliar, {100 * trust_r['other_flagged']:.1f} % of "
         f"{trust_r['other_family']}'s (run on this design).",
         "",
-        "## Budget curve",
-        "",
-        "![validation MAPE over wall time](budget.png)",
-        "",
     ]
-    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- bookkeeping
@@ -713,7 +756,7 @@ def _markdown(r: dict, n_systems: int) -> str:
 
 def _stage(progress: bool, i: int, name: str, what: str) -> None:
     if progress:
-        print(f"esojax fit [{i}/4] {name}: {what}", file=sys.stderr, flush=True)
+        print(f"esojax fit [{i}/{len(STAGES)}] {name}: {what}", file=sys.stderr, flush=True)
 
 
 def _open_stage(out: Path, stage: str) -> float:
