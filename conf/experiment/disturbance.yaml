@@ -1,4 +1,4 @@
-# Paper Fig. 3: the external disturbance d*(t) of M1D for b3 = b4 = 0.25, b5 = 2, b6 = 1, b7 = 1
+# Paper Fig. 1: the external disturbance d*(t) of M1D for b3 = b4 = 0.25, b5 = 2, b6 = 1, b7 = 1
 # and K_I/(JR) = 20.169 (b2 = -20.169).
 name: disturbance
 plant: m1d

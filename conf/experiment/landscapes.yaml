@@ -1,4 +1,4 @@
-# Paper Fig. 14: true vs predicted J = (IAE + IAC)/2 over λ1 and λ2 = λ3, for three setups.
+# Paper Fig. 13: true vs predicted J = (IAE + IAC)/2 over λ1 and λ2 = λ3, for three setups.
 name: landscapes
 weights: {IAE: 0.5, IAC: 0.5}
 seed: 0

@@ -1,4 +1,4 @@
-# Paper Table 4: the NS case of docs/method.md §4.4 under its three weightings; NN vs ideal vs bandwidth.
+# Paper Table 3: the NS case of docs/method.md §4.4 under its three weightings; NN vs ideal vs bandwidth.
 name: tuning_table
 plant: ns
 case: {params: [1.0, 0.5, 1.0, 1.0, 0.15, 1.0], sigma_n: 0.007, x_test0: [0.2, 0.1], x0: [-0.9, -0.5]}

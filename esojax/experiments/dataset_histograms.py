@@ -1,4 +1,4 @@
-"""Paper Figs. 6-7: the criteria's distributions over the training sets."""
+"""Paper Figs. 5-6: the criteria's distributions over the training sets."""
 
 from __future__ import annotations
 

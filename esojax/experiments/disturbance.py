@@ -1,4 +1,4 @@
-"""Paper Fig. 3: the piecewise external disturbance d*(t) of M1D."""
+"""Paper Fig. 1: the piecewise external disturbance d*(t) of M1D."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def run(cfg, out: Path) -> str:
     ax.plot(t, d)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("d*(t)")
-    ax.set_title("M1D external disturbance (paper Fig. 3)")
+    ax.set_title("M1D external disturbance (paper Fig. 1)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     atomic_write(out / "disturbance.png", lambda f: fig.savefig(f, format="png", dpi=110))

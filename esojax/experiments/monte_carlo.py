@@ -1,4 +1,4 @@
-"""Paper Figs. 10-13 (and 15 via ``cross_plant``): tuned vs random-ω0 transients over many systems."""
+"""Paper Figs. 9-12 (and 14 via ``cross_plant``): tuned vs random-ω0 transients over many systems."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Paper Table 4: NN-based vs ideal vs bandwidth tuning of the NS case of docs/method.md §4.4."""
+"""Paper Table 3: NN-based vs ideal vs bandwidth tuning of the NS case of docs/method.md §4.4."""
 
 from __future__ import annotations
 
