@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,12 +38,25 @@ from esojax.systems import draw_systems
 LEVEL = 0.9
 #: The share of the family's own recordings the familiarity threshold flags.
 FALSE_ALARM = 0.02
-#: Correlation shrinkage towards the identity: an embedding of 256 ReLU features from 1 000
-#: recordings has directions with (almost) no spread, which would make any new recording
-#: infinitely novel along them.
-SHRINKAGE = 0.05
+#: The correlation shrinkages towards the identity the familiarity score chooses from: an
+#: embedding of 256 ReLU features has directions with (almost) no spread, which would make any
+#: new recording infinitely novel along them, and few recordings need more shrinkage than many.
+SHRINKAGES = (0.3, 0.1, 0.03, 0.01, 0.003, 0.001)
 #: The file beside ``estimator.json`` that holds a calibration.
 FILE = "calibration.npz"
+
+
+class Familiarity(NamedTuple):
+    """The familiarity score of a family (:func:`novelty_model`): ``mean (F,)`` and ``whitening
+    (F, F)`` of its :func:`recording_features`, the ``threshold`` above which a recording is
+    unfamiliar, the ``held_out (H,)`` scores it is the ``1 - FALSE_ALARM`` quantile of, and the
+    correlation ``shrinkage`` chosen."""
+
+    mean: np.ndarray
+    whitening: np.ndarray
+    threshold: float
+    held_out: np.ndarray
+    shrinkage: float
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -171,25 +185,39 @@ def calibrate(
     return from_arrays(predicted, true, familiarity(estimator, plant, novelty_systems, seed + 1), info)
 
 
-def from_arrays(predicted, true, familiar: tuple, info: dict | None = None) -> Calibration:
+def from_arrays(predicted, true, familiar: Familiarity, info: dict | None = None) -> Calibration:
     """A :class:`Calibration` from the criteria ``(S, M, 4)`` predicted and simulated on S systems
     of the design grid's M candidates, and :func:`familiarity`'s result."""
     predicted = np.asarray(predicted, np.float32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = np.log(np.asarray(true, np.float64) / np.maximum(predicted, np.finfo(np.float32).tiny))
-    mean, whitening, threshold, held_out = familiar
-    return Calibration(
-        predicted=predicted,
-        log_ratio=np.where(np.isfinite(ratio), ratio, np.inf).astype(np.float16),  # diverged: unbounded
-        mean=mean,
-        whitening=whitening,
-        threshold=threshold,
-        held_out=held_out,
-        info=dict(info or {}) | {"novelty_systems": len(held_out)},
+    return with_familiarity(
+        Calibration(
+            predicted=predicted,
+            log_ratio=np.where(np.isfinite(ratio), ratio, np.inf).astype(np.float16),  # diverged: unbounded
+            mean=np.zeros(0),
+            whitening=np.zeros((0, 0)),
+            threshold=np.inf,
+            held_out=np.zeros(0),
+            info=dict(info or {}),
+        ),
+        familiar,
     )
 
 
-def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 1) -> tuple:
+def with_familiarity(calibration: Calibration, familiar: Familiarity) -> Calibration:
+    """``calibration`` with the familiarity score ``familiar`` (:func:`familiarity`)."""
+    return dataclasses.replace(
+        calibration,
+        mean=familiar.mean,
+        whitening=familiar.whitening,
+        threshold=familiar.threshold,
+        held_out=familiar.held_out,
+        info=calibration.info | {"novelty_systems": len(familiar.held_out), "shrinkage": familiar.shrinkage},
+    )
+
+
+def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 1) -> Familiarity:
     """The familiarity score of ``estimator`` on ``plant``'s family: the :func:`recording_features`
     of the basic experiments of ``2 · systems`` fresh systems (stream ``seed``), the first half
     fitting the score and the second setting its threshold (:func:`novelty_model`)."""
@@ -250,24 +278,48 @@ def _count(name: str, value) -> None:
         raise ValueError(f"{name} must be an integer >= 2, got {value!r}")
 
 
-def novelty_model(features: np.ndarray, held_out: np.ndarray) -> tuple:
-    """``(mean (F,), whitening (F, F), threshold, held-out scores (H,))`` of the familiarity score,
-    from :func:`recording_features` ``(N, F)`` of the family's recordings and ``(H, F)`` of others.
+def novelty_model(features: np.ndarray, held_out: np.ndarray) -> Familiarity:
+    """The :class:`Familiarity` score from :func:`recording_features` ``(N, F)`` of the family's
+    recordings and ``(H, F)`` of others.
 
-    Each feature is standardised (one that never moved keeps unit scale), their correlation
-    shrunk towards the identity by :data:`SHRINKAGE`, and the whitening is its inverse square
-    root after the standardisation."""
+    Each feature is standardised (one that never moved keeps unit scale) and their correlation
+    shrunk towards the identity; the shrinkage is the one of :data:`SHRINKAGES` under which a
+    Gaussian fitted to one half of ``features`` gives the other half the highest likelihood
+    (both ways round). The whitening is the inverse square root of the shrunk correlation after
+    the standardisation."""
     e = np.asarray(features, np.float64)
+    halves = (e[: len(e) // 2], e[len(e) // 2 :])
+    fits = [_gaussian(half, SHRINKAGES) for half in halves]
+    likelihood = [
+        sum(_log_likelihood(other, *fit[j]) for fit, other in zip(fits, halves[::-1], strict=True))
+        for j in range(len(SHRINKAGES))
+    ]
+    shrinkage = SHRINKAGES[int(np.argmax(likelihood))] if len(e) >= 4 else SHRINKAGES[0]
+    ((mean, spread, values, vectors),) = _gaussian(e, (shrinkage,))
+    whitening = np.diag(1.0 / spread) @ vectors @ np.diag(values**-0.5) @ vectors.T
+    scores = np.mean(((np.asarray(held_out, np.float64) - mean) @ whitening) ** 2, axis=-1)
+    return Familiarity(mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores, shrinkage)
+
+
+def _gaussian(e: np.ndarray, shrinkages) -> list[tuple]:
+    """``(mean, spread, eigenvalues, eigenvectors)`` of the standardised, shrunk correlation of
+    ``e (N, F)``, one for each shrinkage."""
     mean = e.mean(axis=0)
     spread = e.std(axis=0)
     spread = np.where(spread > 1e-9 * max(spread.max(), 1e-300), spread, 1.0)
     corr = np.corrcoef((e - mean) / spread, rowvar=False) if len(e) > 1 else np.eye(e.shape[1])
-    corr = np.nan_to_num(corr)
-    corr = (1 - SHRINKAGE) * corr + SHRINKAGE * np.eye(len(corr))
-    values, vectors = np.linalg.eigh(corr)
-    whitening = np.diag(1.0 / spread) @ vectors @ np.diag(values**-0.5) @ vectors.T
-    scores = np.mean(((np.asarray(held_out, np.float64) - mean) @ whitening) ** 2, axis=-1)
-    return mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores
+    with np.errstate(invalid="ignore"):  # a feature that never moved: no correlation, 0 after nan_to_num
+        corr = np.nan_to_num(corr)
+    eye = np.eye(len(corr))
+    return [(mean, spread, *np.linalg.eigh((1 - s) * corr + s * eye)) for s in shrinkages]
+
+
+def _log_likelihood(x: np.ndarray, mean, spread, values, vectors) -> float:
+    """The mean Gaussian log-likelihood of ``x (N, F)`` (up to a constant)."""
+    y = ((x - mean) / spread) @ vectors
+    return float(
+        np.mean(-0.5 * np.sum(y**2 / values, -1)) - 0.5 * np.sum(np.log(values)) - np.sum(np.log(spread))
+    )
 
 
 def check_level(level, name: str = "level") -> float:

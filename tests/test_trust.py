@@ -108,12 +108,33 @@ def test_conformal_bounds_are_the_order_statistics_of_the_split_conformal_interv
     assert low[0] == -np.inf and high[0] == np.inf
 
 
+def test_the_familiarity_score_shrinks_less_the_more_recordings_it_has_and_sees_off_their_plane():
+    # 40 features that move along 3 directions only, as an embedding's do: with many recordings
+    # the likelihood asks for little shrinkage, with few for more; a recording off the plane the
+    # family's lie in is novel although each of its features is in range.
+    rng = np.random.default_rng(0)
+    mixing = rng.normal(size=(3, 40))
+
+    def recordings(n):
+        return rng.normal(size=(n, 3)) @ mixing + 0.3 * rng.normal(size=(n, 40))
+
+    many = trust.novelty_model(recordings(2000), recordings(2000))
+    few = trust.novelty_model(recordings(30), recordings(2000))
+    assert many.shrinkage < few.shrinkage
+    assert np.mean(many.held_out > many.threshold) == pytest.approx(trust.FALSE_ALARM, abs=0.005)
+    off = recordings(200)
+    off[:, :20] = off[:, 20:]  # every value seen before, the pattern not
+    scores = np.mean(((off - many.mean) @ many.whitening) ** 2, axis=-1)
+    assert np.mean(scores > many.threshold) > 0.95
+
+
 def test_the_interval_of_a_choice_is_replayed_on_the_calibration_with_the_same_rule():
     # Two systems, two candidates: the predictions choose candidate 1 for the first system and
     # candidate 0 for the second; the scores are the log ratios at those choices only.
     predicted = np.array([[[2.0, 1, 1, 1], [1.0, 1, 1, 1]], [[1.0, 1, 1, 1], [3.0, 1, 1, 1]]], np.float32)
     true = predicted * np.exp(np.array([[[9.0], [0.5]], [[-0.25], [9.0]]]))
-    calibration = trust.from_arrays(predicted, true, (np.zeros(2), np.eye(2), 1.0, np.zeros(4)))
+    familiar = trust.Familiarity(np.zeros(2), np.eye(2), 1.0, np.zeros(4), 0.1)
+    calibration = trust.from_arrays(predicted, true, familiar)
     cands = np.array([[-2.0, -1.0], [-1.0, -1.0]])
     chosen = esojax.tuning.choose(predicted, cands, {"IAE": 1.0})
     np.testing.assert_array_equal(chosen, [1, 0])

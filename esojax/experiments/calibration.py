@@ -5,7 +5,6 @@ how the familiarity score separates families."""
 
 from __future__ import annotations
 
-import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -28,11 +27,8 @@ def run(cfg, out: Path) -> str:
         estimator = read_estimator(path, of=plant)
         if cfg.get("familiarity_only") and estimator.calibration is not None:
             # The familiarity score anew, the intervals' arrays (the costly part) kept.
-            mean, whitening, threshold, held_out = trust.familiarity(
-                estimator, plant, novelty_systems, seed + 1
-            )
-            calibration = dataclasses.replace(
-                estimator.calibration, mean=mean, whitening=whitening, threshold=threshold, held_out=held_out
+            calibration = trust.with_familiarity(
+                estimator.calibration, trust.familiarity(estimator, plant, novelty_systems, seed + 1)
             )
         else:
             calibration = trust.calibrate(
