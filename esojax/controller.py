@@ -8,7 +8,7 @@ the compensated ``x1' ≈ -k x1`` a pole at ``-k``. The gains are those of ``(s 
 DEFAULT_K = 4.0
 
 
-def feedback_gains(k, order: int = 2) -> tuple:
+def feedback_gains(k, order: int) -> tuple:
     """``k -> (k1, …, kn)``, all n closed-loop poles at ``-k``: ``(k², 2k)`` at order 2, ``(k,)``
     at order 1."""
     return (k * k, 2.0 * k) if order == 2 else (k,)

@@ -9,8 +9,6 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from esojax.design import PAPER
-
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple[Figure, object]:
     """``pyplot.subplots`` without pyplot: a ``Figure`` and its axes."""
@@ -18,8 +16,8 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def transient(record, title: str = "", dt: float = PAPER.dt) -> Figure:
-    """x1, u, and the total disturbance d with its estimate d̂ of one loop's record."""
+def transient(record, title: str = "", *, dt: float) -> Figure:
+    """x1, u, and the total disturbance d with its estimate d̂ of one loop's record (steps of ``dt``)."""
     t = np.arange(record.x1.shape[-1]) * dt
     fig, axes = subplots(3, 1, figsize=(8, 7), sharex=True)
     axes[0].plot(t, record.x1, lw=1)
@@ -114,8 +112,8 @@ def _marker(lam):
     return lam[0], lam[2]
 
 
-def compare_transients(records: dict, title: str = "", dt: float = PAPER.dt) -> Figure:
-    """x1 and u of several loops (``{label: StepRecord}``), one colour each."""
+def compare_transients(records: dict, title: str = "", *, dt: float) -> Figure:
+    """x1 and u of several loops (``{label: StepRecord}``, steps of ``dt``), one colour each."""
     fig, axes = subplots(2, 1, figsize=(9, 6), sharex=True)
     for name, record in records.items():
         t = np.arange(record.x1.shape[-1]) * dt
