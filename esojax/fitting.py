@@ -32,8 +32,9 @@ import numpy as np
 from esojax import checks, data, evaluation, trust
 from esojax.criteria import CRITERIA, N_CRITERIA
 from esojax.distributed import from_process_0
-from esojax.estimator import MODEL_PRESETS, Estimator, load_estimator
+from esojax.estimator import MODEL_PRESETS, Estimator, InputScaler, build_model, load_estimator
 from esojax.io import atomic_write, write_json
+from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import M1D, MOTOR_SPEED, NS, UNIVERSAL1, Plant, get_plant
 from esojax.simulation import simulate
@@ -435,8 +436,6 @@ def _epoch_seconds(plan: Plan) -> float:
 
 
 def _n_candidates(plant: Plant) -> int:
-    from esojax.tuning import candidates
-
     return len(candidates(None, plant.design, plant.n_lambdas))
 
 
@@ -463,9 +462,6 @@ def _simulator_rate(plant: Plant, loops: int = 1024) -> float:
 def _train_rate(plant: Plant, model_name: str) -> float:
     """Groups of :attr:`FitRecipe.group` per second through the train step, on synthetic batches of the real
     shapes; a collective in a multi-process fit, as the training's steps are."""
-    from esojax.estimator import InputScaler, build_model
-    from esojax.normalisation import CriteriaNormaliser
-
     rng = np.random.default_rng(0)
     n = RECIPE.batch_groups
     order = plant.order
