@@ -1,10 +1,14 @@
 """Input checks shared by the public API: every failure is a ``ValueError`` naming the argument."""
 
+from __future__ import annotations
+
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from esojax.plants import Plant
+if TYPE_CHECKING:  # checks imports nothing of esojax: the criteria table and the plants both use it
+    from esojax.plants import Plant
 
 
 def finite_array(name: str, value, trailing: tuple[int, ...] = ()) -> np.ndarray:

@@ -62,12 +62,12 @@ class Accumulators(NamedTuple):
 
 
 def as_dict(stacked) -> dict[str, np.ndarray]:
-    """``(..., 4)`` -> ``{name: (...)}``."""
+    """``(..., N_CRITERIA)`` -> ``{name: (...)}``."""
     return {name: stacked[..., i] for i, name in enumerate(CRITERIA)}
 
 
 def weight_vector(weights: Mapping[str, float]) -> np.ndarray:
-    """``{criterion: α}`` (missing ones are 0) -> ``α (4,)``.
+    """``{criterion: α}`` (missing ones are 0) -> ``α (N_CRITERIA,)``.
 
     Raises:
       ValueError: naming ``weights`` for an unknown criterion, a negative or
@@ -83,7 +83,7 @@ def weight_vector(weights: Mapping[str, float]) -> np.ndarray:
 
 
 def cost(criteria: Mapping[str, ArrayLike] | ArrayLike, weights: Mapping[str, float]) -> jax.Array:
-    """``J = Σ α_i · criterion_i`` for criteria ``(..., 4)`` or ``{name: (...)}``."""
+    """``J = Σ α_i · criterion_i`` for criteria ``(..., N_CRITERIA)`` or ``{name: (...)}``."""
     alpha = weight_vector(weights)
     if isinstance(criteria, Mapping):
         criteria = jnp.stack([jnp.asarray(criteria[n]) for n in CRITERIA], axis=-1)

@@ -15,6 +15,8 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 import numpy as np
 
+from esojax.criteria import N_CRITERIA
+
 #: A log map floors ``c - offset`` here before the log.
 LOG_FLOOR = 1e-6
 #: A fitted log map spans the training labels' log range widened by this much on each side, so
@@ -53,9 +55,9 @@ class CriterionMap:
 
 @dataclasses.dataclass(frozen=True)
 class CriteriaNormaliser:
-    """The four maps, in ``CRITERIA`` order (IAE, IAC, IACD, IADEE)."""
+    """One map per criterion, ``N_CRITERIA`` of them in ``CRITERIA`` order."""
 
-    maps: tuple[CriterionMap, CriterionMap, CriterionMap, CriterionMap]
+    maps: tuple[CriterionMap, ...]
 
     @classmethod
     def linear(cls, *scales: float) -> CriteriaNormaliser:
@@ -64,7 +66,7 @@ class CriteriaNormaliser:
 
     @classmethod
     def fit(cls, criteria: np.ndarray) -> CriteriaNormaliser:
-        """Log maps spanning the finite, positive labels ``(..., 4)`` of a training split.
+        """Log maps spanning the finite, positive labels ``(..., N_CRITERIA)`` of a training split.
 
         Raises:
           ValueError: a criterion without a single finite positive label.
@@ -83,13 +85,14 @@ class CriteriaNormaliser:
         return cls(tuple(maps))
 
     def rescaled(self, factors) -> CriteriaNormaliser:
-        """The normaliser of the criteria ``factors (4,) · c``: each map :meth:`CriterionMap.rescaled`."""
+        """The normaliser of the criteria ``factors (N_CRITERIA,) · c``: each map
+        :meth:`CriterionMap.rescaled`."""
         return CriteriaNormaliser(
             tuple(m.rescaled(float(f)) for m, f in zip(self.maps, factors, strict=True))
         )
 
     def normalise(self, criteria):
-        """Criteria ``(..., 4)`` in their own units -> targets in [0, 1]."""
+        """Criteria ``(..., N_CRITERIA)`` in their own units -> targets in [0, 1]."""
         c = jnp.asarray(criteria)
         y = jnp.stack([m.forward(c[..., i]) for i, m in enumerate(self.maps)], -1)
         return jnp.clip(y, 0.0, 1.0)
@@ -108,6 +111,6 @@ class CriteriaNormaliser:
             maps = tuple(CriterionMap(**m) for m in d["maps"])
         except (KeyError, TypeError) as exc:
             raise ValueError(f"malformed criteria normaliser record: {exc}") from None
-        if len(maps) != 4:
-            raise ValueError(f"a criteria normaliser has 4 maps, this record has {len(maps)}")
+        if len(maps) != N_CRITERIA:
+            raise ValueError(f"a criteria normaliser has {N_CRITERIA} maps, this record has {len(maps)}")
         return cls(maps)

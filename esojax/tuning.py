@@ -1,10 +1,11 @@
 """Choosing observer eigenvalues (docs/method.md §4): NN-based, ideal, and the bandwidth baselines.
 
-Cost ``J = α · [IAE, IAC, IACD, IADEE]`` with non-negative weights. The default grid is the
+Cost ``J = Σ α_i C_i`` over the criteria with non-negative weights. The default grid is the
 design's: each λi on ``linspace(*lambda_bounds, grid_points)``, at the paper's design
 ``linspace(-80, -1, 20)``: 8 000 ordered candidates, 1 540 distinct up to permutation, and
 since the criteria do not depend on the order of Λ only those are evaluated. A first-order
-family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §4.1).
+family's Λ has two eigenvalues: 400 ordered, 210 distinct (docs/method.md §4.1). Criteria arrays end
+in an axis of ``C`` = :data:`esojax.criteria.N_CRITERIA`, in ``CRITERIA`` order.
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ class TuneResult:
       lambdas: ``(n + 1,)`` sorted ascending; gains: ``(n + 1,)`` the observer gains ``l``.
       predicted: ``{criterion: float}`` at the choice (the estimator's, or the simulated truth).
       J: the cost at the choice.
-      candidates: ``(M, n + 1)``; criteria: ``(M, 4)``; landscape: ``(M,)`` J of every candidate
+      candidates: ``(M, n + 1)``; criteria: ``(M, C)``; landscape: ``(M,)`` J of every candidate
         (``inf`` where infeasible under the constraints or diverged).
       g_hat, k, dt: the loop the choice is for (its ĝ, controller gain and the design's sample
         period, in the loop's units), which :meth:`export` writes the observer for; ``None``
@@ -176,7 +177,7 @@ def require_canonical(estimator: Estimator, order: int, what: str = "the estimat
 
 
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
-    """J ``(..., M)`` of criteria ``(..., M, 4)``, ``inf`` where a constraint is broken or a loop diverged."""
+    """J ``(..., M)`` of criteria ``(..., M, C)``, ``inf`` where a constraint is broken or a loop diverged."""
     cost = finite_cost(criteria, alpha)
     for name, bound in (constraints or {}).items():
         cost = np.where(criteria[..., CRITERIA.index(name)] <= bound, cost, np.inf)
@@ -185,7 +186,7 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
 
 def _choose(criteria, landscape, cands, alpha, smooth: float, factors=None) -> np.ndarray:
     """The choice rule of :func:`tune`: the arg-min over the last axis of ``landscape (..., M)``
-    (the constrained J of ``criteria (..., M, 4)``), or with ``smooth`` that of the blurred
+    (the constrained J of ``criteria (..., M, C)``), or with ``smooth`` that of the blurred
     log J among the feasible candidates; with ``factors (M,)`` (:func:`esojax.trust.risk_factors`)
     of J times them. ``(...)`` indices, ``-1`` where none is feasible."""
     scale = 1.0 if factors is None else factors
@@ -213,7 +214,7 @@ def interval_bounds(
     level: float = trust.LEVEL,
     risk: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The log-ratio bounds ``(low (5,), high (5,))`` of the true IAE, IAC, IACD, IADEE and J over
+    """The log-ratio bounds ``(low (C + 1,), high (C + 1,))`` of the true IAE, IAC, IACD, IADEE and J over
     their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
     choice rule replayed on each calibration system, split-conformal at ``level``
     (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds."""
@@ -228,7 +229,7 @@ def interval_bounds(
 def choose(
     criteria, cands, weights: Mapping[str, float], *, constraints=None, smooth: float = 0.0, factors=None
 ):
-    """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, 4)`` (with
+    """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, C)`` (with
     ``factors``: its ``risk=`` rule): indices ``(...)``, ``-1`` where no candidate is feasible."""
     alpha = weight_vector(weights)
     criteria = np.asarray(criteria, np.float64)

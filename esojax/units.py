@@ -87,7 +87,7 @@ class LoopUnits:
 
     @property
     def criteria_scales(self) -> np.ndarray:
-        """``(4,)`` the loop's criteria over the canonical ones, in ``esojax.CRITERIA`` order."""
+        """``(N_CRITERIA,)`` the loop's criteria over the canonical ones, in ``esojax.CRITERIA`` order."""
         x, s, n, g = self.x_scale, self.s, self.order, abs(self.g_hat)
         scales = {"IAE": x / s, "IAC": x * s ** (n - 1) / g, "IACD": x * s**n / g, "IADEE": x * s ** (n - 1)}
         return np.array([scales[name] for name in CRITERIA])
@@ -116,7 +116,7 @@ class LoopUnits:
         return checks.non_negative("sigma_n", sigma_n) / self.x_scale
 
     def criteria_to_canonical(self, criteria: ArrayLike) -> np.ndarray:
-        """``(..., 4)`` criteria in ``esojax.CRITERIA`` order -> canonical."""
+        """``(..., N_CRITERIA)`` criteria in ``esojax.CRITERIA`` order -> canonical."""
         return np.asarray(criteria, np.float64) / self.criteria_scales
 
     def weights_to_canonical(self, weights: Mapping[str, float]) -> dict[str, float]:
