@@ -1,4 +1,4 @@
-"""The four integral performance criteria (docs/method.md §1.5) and the tuning cost built on them."""
+"""The integral performance criteria (docs/method.md §1.5), in one table, and the cost built on them."""
 
 from collections.abc import Mapping
 from typing import NamedTuple

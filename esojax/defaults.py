@@ -27,7 +27,7 @@ TABLE_DIR = Path(str(resources.files("esojax") / "pretrained" / "defaults"))
 @functools.lru_cache(maxsize=2)
 def table(order: int) -> dict[str, np.ndarray]:
     """The shipped table of the universal family of ``order``: ``candidates (M, n + 1)`` canonical,
-    ``criteria (S, M, 4)`` float64 (``inf`` where the loop diverged), ``systems``, ``seed``.
+    ``criteria (S, M, N_CRITERIA)`` float64 (``inf`` where the loop diverged), ``systems``, ``seed``.
 
     Cached and shared between calls: not to be modified.
     """
@@ -47,7 +47,7 @@ def mean_regret(order: int, weights: Mapping[str, float]) -> np.ndarray:
 
 
 def mean_regret_on(criteria: np.ndarray, weights: Mapping[str, float]) -> np.ndarray:
-    """``(M,)`` from ``criteria (S, M, 4)``: each candidate's mean over the S systems of its
+    """``(M,)`` from ``criteria (S, M, N_CRITERIA)``: each candidate's mean over the S systems of its
     regret ``J / J_best − 1`` for ``weights`` (``inf`` for one that diverged on any of them)."""
     j = finite_cost(criteria, weight_vector(weights))
     return (j / j.min(axis=1, keepdims=True) - 1.0).mean(axis=0)
