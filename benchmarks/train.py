@@ -35,7 +35,13 @@ import sys
 import numpy as np
 
 SCALER_RANGES = dict(
-    z_low=(-5.0, -5.0, -50.0), z_high=(5.0, 5.0, 50.0), sigma_max=0.02, x_low=-np.pi, x_high=np.pi
+    z_low=(-5.0, -5.0, -50.0),
+    z_high=(5.0, 5.0, 50.0),
+    sigma_max=0.02,
+    x_low=-np.pi,
+    x_high=np.pi,
+    lambda_low=-80.0,
+    lambda_high=-1.0,
 )
 
 

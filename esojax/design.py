@@ -119,15 +119,18 @@ class Design:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping | None) -> Design:
-        """The design recorded in a manifest or estimator; ``None`` (records older than designs)
-        is the default."""
-        if d is None:
-            return cls()
+    def from_dict(cls, d: Mapping) -> Design:
+        """The design recorded in a manifest, run or estimator: every field, as :meth:`to_dict` writes.
+
+        Raises:
+          ValueError: naming the fields unknown or missing.
+        """
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
+        unknown, missing = set(d) - known, known - set(d)
         if unknown:
             raise ValueError(f"design: unknown fields {sorted(unknown)}; known: {sorted(known)}")
+        if missing:
+            raise ValueError(f"design: the record lacks {sorted(missing)}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
     def differences(self, other: Design) -> list[str]:

@@ -29,11 +29,15 @@ from numpy.typing import ArrayLike
 
 from esojax.criteria import CRITERIA
 from esojax.design import Design
-from esojax.io import atomic_write
+from esojax.io import atomic_write, require_format
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
 from esojax.trust import Calibration
 from esojax.units import CANONICAL, LoopUnits
+
+#: The layout of ``estimator.json`` this esojax writes and reads, recorded as its ``"format"``. A
+#: record of any other format, or of none (written before formats were recorded), is refused.
+FORMAT_VERSION = 1
 
 # --------------------------------------------------------------------------- normalisation
 
@@ -48,8 +52,7 @@ class InputScaler:
       sigma_max: top of the plant's σn range.
       x_low, x_high: its x0 range, one for every state; or ``(n,)``, one per state (an estimator
         moved to another loop's units, :meth:`in_units`, where x2 scales unlike x1).
-      lambda_low, lambda_high: the design's λ bounds (absent from records older than designs:
-        the paper's).
+      lambda_low, lambda_high: the design's λ bounds.
     """
 
     z_low: tuple[float, ...]
@@ -57,8 +60,8 @@ class InputScaler:
     sigma_max: float
     x_low: float | tuple[float, ...]
     x_high: float | tuple[float, ...]
-    lambda_low: float = -80.0
-    lambda_high: float = -1.0
+    lambda_low: float
+    lambda_high: float
 
     @classmethod
     def fit(cls, plant: Plant, z_hat_train: np.ndarray, max_rows: int = 20_000) -> InputScaler:
@@ -79,8 +82,15 @@ class InputScaler:
 
     @classmethod
     def from_dict(cls, d: Mapping) -> InputScaler:
-        """Inverse of ``dataclasses.asdict`` after a JSON round trip (lists back to tuples)."""
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        """Inverse of ``dataclasses.asdict`` after a JSON round trip (lists back to tuples).
+
+        Raises:
+          ValueError: a field missing or unknown, named.
+        """
+        try:
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        except TypeError as exc:
+            raise ValueError(f"malformed input scaler record: {exc}") from None
 
     @property
     def order(self) -> int:
@@ -409,6 +419,7 @@ class Estimator:
     def save(self, directory: str | Path) -> None:
         directory = Path(directory)
         meta = {
+            "format": FORMAT_VERSION,
             "plant": self.plant,
             "model": self.model_spec,
             "scaler": dataclasses.asdict(self.scaler),
@@ -477,9 +488,9 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     """docs/method.md §5.3: the estimator saved at ``path``, or the pretrained one shipped for ``plant``.
 
     Raises:
-      ValueError: unknown plant, no shipped weights for it, a missing/corrupt directory, an
-        estimator of another family, or one made with another experiment design than the
-        plant's (naming the fields that differ).
+      ValueError: unknown plant, no shipped weights for it, a missing/corrupt directory, a
+        record of another format (:data:`FORMAT_VERSION`), an estimator of another family, or
+        one made with another experiment design than the plant's (naming the fields that differ).
     """
     plant = get_plant(plant)
     name = plant.name
@@ -495,13 +506,18 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
 def attach_calibration(path: str | Path, calibration: Calibration) -> None:
     """Give the estimator saved at ``path`` ``calibration`` (docs/method.md §8), leaving its weights
     and every other field as they are (its predictions stay bit for bit): ``calibration.npz``
-    first, then ``estimator.json`` with its record, each replaced atomically."""
+    first, then ``estimator.json`` with its record, each replaced atomically.
+
+    Raises:
+      ValueError: no estimator record at ``path``, or one of another format (:data:`FORMAT_VERSION`).
+    """
     path = Path(path)
     meta_path = path / "estimator.json"
     try:
         meta = json.loads(meta_path.read_text())
     except (FileNotFoundError, ValueError):
         raise ValueError(f"{meta_path} is missing or not valid JSON: no estimator there") from None
+    _require_format(meta_path, meta)
     calibration.save(path)
     meta["calibration"] = calibration.record()
     atomic_write(meta_path, lambda f: f.write(json.dumps(meta, indent=2).encode()))
@@ -510,71 +526,90 @@ def attach_calibration(path: str | Path, calibration: Calibration) -> None:
 def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:
     """The estimator saved at ``path``; with ``of``, it must be that family's, of its design.
 
-    A file saved before estimators recorded their criteria normaliser gets the family's
-    declared one (the benchmark families', looked up by the recorded name).
-
     Raises:
-      ValueError: a missing, incomplete or corrupt directory, or (with ``of``) an estimator of
-        another family or design.
+      ValueError: a missing, incomplete or corrupt directory, a record of another format than
+        :data:`FORMAT_VERSION` (or of none: an older esojax's), or (with ``of``) an estimator of
+        another family, design or order.
     """
     path = Path(str(path))
+    meta = _read_record(path)
+    design = Design.from_dict(meta["design"])
+    scaler = InputScaler.from_dict(meta["scaler"])
+    if of is not None:
+        _require_family(path, meta["plant"], design, scaler.order, of)
+    params = _read_params(path, build_model(meta["model"]), design, scaler.order)
+    return Estimator(
+        meta["plant"],
+        meta["model"],
+        scaler,
+        params,
+        CriteriaNormaliser.from_dict(meta["criteria_normaliser"]),
+        design,
+        meta["info"],
+        float(meta.get("smooth", 0.0)),  # written where not 0
+        Calibration.read(path, meta["calibration"]) if "calibration" in meta else None,
+    )
+
+
+#: The fields every ``estimator.json`` holds; ``smooth`` (where not 0) and ``calibration`` may join them.
+_FIELDS = ("format", "plant", "model", "scaler", "criteria_normaliser", "design", "info")
+
+
+def _require_format(file: Path, meta) -> None:
+    remedy = "use the esojax that wrote it, or train it again with this one (esojax train or esojax fit)"
+    require_format(file, meta, "an estimator record", FORMAT_VERSION, remedy)
+
+
+def _read_record(path: Path) -> dict:
+    """``path/estimator.json``, of this format and whole."""
+    file = path / "estimator.json"
     try:
-        meta = json.loads((path / "estimator.json").read_text())
-        blob = (path / "params.msgpack").read_bytes()
-    except FileNotFoundError as exc:
-        raise ValueError(f"estimator directory {path} is incomplete: {exc.filename} is missing") from None
+        meta = json.loads(file.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"estimator directory {path} is incomplete: {file} is missing") from None
     except NotADirectoryError:
         raise ValueError(f"estimator path {path} is not a directory") from None
     except ValueError:
-        raise ValueError(f"{path / 'estimator.json'} is not valid JSON") from None
+        raise ValueError(f"{file} is not valid JSON") from None
     if not isinstance(meta, dict) or not {"plant", "model", "scaler"} <= set(meta):
-        raise ValueError(f"{path / 'estimator.json'} is not an esojax estimator record")
-    design = Design.from_dict(meta.get("design"))
-    scaler = InputScaler.from_dict(meta["scaler"])
-    if of is not None:
-        if meta["plant"] != of.name:
-            raise ValueError(f"estimator at {path} is for plant {meta['plant']!r}, not {of.name!r}")
-        of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
-        if scaler.order != of.order:
-            raise ValueError(
-                f"the estimator at {path} reads ẑ of {scaler.order + 1} channels; plant "
-                f"{of.name!r} is of order {of.order} ({of.n_lambdas})"
-            )
-    if "criteria_normaliser" in meta:
-        normaliser = CriteriaNormaliser.from_dict(meta["criteria_normaliser"])
-    else:  # estimators saved before the record existed: the benchmark families' declared one
-        declared = of.criteria_normaliser if of is not None else None
-        if declared is None and of is None:
-            try:
-                declared = get_plant(meta["plant"]).criteria_normaliser
-            except ValueError:
-                declared = None
-        if declared is None:
-            raise ValueError(f"{path / 'estimator.json'} records no criteria normaliser")
-        normaliser = declared
-    model = build_model(meta["model"])
+        raise ValueError(f"{file} is not an esojax estimator record")
+    _require_format(file, meta)
+    missing = [k for k in _FIELDS if k not in meta]
+    if missing:
+        raise ValueError(f"{file} is not a whole estimator record: it lacks {', '.join(missing)}")
+    return meta
+
+
+def _require_family(path: Path, plant: str, design: Design, order: int, of: Plant) -> None:
+    """The estimator at ``path`` (of ``plant``, ``design`` and ``order``) must be ``of``'s."""
+    if plant != of.name:
+        raise ValueError(f"estimator at {path} is for plant {plant!r}, not {of.name!r}")
+    of.design.require_same(design, f"the estimator at {path}", f"plant {of.name!r}")
+    if order != of.order:
+        raise ValueError(
+            f"the estimator at {path} reads ẑ of {order + 1} channels; plant "
+            f"{of.name!r} is of order {of.order} ({of.n_lambdas})"
+        )
+
+
+def _read_params(path: Path, model: PerformanceEstimator, design: Design, order: int) -> dict:
+    """``path/params.msgpack``, checked to be ``model``'s weights for ẑ of ``design`` and ``order``."""
+    file = path / "params.msgpack"
+    try:
+        blob = file.read_bytes()
+    except FileNotFoundError:
+        raise ValueError(f"estimator directory {path} is incomplete: {file} is missing") from None
     # Shapes only: tracing init is cheap, running it (and compiling it) would not be.
-    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples, scaler.order))
+    template = jax.eval_shape(lambda: init_params(model, jax.random.key(0), design.n_samples, order))
     try:
         params = serialization.msgpack_restore(blob)
     except Exception as exc:  # msgpack raises several types for a truncated/corrupt file
-        raise ValueError(f"{path / 'params.msgpack'} is corrupt or truncated: {exc}") from None
+        raise ValueError(f"{file} is corrupt or truncated: {exc}") from None
     shapes = jax.tree.map(lambda a: tuple(a.shape), template)
     try:
         same = jax.tree.map(lambda a: tuple(np.shape(a)), params) == shapes
     except Exception:
         same = False
     if not same:
-        raise ValueError(f"{path / 'params.msgpack'} does not match the model in estimator.json")
-    params = jax.tree.map(jnp.asarray, params)
-    return Estimator(
-        meta["plant"],
-        meta["model"],
-        scaler,
-        params,
-        normaliser,
-        design,
-        meta.get("info", {}),
-        float(meta.get("smooth", 0.0)),
-        Calibration.read(path, meta["calibration"]) if "calibration" in meta else None,
-    )
+        raise ValueError(f"{file} does not match the model in estimator.json")
+    return jax.tree.map(jnp.asarray, params)

@@ -51,3 +51,17 @@ def sha256(path: str | os.PathLike) -> str:
         for block in iter(lambda: f.read(1 << 22), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def require_format(path: str | os.PathLike, record, kind: str, version: int, remedy: str, error=ValueError):
+    """Refuse the ``kind`` record read from ``path`` unless it is of format ``version``: its
+    ``"format"`` key, absent from records written before esojax versioned them.
+
+    Raises:
+      error: one line naming the file, the format found and the one read, then ``remedy``:
+        ``"<path> is <kind> of format 0 (none recorded); this esojax reads format 1 only: <remedy>"``.
+    """
+    found = record.get("format") if isinstance(record, dict) else None
+    if found != version:
+        shown = "format 0 (none recorded)" if found is None else f"format {found!r}"
+        raise error(f"{path} is {kind} of {shown}; this esojax reads format {version} only: {remedy}")

@@ -9,7 +9,7 @@ def test_the_default_is_the_papers_protocol():
     assert (d.n_steps, d.decimation, d.n_samples, d.steps_per_second) == (10_000, 10, 1000, 1000)
     assert d.zoh_squarings == 0
     np.testing.assert_array_equal(d.grid_axis(), np.linspace(-80, -1, 20))
-    assert Design.from_dict(None) == d and Design.from_dict(d.to_dict()) == d
+    assert Design.from_dict(d.to_dict()) == d
 
 
 def test_a_coarser_design_needs_squarings_and_sizes_follow():

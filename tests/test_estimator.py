@@ -108,8 +108,6 @@ def test_load_estimator_errors(tiny_run, tmp_path):
         load_estimator("cartpole")
 
 
-#: Predictions of the shipped estimators before criteria normalisers became data (the mid-range
-#: system of each family, candidates 0, 500 and 1539 of the default grid): they must not move.
 def test_parts_dense_and_pooling_compute_the_textbook_layers():
     import flax.linen as nn
 
@@ -158,25 +156,63 @@ def test_shipped_estimators_predict_what_they_did(plant):
     np.testing.assert_allclose(pred, pinned.SHIPPED_PREDICTIONS[plant], rtol=pinned.SHIPPED_RTOL)
 
 
-def test_an_estimator_of_another_design_or_without_a_normaliser_is_refused(tmp_path):
+def _shipped_copy(tmp_path, **changes):
+    """The shipped m1d estimator copied to ``tmp_path/e``, its record's fields changed (None: removed)."""
     import json
     import shutil
 
-    from tests.plants.pendulum import PENDULUM
-
-    src = Path(esojax.__file__).parent / "pretrained" / "m1d"
-    shutil.copytree(src, tmp_path / "e")
+    shutil.copytree(Path(esojax.__file__).parent / "pretrained" / "m1d", tmp_path / "e")
     meta = json.loads((tmp_path / "e" / "estimator.json").read_text())
-    meta["design"] = esojax.Design(horizon=5.0).to_dict()
+    meta |= changes
+    meta = {k: v for k, v in meta.items() if v is not None}
     (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
+    return tmp_path / "e"
+
+
+def test_an_estimator_of_another_design_is_refused(tmp_path):
+    path = _shipped_copy(tmp_path, design=esojax.Design(horizon=5.0).to_dict())
     with pytest.raises(ValueError, match="another experiment design than plant 'm1d': horizon is 5.0"):
-        load_estimator("m1d", tmp_path / "e")
-    meta.pop("design")
-    meta.pop("criteria_normaliser")
-    meta["plant"] = "pendulum"
-    (tmp_path / "e" / "estimator.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="records no criteria normaliser"):
-        load_estimator(PENDULUM, tmp_path / "e")
+        load_estimator("m1d", path)
+
+
+def test_an_estimator_record_without_a_format_is_refused_in_one_line(tmp_path):
+    path = _shipped_copy(tmp_path, format=None)
+    with pytest.raises(ValueError) as refused:
+        load_estimator("m1d", path)
+    assert str(refused.value) == (
+        f"{path / 'estimator.json'} is an estimator record of format 0 (none recorded); this esojax reads "
+        "format 1 only: use the esojax that wrote it, or train it again with this one (esojax train or "
+        "esojax fit)"
+    )
+
+
+def test_an_estimator_record_of_another_format_is_refused(tmp_path):
+    path = _shipped_copy(tmp_path, format=2)
+    with pytest.raises(ValueError, match=r"estimator.json is an estimator record of format 2; .* 1 only"):
+        load_estimator("m1d", path)
+    with pytest.raises(ValueError, match=r"estimator record of format 2"):  # nor given a calibration
+        esojax.estimator.attach_calibration(path, load_estimator("m1d").calibration)
+
+
+def test_an_estimator_record_lacking_a_field_is_named(tmp_path):
+    path = _shipped_copy(tmp_path, criteria_normaliser=None, design=None)
+    with pytest.raises(ValueError, match="estimator record: it lacks criteria_normaliser, design$"):
+        load_estimator("m1d", path)
+    design = {k: v for k, v in esojax.Design().to_dict().items() if k != "grid_points"}
+    path = _shipped_copy(tmp_path / "2", design=design)
+    with pytest.raises(ValueError, match=r"design: the record lacks \['grid_points'\]"):
+        load_estimator("m1d", path)
+
+
+def test_the_shipped_estimators_are_of_the_current_format_and_save_to_the_same_bytes(tmp_path):
+    from esojax.estimator import FORMAT_VERSION, read_estimator
+
+    for name in ("m1d", "motor_speed", "ns", "universal1", "universal2"):
+        shipped = Path(esojax.__file__).parent / "pretrained" / name
+        read_estimator(shipped).save(tmp_path / name)
+        for file in ("estimator.json", "params.msgpack"):
+            assert (tmp_path / name / file).read_bytes() == (shipped / file).read_bytes(), (name, file)
+        assert f'"format": {FORMAT_VERSION},' in (shipped / "estimator.json").read_text()
 
 
 def test_predict_rows_is_predict_row_by_row_grouped_or_not(tiny_run, tiny_dataset):
