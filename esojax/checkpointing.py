@@ -10,7 +10,6 @@ used only if its files still match it.
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
 
 import jax
@@ -57,11 +56,9 @@ def save(manager: ocp.CheckpointManager, step: int, item) -> None:
 
 
 def status(manager: ocp.CheckpointManager, step: int) -> str:
-    """``"ok"``, ``"corrupt"``, ``"unrecorded"`` (killed between Orbax's commit and the digest)
-    or ``"legacy"`` (no digests at all: written before they existed, or by plain Orbax)."""
+    """``"ok"``, ``"corrupt"`` or ``"unrecorded"`` (no digest: killed between Orbax's commit and
+    the digest, or written by plain Orbax)."""
     path = _digest_dir(manager) / f"{step}.json"
-    if not _digest_dir(manager).is_dir():
-        return "legacy"
     if not path.exists():
         return "unrecorded"
     try:
@@ -80,11 +77,7 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
     """
     where = _step_dir(manager, step)
     state = status(manager, step)
-    if state == "legacy":
-        warnings.warn(
-            f"checkpoint {where} has no digest: restored on Orbax's commit marker alone", stacklevel=2
-        )
-    elif state != "ok":
+    if state != "ok":
         what = "truncated or corrupt" if state == "corrupt" else "unverified"
         raise ValueError(
             f"checkpoint {where} is {what} (its files do not match {_digest_dir(manager).name}/{step}.json)"

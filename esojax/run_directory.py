@@ -27,9 +27,13 @@ import orbax.checkpoint as ocp
 from esojax import checkpointing
 from esojax.design import Design
 from esojax.estimator import Estimator, InputScaler, build_model, init_params
-from esojax.io import atomic_write, write_json
+from esojax.io import atomic_write, require_format, write_json
 from esojax.normalisation import CriteriaNormaliser
 
+#: The layout of ``run.json`` (and of the checkpoints beside it) this esojax writes and reads,
+#: recorded as its ``"format"``. A run of any other format, or of none (started before formats were
+#: recorded), is refused: it neither resumes nor exports.
+FORMAT_VERSION = 1
 #: The run record saved with every latest checkpoint, as it starts.
 NEW_RECORD = {"epoch": -1, "best_val": float("inf"), "best_epoch": -1, "seconds": 0.0, "resized_epochs": 0}
 
@@ -60,19 +64,27 @@ class RunDirectory:
         return self.path / "metrics.jsonl"
 
     def write_run(self, run: dict) -> None:
-        """``run.json`` (lead process only)."""
+        """``run.json``, of :data:`FORMAT_VERSION` (lead process only)."""
         if self.lead:
-            write_json(self.path / "run.json", run)
+            write_json(self.path / "run.json", {"format": FORMAT_VERSION} | run)
 
     def read_run(self) -> dict:
-        return json.loads((self.path / "run.json").read_text())
+        """``run.json``, of :data:`FORMAT_VERSION`.
+
+        Raises:
+          ValueError: a record of another format, or of none.
+        """
+        path = self.path / "run.json"
+        run = json.loads(path.read_text())
+        _require_format(path, run)
+        return run
 
     def recorded(self) -> dict | None:
         """``run.json`` of the run started here before; None where none was. Reads only.
 
         Raises:
           ValueError: the directory holds checkpoints but no run record, or a ``run.json``
-            that is not one.
+            that is not one or is of another format than :data:`FORMAT_VERSION`.
         """
         path = self.path / "run.json"
         if not path.exists():
@@ -85,6 +97,7 @@ class RunDirectory:
             run = None
         if not isinstance(run, dict) or not isinstance(run.get("info", {}), dict) or "plant" not in run:
             raise ValueError(f"{path} is not an esojax run record: remove it or use another out")
+        _require_format(path, run)
         return run
 
     def metrics(self) -> list[dict]:
@@ -126,14 +139,7 @@ class RunDirectory:
           ValueError: checkpoints exist but every one is truncated or corrupt.
         """
         record = dict(NEW_RECORD)
-        try:
-            restored = self._restore_latest(_latest_item(state, record))
-        except ValueError as exc:  # a run checkpointed before its record held the re-sized epochs?
-            legacy = {k: v for k, v in record.items() if k != "resized_epochs"}
-            try:
-                restored = self._restore_latest(_latest_item(state, legacy))
-            except ValueError:
-                raise exc from None  # not that: the first misfit is the one to name
+        restored = self._restore_latest(_latest_item(state, record))
         if restored is not None:
             state = restored["state"]
             record.update({k: v.item() for k, v in restored["record"].items()})
@@ -167,7 +173,7 @@ class RunDirectory:
                 f"delete {self.path} to start the run over"
             )
         for step in steps:
-            if status[step] in ("ok", "legacy"):
+            if status[step] == "ok":
                 return checkpointing.restore(latest, step, template)
             if status[step] == "corrupt":
                 warnings.warn(
@@ -189,8 +195,8 @@ class RunDirectory:
         """
         run = self.read_run()
         model = build_model(run["model"])
-        design = Design.from_dict(run.get("design"))
-        n_samples = run.get("n_samples") or run["n_steps"] // design.decimation  # older runs: n_steps
+        design = Design.from_dict(run["design"])
+        n_samples = run["n_samples"]
         scaler = InputScaler.from_dict(run["scaler"])
         # Restored onto this process's first device: the estimator is a local object.
         local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
@@ -209,18 +215,18 @@ class RunDirectory:
             best_val_loss=best_line["val_loss"],
             epochs_run=len(lines),
         )
-        if "criteria_normaliser" in run:
-            normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
-        else:  # runs started before the record: the benchmark families' declared normalisers
-            from esojax.plants import get_plant
-
-            normaliser = get_plant(run["plant"]).criteria_normaliser
+        normaliser = CriteriaNormaliser.from_dict(run["criteria_normaliser"])
         estimator = Estimator(
             run["plant"], run["model"], scaler, restored["params"], normaliser, design, info
         )
         if self.lead:
             estimator.save(self.path / "estimator")
         return estimator
+
+
+def _require_format(path: Path, run: dict) -> None:
+    remedy = "use another out, or the esojax that started the run"
+    require_format(path, run, "a run record", FORMAT_VERSION, remedy)
 
 
 def _latest_item(state, record: dict) -> dict:
