@@ -40,7 +40,7 @@ import numpy as np
 
 from esojax.criteria import N_CRITERIA
 from esojax.design import Design
-from esojax.io import atomic_write, sha256, write_json
+from esojax.io import atomic_write, require_format, sha256, write_json
 from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
@@ -50,7 +50,11 @@ SPLITS = {"train": 0, "validation": 1, "test": 2}
 #: The paper's split sizes (docs/method.md §3.1).
 PAPER_SIZES = {"train": 80_000, "validation": 20_000, "test": 12_000}
 MAX_ATTEMPTS = 32
-FORMAT_VERSION = 1
+#: The layout of a split's ``manifest.json`` (and of its shards' ``config.json``) this esojax
+#: writes and reads, recorded as ``config["format"]``. A split of any other format is refused:
+#: generated again, it holds the same arrays. 2: the manifest always records the design and, for
+#: a train split, the criteria normaliser.
+FORMAT_VERSION = 2
 ARRAYS = ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0", "params", "criteria")
 
 
@@ -286,6 +290,7 @@ def _check_out_dir(out: Path, config: dict) -> None:
         except (OSError, ValueError):
             raise DatasetError(f"{manifest_path} is unreadable: remove it or use another out") from None
         owner = manifest_path.parent if manifest_path.name == "manifest.json" else manifest_path.parent.parent
+        _require_format(manifest_path, other, f"remove {owner} (generated again, it holds the same arrays)")
         same_split = owner.name == config["split"]
         if other.get("plant") != config["plant"] or other.get("seed") != config["seed"]:
             raise DatasetError(
@@ -513,16 +518,8 @@ def load(
       ValueError: (with ``plant``) a split of another family or design, naming it.
     """
     split_dir = Path(path) / split
-    manifest_path = split_dir / "manifest.json"
-    if not manifest_path.exists():
-        unfinished = (split_dir / "shards").exists()
-        hint = " (its generation did not finish: rerun esojax generate)" if unfinished else ""
-        raise DatasetError(f"no dataset split {split!r} at {path}{hint}")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-        files = manifest["files"]
-    except (ValueError, KeyError):
-        raise DatasetError(f"{manifest_path} is not a valid esojax manifest") from None
+    record = manifest(path, split)
+    files = record["files"]
     arrays = {}
     for name in ARRAYS:
         file = split_dir / f"{name}.npy"
@@ -536,10 +533,10 @@ def load(
             raise DatasetError(f"{file} fails its checksum: regenerate the split")
         arrays[name] = array
     if plant is not None:
-        if manifest["config"]["plant"] != plant.name:
+        if record["config"]["plant"] != plant.name:
             raise ValueError(f"data at {path} is not for plant {plant.name!r}")
         plant.design.require_same(
-            design_of(path, split), f"the {split} split at {path}", f"plant {plant.name!r}"
+            Design.from_dict(record["design"]), f"the {split} split at {path}", f"plant {plant.name!r}"
         )
     return arrays
 
@@ -551,25 +548,47 @@ def group_size(arrays: Mapping[str, np.ndarray]) -> int:
 
 
 def manifest(path: str | os.PathLike, split: str) -> dict:
-    return json.loads((Path(path) / split / "manifest.json").read_text())
+    """``manifest.json`` of split ``split`` at ``path``, of :data:`FORMAT_VERSION`.
+
+    Raises:
+      DatasetError: no such split, a manifest that is not one, or one of another format.
+    """
+    split_dir = Path(path) / split
+    manifest_path = split_dir / "manifest.json"
+    if not manifest_path.exists():
+        unfinished = (split_dir / "shards").exists()
+        hint = " (its generation did not finish: rerun esojax generate)" if unfinished else ""
+        raise DatasetError(f"no dataset split {split!r} at {path}{hint}")
+    try:
+        record = json.loads(manifest_path.read_text())
+    except ValueError:
+        record = None
+    if not isinstance(record, dict) or not {"config", "files"} <= set(record):
+        raise DatasetError(f"{manifest_path} is not a valid esojax manifest")
+    _require_format(manifest_path, record["config"])
+    return record
 
 
 def design_of(path: str | os.PathLike, split: str) -> Design:
-    """The experiment design split ``split`` at ``path`` was made with (the paper's for splits
-    older than designs)."""
-    m = manifest(path, split)
-    return Design.from_dict(m.get("design", m["config"].get("design")))
+    """The experiment design split ``split`` at ``path`` was made with."""
+    return Design.from_dict(manifest(path, split)["design"])
 
 
-def criteria_normaliser(path: str | os.PathLike, plant: Plant) -> CriteriaNormaliser:
-    """The normaliser recorded with the train split at ``path``; for a split older than that
-    record, the plant's declared one, else one fitted on the split's labels now."""
-    record = manifest(path, "train").get("criteria_normaliser")
-    if record is not None:
-        return CriteriaNormaliser.from_dict(record)
-    if plant.criteria_normaliser is not None:
-        return plant.criteria_normaliser
-    return CriteriaNormaliser.fit(load(path, "train")["criteria"])
+def criteria_normaliser(path: str | os.PathLike, plant: Plant | None = None) -> CriteriaNormaliser:
+    """The normaliser recorded with the train split at ``path``; with ``plant``, a split of its family.
+
+    Raises:
+      ValueError: (with ``plant``) a split of another family.
+    """
+    m = manifest(path, "train")
+    if plant is not None and m["config"]["plant"] != plant.name:
+        raise ValueError(f"data at {path} is not for plant {plant.name!r}")
+    return CriteriaNormaliser.from_dict(m["criteria_normaliser"])
+
+
+def _require_format(path: Path, config, remedy: str = "") -> None:
+    remedy = remedy or "generate it again with this esojax (the same arrays), or use the esojax that made it"
+    require_format(path, config, "a dataset split", FORMAT_VERSION, remedy, error=DatasetError)
 
 
 def batches(

@@ -233,6 +233,33 @@ def test_out_that_is_a_file_or_another_configs_data(tmp_path):
     assert files(out, "train") == before and not (out / "validation").exists()
 
 
+def _of_format(out, version):
+    """A train split's manifest at ``out`` (no arrays) of dataset format ``version`` (None: of none)."""
+    config = data.dataset_config(esojax.M1D, "train", 8, 0, SHORT, 64)
+    config = {k: v for k, v in config.items() if k != "format"}
+    config |= {} if version is None else {"format": version}
+    path = out / "train" / "manifest.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"config": config, "files": {}, "design": esojax.Design().to_dict()}))
+    return path
+
+
+def test_a_split_of_another_format_or_of_none_is_refused_in_one_line(tmp_path):
+    path = _of_format(tmp_path, 1)
+    with pytest.raises(data.DatasetError) as refused:
+        data.load(tmp_path, "train")
+    assert str(refused.value) == (
+        f"{path} is a dataset split of format 1; this esojax reads format {data.FORMAT_VERSION} only: "
+        "generate it again with this esojax (the same arrays), or use the esojax that made it"
+    )
+    with pytest.raises(data.DatasetError, match=rf"split of format 1; .*: remove {tmp_path}/train \("):
+        data.generate("m1d", "validation", 10, 0, tmp_path, n_steps=SHORT, progress=False)
+    assert not (tmp_path / "validation").exists()
+    _of_format(tmp_path, None)
+    with pytest.raises(data.DatasetError, match=r"is a dataset split of format 0 \(none recorded\)"):
+        data.criteria_normaliser(tmp_path)
+
+
 def test_cli_generate_and_bad_input(tmp_path):
     ok = esojax_cli(
         "generate",
@@ -296,7 +323,7 @@ def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
         assert digests == pinned.SPLIT_DIGESTS[isa][case]
     plant = case.split("-g")[0]
     manifest = data.manifest(tmp_path, "train")
-    assert "design" not in manifest["config"]  # so configs of older splits still match
+    assert "design" not in manifest["config"]  # the paper's design: the config lists what differs
     assert data.design_of(tmp_path, "train") == esojax.Design()
     family = esojax.get_plant(plant)
     assert data.criteria_normaliser(tmp_path, family) == family.criteria_normaliser
