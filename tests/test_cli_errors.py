@@ -4,6 +4,7 @@ one line on stderr, exit status 2, no traceback, nothing left behind.
 Run in-process (``cli.main``) rather than as subprocesses: one JAX import serves all cases.
 """
 
+import json
 import shutil
 import sys
 import warnings
@@ -40,6 +41,16 @@ def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
     shutil.copytree(tiny_run[0] / "estimator", tmp_path / "broken_estimator")
     blob = tmp_path / "broken_estimator" / "params.msgpack"
     blob.write_bytes(blob.read_bytes()[:100])
+    # Records of an older esojax, without a format: an estimator's, a run's and a split's (read first).
+    for old, record in [
+        ("old_estimator", tiny_run[0] / "estimator" / "estimator.json"),
+        ("old_run", tiny_run[0] / "run.json"),
+        ("old_data/test", tiny_dataset / "test" / "manifest.json"),
+    ]:
+        meta = json.loads(record.read_text())
+        meta.get("config", meta).pop("format")
+        (tmp_path / old).mkdir(parents=True)
+        (tmp_path / old / record.name).write_text(json.dumps(meta))
     (tmp_path / "garbage_estimator").mkdir()
     (tmp_path / "garbage_estimator" / "estimator.json").write_text("[1, 2")
     (tmp_path / "garbage_estimator" / "params.msgpack").write_bytes(b"x")
@@ -139,6 +150,20 @@ CASES = {
     "evaluate, garbage estimator": (
         ["evaluate", "data=truncated", "checkpoint=garbage_estimator", "out=ev"],
         "not valid JSON",
+    ),
+    "evaluate, estimator of an older format": (
+        ["evaluate", "data=good", "estimator=old_estimator", "out=ev"],
+        "old_estimator/estimator.json is an estimator record of format 0 (none recorded); this esojax reads "
+        "format 1 only: use the esojax that wrote it, or train it again with this one",
+    ),
+    "evaluate, data of an older format": (
+        ["evaluate", "data=old_data", "out=ev"],
+        "old_data/test/manifest.json is a dataset split of format 0 (none recorded); this esojax reads",
+    ),
+    "train, run of an older format": (
+        ["train", "model=tiny", "data=good", "out=old_run", "lr=3e-3", "batch_size=32"],
+        "old_run/run.json is a run record of format 0 (none recorded); this esojax reads format 1 only: "
+        "use another out",
     ),
     "evaluate, max_test 0": (["evaluate", "data=truncated", "max_test=0", "out=ev"], "max_test must be >= 1"),
     "experiment, unknown": (
