@@ -122,7 +122,11 @@ class Calibration:
 
     @classmethod
     def read(cls, directory: str | Path, record: dict) -> Calibration:
-        path = Path(directory) / record.get("file", FILE)
+        """The calibration that ``estimator.json``'s ``record`` (:meth:`record`) names in ``directory``."""
+        missing = [k for k in ("file", "threshold", "info") if k not in record]
+        if missing:
+            raise ValueError(f"{Path(directory) / 'estimator.json'}: its calibration record lacks {missing}")
+        path = Path(directory) / record["file"]
         try:
             with np.load(path) as f:
                 arrays = {k: f[k] for k in ("predicted", "log_ratio", "mean", "whitening", "held_out")}
@@ -140,7 +144,7 @@ class Calibration:
             whitening=arrays["whitening"].astype(np.float64),
             threshold=float(record["threshold"]),
             held_out=arrays["held_out"],
-            info=dict(record.get("info", {})),
+            info=dict(record["info"]),
         )
 
 

@@ -1,6 +1,7 @@
 """Intervals at the choice and familiarity (docs/method.md §8): esojax.trust and tune's fields."""
 
 import dataclasses
+import json
 import warnings
 
 import numpy as np
@@ -95,6 +96,11 @@ def test_a_calibration_round_trips_with_its_estimator_and_a_damaged_one_is_named
         read_estimator(tmp_path / "e")
     (tmp_path / "e" / trust.FILE).unlink()
     with pytest.raises(ValueError, match=r"calibration.npz is missing: estimator.json records a calibration"):
+        read_estimator(tmp_path / "e")
+    record = json.loads((tmp_path / "e" / "estimator.json").read_text())
+    del record["calibration"]["threshold"]
+    (tmp_path / "e" / "estimator.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match=r"its calibration record lacks \['threshold'\]"):
         read_estimator(tmp_path / "e")
 
 
