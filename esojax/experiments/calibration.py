@@ -21,6 +21,7 @@ def run(cfg, out: Path) -> str:
     seed = option(cfg, "seed", int)
     root = Path(cfg.get("pretrained_dir") or str(resources.files("esojax") / "pretrained"))
     families = [get_plant(name) for name in cfg.families]  # an unknown family is named before any run
+    counts = {p.name: option(cfg, f"systems_of.{p.name}", int, 2, optional=True) or systems for p in families}
     lines = ["| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|"]
     for plant in families:
         path = root / plant.name
@@ -31,13 +32,13 @@ def run(cfg, out: Path) -> str:
                 estimator.calibration, trust.familiarity(estimator, plant, novelty_systems, seed + 1)
             )
         else:
+            n = counts[plant.name]
             calibration = trust.calibrate(
-                estimator, plant, systems=systems, novelty_systems=novelty_systems, seed=seed, progress=True
+                estimator, plant, systems=n, novelty_systems=novelty_systems, seed=seed, progress=True
             )
         attach_calibration(path, calibration)
-        lines.append(
-            f"| {plant.name} | {systems} | {calibration.predicted.shape[1]} | {calibration.threshold:.3g} |"
-        )
+        shape, threshold = calibration.predicted.shape, calibration.threshold
+        lines.append(f"| {plant.name} | {shape[0]} | {shape[1]} | {threshold:.3g} |")
         table = "\n".join(lines) + "\n"
         atomic_write(out / "table.md", lambda f, t=table: f.write(t.encode()))  # each family as it lands
     return table
