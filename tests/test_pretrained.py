@@ -46,6 +46,8 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
 def test_every_shipped_estimator_carries_a_calibration_of_its_own_family(name):
     estimator = esojax.load_estimator(name)
     calibration = estimator.calibration
-    assert calibration is not None and calibration.info["plant"] == name and calibration.systems == 200
+    assert calibration is not None and calibration.info["plant"] == name
+    systems = calibration.info["systems"]
+    assert systems >= 200 and calibration.info["novelty_systems"] == 1000
     n_candidates = 1540 if estimator.order == 2 else 210
-    assert calibration.predicted.shape == (200, n_candidates, 4) and calibration.threshold > 0
+    assert calibration.predicted.shape == (systems, n_candidates, 4) and calibration.threshold > 0
