@@ -522,9 +522,12 @@ def _calibrated(
 
 #: TrainConfig fields a resumed run may change: how long it trains, not what an epoch computes.
 RESUMABLE = ("epochs", "max_seconds", "fill_budget", "patience", "calibration_systems")
-#: What ``run.json`` holds of the data (and ``init``) a run trains on: the splits' contents, the
-#: input scaling, normaliser, design and size. Weights trained under them make no sense under others.
-_DATA_KEYS = ("splits", "scaler", "criteria_normaliser", "design", "train_samples", "group")
+#: What ``run.json`` holds of the data (and ``init``) a run trains on: the input scaling,
+#: normaliser and design (at its top), the splits' contents and size (in its ``info``). Weights
+#: trained under them make no sense under others.
+_RUN_DATA_KEYS = ("scaler", "criteria_normaliser", "design")
+_INFO_DATA_KEYS = ("splits", "train_samples", "group")
+_DATA_KEYS = _RUN_DATA_KEYS + _INFO_DATA_KEYS
 
 
 def _split_digest(path, split: str) -> str:
@@ -534,16 +537,17 @@ def _split_digest(path, split: str) -> str:
 
 
 def _settings(run: dict) -> dict:
-    """A run record's settings that a resumed run must keep, unset ones (older records) left out."""
-    info = run.get("info", {})
-    config = {**dataclasses.asdict(TrainConfig()), **info.get("train_config", {})}
+    """The settings a resumed run must keep, from a run record of ``run_directory.FORMAT_VERSION``
+    (a record of another format is refused before it is read)."""
+    info = run["info"]
     settings = {
-        "plant": run.get("plant"),
-        "model": run.get("model"),
-        **{k: v for k, v in config.items() if k not in RESUMABLE},
-        **{k: run.get(k, info.get(k)) for k in _DATA_KEYS},
+        "plant": run["plant"],
+        "model": run["model"],
+        **{k: v for k, v in info["train_config"].items() if k not in RESUMABLE},
+        **{k: run[k] for k in _RUN_DATA_KEYS},
+        **{k: info[k] for k in _INFO_DATA_KEYS},
     }
-    return {k: _json(v) for k, v in settings.items() if v is not None}
+    return {k: _json(v) for k, v in settings.items()}
 
 
 def _json(value):
@@ -568,7 +572,7 @@ def _require_same_run(run: RunDirectory, new: dict) -> None:
         f"{k}={(_shown_model(old[k]) if k == 'model' else old[k])!r}" for k in changed if k not in _DATA_KEYS
     ]
     if set(changed) & set(_DATA_KEYS):
-        info = recorded.get("info", {})
+        info = recorded["info"]
         shown.append(f"data={info.get('data')!r}")
         if "validation_data" in info or "validation_data" in new["info"]:
             shown.append(f"validation={info.get('validation_data')!r}")
