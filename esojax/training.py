@@ -75,9 +75,9 @@ def _log_mse(normaliser, pred, target):
 
 
 #: ``loss=`` choices, each ``(normaliser, pred, target) -> (B,)`` per row of normalised criteria
-#: ``(B, K, C)`` (or ``(B, C)``; C = ``N_CRITERIA``): mse and mae on the [0, 1] targets (the paper:
-#: mse), log_mse on the log of the criteria in their own units. A batch's loss is their mean over
-#: its rows.
+#: ``(B, K, C)`` (or ``(B, C)``; C = ``N_CRITERIA``): mse and mae on the [0, 1] targets, log_mse on
+#: the log of the criteria in their own units. A batch's loss is their mean over its rows. The
+#: paper names no loss: the default, mse, is esojax's choice.
 LOSSES = {"mse": _mse, "mae": _mae, "log_mse": _log_mse}
 
 
