@@ -33,7 +33,7 @@ from esojax import checks, data, evaluation, trust
 from esojax.criteria import CRITERIA, N_CRITERIA
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, InputScaler, build_model, load_estimator
-from esojax.io import atomic_write, write_json
+from esojax.io import atomic_write, require_format, write_json
 from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import M1D, MOTOR_SPEED, NS, UNIVERSAL1, Plant, get_plant
@@ -95,6 +95,10 @@ RECIPE = FitRecipe()
 STAGES = ("plan", "data", "train", "report")
 #: Seeds of the fit's own streams: dataset splits (disjoint by split), and the report's systems.
 REPORT_SEED_OFFSET = 1_000_003
+#: The layout of ``DIR/plan.json`` this esojax writes and reads, recorded as its ``"format"``. A
+#: plan of any other format, or of none (written before formats were recorded), is refused: the
+#: fit in that directory is neither resumed nor redone.
+FORMAT_VERSION = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,10 +120,10 @@ class Plan:
     report_systems: int
     lr: float
     shard_size: int
-    #: Share of the training and validation Λ drawn on the tuning grid (plans written before it: 0).
-    grid_share: float = 0.0
-    #: The fitted estimator's tuning blur, ``Estimator.smooth`` (plans written before it: 0).
-    smooth: float = 0.0
+    #: Share of the training and validation Λ drawn on the tuning grid.
+    grid_share: float
+    #: The fitted estimator's tuning blur, ``Estimator.smooth``.
+    smooth: float
 
 
 def fit(
@@ -159,8 +163,8 @@ def fit(
       model: a model preset (``esojax.estimator.MODEL_PRESETS``).
 
     Raises:
-      ValueError: a bad argument, an ``out`` holding another fit, an ``init`` of another
-        design, order or model.
+      ValueError: a bad argument, an ``out`` holding another fit or a plan of another format
+        than :data:`FORMAT_VERSION`, an ``init`` of another design, order or model.
     """
     plant = get_plant(plant)
     minutes, seed, out = _checked_fit_args(minutes, seed, model, out)
@@ -184,7 +188,7 @@ def fit(
         plan = _lead(lambda: _new_plan(plant, out, asked, init_path, groups_per_s, t0, progress))
     _lead(lambda: _make_data(plant, out, plan, progress))
     train_seconds = from_process_0(_lead(lambda: _training_time(out, plan, started)) or 0.0)
-    plan = Plan(**json.loads((out / "plan.json").read_text()))  # the epochs fixed by process 0
+    plan = _read_plan(out / "plan.json")  # the epochs fixed by process 0
     _stage(
         progress and lead,
         3,
@@ -293,10 +297,7 @@ def _training_time(out: Path, plan: Plan, started: float) -> float:
         # Training starts now: fit the epochs (and so the cosine schedule) to the time actually
         # left, which the data stage may have used more or less of than planned. Written to the
         # plan first, so a resumed run keeps the schedule it started with.
-        write_json(
-            out / "plan.json",
-            dataclasses.asdict(dataclasses.replace(plan, epochs=_epochs(plan, train_seconds))),
-        )
+        _write_plan(out, dataclasses.replace(plan, epochs=_epochs(plan, train_seconds)))
     return train_seconds
 
 
@@ -346,10 +347,7 @@ def _recorded_plan(out: Path, asked: dict, progress: bool) -> Plan | None:
         if out.exists() and any(out.iterdir()):
             raise ValueError(f"out={out} is not empty and holds no fit plan: use another out")
         return None
-    try:
-        plan = Plan(**json.loads(path.read_text()))
-    except (ValueError, TypeError):
-        raise ValueError(f"{path} is not an esojax fit plan: remove it or use another out") from None
+    plan = _read_plan(path)
     recorded = {k: getattr(plan, k) for k in asked}
     if recorded != asked:
         changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
@@ -357,6 +355,34 @@ def _recorded_plan(out: Path, asked: dict, progress: bool) -> Plan | None:
     _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
     _resume_ledger(out)
     return plan
+
+
+def _write_plan(out: Path, plan: Plan) -> None:
+    """``out/plan.json``, of :data:`FORMAT_VERSION`."""
+    write_json(out / "plan.json", {"format": FORMAT_VERSION} | dataclasses.asdict(plan))
+
+
+def _read_plan(path: Path) -> Plan:
+    """The plan at ``path``, of :data:`FORMAT_VERSION`.
+
+    Raises:
+      ValueError: one line naming ``path``: a plan of another format or of none, or a file that
+        is not a plan.
+    """
+    not_a_plan = f"{path} is not an esojax fit plan: remove it or use another out"
+    try:
+        record = json.loads(path.read_text())
+    except ValueError:
+        raise ValueError(not_a_plan) from None
+    if not isinstance(record, dict):
+        raise ValueError(not_a_plan)
+    require_format(
+        path, record, "a fit plan", FORMAT_VERSION, "use another out, or the esojax that planned it"
+    )
+    try:
+        return Plan(**{k: v for k, v in record.items() if k != "format"})
+    except TypeError:
+        raise ValueError(not_a_plan) from None
 
 
 def _new_plan(
@@ -403,7 +429,7 @@ def _new_plan(
             BudgetWarning,
             stacklevel=5,  # fit()'s caller: past _new_plan, fit's lambda, _lead and fit
         )
-    write_json(out / "plan.json", dataclasses.asdict(plan))
+    _write_plan(out, plan)
     _close_stage(out, "plan", t0)
     if progress:
         print(

@@ -298,6 +298,14 @@ def test_a_killed_stage_keeps_its_time_in_the_ledger(tmp_path):
     assert fitting._spent(tmp_path) == 17.0
 
 
+#: A 1-minute plan of the heater at rates the tests set, but for ``grid_share`` and ``smooth``.
+HEATER_PLAN = dict(
+    plant="heater", minutes=1.0, seed=0, init=None, model="tiny", loops_per_s=200.0,
+    groups_per_s=500.0, train_groups=256, validation_groups=64, test_samples=128, epochs=7,
+    train_seconds=30.0, report_systems=8, lr=1e-3, shard_size=64,
+)  # fmt: skip
+
+
 def test_a_resumed_fit_trains_for_what_the_ledger_leaves_of_the_budget(tmp_path):
     from esojax import fitting
 
@@ -308,15 +316,27 @@ def test_a_resumed_fit_trains_for_what_the_ledger_leaves_of_the_budget(tmp_path)
     (tmp_path / "train").mkdir()
     (tmp_path / "train" / "run.json").write_text("{}")  # training had started
     (tmp_path / "stages.json").write_text(json.dumps({"plan": 5.0, "data": 20.0, "train": 13.0, "runs": 2}))
-    plan = fitting.Plan(
-        plant="heater", minutes=1.0, seed=0, init=None, model="tiny", loops_per_s=200.0,
-        groups_per_s=500.0, train_groups=256, validation_groups=64, test_samples=128, epochs=7,
-        train_seconds=30.0, report_systems=8, lr=1e-3, shard_size=64,
-    )  # fmt: skip
+    plan = fitting.Plan(**HEATER_PLAN, grid_share=0.5, smooth=0.75)
     assert fitting._training_time(tmp_path, plan, time.perf_counter()) == pytest.approx(29.0)
     # A fresh fit whose own clock says 40 s have gone: the time left binds, not the ledger.
     assert fitting._training_time(tmp_path, plan, time.perf_counter() - 40.0) == pytest.approx(14.0, abs=0.5)
     assert not (tmp_path / "plan.json").exists()  # a started training keeps its schedule
+
+
+@pytest.mark.parametrize("version, shown", [(None, "format 0 (none recorded)"), (2, "format 2")])
+def test_a_plan_of_another_format_or_of_none_is_refused_before_any_work(tmp_path, version, shown):
+    from esojax import fitting
+
+    # A plan as fits wrote it before plans recorded a format (and before grid_share and smooth).
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(HEATER_PLAN | ({} if version is None else {"format": version})))
+    with pytest.raises(ValueError) as refused:
+        esojax.fit("tests.plants.heater:HEATER", tmp_path, minutes=1, init=None, model="tiny", progress=False)
+    assert str(refused.value) == (
+        f"{path} is a fit plan of {shown}; this esojax reads format {fitting.FORMAT_VERSION} only: "
+        "use another out, or the esojax that planned it"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]  # nothing written
 
 
 def test_init_auto_starts_from_the_universal_estimator_only_where_it_can():
