@@ -257,8 +257,10 @@ def dataset_config(
         "shard_size": shard_size,
         "param_names": list(plant.param_names),
     }
-    # Absent where they have their first values (ungrouped, order 2, the paper's design): splits
-    # made before grouping, orders and designs existed keep their config.
+    # Absent where they have their first values (ungrouped, order 2, off the grid, float32, no
+    # limits, the paper's design): format 2's layout lists what differs. A split resumed or made
+    # again is compared with the config it was made with (_check_out_dir): listing them would
+    # take a new format, and every format-2 split made so far would be refused.
     config |= {"group": group} if group > 1 else {}
     config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"grid_share": grid_share} if grid_share else {}
