@@ -80,16 +80,17 @@ def worker(args) -> dict:
 
     rng = np.random.default_rng(0)
     scaler = InputScaler(**SCALER_RANGES)
-    normaliser = esojax.M1D.criteria_normaliser
+    m1d = esojax.M1D
+    normaliser = m1d.criteria_normaliser
     splits = ["auto", "all"] if jax.device_count() > 1 else ["auto"]
     rounds = {split: [] for split in splits}
 
     estimator = esojax.load_estimator("m1d")
     from tune import REFERENCE
 
-    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01).z_hat
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01).z_hat
     tune_args = (estimator, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
-    axis, index = tuning._grid(None, estimator.design)
+    axis, index = tuning._grid(None, estimator.design, estimator.order + 1)
     embedding = estimator.embed(z)
     xt, x0 = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
 
@@ -106,7 +107,7 @@ def worker(args) -> dict:
                 * step_rate(model, grouped_batch, steps=args.steps, loss="log_mse", rank_weight=2.0, **kw)
             )
             ungrouped = 128 * step_rate(model, synthetic_batch(rng, 128), steps=args.steps, loss="mse", **kw)
-            params = init_params(model, jax.random.key(0))
+            params = init_params(model, jax.random.key(0), m1d.design.n_samples, m1d.order)
             # XLA's flop count of the same grouped step, compiled for one device.
             state = train_state.TrainState.create(
                 apply_fn=model.apply, params=params, tx=make_optimizer(TrainConfig(), 100)
@@ -127,7 +128,7 @@ def worker(args) -> dict:
             cost = cost[0] if isinstance(cost, list) else cost
             rows = synthetic_batch(rng, 512)
             rows = tuple(rows[k] for k in ("z_hat_test", "lambdas", "sigma_n", "x_test0", "x0"))
-            untrained = Estimator("m1d", preset, scaler, params, normaliser)
+            untrained = Estimator("m1d", preset, scaler, params, normaliser, m1d.design)
             inference = 512 / median_time(lambda e=untrained, r=rows: e.predict_rows(*r, devices=split), 10)
             out[preset] = {
                 "grouped": grouped,

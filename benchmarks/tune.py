@@ -68,7 +68,7 @@ def timed(fn, repeats):
 
 
 def latency(estimator):
-    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01).z_hat
+    z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01).z_hat
     args = (estimator, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
     esojax.tune(*args, sigma_n=0.01)
     t_tune = timed(lambda: esojax.tune(*args, sigma_n=0.01).J, 30)
@@ -141,7 +141,9 @@ def quality(plant_name, estimator, n_systems, seed=0):
         params = rng.uniform(lo, hi)
         sigma = rng.uniform(*plant.sigma_n_range)
         x_test0, x0 = rng.uniform(*plant.x0_range, 2), rng.uniform(*plant.x0_range, 2)
-        z = esojax.simulate(plant, params, esojax.bandwidth(25.0), x_test0, sigma_n=sigma, seed=2 * i).z_hat
+        z = esojax.simulate(
+            plant, params, esojax.bandwidth(25.0, plant.order), x_test0, sigma_n=sigma, seed=2 * i
+        ).z_hat
         nn = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma)
         smoothed = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, smooth=SMOOTH)
         refined = esojax.tune(estimator, z, x_test0, x0, weights, sigma_n=sigma, refine=True)
@@ -152,13 +154,13 @@ def quality(plant_name, estimator, n_systems, seed=0):
                 smoothed.lambdas,
                 refined.lambdas,
                 ideal.lambdas,
-                esojax.bandwidth(tuning.random_omega0(rng, plant.design)),
+                esojax.bandwidth(tuning.random_omega0(rng, plant.design), plant.order),
             ]
         )
         final = esojax.simulate(
             plant,
             params,
-            np.concatenate([choices, esojax.bandwidth(omega0)]),
+            np.concatenate([choices, esojax.bandwidth(omega0, plant.order)]),
             x0,
             sigma_n=sigma,
             seed=2 * i + 1,

@@ -294,7 +294,7 @@ class Estimator:
     scaler: InputScaler
     params: dict
     criteria_normaliser: CriteriaNormaliser
-    design: Design = Design()
+    design: Design
     info: dict = dataclasses.field(default_factory=dict)
     smooth: float = 0.0
     calibration: Calibration | None = dataclasses.field(default=None, compare=False, repr=False)
@@ -476,9 +476,7 @@ def _predict_on_grid(model, scaler, normaliser, params, embedding, axis, index, 
     return normaliser.denormalise(y)
 
 
-def init_params(
-    model: PerformanceEstimator, key, n_samples: int = Design().n_samples, order: int = 2
-) -> dict:
+def init_params(model: PerformanceEstimator, key, n_samples: int, order: int) -> dict:
     """Fresh weights for ẑ of ``n_samples`` recorded samples (the design's T) of a plant of ``order``."""
     z = jnp.zeros((1, n_samples, order + 1))
     return model.init(key, z, jnp.zeros((1, order + 1)), jnp.zeros((1, 2 * order + 1)))["params"]

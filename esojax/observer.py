@@ -44,8 +44,9 @@ def _gains(lambdas, xp):
     return xp.stack([-(l1 + l2 + l3), l1 * l2 + l1 * l3 + l2 * l3, -(l1 * l2 * l3)], axis=-1)
 
 
-def bandwidth(omega0: Array, order: int = 2) -> Array:
-    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., order + 1) = -omega0``.
+def bandwidth(omega0: Array, order: int) -> Array:
+    """Bandwidth parametrisation: ``omega0 (...)`` -> ``lambdas (..., order + 1) = -omega0``, for a
+    plant of ``order`` n (``plant.order``).
 
     Raises:
       ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0, or

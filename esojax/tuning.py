@@ -57,8 +57,9 @@ def candidates(axis, design: Design, size: int) -> np.ndarray:
     return axis[index]
 
 
-def _grid(axis, design: Design, size: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, size)``."""
+def _grid(axis, design: Design, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct sorted axis values ``(m,)`` and each candidate's positions in it ``(M, size)``
+    (``size``: ``plant.n_lambdas``); ``axis`` ``None``: the design's grid."""
     if axis is None:
         return design.grid(size)
     axis = np.asarray(axis, np.float64).ravel()

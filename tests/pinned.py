@@ -187,7 +187,7 @@ REFERENCE_CASE_RTOL = 1e-4
 
 def reference_case_criteria() -> np.ndarray:
     """``(4,)`` the reference case's criteria as esojax simulates them."""
-    return esojax.simulate("m1d", REFERENCE_CASE, esojax.bandwidth(25.0), [1.0, 0.0]).criteria_array
+    return esojax.simulate("m1d", REFERENCE_CASE, esojax.bandwidth(25.0, order=2), [1.0, 0.0]).criteria_array
 
 
 #: float32 runs against the float64 NumPy reference (tests/reference.py), every criterion and

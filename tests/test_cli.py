@@ -76,7 +76,7 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
     basic = esojax.simulate(
         "m1d",
         dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0),
-        esojax.bandwidth(25.0),
+        esojax.bandwidth(25.0, order=2),
         [-0.5, -0.5],
         sigma_n=0.01,
     )
@@ -204,7 +204,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     z = esojax.simulate(
         "tests.plants.pendulum:PENDULUM_SHORT",
         params,
-        esojax.bandwidth(25.0),
+        esojax.bandwidth(25.0, order=2),
         [0.2, 0.0],
         sigma_n=0.002,
         seed=1,

@@ -59,7 +59,7 @@ def test_sample_is_its_simulation(tmp_path):
     quiet = dataclasses.replace(esojax.M1D, name="m1d_quiet", sigma_n_range=(0.0, 0.0))
     out, _ = make(tmp_path, "q", plant=quiet, n=5)
     d = data.load(out, "train")
-    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0), d["x_test0"], n_steps=SHORT)
+    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0, order=2), d["x_test0"], n_steps=SHORT)
     final = esojax.simulate(quiet, d["params"], d["lambdas"], d["x0"], n_steps=SHORT)
     np.testing.assert_allclose(d["z_hat_test"], basic.z_hat, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(d["criteria"], final.criteria_array, rtol=1e-5)
@@ -72,7 +72,7 @@ def test_grouped_sample_is_its_simulation(tmp_path):
     assert d["lambdas"].shape == (5, 3, 3) and d["criteria"].shape == (5, 3, 4)
     assert manifest["config"]["group"] == 3
     assert len(np.unique(d["lambdas"].reshape(-1, 3), axis=0)) == 15  # K distinct Λ per sample
-    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0), d["x_test0"], n_steps=SHORT)
+    basic = esojax.simulate(quiet, d["params"], esojax.bandwidth(25.0, order=2), d["x_test0"], n_steps=SHORT)
     np.testing.assert_allclose(d["z_hat_test"], basic.z_hat, rtol=1e-5, atol=1e-5)
     for k in range(3):
         final = esojax.simulate(quiet, d["params"], d["lambdas"][:, k], d["x0"], n_steps=SHORT)

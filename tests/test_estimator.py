@@ -13,7 +13,7 @@ from tests import pinned
 @pytest.mark.parametrize("preset", ["paper", "lean", "tiny"])
 def test_shapes_and_output_range(preset):
     model = build_model(preset)
-    params = init_params(model, jax.random.key(0))
+    params = init_params(model, jax.random.key(0), 1000, 2)
     z = jax.random.normal(jax.random.key(1), (5, 1000, 3))
     y = model.apply({"params": params}, z, jnp.full((5, 3), 0.3), jnp.full((5, 5), 0.5))
     assert y.shape == (5, 4)
@@ -23,7 +23,7 @@ def test_shapes_and_output_range(preset):
 
 
 def test_paper_architecture_size():
-    params = init_params(build_model("paper"), jax.random.key(0))
+    params = init_params(build_model("paper"), jax.random.key(0), 1000, 2)
     convs = [params[f"convs_{i}"]["kernel"].shape for i in range(8)]
     assert [c[-1] for c in convs] == [8, 16, 32, 64, 128, 256, 512, 1024]
     assert all(c[0] == 3 for c in convs)
@@ -35,7 +35,7 @@ def test_paper_architecture_size():
 
 def test_permutation_invariance_is_exact():
     model = build_model("tiny")
-    params = init_params(model, jax.random.key(0))
+    params = init_params(model, jax.random.key(0), 1000, 2)
     rng = np.random.default_rng(0)
     z = jnp.asarray(rng.normal(size=(64, 1000, 3)), jnp.float32)
     lam = jnp.asarray(rng.uniform(size=(64, 3)), jnp.float32)
@@ -135,11 +135,11 @@ def test_the_grid_path_predicts_what_the_candidates_do():
     z = esojax.simulate(
         "m1d",
         {n: (lo + hi) / 2 for n, (lo, hi) in esojax.M1D.param_ranges.items()},
-        esojax.bandwidth(25.0),
+        esojax.bandwidth(25.0, order=2),
         [0.3, -0.2],
         sigma_n=0.005,
     ).z_hat
-    axis, index = _grid(None, estimator.design)
+    axis, index = _grid(None, estimator.design, estimator.order + 1)
     e = estimator.embed(z)
     grid = estimator.predict_on_grid(e, axis, index, 0.005, np.array([0.3, -0.2]), np.array([0.1, 0.2]))
     direct = estimator.predict_from_embedding(

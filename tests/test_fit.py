@@ -84,7 +84,7 @@ def test_tune_a_recording_logged_at_the_rigs_rate_with_the_fitted_estimator(fitt
     import dataclasses
 
     rig = dataclasses.replace(plant, design=dataclasses.replace(plant.design, record_rate=1000.0))
-    z_fine = esojax.simulate(rig, params, esojax.bandwidth(25.0), [0.3, 0.0]).z_hat
+    z_fine = esojax.simulate(rig, params, esojax.bandwidth(25.0, order=2), [0.3, 0.0]).z_hat
     recording.write_csv(
         tmp_path / "rig.csv", z_fine, period=1e-3, sigma_n=0.0, x_test0=[0.3, 0.0], x0=[0.2, 0.0]
     )

@@ -229,7 +229,9 @@ def test_the_shipped_limited_family_is_m1d_on_a_saturating_amplifier():
     params = rng.uniform(lo, hi, (n, plant.n_params))
     x_test0 = rng.uniform(*plant.x0_range, (n, 2))
     sigma = rng.uniform(*plant.sigma_n_range, n)
-    _, record = trajectory(plant, params, esojax.bandwidth(25.0), x_test0, sigma_n=sigma, n_steps=2000)
+    _, record = trajectory(
+        plant, params, esojax.bandwidth(25.0, order=2), x_test0, sigma_n=sigma, n_steps=2000
+    )
     at_limit = (np.abs(record.u) >= 1.5 * (1 - 1e-6)).any(axis=1)
     assert np.abs(record.u).max() <= 1.5 and 0.25 < at_limit.mean() < 0.8, at_limit.mean()
 

@@ -24,13 +24,13 @@ def test_gains_are_invariant_to_permuting_lambdas(lambdas, order):
 @given(st.floats(1.0, 80.0))
 @settings(max_examples=30, deadline=None)
 def test_bandwidth_gains(omega):
-    gains = esojax.observer_gains(esojax.bandwidth(omega))
+    gains = esojax.observer_gains(esojax.bandwidth(omega, order=2))
     np.testing.assert_allclose(gains, [3 * omega, 3 * omega**2, omega**3], rtol=1e-6)
 
 
 def test_bandwidth_broadcasts():
-    assert esojax.bandwidth(np.array([1.0, 2.0])).shape == (2, 3)
-    np.testing.assert_array_equal(esojax.bandwidth(25.0), [-25.0, -25.0, -25.0])
+    assert esojax.bandwidth(np.array([1.0, 2.0]), order=2).shape == (2, 3)
+    np.testing.assert_array_equal(esojax.bandwidth(25.0, order=2), [-25.0, -25.0, -25.0])
 
 
 @given(triple)
@@ -84,7 +84,7 @@ def test_observer_gains_refuses_what_is_not_a_stable_observer(lambdas, problem):
 )
 def test_bandwidth_refuses_what_is_not_a_bandwidth(omega0, problem):
     with pytest.raises(ValueError, match=problem) as info:
-        bandwidth(omega0)
+        bandwidth(omega0, order=2)
     assert "omega0" in str(info.value)
 
 

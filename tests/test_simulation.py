@@ -129,7 +129,7 @@ def test_reference_case_values():
 
 
 def test_shapes_broadcast_over_leading_axes():
-    lambdas = esojax.bandwidth(np.linspace(5, 60, 6).reshape(2, 3))
+    lambdas = esojax.bandwidth(np.linspace(5, 60, 6).reshape(2, 3), order=2)
     r = esojax.simulate("m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01)
     assert r.z_hat.shape == (2, 3, 1000, 3)
     assert r.diverged.shape == (2, 3)
@@ -180,7 +180,7 @@ def test_loop_result_depends_only_on_its_own_inputs_and_index():
 
 
 def test_common_noise_gives_every_loop_loop_zeros_noise():
-    lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]))
+    lambdas = esojax.bandwidth(np.array([25.0, 25.0, 40.0]), order=2)
     r = esojax.simulate(
         "m1d", M1D_REFERENCE_CASE, lambdas, [1.0, 0.0], sigma_n=0.01, seed=8, common_noise=True
     )
@@ -264,7 +264,7 @@ def test_runs_on_every_local_device():
     code = (
         "import jax, numpy as np, esojax;"
         "r = esojax.simulate('m1d', np.array([-8.8255, -20.169, .25, .25, 2., 1., 1.]),"
-        " esojax.bandwidth(np.linspace(5, 70, 5)), [1., 0.], sigma_n=0.01, seed=3);"
+        " esojax.bandwidth(np.linspace(5, 70, 5), order=2), [1., 0.], sigma_n=0.01, seed=3);"
         "print(jax.device_count()); np.save('/dev/stdout', r.z_hat[:, ::50].astype(np.float32))"
     )
     outs = []

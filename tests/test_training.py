@@ -183,7 +183,7 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
     flat |= {"lambdas": d["lambdas"].reshape(-1, 3), "criteria": d["criteria"].reshape(-1, 4)}
     model = build_model("tiny")
     scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
-    params = init_params(model, jax.random.key(0), 100)
+    params = init_params(model, jax.random.key(0), 100, 2)
     kw = dict(model=model, normaliser=get_plant("m1d").criteria_normaliser, scaler=scaler, loss="log_mse")
     grouped_loss, grouped_rel, groups = eval_step(params, d, **kw)
     flat_loss, flat_rel, rows = eval_step(params, flat, **kw)

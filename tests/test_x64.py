@@ -76,7 +76,9 @@ def test_noisy_runs_match_the_reference_fed_the_same_float64_noise(name):
 
 def test_tune_and_ideal_tune_round_trip():
     params = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
-    basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0), [-0.5, -0.5], sigma_n=0.01, seed=1)
+    basic = esojax.simulate(
+        "m1d", params, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01, seed=1
+    )
     weights = {"IAE": 1.0, "IAC": 1.0}
     nn = esojax.tune(
         esojax.load_estimator("m1d"), basic.z_hat, [-0.5, -0.5], [0.5, 0.5], weights, sigma_n=0.01
