@@ -52,6 +52,8 @@ def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
 
 
 def markdown_table(table: Mapping, plant: str) -> str:
+    """:func:`accuracy`'s ``table`` in markdown, as ``esojax evaluate`` prints it and ``esojax fit``'s
+    report holds it; for the paper's families the mean MAPE has the paper's beside it."""
     rows = ["| criterion | MAE | MAPE [%] |", "|---|---|---|"]
     rows += [f"| {n} | {table[n]['MAE']:.4g} | {table[n]['MAPE']:.2f} |" for n in CRITERIA]
     paper = PAPER_MEAN_MAPE.get(plant)

@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 from esojax import checks, data, evaluation, trust
-from esojax.criteria import CRITERIA, N_CRITERIA
+from esojax.criteria import N_CRITERIA
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, InputScaler, build_model, load_estimator
 from esojax.io import atomic_write, require_format, write_json
@@ -670,7 +670,7 @@ def _markdown(r: dict, n_systems: int) -> str:
     budget sections."""
     lines = [
         *_markdown_plan(r),
-        *_markdown_accuracy(r["test"]),
+        *_markdown_accuracy(r["test"], r["plant"]),
         *_markdown_tuning(r, n_systems),
         *_markdown_trust(r["trust"]),
         "## Budget curve",
@@ -700,15 +700,13 @@ def _markdown_plan(r: dict) -> list[str]:
     ]
 
 
-def _markdown_accuracy(t: dict) -> list[str]:
-    """The test split's table (:func:`esojax.evaluation.accuracy`'s ``t``) and scatter plot."""
+def _markdown_accuracy(t: dict, plant: str) -> list[str]:
+    """The test split's table (:func:`esojax.evaluation.accuracy`'s ``t``), as ``esojax evaluate``
+    writes it, and scatter plot."""
     return [
         "## Accuracy on the test split",
         "",
-        "| criterion | MAE | MAPE [%] |",
-        "|---|---|---|",
-        *[f"| {n} | {t[n]['MAE']:.4g} | {t[n]['MAPE']:.2f} |" for n in CRITERIA],
-        f"| mean | | **{t['mean']['MAPE']:.2f}** |",
+        *evaluation.markdown_table(t, plant).splitlines(),
         "",
         "![predicted vs true](scatter.png)",
         "",
