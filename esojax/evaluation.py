@@ -18,7 +18,7 @@ from esojax.simulation import simulate
 from esojax.tuning import candidates, choose, interval_bounds, tune, tune_in_units
 from esojax.units import LoopUnits
 
-#: The paper's Table 3 (test split): mean MAPE in % per plant.
+#: The paper's Table 2 (test split): mean MAPE in % per plant.
 PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 
 

@@ -43,7 +43,7 @@ def _finish(fig, axes, title: str) -> Figure:
 
 
 def predicted_vs_true(pred, true, names, title: str = "") -> Figure:
-    """Predicted against true criteria (paper Figs. 8-9), one panel per criterion."""
+    """Predicted against true criteria (paper Figs. 7-8), one panel per criterion."""
     fig, axes = subplots(1, len(names), figsize=(4 * len(names), 4))
     for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
         lo, hi = np.percentile(true[:, i], [0, 99.5])
@@ -61,7 +61,7 @@ def predicted_vs_true(pred, true, names, title: str = "") -> Figure:
 
 
 def landscape(result, title: str = "", truth=None, choices=None) -> Figure:
-    """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 14 slice, with the chosen Λ marked; for a
+    """J over λ1 (x) and λ2 = λ3 (y), the paper's Fig. 13 slice, with the chosen Λ marked; for a
     first-order family (Λ of two) the whole landscape over λ1 × λ2.
 
     ``truth``: a second TuneResult on the same grid (e.g. the ideal one) drawn beside it.

@@ -33,7 +33,7 @@ from esojax.plants import Plant, get_plant, known_plants
 from esojax.simulation import simulate
 from esojax.units import CANONICAL, LoopUnits
 
-#: The weightings the paper tunes for (its Figs. 10-13 and NS table): M1D's three, then NS's four.
+#: The weightings the paper tunes for (its Figs. 9-12 and Table 3): M1D's three, then NS's four.
 PAPER_WEIGHTINGS = (
     {"IAE": 1.0},
     {"IAE": 1.0, "IAC": 1.0},
