@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from esojax.plants import Plant, get_plant
+from esojax.plants import Plant
 
 
 @dataclasses.dataclass
@@ -24,17 +24,16 @@ class System:
     x0: np.ndarray
 
 
-def draw_systems(plant: str | Plant, n: int, seed: int) -> list[System]:
-    """``n`` systems from the plant's sampling ranges (a stream of its own per seed)."""
-    p = get_plant(plant)
+def draw_systems(plant: Plant, n: int, seed: int) -> list[System]:
+    """``n`` systems from ``plant``'s sampling ranges (a stream of its own per seed)."""
     rng = np.random.default_rng(seed)
-    lo, hi = p.param_bounds()
+    lo, hi = plant.param_bounds()
     return [
         System(
             rng.uniform(lo, hi),
-            float(rng.uniform(*p.sigma_n_range)),
-            rng.uniform(*p.x0_range, p.order),
-            rng.uniform(*p.x0_range, p.order),
+            float(rng.uniform(*plant.sigma_n_range)),
+            rng.uniform(*plant.x0_range, plant.order),
+            rng.uniform(*plant.x0_range, plant.order),
         )
         for _ in range(n)
     ]

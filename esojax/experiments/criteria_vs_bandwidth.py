@@ -8,7 +8,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from esojax.config import option
-from esojax.criteria import CRITERIA
+from esojax.criteria import CRITERIA, N_CRITERIA
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
 from esojax.plants import get_plant
@@ -17,21 +17,22 @@ from esojax.simulation import simulate
 
 
 def run(cfg, out: Path) -> str:
+    plant = get_plant(cfg.plant)
     omega = np.linspace(cfg.omega0.start, cfg.omega0.stop, option(cfg, "omega0.num", int))
     params = OmegaConf.to_container(cfg.params)
     seeds = option(cfg, "seeds", int)
     # (seeds, ω0): each row one noise realisation shared by every ω0 (common random numbers).
-    lambdas = bandwidth(omega, get_plant(cfg.plant).order)
+    lambdas = bandwidth(omega, plant.order)
     runs = np.stack(
         [
             simulate(
-                cfg.plant, params, lambdas, cfg.x0, sigma_n=cfg.sigma_n, seed=s, common_noise=True
+                plant, params, lambdas, cfg.x0, sigma_n=cfg.sigma_n, seed=s, common_noise=True
             ).criteria_array
             for s in range(seeds)
         ]
     )
     mean, std = runs.mean(axis=0), runs.std(axis=0)
-    fig, axes = subplots(1, 4, figsize=(16, 3.6))
+    fig, axes = subplots(1, N_CRITERIA, figsize=(4 * N_CRITERIA, 3.6))
     for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
         ax.plot(omega, mean[:, i])
         ax.fill_between(omega, mean[:, i] - std[:, i], mean[:, i] + std[:, i], alpha=0.3)
@@ -43,8 +44,8 @@ def run(cfg, out: Path) -> str:
     atomic_write(out / "criteria_vs_bandwidth.png", lambda f: fig.savefig(f, format="png", dpi=110))
     # The rows nearest these ω0 (every one of them on the shipped grid of 1 ... 80).
     pick = sorted({int(np.argmin(abs(omega - w))) for w in (1, 5, 10, 25, 40, 60, 80)})
-    rows = ["| ω0 | " + " | ".join(CRITERIA) + " |", "|---" * 5 + "|"]
-    rows += [f"| {omega[j]:.0f} | " + " | ".join(f"{mean[j, i]:.4g}" for i in range(4)) + " |" for j in pick]
+    rows = ["| ω0 | " + " | ".join(CRITERIA) + " |", "|---" * (1 + N_CRITERIA) + "|"]
+    rows += [f"| {omega[j]:.0f} | " + " | ".join(f"{x:.4g}" for x in mean[j]) + " |" for j in pick]
     iae = mean[:, 0]
     checks = [
         f"- IAE falls monotonically with ω0: {bool(np.all(np.diff(iae) <= 1e-9))} "

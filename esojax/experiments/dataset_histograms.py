@@ -8,7 +8,7 @@ import numpy as np
 
 from esojax import data
 from esojax.config import option
-from esojax.criteria import CRITERIA
+from esojax.criteria import CRITERIA, N_CRITERIA
 from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
 from esojax.plants import get_plant
@@ -20,13 +20,14 @@ def run(cfg, out: Path) -> str:
         "| plant | criterion | median | 95th pct | max | share above the normaliser's top |",
         "|---|---|---|---|---|---|",
     ]
-    for plant in map(get_plant, cfg.plants):
+    plants = [get_plant(name) for name in cfg.plants]  # an unknown family is named before any run
+    for plant in plants:
         path = Path(cfg.data_root) / plant.name
         paper_split(plant, "train", path, option(cfg, "seed", int))
         c = np.asarray(data.load(path, "train")["criteria"])
         # The criteria the estimator's output maps to 1 (the paper's normalisers for m1d and ns).
-        tops = np.asarray(data.criteria_normaliser(path, plant).denormalise(np.ones(4)))
-        fig, axes = subplots(1, 4, figsize=(16, 3.4))
+        tops = np.asarray(data.criteria_normaliser(path, plant).denormalise(np.ones(N_CRITERIA)))
+        fig, axes = subplots(1, N_CRITERIA, figsize=(4 * N_CRITERIA, 3.4))
         for i, (ax, name) in enumerate(zip(axes, CRITERIA, strict=True)):
             ax.hist(c[:, i], bins=option(cfg, "bins", int), range=(0, np.percentile(c[:, i], 99.5)))
             ax.set_title(name)

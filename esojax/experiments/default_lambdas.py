@@ -12,6 +12,7 @@ import numpy as np
 from esojax import defaults
 from esojax.config import option
 from esojax.io import atomic_write
+from esojax.plants import Plant, get_plant
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 from esojax.tuning import PAPER_WEIGHTINGS, candidates
@@ -29,8 +30,9 @@ def run(cfg, out: Path) -> str:
     systems_of = {
         order: option(cfg, f"systems_order{order}", int, 1) for order in (1, 2)
     }  # named before any run
+    families = {order: get_plant(f"universal{order}") for order in systems_of}
     for order, systems in systems_of.items():
-        arrays = build_table(order, systems, seed)
+        arrays = build_table(families[order], systems, seed)
         atomic_write(table_dir / f"universal{order}.npz", lambda f, a=arrays: np.savez_compressed(f, **a))
         cands = arrays["candidates"]
         bandwidth = np.flatnonzero(np.ptp(cands, axis=1) == 0)  # λ1 = … = λ_{n+1}: one ω0
@@ -48,11 +50,10 @@ def run(cfg, out: Path) -> str:
     return table
 
 
-def build_table(order: int, systems: int, seed: int) -> dict[str, np.ndarray]:
-    """Every canonical candidate on ``systems`` fresh systems of the universal family of ``order``,
+def build_table(plant: Plant, systems: int, seed: int) -> dict[str, np.ndarray]:
+    """Every canonical candidate on ``systems`` fresh systems of ``plant`` (a universal family),
     one noise realisation per system (common random numbers): the arrays ``esojax.defaults`` reads."""
-    plant = f"universal{order}"
-    cands = candidates(None, CANONICAL, order + 1)
+    cands = candidates(None, CANONICAL, plant.n_lambdas)
     rows = [
         simulate(
             plant, s.params, cands, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True

@@ -12,6 +12,7 @@ from esojax.criteria import CRITERIA, N_CRITERIA, relative_error
 from esojax.estimator import load_estimator
 from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
+from esojax.plants import get_plant
 
 #: The paper's Table 2 as printed, in its layout: each row M1D's (MAE, MAPE) then NS's, each cell
 #: (mean, std), MAPE in %; its MEAN row has MAPE only ("Mean for MAE was omitted due to the
@@ -34,7 +35,7 @@ def spread(pred, true) -> dict[str, dict[str, tuple[float, float]]]:
     ``|ĉ − c|`` for MAE, ``100 |ĉ − c| / |c|`` for MAPE. MEAN pools the four criteria's
     per-sample percentage errors: its mean is the average of the four MAPE, its std that of all
     ``4 n`` errors together, which reproduces the paper's MEAN row from its criterion rows.
-    Labels ``(..., 4)``; a grouped split's ``(n, K, 4)`` counts every label.
+    Labels ``(..., C)``; a grouped split's ``(n, K, C)`` counts every label.
     """
     pred, true = np.reshape(pred, (-1, N_CRITERIA)), np.reshape(true, (-1, N_CRITERIA))
     err, pct = np.abs(pred - true), 100 * relative_error(pred, true)
@@ -70,18 +71,21 @@ def run(cfg, out: Path) -> str:
         "| plant | criterion | MAE | MAPE [%] | paper MAE | paper MAPE [%] |",
         "|---|---|---|---|---|---|",
     ]
-    for plant in cfg.plants:
-        path = Path(cfg.data_root) / plant
+    plants = {name: get_plant(name) for name in cfg.plants}  # an unknown family is named before any run
+    for name, plant in plants.items():
+        path = Path(cfg.data_root) / plant.name
         paper_split(plant, "test", path, option(cfg, "seed", int))
         arrays = data.load(path, "test")
-        estimator = load_estimator(plant, cfg.checkpoints.get(plant))
+        estimator = load_estimator(plant, cfg.checkpoints.get(name))
         pred = evaluation.predict_split(estimator, arrays)
         true = arrays["criteria"][:]
-        lines += rows(plant, spread(pred, true))
+        lines += rows(plant.name, spread(pred, true))
         fig = evaluation.scatter_figure(
-            pred, true, f"{plant}: predicted vs true on the test split (n = {len(true)})"
+            pred, true, f"{plant.name}: predicted vs true on the test split (n = {len(true)})"
         )
-        atomic_write(out / f"{plant}_scatter.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90))
+        atomic_write(
+            out / f"{plant.name}_scatter.png", lambda f, fig=fig: fig.savefig(f, format="png", dpi=90)
+        )
     text = "\n".join(lines) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(text.encode()))
     return text

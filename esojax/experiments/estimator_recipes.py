@@ -15,13 +15,14 @@ from esojax.config import option
 from esojax.estimator import load_estimator
 from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
+from esojax.plants import get_plant
 from esojax.plotting import subplots
 from esojax.training import TrainConfig, train
 
 
 def run(cfg, out: Path) -> str:
-    plant, seed = cfg.plant, option(cfg, "seed", int)
-    path = Path(cfg.data_root) / plant
+    plant, seed = get_plant(cfg.plant), option(cfg, "seed", int)
+    path = Path(cfg.data_root) / plant.name
     for split in ("train", "validation"):
         paper_split(plant, split, path, seed)
     rows = [
@@ -54,10 +55,10 @@ def run(cfg, out: Path) -> str:
         xlabel="epoch",
         ylabel="validation mean MAPE [%]",
         yscale="log",
-        title=f"{plant}: {cfg.train_samples} train samples, equal epochs",
+        title=f"{plant.name}: {cfg.train_samples} train samples, equal epochs",
     )
     ax.legend()
-    atomic_write(out / f"{plant}_validation_mape.png", lambda f: fig.savefig(f, format="png", dpi=90))
+    atomic_write(out / f"{plant.name}_validation_mape.png", lambda f: fig.savefig(f, format="png", dpi=90))
     text = "\n".join(rows) + "\n"
     if cfg.shipped:
         estimator = load_estimator(plant)
@@ -65,7 +66,7 @@ def run(cfg, out: Path) -> str:
         table = evaluation.accuracy(evaluation.predict_split(estimator, arrays), arrays["criteria"][:])
         info = estimator.info
         text += (
-            f"\nShipped {plant} estimator ({info['train_config']['loss']} loss, {_stages(info)}): "
+            f"\nShipped {plant.name} estimator ({info['train_config']['loss']} loss, {_stages(info)}): "
             f"mean MAPE {table['mean']['MAPE']:.2f} % on the whole validation split "
             f"({len(arrays['sigma_n'])} samples).\n"
         )

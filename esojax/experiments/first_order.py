@@ -12,24 +12,27 @@ from omegaconf import OmegaConf
 from esojax.config import option
 from esojax.estimator import load_estimator
 from esojax.experiments import monte_carlo
-from esojax.experiments.common import compare
+from esojax.experiments.common import compare, setup_plants
 from esojax.io import atomic_write
 from esojax.plotting import landscape
 from esojax.systems import System
 
 
 def run(cfg, out: Path) -> str:
-    rows = monte_carlo.HEADER + [monte_carlo.setup_row(cfg, s, i, out) for i, s in enumerate(cfg.setups)]
-    table = "\n".join(rows) + "\n\n" + _landscape(cfg, cfg.landscape, out) + "\n"
+    plants = setup_plants([*cfg.setups, cfg.landscape])
+    rows = monte_carlo.HEADER + [
+        monte_carlo.setup_row(cfg, s, i, out, plants) for i, s in enumerate(cfg.setups)
+    ]
+    table = "\n".join(rows) + "\n\n" + _landscape(cfg, cfg.landscape, plants[cfg.landscape.plant], out) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
 
 
-def _landscape(cfg, s, out: Path) -> str:
+def _landscape(cfg, s, plant, out: Path) -> str:
     weights = OmegaConf.to_container(s.weights)
-    estimator = load_estimator(s.plant, s.get("checkpoint") or cfg.checkpoints.get(s.plant))
+    estimator = load_estimator(plant, s.get("checkpoint") or cfg.checkpoints.get(s.plant))
     system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
-    r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
+    r = compare(plant, estimator, system, weights, option(cfg, "seed", int))
     choices = {
         "NN": r["lambdas"]["nn"],
         "ideal": r["lambdas"]["ideal"],

@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 
 from esojax.config import option
 from esojax.estimator import load_estimator
-from esojax.experiments.common import compare
+from esojax.experiments.common import compare, setup_plants
 from esojax.io import atomic_write
 from esojax.plotting import landscape
 from esojax.systems import System
@@ -110,10 +110,11 @@ def run(cfg, out: Path) -> str:
         "|---" * 8 + "|",
     ]
     valleys = list(VALLEY_HEADER)
+    plants = setup_plants(cfg.setups)
     for index, s in enumerate(cfg.setups):
-        estimator = load_estimator(s.estimator_plant, cfg.checkpoints.get(s.estimator_plant))
+        estimator = load_estimator(plants[s.estimator_plant], cfg.checkpoints.get(s.estimator_plant))
         system = System(np.asarray(s.params), float(s.sigma_n), np.asarray(s.x_test0), np.asarray(s.x0))
-        r = compare(s.plant, estimator, system, weights, option(cfg, "seed", int))
+        r = compare(plants[s.plant], estimator, system, weights, option(cfg, "seed", int))
         pred, true = r["nn"].landscape, r["ideal"].landscape
         v = valley(r["ideal"].candidates, true)
         fig = landscape(r["nn"], title="predicted J", truth=r["ideal"])

@@ -9,9 +9,9 @@ from omegaconf import OmegaConf
 
 from esojax.config import option
 from esojax.estimator import load_estimator
-from esojax.experiments.common import compare, transients
+from esojax.experiments.common import compare, setup_plants, transients
 from esojax.io import atomic_write
-from esojax.plants import get_plant
+from esojax.plants import Plant
 from esojax.plotting import subplots
 from esojax.systems import draw_systems
 
@@ -22,30 +22,31 @@ HEADER = [
 
 
 def run(cfg, out: Path) -> str:
-    rows = HEADER + [setup_row(cfg, setup, index, out) for index, setup in enumerate(cfg.setups)]
+    plants = setup_plants(cfg.setups)
+    rows = HEADER + [setup_row(cfg, setup, index, out, plants) for index, setup in enumerate(cfg.setups)]
     table = "\n".join(rows) + "\n"
     atomic_write(out / "table.md", lambda f: f.write(table.encode()))
     return table
 
 
-def setup_row(cfg, setup, index: int, out: Path) -> str:
+def setup_row(cfg, setup, index: int, out: Path, plants: dict[str, Plant]) -> str:
     """``cfg.systems`` fresh systems of ``setup.plant`` tuned for ``setup.weights``: their table row;
-    ``transients_<index>_<family>.png`` and ``regret_<index>_<family>.png`` written under ``out``."""
-    plant = setup.plant
-    family = get_plant(plant)  # a family given as module:attribute names its files
-    est_plant = setup.get("estimator_plant", plant)
+    ``transients_<index>_<family>.png`` and ``regret_<index>_<family>.png`` written under ``out``.
+    ``plants``: the families by the names the setups give (``common.setup_plants``)."""
+    family = plants[setup.plant]  # a family given as module:attribute names its files by its name
+    est_plant = setup.get("estimator_plant", setup.plant)
     # A setup may name its estimator directory (a user family's fit); else the table's, or shipped.
-    estimator = load_estimator(est_plant, setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
+    estimator = load_estimator(plants[est_plant], setup.get("checkpoint") or cfg.checkpoints.get(est_plant))
     weights = OmegaConf.to_container(setup.weights)
-    systems = draw_systems(plant, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + index)
+    systems = draw_systems(family, option(cfg, "systems", int), option(cfg, "seed", int) * 1000 + index)
     rng = np.random.default_rng([option(cfg, "seed", int), index])
     regrets, beats, records = [], [], {"nn": [], "random": []}
     for i, system in enumerate(systems):
-        r = compare(plant, estimator, system, weights, seed=2 * i, rng=rng)
+        r = compare(family, estimator, system, weights, seed=2 * i, rng=rng)
         regrets.append(r["J"]["nn"] / r["J"]["ideal"] - 1)
         beats.append(r["J"]["nn"] <= r["J"]["random"])
         for name in records:
-            records[name].append(transients(plant, system, r["lambdas"][name], seed=2 * i + 1))
+            records[name].append(transients(family, system, r["lambdas"][name], seed=2 * i + 1))
     reg = 100 * np.asarray(regrets)
     fig = _transients_figure(records, setup.label, family.design.dt)
     atomic_write(

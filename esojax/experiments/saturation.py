@@ -34,15 +34,15 @@ KEPT = "ω0 = 25 kept"
 
 def run(cfg, out: Path) -> str:
     base = get_plant(cfg.plant)
+    fitted = cfg.get("fitted") or {}
+    family = get_plant(fitted.plant) if fitted.get("estimator") else None  # the fitted estimator's family
     levels = [None if u is None else float(u) for u in cfg.levels]
     weightings = [OmegaConf.to_container(w) for w in cfg.weights]
     seed = option(cfg, "seed", int)
     systems = draw_systems(base, option(cfg, "systems", int, minimum=1), seed)
     # The estimator trained without limits, at every level; a fitted one at its family's level.
-    estimators = {"M1D estimator (no limits)": (load_estimator(cfg.plant, cfg.get("checkpoint")), None)}
-    fitted = cfg.get("fitted") or {}
-    if fitted.get("estimator"):
-        family = get_plant(fitted.plant)
+    estimators = {"M1D estimator (no limits)": (load_estimator(base, cfg.get("checkpoint")), None)}
+    if family is not None:
         if family.u_limits is None or family.u_limits[0] != -family.u_limits[1]:
             raise ValueError(f"fitted.plant {fitted.plant!r} has no symmetric limit ±U to compare at")
         if family.u_limits[1] not in levels:

@@ -9,9 +9,11 @@ from omegaconf import OmegaConf
 
 from esojax import plotting
 from esojax.config import option
+from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator
 from esojax.experiments.common import compare
 from esojax.io import atomic_write
+from esojax.plants import get_plant
 from esojax.systems import System
 
 
@@ -20,20 +22,21 @@ def _fmt(lam):
 
 
 def run(cfg, out: Path) -> str:
-    estimator = load_estimator(cfg.plant, cfg.checkpoint)
+    plant = get_plant(cfg.plant)
+    estimator = load_estimator(plant, cfg.checkpoint)
     c = cfg.case
     system = System(np.asarray(c.params), float(c.sigma_n), np.asarray(c.x_test0), np.asarray(c.x0))
     rows = [
-        "| α (IAE, IAC, IACD, IADEE) | NN J | NN Λ | ideal J | ideal Λ | bandwidth J | ω0 | NN regret "
+        f"| α ({', '.join(CRITERIA)}) | NN J | NN Λ | ideal J | ideal Λ | bandwidth J | ω0 | NN regret "
         "| paper: NN J / ideal J / bandwidth J (NN regret) |",
         "|---" * 9 + "|",
     ]
     labels, ratios, paper_ratios = [], {"NN": [], "best bandwidth": []}, []
     for weights, paper in zip(cfg.weightings, cfg.paper, strict=True):
         w = OmegaConf.to_container(weights)
-        r = compare(cfg.plant, estimator, system, w, option(cfg, "seed", int))
+        r = compare(plant, estimator, system, w, option(cfg, "seed", int))
         j = r["J"]
-        alpha = tuple(w.get(k, 0) for k in ("IAE", "IAC", "IACD", "IADEE"))
+        alpha = tuple(w.get(k, 0) for k in CRITERIA)
         labels.append(str(alpha))
         ratios["NN"].append(j["nn"] / j["ideal"])
         ratios["best bandwidth"].append(j["bandwidth"] / j["ideal"])
@@ -50,7 +53,7 @@ def run(cfg, out: Path) -> str:
         labels,
         ratios,
         {"paper: NN": paper_ratios},
-        title=f"{cfg.plant}: true J of each choice over the ideal's, per weighting α",
+        title=f"{plant.name}: true J of each choice over the ideal's, per weighting α",
     )
     atomic_write(out / "tuning_table.png", lambda f: fig.savefig(f, format="png", dpi=110))
     return table
