@@ -98,8 +98,19 @@ def weighted_sum(criteria, alpha, xp=np):
 
 def finite_cost(criteria: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """``Σ α_i · criteria[..., i]`` (:func:`weighted_sum`), ``inf`` where any criterion is not
-    finite: a diverged loop costs ``inf`` whatever the weights."""
-    return np.where(np.isfinite(criteria).all(axis=-1), weighted_sum(criteria, alpha), np.inf)
+    finite: a diverged loop costs ``inf`` whatever the weights.
+
+    Summed column by column in the criteria's order, the same bits as :func:`weighted_sum`'s
+    sum over the last axis, without its ``(..., C)`` temporaries: the replay of a tuning on a
+    calibration's ``(S, M, C)`` predictions (docs/method.md §8.1) is this sum."""
+    criteria = np.asarray(criteria)
+    total = np.zeros(criteria.shape[:-1], np.result_type(criteria, alpha, np.float32))
+    finite = np.ones(criteria.shape[:-1], bool)
+    for column, weight in zip(np.moveaxis(criteria, -1, 0), np.asarray(alpha), strict=True):
+        finite &= np.isfinite(column)
+        if weight > 0:
+            total = total + column * weight
+    return np.where(finite, total, np.inf)
 
 
 def relative_error(pred, true, xp=np):
