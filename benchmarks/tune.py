@@ -109,7 +109,7 @@ def latency(estimator):
 def end_to_end(z, checkpoint):
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rec.csv"
-        recording.write_csv(path, z, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
+        recording.write_csv(path, z, period=0.01, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
         args = [
             sys.executable,
             "-m",

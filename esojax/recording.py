@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from esojax.design import PAPER, Design
+from esojax.design import Design
 
 METADATA = ("sigma_n", "x_test0", "x0")
 #: Design fields a recording may state; each must equal the design's.
@@ -193,11 +193,10 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
     return z, t, meta
 
 
-def write_csv(
-    path: str | Path, z_hat: np.ndarray, *, period: float = 1.0 / PAPER.record_rate, **meta
-) -> None:
+def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float, **meta) -> None:
     """Write a recording in the CSV format this module reads (``t, z1, …, z{n+1}`` for ẑ
-    ``(rows, n + 1)``, one row every ``period`` seconds)."""
+    ``(rows, n + 1)``, one row every ``period`` seconds: ``1 / design.record_rate`` for a
+    recording at the design's rate)."""
     from esojax.io import atomic_write
 
     z_hat = np.asarray(z_hat, float)

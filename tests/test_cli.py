@@ -80,7 +80,7 @@ def test_tune_round_trip_on_a_recorded_file(tmp_path, tiny_run):
         [-0.5, -0.5],
         sigma_n=0.01,
     )
-    recording.write_csv(tmp_path / "rec.csv", basic.z_hat, sigma_n=0.01, x_test0=[-0.5, -0.5])
+    recording.write_csv(tmp_path / "rec.csv", basic.z_hat, period=0.01, sigma_n=0.01, x_test0=[-0.5, -0.5])
     proc = run_cli(
         "tune",
         f"experiment={tmp_path / 'rec.csv'}",
@@ -138,7 +138,7 @@ def test_tune_missing_metadata(tmp_path):
 
     from esojax import recording
 
-    recording.write_csv(tmp_path / "rec.csv", np.zeros((1000, 3)))
+    recording.write_csv(tmp_path / "rec.csv", np.zeros((1000, 3)), period=0.01)
     proc = run_cli("tune", f"experiment={tmp_path / 'rec.csv'}", cwd=tmp_path)
     assert proc.returncode == 2 and "sigma_n is neither in" in proc.stderr
 
@@ -209,7 +209,9 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
         sigma_n=0.002,
         seed=1,
     ).z_hat
-    recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.2, 0.0], x0=[0.1, 0.0])
+    recording.write_csv(
+        tmp_path / "rec.csv", z, period=0.01, sigma_n=0.002, x_test0=[0.2, 0.0], x0=[0.1, 0.0]
+    )
     proc = run_cli(
         "tune",
         plant,
@@ -418,7 +420,7 @@ def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_ru
     z = esojax.simulate(
         "tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4], sigma_n=0.002, seed=1
     ).z_hat
-    recording.write_csv(tmp_path / "rec.csv", z, sigma_n=0.002, x_test0=[0.4], x0=[0.3])
+    recording.write_csv(tmp_path / "rec.csv", z, period=0.01, sigma_n=0.002, x_test0=[0.4], x0=[0.3])
     proc = run_cli(
         "tune",
         plant,

@@ -274,7 +274,9 @@ def test_the_makers_record_the_loop_they_tuned_for(tmp_path):
 
 
 def test_esojax_tune_export_writes_both_files(tmp_path):
-    recording.write_csv(tmp_path / "rec.csv", np.zeros((1000, 3)), sigma_n=0.0, x_test0=[0, 0], x0=[0.5, 0.5])
+    recording.write_csv(
+        tmp_path / "rec.csv", np.zeros((1000, 3)), period=0.01, sigma_n=0.0, x_test0=[0, 0], x0=[0.5, 0.5]
+    )
     proc = subprocess.run(
         [*esojax_command(), "tune", "experiment=rec.csv", "export=rig", "export_dt=0.0005", "plot=null"],
         capture_output=True,
@@ -306,7 +308,9 @@ def test_esojax_tune_bad_export_dt_is_one_line(args, message, tmp_path, monkeypa
     monkeypatch.setenv("HYDRA_FULL_ERROR", "1")
     # As in test_cli_errors: Hydra's logging set-up closes handlers absl still writes to.
     monkeypatch.setattr(absl_logging.get_absl_handler().python_handler, "stream", sys.__stderr__)
-    recording.write_csv(tmp_path / "rec.csv", np.zeros((1000, 3)), sigma_n=0.0, x_test0=[0, 0], x0=[0, 0])
+    recording.write_csv(
+        tmp_path / "rec.csv", np.zeros((1000, 3)), period=0.01, sigma_n=0.0, x_test0=[0, 0], x0=[0, 0]
+    )
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["tune", "experiment=rec.csv", *args])
     err = capfd.readouterr().err

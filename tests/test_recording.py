@@ -10,7 +10,9 @@ def z():
 
 
 def test_csv_round_trip_with_metadata(tmp_path):
-    recording.write_csv(tmp_path / "r.csv", z(), sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5])
+    recording.write_csv(
+        tmp_path / "r.csv", z(), period=0.01, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5]
+    )
     got, meta = recording.read(tmp_path / "r.csv", PAPER, 2)
     np.testing.assert_array_equal(got, z())
     assert meta == {"sigma_n": 0.01, "x_test0": [-0.5, -0.5], "x0": [0.5, 0.5]}
@@ -104,10 +106,10 @@ def test_other_rates_lengths_and_designs_are_named(tmp_path):
     recording.write_csv(tmp_path / "long.csv", np.zeros((10_001, 3)), period=1e-3)
     with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 1001"):
         recording.read(tmp_path / "long.csv", PAPER, 2)
-    recording.write_csv(tmp_path / "w0.csv", np.zeros((1000, 3)), basic_omega0=30.0)
+    recording.write_csv(tmp_path / "w0.csv", np.zeros((1000, 3)), period=0.01, basic_omega0=30.0)
     with pytest.raises(recording.RecordingError, match="basic_omega0 = 30; the design's basic experiment"):
         recording.read(tmp_path / "w0.csv", PAPER, 2)
-    recording.write_csv(tmp_path / "w25.csv", np.zeros((1000, 3)), basic_omega0=25.0)
+    recording.write_csv(tmp_path / "w25.csv", np.zeros((1000, 3)), period=0.01, basic_omega0=25.0)
     assert recording.read(tmp_path / "w25.csv", PAPER, 2)[1] == {}
     with pytest.raises(recording.RecordingError, match="is a directory"):
         recording.read(tmp_path, PAPER, 2)
@@ -124,7 +126,7 @@ def test_a_recording_of_another_design(tmp_path):
 
 def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
     z2 = np.random.default_rng(1).normal(size=(1000, 2))
-    recording.write_csv(tmp_path / "r.csv", z2, sigma_n=0.01, x_test0=[-0.5], x0=[0.5])
+    recording.write_csv(tmp_path / "r.csv", z2, period=0.01, sigma_n=0.01, x_test0=[-0.5], x0=[0.5])
     assert (tmp_path / "r.csv").read_text().splitlines()[3] == "t,z1,z2"
     got, meta = recording.read(tmp_path / "r.csv", PAPER, 1)
     np.testing.assert_array_equal(got, z2)
@@ -135,10 +137,10 @@ def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
         recording.read(tmp_path / "r.npz", PAPER, 2)
     with pytest.raises(recording.RecordingError, match="must name columns z1, z2, z3"):
         recording.read(tmp_path / "r.csv", PAPER, 2)
-    recording.write_csv(tmp_path / "z3.csv", np.zeros((1000, 3)))
+    recording.write_csv(tmp_path / "z3.csv", np.zeros((1000, 3)), period=0.01)
     with pytest.raises(recording.RecordingError, match="names z3, but a recording of an order-1 plant"):
         recording.read(tmp_path / "z3.csv", PAPER, 1)
-    recording.write_csv(tmp_path / "x.csv", z2, x0=[0.5, 0.0])
+    recording.write_csv(tmp_path / "x.csv", z2, period=0.01, x0=[0.5, 0.0])
     with pytest.raises(recording.RecordingError, match=r"x0 must hold 1 value"):
         recording.read(tmp_path / "x.csv", PAPER, 1)
 

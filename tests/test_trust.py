@@ -223,7 +223,12 @@ def test_esojax_tune_warns_in_one_line_for_a_recording_of_another_family(tmp_pat
     # The case: an NS basic experiment handed to the shipped M1D estimator.
     s = draw_systems(esojax.NS, 1, 12)[0]
     recording.write_csv(
-        tmp_path / "ns.csv", _basic(esojax.NS, s, 3), sigma_n=s.sigma_n, x_test0=s.x_test0, x0=s.x0
+        tmp_path / "ns.csv",
+        _basic(esojax.NS, s, 3),
+        period=0.01,
+        sigma_n=s.sigma_n,
+        x_test0=s.x_test0,
+        x0=s.x0,
     )
     proc = subprocess.run(
         esojax_command() + ["tune", "plant=m1d", "experiment=ns.csv", "weights.IAE=1", "plot=null"],
