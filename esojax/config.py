@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from esojax import distributed
 from esojax.plants import Plant
 
 
@@ -93,7 +94,6 @@ def estimator_path(cfg: DictConfig):
 def join_distributed(cfg: DictConfig) -> bool:
     """``distributed=``, ``coordinator=``, ``num_processes=``, ``process_id=`` (see
     :func:`esojax.distributed.initialize`): join a multi-process run before JAX starts."""
-    from esojax import distributed
 
     mode = cfg.get("distributed", "auto")
     mode = {True: "true", False: "false"}.get(mode, mode)

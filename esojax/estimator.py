@@ -18,6 +18,7 @@ import dataclasses
 import functools
 import json
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 
 import flax.linen as nn
@@ -27,6 +28,7 @@ import numpy as np
 from flax import serialization
 from numpy.typing import ArrayLike
 
+from esojax import checks, parallel
 from esojax.criteria import CRITERIA
 from esojax.design import Design
 from esojax.io import atomic_write, require_format
@@ -339,8 +341,6 @@ class Estimator:
         2-core machine, 1.2-1.3x, where a train step loses), padded to ``size`` (default N)
         rounded up to a whole number per device: batches padded to one size compile once.
         """
-        from esojax import parallel
-
         mesh = parallel.data_mesh(devices, local=True)
         n = len(sigma_n)
         rows = parallel.pad_batch(
@@ -374,8 +374,6 @@ class Estimator:
         Raises:
           ValueError: naming the argument for wrong shapes, NaN/inf or λ ≥ 0.
         """
-        from esojax import checks
-
         n = self.order
         z = checks.finite_array("z_hat_test", z_hat_test, (self.design.n_samples, n + 1))
         lam = checks.hurwitz_lambdas(lambdas, size=n + 1)
@@ -493,8 +491,6 @@ def load_estimator(plant: str | Plant, path: str | Path | None = None) -> Estima
     plant = get_plant(plant)
     name = plant.name
     if path is None:
-        from importlib import resources
-
         path = resources.files("esojax") / "pretrained" / name
         if not (path / "estimator.json").is_file():
             raise ValueError(f"no pretrained estimator ships for plant {name!r}")

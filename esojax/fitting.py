@@ -24,6 +24,7 @@ import shutil
 import sys
 import time
 import warnings
+from importlib import resources
 from pathlib import Path
 
 import jax
@@ -529,8 +530,6 @@ def _init_path(plant: Plant, init, model: str) -> str | None:
     if str(init) == "universal":  # made from the shipped universal estimator when training starts
         initial_estimator(plant, "universal", model)
         return "universal"
-    from importlib import resources
-
     shipped = resources.files("esojax") / "pretrained" / str(init)
     path = Path(str(shipped)) if (shipped / "estimator.json").is_file() else Path(str(init))
     initial_estimator(plant, path, model, label=f"init={init}")

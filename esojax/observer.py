@@ -12,6 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from esojax import checks
+from esojax.plants.base import ORDERS
+
 Array = jax.Array
 
 
@@ -26,7 +29,6 @@ def observer_gains(lambdas: Array) -> Array:
       ValueError: naming ``lambdas``, unless it is a non-empty ``(..., 3)`` or ``(..., 2)`` array
         of finite, strictly negative values (a stable observer).
     """
-    from esojax import checks
 
     return _gains(checks.hurwitz_lambdas(lambdas, size=None), np)  # float64, whatever JAX's precision
 
@@ -52,8 +54,6 @@ def bandwidth(omega0: Array, order: int) -> Array:
       ValueError: naming ``omega0``, unless it is a non-empty array of finite values > 0, or
         ``order`` unless it is 1 or 2.
     """
-    from esojax import checks
-    from esojax.plants.base import ORDERS
 
     if order not in ORDERS:
         raise ValueError(f"order must be one of {ORDERS} (the plant's), got {order!r}")

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from esojax.design import Design
+from esojax.io import atomic_write
 
 METADATA = ("sigma_n", "x_test0", "x0")
 #: Design fields a recording may state; each must equal the design's.
@@ -197,7 +198,6 @@ def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float, **meta) -> 
     """Write a recording in the CSV format this module reads (``t, z1, …, z{n+1}`` for ẑ
     ``(rows, n + 1)``, one row every ``period`` seconds: ``1 / design.record_rate`` for a
     recording at the design's rate)."""
-    from esojax.io import atomic_write
 
     z_hat = np.asarray(z_hat, float)
     lines = [f"# {k} = {', '.join(map(repr, np.atleast_1d(v).tolist()))}" for k, v in meta.items()]
