@@ -6,7 +6,7 @@ systems: 200          # calibration systems: each runs every grid candidate (1 5
 # More for a family whose narrow intervals (M1D's, 5 % of J) move most with the draw of 200:
 # their coverage spread ±3 % over draws (experiments/calibration/README.md).
 systems_of: {m1d: 400}
-novelty_systems: 1000 # basic experiments that fit the familiarity score, and as many that set its threshold
+novelty_systems: 2000 # basic experiments that fit the familiarity score, and as many that set its threshold
 seed: 50000
 familiarity_only: false  # true: measure only the familiarity score again, keep the intervals' arrays
 pretrained_dir: null  # where the estimators are; null: esojax/pretrained (what esojax.load_estimator reads)
