@@ -218,13 +218,18 @@ def interval_coverage(
         best = choose(predicted, cands, weights, smooth=smooth)
         pred, truth = predicted[rows, best], true[rows, best]
         j_pred, j_true = pred @ alpha, finite_cost(truth, alpha)
+        # Each level's bounds once, the 0.9 of the width among them.
+        bounds = {
+            level: np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
+            for level in (*levels, 0.9)
+        }
         for i, level in enumerate(levels):
-            low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
+            low, high = bounds[level]
             coverage[i, w] = np.mean((j_pred * low[-1] <= j_true) & (j_true <= j_pred * high[-1]))
             criteria_coverage[i, w] = np.mean(
                 (pred * low[:N_CRITERIA] <= truth) & (truth <= pred * high[:N_CRITERIA]), axis=0
             )
-        low, high = np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=0.9))
+        low, high = bounds[0.9]
         width[w] = high[-1] - low[-1]
     return {
         "levels": np.asarray(levels),

@@ -195,30 +195,24 @@ def from_arrays(predicted, true, familiar: Familiarity, info: dict | None = None
     predicted = np.asarray(predicted, np.float32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = np.log(np.asarray(true, np.float64) / np.maximum(predicted, np.finfo(np.float32).tiny))
-    return with_familiarity(
-        Calibration(
-            predicted=predicted,
-            log_ratio=np.where(np.isfinite(ratio), ratio, np.inf).astype(np.float16),  # diverged: unbounded
-            mean=np.zeros(0),
-            whitening=np.zeros((0, 0)),
-            threshold=np.inf,
-            held_out=np.zeros(0),
-            info=dict(info or {}),
-        ),
-        familiar,
-    )
+    log_ratio = np.where(np.isfinite(ratio), ratio, np.inf).astype(np.float16)  # diverged: unbounded
+    return Calibration(predicted, log_ratio, **_familiarity_fields(familiar, dict(info or {})))
 
 
 def with_familiarity(calibration: Calibration, familiar: Familiarity) -> Calibration:
     """``calibration`` with the familiarity score ``familiar`` (:func:`familiarity`)."""
-    return dataclasses.replace(
-        calibration,
-        mean=familiar.mean,
-        whitening=familiar.whitening,
-        threshold=familiar.threshold,
-        held_out=familiar.held_out,
-        info=calibration.info | {"novelty_systems": len(familiar.held_out), "shrinkage": familiar.shrinkage},
-    )
+    return dataclasses.replace(calibration, **_familiarity_fields(familiar, calibration.info))
+
+
+def _familiarity_fields(familiar: Familiarity, info: dict) -> dict:
+    """The :class:`Calibration` fields ``familiar`` sets, ``info`` recording its size and shrinkage."""
+    return {
+        "mean": familiar.mean,
+        "whitening": familiar.whitening,
+        "threshold": familiar.threshold,
+        "held_out": familiar.held_out,
+        "info": info | {"novelty_systems": len(familiar.held_out), "shrinkage": familiar.shrinkage},
+    }
 
 
 def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 1) -> Familiarity:
