@@ -38,7 +38,7 @@ DEFAULT_FAMILIES = [
 ]
 
 
-def study(name: str, systems: int, seed: int) -> dict:
+def study(name: str, systems: int, seed: int, risk: float | None = None, paths: dict | None = None) -> dict:
     import esojax
     from esojax import evaluation
     from esojax.systems import draw_systems
@@ -50,11 +50,14 @@ def study(name: str, systems: int, seed: int) -> dict:
     in_units = dataclasses.replace(plant, design=units.design())
     drawn = draw_systems(in_units, systems, seed)
     start = time.perf_counter()
-    universal = esojax.load_estimator(f"universal{plant.order}")
-    zero_shot = evaluation.tuning_study(universal, in_units, drawn, PAPER_WEIGHTINGS, seed=seed, units=units)
+    estimator = esojax.load_estimator(f"universal{plant.order}", (paths or {}).get(plant.order))
+    zero_shot = evaluation.tuning_study(
+        estimator, in_units, drawn, PAPER_WEIGHTINGS, seed=seed, units=units, risk=risk
+    )
     row = {
         "family": plant.name,
         "units": dataclasses.asdict(units),
+        "risk": risk,
         "universal": evaluation.tuning_summary(zero_shot),
         "universal_per_weighting": [
             evaluation.tuning_summary({k: v[:, [w]] for k, v in zero_shot.items()})
@@ -77,6 +80,9 @@ def main():
     p.add_argument("--families", nargs="+", default=DEFAULT_FAMILIES)
     p.add_argument("--systems", type=int, default=100)
     p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--risk", type=float, default=None, help="the universal choice's tune(risk=)")
+    p.add_argument("--universal1", type=Path, help="an order-1 estimator directory (default: shipped)")
+    p.add_argument("--universal2", type=Path, help="likewise, order 2")
     p.add_argument("--out", type=Path, default=REPO / "experiments" / "universal" / "results.json")
     args = p.parse_args()
     sys.path.insert(0, str(REPO))
@@ -87,7 +93,7 @@ def main():
     head = f"{'family':16s} {'k':>6s} {'g_hat':>8s} {'X':>6s}"
     print(f"{head} | {'universal':>17s} | {'basic ω0 kept':>17s} | {'default_lambdas':>17s} | shipped")
     for name in args.families:
-        row = study(name, args.systems, args.seed)
+        row = study(name, args.systems, args.seed, args.risk, {1: args.universal1, 2: args.universal2})
         rows.append(row)
         u, units = row["universal"], row["units"]
         shipped = (
@@ -102,7 +108,7 @@ def main():
             f"{u['default_regret_median']:6.2f} / {u['default_regret_p90']:8.2f} | {shipped}",
             flush=True,
         )
-        write_json(args.out, {"systems": args.systems, "seed": args.seed, "rows": rows})
+        write_json(args.out, {"systems": args.systems, "seed": args.seed, "risk": args.risk, "rows": rows})
     worst = max(rows, key=lambda r: r["universal"]["regret_p90"])
     print(
         f"worst 90th percentile: {worst['family']} {worst['universal']['regret_p90']:.2f} % (goal <= 10 %); "

@@ -77,6 +77,7 @@ def tuning_study(
     seed: int = 0,
     n_omega: int = 200,
     smooth: float | None = None,
+    risk: float | None = None,
     units=None,
     progress: bool = False,
 ) -> dict:
@@ -94,6 +95,7 @@ def tuning_study(
         ``x_test0 (n,)``, ``x0 (n,)``).
       smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
         the estimator's own.
+      risk: the NN choice's ``esojax.tune(..., risk=)`` (docs/method.md §8.4); None: the arg-min.
       units: an ``esojax.units.LoopUnits``: the family is a loop in its own units on the
         canonical protocol (``design == units.design()``), tuned by a canonical-design
         ``estimator`` through ``esojax.tune_in_units`` (docs/method.md §7.1).
@@ -135,9 +137,9 @@ def tuning_study(
         for w, weights in enumerate(weightings):
             experiment = (basic[i], s.x_test0, s.x0, weights)
             if units is None:
-                nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth)
+                nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
             else:
-                nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth)
+                nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
             out["predicted"][i] = nn.criteria  # the same grid for every weighting
             j = np.asarray(cost(truth, weights), np.float64)
             _score(out, (i, w), j, len(cands), _nearest(cands, nn.lambdas), fixed[w] if units else None)

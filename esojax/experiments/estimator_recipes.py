@@ -39,6 +39,7 @@ def run(cfg, out: Path) -> str:
             schedule=recipe.schedule,
             max_train=option(cfg, "train_samples", int, 1),
             max_validation=option(cfg, "validation_samples", int, 1),
+            calibration_systems=0,  # the table compares validation MAPE; intervals are not used
         )
         run_dir = Path(cfg.runs_root) / name
         train(plant, path, run_dir, model=recipe.model, config=config, progress=False)
