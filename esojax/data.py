@@ -498,6 +498,89 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, pla
     return manifest
 
 
+def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
+    """Split ``split`` of the datasets at ``sources``, rows in that order, as split ``split`` at
+    ``out``: more data for a family than one generation made. Returns its manifest.
+
+    The sources must be splits of one family, design, horizon, group, grid share and precision,
+    each of its own seed (sample ``i`` is a function of ``(seed, split, i)``: two splits of one
+    seed share their rows). Each array is written atomically, the manifest last, recording the
+    sources (path, seed, count); its ``config`` is the first source's with the total count. A
+    train split keeps the sources' criteria normaliser where they share one (a family's fixed
+    normaliser) and is given one fitted on the union otherwise, as :func:`generate` does.
+
+    Raises:
+      DatasetError: fewer than two sources, a missing or incomplete source split, sources
+        that differ in anything but seed and count (naming the fields), a repeated seed, or
+        ``out`` already holding split ``split``.
+    """
+    paths = [Path(path) for path in sources]
+    if len(paths) < 2:
+        raise DatasetError(f"concatenate needs at least two source datasets, got {len(paths)}")
+    records = [manifest(path, split) for path in paths]
+    first = records[0]
+    for path, record in zip(paths[1:], records[1:], strict=True):
+        mine, theirs = (
+            {**r["config"], "n": None, "seed": None, "design": r["design"], "precision": r.get("precision")}
+            for r in (record, first)
+        )
+        changed = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+        if changed:
+            raise DatasetError(f"{path} differs from {paths[0]} in {', '.join(changed)}: cannot concatenate")
+    seeds = [record["config"]["seed"] for record in records]
+    if len(set(seeds)) < len(seeds):
+        raise DatasetError(f"the sources repeat a seed ({seeds}): their rows would repeat")
+    split_dir = Path(out) / split
+    if split_dir.exists():
+        raise DatasetError(f"{split_dir} exists: use another out or remove it")
+    split_dir.mkdir(parents=True)
+    n = sum(record["count"] for record in records)
+    arrays = [load(path, split) for path in paths]  # shapes checked against each manifest
+    files = {name: _concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS}
+    offsets = np.cumsum([0] + [record["count"] for record in records])
+    result = {
+        **{k: v for k, v in first.items() if k not in ("criteria_normaliser",)},
+        "config": {**first["config"], "n": n},
+        "count": n,
+        "files": files,
+        "diverged_redrawn": sum(record["diverged_redrawn"] for record in records),
+        "shards": [
+            {**shard, "range": [shard["range"][0] + int(offset), shard["range"][1] + int(offset)]}
+            for record, offset in zip(records, offsets, strict=False)
+            for shard in record["shards"]
+        ],
+        "sources": [
+            {"path": str(path.absolute()), "seed": record["config"]["seed"], "count": record["count"]}
+            for path, record in zip(paths, records, strict=True)
+        ],
+        "versions": _versions(),
+    }
+    if "criteria_normaliser" in first:
+        shared = all(record["criteria_normaliser"] == first["criteria_normaliser"] for record in records)
+        result["criteria_normaliser"] = (
+            first["criteria_normaliser"]
+            if shared
+            else CriteriaNormaliser.fit(np.load(split_dir / "criteria.npy", mmap_mode="r")).to_dict()
+        )
+    write_json(split_dir / "manifest.json", result)
+    return result
+
+
+def _concatenated(path: Path, parts: list[np.ndarray]) -> dict:
+    """``parts`` (memory maps, ``(n_i, ...)``) written one after the other to ``path`` as one
+    ``.npy`` (atomically, a block of rows at a time); its manifest entry."""
+    shape = (sum(len(part) for part in parts),) + parts[0].shape[1:]
+
+    def write(f):
+        np.lib.format.write_array_header_1_0(f, {"descr": "<f4", "fortran_order": False, "shape": shape})
+        for part in parts:
+            for start in range(0, len(part), 8192):
+                f.write(np.ascontiguousarray(part[start : start + 8192], "<f4").tobytes())
+
+    atomic_write(path, write)
+    return {"shape": list(shape), "sha256": sha256(path)}
+
+
 # --------------------------------------------------------------------------- reading
 
 

@@ -385,3 +385,28 @@ def test_grid_share_draws_that_share_of_lambda_on_the_grid_and_leaves_the_rest(t
     with pytest.raises(ValueError, match=r"grid_share must be a share in \[0, 1\]"):
         data.generate("m1d", "train", 8, 0, tmp_path / "x", grid_share=1.5, progress=False)
     assert not (tmp_path / "x").exists()
+
+
+def test_concatenate_appends_the_rows_of_splits_of_other_seeds_and_refuses_mismatches(tmp_path):
+    fitted = dataclasses.replace(esojax.M1D, criteria_normaliser=None)  # each split fits its own
+    kw = dict(n=20, shard_size=16, plant=fitted, group=2)
+    a, b = make(tmp_path, "a", **kw)[0], make(tmp_path, "b", seed=1, **kw)[0]
+    manifest = data.concatenate([a, b], tmp_path / "ab")
+    both = data.load(tmp_path / "ab", "train", verify=True)
+    for name, array in both.items():
+        np.testing.assert_array_equal(
+            array, np.concatenate([data.load(a, "train")[name], data.load(b, "train")[name]])
+        )
+    assert [(s["seed"], s["count"]) for s in manifest["sources"]] == [(0, 20), (1, 20)]
+    assert [s["range"] for s in manifest["shards"]][1:3] == [[16, 20], [20, 36]]
+    # The sources' normalisers differ: the union's is fitted on all 40 rows.
+    expected = CriteriaNormaliser.fit(both["criteria"]).to_dict()
+    assert data.criteria_normaliser(tmp_path / "ab") == CriteriaNormaliser.from_dict(expected)
+    with pytest.raises(data.DatasetError, match="exists"):
+        data.concatenate([a, b], tmp_path / "ab")
+    with pytest.raises(data.DatasetError, match="repeat a seed"):
+        data.concatenate([a, a], tmp_path / "aa")
+    other = make(tmp_path, "c", seed=2, n=20, shard_size=16, plant=fitted)[0]  # ungrouped
+    with pytest.raises(data.DatasetError, match="differs from .* in group"):
+        data.concatenate([a, other], tmp_path / "ac")
+    assert not (tmp_path / "aa").exists() and not (tmp_path / "ac").exists()
