@@ -303,6 +303,22 @@ def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
     np.testing.assert_allclose(
         study["default_regret"][1, 0], float(esojax.cost(fixed, weights)) / ideal - 1, rtol=1e-5
     )
+    # risk= reaches the choice: the regret of tune's risk rule on the study's own predictions (the
+    # same for every weighting), for a weighting where it moves a choice.
+    from esojax import trust, tuning
+
+    estimator, risk_weights = esojax.load_estimator("universal1"), {"IAE": 10.0, "IAC": 1.0}
+    risky = esojax.evaluation.tuning_study(
+        estimator, family, systems, [risk_weights], seed=9, units=units, risk=0.9
+    )
+    factors = trust.risk_factors(estimator.calibration, tuning.weight_vector(risk_weights), 0.9)
+    plain, chosen = (
+        tuning.choose(study["predicted"], grid, risk_weights, smooth=estimator.smooth, factors=f)
+        for f in (None, factors)
+    )
+    assert (plain != chosen).any()
+    j = np.asarray(esojax.cost(study["true"], risk_weights), np.float64)
+    np.testing.assert_allclose(risky["regret"][:, 0], j[[0, 1], chosen] / j.min(axis=1) - 1, rtol=1e-9)
 
 
 def _family_in(units: LoopUnits):
