@@ -38,7 +38,8 @@ class TrainConfig:
     max_validation: int | None = _option(None, "first validation samples only (quick runs)")
     max_seconds: float | None = _option(None, "time budget: stop after the epoch that passes it")
     fill_budget: bool = _option(
-        False, "with max_seconds: re-size the epochs (and schedule) to the budget at the rate of epoch 1"
+        False,
+        "with max_seconds: after each epoch, re-size the epochs (and schedule) to the budget at its rate",
     )
     patience: int | None = _option(None, "stop after this many epochs without a better validation loss")
     calibration_systems: int = _option(

@@ -336,6 +336,7 @@ def train(
         run.write_run(run_record)  # after every refusal: a refused run keeps the record it had
         state, epochs = _resumed_epochs(state, record, config, steps_per_epoch)
         epoch = record["epoch"]
+        first = epoch + 1  # this process's first epoch includes compiling the step: not a rate
         while (epoch := epoch + 1) < epochs:
             # Process 0's decision: the processes' clocks differ, their epochs must not.
             if from_process_0(_finished(config, record)):
@@ -343,8 +344,8 @@ def train(
             state, line, took = _epoch(
                 run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw
             )
-            if epoch == 1:
-                state, epochs = _fill_budget(state, record, config, steps_per_epoch, took, epochs)
+            if epoch > first:
+                state, epochs = _fill_budget(state, record, config, steps_per_epoch, took, epochs, epoch)
             run.save_epoch(epoch, state, record, line)
             if (progress if log is None else log) and run.lead:
                 _log_epoch(line)
@@ -387,16 +388,22 @@ def _resumed_epochs(state, record: dict, config: TrainConfig, steps_per_epoch: i
     return state, epochs
 
 
-def _fill_budget(state, record: dict, config: TrainConfig, steps_per_epoch: int, took: float, epochs: int):
-    """After epoch 1 of a run with ``fill_budget`` and a time budget: ``(state, epochs)`` re-sized
-    to the epochs the time left buys at epoch 1's ``took`` seconds (it runs compiled and warm: its
-    time is the rate for the rest), recorded in ``record``; unchanged otherwise."""
+def _fill_budget(
+    state, record: dict, config: TrainConfig, steps_per_epoch: int, took: float, epochs: int, epoch: int
+):
+    """After a warm epoch (``epoch`` ≥ 1, compiled) of a run with ``fill_budget`` and a time budget:
+    ``(state, epochs)`` re-sized to the epochs the time left buys at that epoch's ``took`` seconds,
+    recorded in ``record``, the schedule stretched or shrunk over them; unchanged otherwise. Each
+    epoch's own time sets the rate, so a machine that becomes busier or idler after epoch 1 neither
+    cuts the schedule short nor leaves the budget unspent."""
     if not (config.fill_budget and config.max_seconds is not None):
         return state, epochs
     left = config.max_seconds - record["seconds"]
-    epochs = from_process_0(2 + max(0, int(left / took)))  # epochs 0 and 1 run, and what is left buys
-    record["resized_epochs"] = epochs
-    return state.replace(tx=make_optimizer(config, steps_per_epoch, epochs)), epochs
+    resized = from_process_0(epoch + 1 + max(0, int(left / took)))  # those run, and what is left buys
+    record["resized_epochs"] = resized
+    if resized == epochs:
+        return state, epochs
+    return state.replace(tx=make_optimizer(config, steps_per_epoch, resized)), resized
 
 
 def _log_epoch(line: dict) -> None:

@@ -350,10 +350,12 @@ def test_a_split_with_damaged_bytes_is_refused_before_training(tiny_dataset, tmp
 
 
 class EpochClock:
-    """Training's clock, set by the test: every epoch takes exactly one second."""
+    """Training's clock, set by the test: every epoch takes exactly one second, or
+    ``seconds[epoch]``."""
 
     def __init__(self):
         self.now = 0.0
+        self.seconds: dict[int, float] = {}
 
     def perf_counter(self) -> float:
         return self.now
@@ -366,9 +368,9 @@ def epoch_clock(monkeypatch):
     clock = EpochClock()
     real_epoch = training.train_epoch
 
-    def one_second_epoch(*args, **kw):
-        clock.now += 1.0
-        return real_epoch(*args, **kw)
+    def one_second_epoch(state, arrays, epoch, **kw):
+        clock.now += clock.seconds.get(epoch, 1.0)
+        return real_epoch(state, arrays, epoch, **kw)
 
     monkeypatch.setattr(training, "time", clock)  # training's clock only, not the machine's
     monkeypatch.setattr(training, "train_epoch", one_second_epoch)
@@ -400,6 +402,17 @@ def test_fill_budget_sizes_the_epochs_to_the_time_left(tiny_dataset, tmp_path, e
     # The re-sized count is part of the run: rerun, it is finished, nothing more is trained.
     train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
     assert elapsed(tmp_path / "f") == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_fill_budget_follows_a_machine_that_turns_idle_after_epoch_1(tiny_dataset, tmp_path, epoch_clock):
+    # Epochs 0 and 1 take 3 s (a busy machine), the rest 1 s: sized at epoch 1's rate alone, the
+    # 4 s left would buy one epoch and leave 3 s unspent; re-sized at each epoch's, they fill 10 s.
+    epoch_clock.seconds = {0: 3.0, 1: 3.0}
+    cfg = TrainConfig(
+        calibration_systems=0, epochs=2, batch_size=32, lr=3e-3, max_seconds=10.0, fill_budget=True
+    )
+    train("m1d", tiny_dataset, tmp_path / "f", model="tiny", config=cfg, progress=False)
+    assert elapsed(tmp_path / "f") == [3.0, 6.0, 7.0, 8.0, 9.0, 10.0]
 
 
 def test_the_configs_choices_are_the_trainings():
