@@ -512,7 +512,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     Raises:
       DatasetError: fewer than two sources, a missing or incomplete source split, sources
         that differ in anything but seed and count (naming the fields), a repeated seed, or
-        ``out`` already holding split ``split``.
+        ``out`` already holding split ``split`` (one stopped before its manifest is redone).
     """
     paths = [Path(path) for path in sources]
     if len(paths) < 2:
@@ -531,9 +531,9 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     if len(set(seeds)) < len(seeds):
         raise DatasetError(f"the sources repeat a seed ({seeds}): their rows would repeat")
     split_dir = Path(out) / split
-    if split_dir.exists():
-        raise DatasetError(f"{split_dir} exists: use another out or remove it")
-    split_dir.mkdir(parents=True)
+    if (split_dir / "manifest.json").exists():  # one stopped before its manifest is redone
+        raise DatasetError(f"{split_dir} holds a split already: use another out or remove it")
+    split_dir.mkdir(parents=True, exist_ok=True)
     n = sum(record["count"] for record in records)
     arrays = [load(path, split) for path in paths]  # shapes checked against each manifest
     files = {name: _concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS}

@@ -402,7 +402,7 @@ def test_concatenate_appends_the_rows_of_splits_of_other_seeds_and_refuses_misma
     # The sources' normalisers differ: the union's is fitted on all 40 rows.
     expected = CriteriaNormaliser.fit(both["criteria"]).to_dict()
     assert data.criteria_normaliser(tmp_path / "ab") == CriteriaNormaliser.from_dict(expected)
-    with pytest.raises(data.DatasetError, match="exists"):
+    with pytest.raises(data.DatasetError, match="holds a split already"):
         data.concatenate([a, b], tmp_path / "ab")
     with pytest.raises(data.DatasetError, match="repeat a seed"):
         data.concatenate([a, a], tmp_path / "aa")
