@@ -385,7 +385,7 @@ def generate(
         bar.update(b - a)
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
-        return _assemble(split_dir, config, len(ranges), dtype, plant)
+        return _assemble(split_dir, config, len(ranges), plant)
     return {"config": config, "complete": False}
 
 
@@ -449,25 +449,13 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="sample", disable=None if enabled and total else True, smoothing=0.1)
 
 
-def _assemble(split_dir: Path, config: dict, n_shards: int, dtype: np.dtype, plant: Plant) -> dict:
+def _assemble(split_dir: Path, config: dict, n_shards: int, plant: Plant) -> dict:
     """Shards -> one memory-mappable ``.npy`` per array, then the manifest, then no shards."""
     shard_dir = split_dir / "shards"
     n = config["n"]
     metas = [json.loads((shard_dir / f"{i:05d}.json").read_text()) for i in range(n_shards)]
-    files = {}
-    for name in ARRAYS:
-        field = dtype.fields[name][0]
-        shape = (n,) + field.shape
-
-        def write(f, name=name, shape=shape):
-            np.lib.format.write_array_header_1_0(f, {"descr": "<f4", "fortran_order": False, "shape": shape})
-            for i in range(n_shards):
-                part = np.load(shard_dir / f"{i:05d}.npy", mmap_mode="r")[name]
-                f.write(np.ascontiguousarray(part, "<f4").tobytes())
-
-        path = split_dir / f"{name}.npy"
-        atomic_write(path, write)
-        files[name] = {"shape": list(shape), "sha256": sha256(path)}
+    shards = [np.load(shard_dir / f"{i:05d}.npy", mmap_mode="r") for i in range(n_shards)]
+    files = {name: _concatenated(split_dir / f"{name}.npy", [s[name] for s in shards]) for name in ARRAYS}
     manifest = {
         "config": config,
         "complete": True,
@@ -546,7 +534,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
         "diverged_redrawn": sum(record["diverged_redrawn"] for record in records),
         "shards": [
             {**shard, "range": [shard["range"][0] + int(offset), shard["range"][1] + int(offset)]}
-            for record, offset in zip(records, offsets, strict=False)
+            for record, offset in zip(records, offsets[:-1], strict=True)
             for shard in record["shards"]
         ],
         "sources": [

@@ -48,10 +48,6 @@ def f(p, x1, x2, e):
     return f2(_switched(p), x1, x2, e)
 
 
-def g(p, x1, x2, e):
-    return g2(p, x1, x2, e)
-
-
 def exogenous_switched(p, t):
     return exogenous(_switched(p), t)
 
@@ -60,7 +56,7 @@ UNIVERSAL2_DENSE = Plant(
     name="universal2_dense",
     params_type=Universal2DenseParams,
     f=f,
-    g=g,
+    g=g2,
     d_star=d_star,
     exogenous=exogenous_switched,
     g_hat=1.0,
