@@ -379,9 +379,7 @@ def generate(
     bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
     for i in todo:
         a, b = ranges[i]
-        _write_shard(
-            shard_dir, i, dtype, plant, seed, split, a, b, n_steps, chunk_size, shard_size, group, grid_share
-        )
+        _write_shard(shard_dir, i, (a, b), plant, config, dtype, chunk_size)
         bar.update(b - a)
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
@@ -417,22 +415,23 @@ def _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard
             )
 
 
-def _write_shard(
-    shard_dir, i, dtype, plant, seed, split, a, b, n_steps, chunk_size, shard_size, group, grid_share
-):
-    """Shard ``i`` (samples ``a <= s < b``) simulated and written atomically, then its record
-    (checksum, redraws, count): a shard with a record is done."""
+def _write_shard(shard_dir: Path, i: int, rows, plant: Plant, config: dict, dtype, chunk_size: int):
+    """Shard ``i`` (samples ``a <= s < b`` of ``rows``) of the split ``config`` describes, simulated
+    and written atomically, then its record (checksum, redraws, count): a shard with a record is
+    done."""
+    a, b = rows
+    group = config.get("group", 1)
     arrays, redraws = generate_shard(
         plant,
-        seed,
-        split,
+        config["seed"],
+        config["split"],
         a,
         b,
-        n_steps=n_steps,
+        n_steps=config["n_steps"],
         chunk_size=chunk_size,
-        min_loops=(1 + group) * shard_size,
+        min_loops=(1 + group) * config["shard_size"],
         group=group,
-        grid_share=float(grid_share),
+        grid_share=float(config.get("grid_share", 0.0)),
     )
     records = np.empty(b - a, dtype)
     for name in ARRAYS:

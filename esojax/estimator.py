@@ -503,18 +503,14 @@ def attach_calibration(path: str | Path, calibration: Calibration) -> None:
     first, then ``estimator.json`` with its record, each replaced atomically.
 
     Raises:
-      ValueError: no estimator record at ``path``, or one of another format (:data:`FORMAT_VERSION`).
+      ValueError: no whole estimator record at ``path``, or one of another format
+        (:data:`FORMAT_VERSION`); nothing is written then.
     """
     path = Path(path)
-    meta_path = path / "estimator.json"
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (FileNotFoundError, ValueError):
-        raise ValueError(f"{meta_path} is missing or not valid JSON: no estimator there") from None
-    _require_format(meta_path, meta)
+    meta = _read_record(path)
     calibration.save(path)
     meta["calibration"] = calibration.record()
-    atomic_write(meta_path, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+    atomic_write(path / "estimator.json", lambda f: f.write(json.dumps(meta, indent=2).encode()))
 
 
 def read_estimator(path: str | Path, of: Plant | None = None) -> Estimator:

@@ -72,11 +72,11 @@ class RunDirectory:
         """``run.json``, of :data:`FORMAT_VERSION`.
 
         Raises:
-          ValueError: a record of another format, or of none.
+          ValueError: no run record, one that is not a run record, or one of another format.
         """
-        path = self.path / "run.json"
-        run = json.loads(path.read_text())
-        _require_format(path, run)
+        run = self.recorded()
+        if run is None:
+            raise ValueError(f"{self.path} holds no run.json: no training run was started there")
         return run
 
     def recorded(self) -> dict | None:

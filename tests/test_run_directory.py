@@ -41,6 +41,18 @@ def test_a_run_of_another_format_or_of_none_neither_resumes_nor_exports(
     assert str(refused.value) == line
 
 
+def test_a_directory_without_a_run_record_or_with_a_broken_one_does_not_export(tiny_run, tmp_path):
+    with pytest.raises(ValueError, match=r"empty holds no run.json: no training run was started there$"):
+        export(tmp_path / "empty")
+    run = _copy(tiny_run, tmp_path)
+    (run / "run.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"run.json is not an esojax run record"):
+        export(run)
+    (run / "run.json").unlink()
+    with pytest.raises(ValueError, match=r"holds checkpoints but no run.json"):
+        export(run)
+
+
 def test_a_checkpoint_without_its_digest_is_not_restored(tiny_run, tmp_path):
     run = _copy(tiny_run, tmp_path)
     shutil.rmtree(run / "best.digests")

@@ -178,8 +178,13 @@ def test_attach_calibration_leaves_the_weights_and_predictions_as_they_were(tiny
     args = (d["z_hat_test"][0], d["lambdas"][:5], d["sigma_n"][0], d["x_test0"][0], d["x0"][0])
     for name, value in before.predict(*args).items():
         np.testing.assert_array_equal(after.predict(*args)[name], value)
-    with pytest.raises(ValueError, match="nowhere/estimator.json is missing or not valid JSON"):
+    with pytest.raises(ValueError, match="nowhere is incomplete: .*nowhere/estimator.json is missing"):
         attach_calibration(tmp_path / "nowhere", calibration)
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "estimator.json").write_text('{"plant": "m1d"}')
+    with pytest.raises(ValueError, match="half/estimator.json is not an esojax estimator record"):
+        attach_calibration(tmp_path / "half", calibration)
+    assert not (tmp_path / "half" / "calibration.npz").exists()  # refused before anything is written
 
 
 def test_a_risk_aware_choice_weighs_each_candidate_by_its_quantile_of_underestimation(first_order_run):
