@@ -13,6 +13,7 @@ import os
 import re
 import sys
 import warnings
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -293,6 +294,11 @@ def _main(argv: list[str] | None) -> None:
             file=sys.stderr,
         )
         sys.exit(2)
+    unnamed = _unnamed_choice(command, rest)
+    if unnamed:
+        print(f"esojax {command}: error: {unnamed}", file=sys.stderr)
+        sys.exit(2)
+    rest = _reference_case(command, rest)
     if any(a in ("-h", "--help") for a in rest):
         print(_command_help(command))
         sys.exit(0)
@@ -353,6 +359,34 @@ def _plant_paths(args: list[str]) -> list[str]:
         else:
             out.append(arg)
     return out
+
+
+def _unnamed_choice(command: str, args: list[str]) -> str | None:
+    """``case=null`` (or any config group given no name): one line naming its choices."""
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if sep and key in _groups(command) and value.strip() in ("", "null", "~"):
+            return f"{key} must name one of: {' | '.join(_group_options(key))} (got {arg!r})"
+    return None
+
+
+def _reference_case(command: str, args: list[str]) -> list[str]:
+    """A family with no reference case of its own (``conf/case/<plant>_reference.yaml``; the
+    universal families, one registered by a plugin) runs the generic one: its parameters'
+    midpoints (``esojax.config.reference_inputs``), as a family given as ``module:attribute`` does."""
+    if "case" not in _groups(command) or any(a.partition("=")[0] in ("case", "+case") for a in args):
+        return args
+    plant = next((a.partition("=")[2] for a in args if a.startswith("plant=")), None)
+    if plant is None or plant == "module" or f"{plant}_reference" in _group_options("case"):
+        return args
+    # A config directory of the user's own (hydra.searchpath=[file://DIR]) may hold the case.
+    searched = [
+        a.partition("=")[2] for a in args if a.partition("=")[0] in ("hydra.searchpath", "+hydra.searchpath")
+    ]
+    folders = [Path(d) for value in searched for d in re.findall(r"file://([^,\]\s'\"]+)", value)]
+    if any((folder / "case" / f"{plant}_reference.yaml").exists() for folder in folders):
+        return args
+    return [*args, "case=module_reference"]
 
 
 def _options(command: str) -> list[str]:

@@ -41,7 +41,7 @@ from esojax.plants import M1D, MOTOR_SPEED, NS, UNIVERSAL1, Plant, get_plant
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
-from esojax.tuning import PAPER_WEIGHTINGS, candidates
+from esojax.tuning import PAPER_WEIGHTINGS, TrustUnavailable, candidates
 
 
 @dataclasses.dataclass(frozen=True)
@@ -315,6 +315,16 @@ def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float
     dataclasses.replace(estimator, calibration=calibration).save(out / "train" / "estimator")
     _publish(out / "train" / "estimator", out / "estimator")
     _close_stage(out, "report", t0)
+    if _spent(out) > 1.1 * 60.0 * plan.minutes:
+        # The plan is sized from rates measured at its start; a machine that turned busier, or
+        # compilation beyond what the plan stage allowed for, shows here.
+        warnings.warn(
+            f"the fit took {_spent(out) / 60:.1f} min, more than 1.1 x minutes={plan.minutes:g}: this "
+            "machine ran slower than the plan measured (a busier machine, or compilation a small "
+            "budget cannot absorb)",
+            BudgetWarning,
+            stacklevel=4,
+        )
     if progress:
         print(
             f"esojax fit: {plant.name} done in {_spent(out) / 60:.1f} min of {plan.minutes:g} (over "
@@ -551,14 +561,16 @@ def report(plant: Plant, out: Path, plan: Plan, estimator: Estimator, *, progres
     atomic_write(out / "scatter.png", lambda f: fig.savefig(f, format="png", dpi=100))
 
     systems = draw_systems(plant, plan.report_systems, plan.seed + REPORT_SEED_OFFSET)
-    study = evaluation.tuning_study(
-        estimator,
-        plant,
-        systems,
-        PAPER_WEIGHTINGS,
-        seed=2 * (plan.seed + REPORT_SEED_OFFSET),
-        progress=progress,
-    )
+    with warnings.catch_warnings():  # the study is what calibrates the estimator (_calibration)
+        warnings.simplefilter("ignore", TrustUnavailable)
+        study = evaluation.tuning_study(
+            estimator,
+            plant,
+            systems,
+            PAPER_WEIGHTINGS,
+            seed=2 * (plan.seed + REPORT_SEED_OFFSET),
+            progress=progress,
+        )
     calibration, trust_record = _calibration(plant, out, plan, estimator, study, test)
     summary = evaluation.tuning_summary(study)
     per_weighting = [
@@ -651,6 +663,7 @@ def _calibration(plant: Plant, out: Path, plan: Plan, estimator: Estimator, stud
     )
     return calibration, {
         "levels": levels.tolist(),
+        "half_systems": min(sizes),
         "coverage": observed["coverage"].tolist(),
         "width_90": observed["width"].tolist(),
         "threshold": calibration.threshold,
@@ -756,16 +769,37 @@ def _markdown_trust(trust_r: dict) -> list[str]:
         *[
             f"| {_weights_label(w)} | "
             + " | ".join(f"{100 * trust_r['coverage'][i][j]:.0f} %" for i in range(len(levels)))
-            + f" | {100 * trust_r['width_90'][j]:.1f} % |"
+            + f" | {_width(trust_r['width_90'][j])} |"
             for j, w in enumerate(PAPER_WEIGHTINGS)
         ],
         "",
+        *_unbounded_note(levels, trust_r.get("half_systems")),
         "![coverage](calibration.png)",
         "",
         f"Familiarity (threshold {trust_r['threshold']:.3g}, set for a 2 % false alarm on the "
         f"family's own recordings): {100 * trust_r['test_flagged']:.1f} % of the test split's "
         f"recordings flagged unfamiliar, {100 * trust_r['other_flagged']:.1f} % of "
         f"{trust_r['other_family']}'s (run on this design).",
+        "",
+    ]
+
+
+def _width(width: float) -> str:
+    return f"{100 * width:.1f} %" if np.isfinite(width) else "unbounded"
+
+
+def _unbounded_note(levels, half_systems: int | None) -> list[str]:
+    """Which levels a half of ``half_systems`` systems is too small to bound (they hold the truth
+    always): a split-conformal bound at level L needs ``2 / (1 - L) - 1`` systems."""
+    if half_systems is None:
+        return []
+    unbounded = [x for x in levels if half_systems < 2.0 / (1.0 - x) - 1.0 - 1e-9]
+    if not unbounded:
+        return []
+    return [
+        f"A half holds {half_systems} systems, too few to bound an interval at "
+        f"{', '.join(f'{100 * x:g} %' for x in unbounded)}: those are unbounded and cover always "
+        "(a larger budget buys more report systems).",
         "",
     ]
 

@@ -78,12 +78,14 @@ def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict
                 f"{path}: the recording states {name} = {stated:g}; the design's "
                 f"basic experiment has {name} = {getattr(design, name):g}"
             )
-    if t is not None:
-        z = z[:: _rate_multiple(path, t, len(z), design)]
+    m = 1 if t is None else _rate_multiple(path, t, len(z), design)
+    z = z[::m]
     if z.shape[0] != design.n_samples:
+        # A t column in another time unit than the design's reads as a whole multiple of its rate.
+        kept = f" (one row in {m} of {len(t)}: t steps at {m}x the record rate)" if m > 1 else ""
         raise RecordingError(
             f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
-            f"{design.record_rate:g} Hz), got {z.shape[0]}"
+            f"{design.record_rate:g} Hz, in the design's time unit), got {len(z)}{kept}"
         )
     if not np.isfinite(z).all():
         bad = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
@@ -168,6 +170,13 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
             f"{path}: the header names {', '.join(map(repr, repeated))} more than once (got {body[0]!r})"
         )
     if not set(columns) <= set(header):
+        named = [c for c in _columns(len(columns) - 1) if c in header]
+        order = len(named) - 1
+        if order >= 1 and set(_columns(order)) <= set(header):  # ẑ of an observer of fewer states
+            raise RecordingError(
+                f"{path}: the header names {', '.join(named)}, an order-{order} recording, but an "
+                f"order-{len(columns) - 1} plant family's holds {', '.join(columns)}"
+            )
         raise RecordingError(f"{path}: the header must name columns {', '.join(columns)} (got {body[0]!r})")
     extra = sorted(set(header) & {f"z{i}" for i in range(len(columns) + 1, 10)})
     if extra:  # ẑ of an observer of more states: another order's recording

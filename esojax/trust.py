@@ -305,9 +305,9 @@ def _gaussian(e: np.ndarray, shrinkages) -> list[tuple]:
     mean = e.mean(axis=0)
     spread = e.std(axis=0)
     spread = np.where(spread > 1e-9 * max(spread.max(), 1e-300), spread, 1.0)
-    corr = np.corrcoef((e - mean) / spread, rowvar=False) if len(e) > 1 else np.eye(e.shape[1])
-    with np.errstate(invalid="ignore"):  # a feature that never moved: no correlation, 0 after nan_to_num
-        corr = np.nan_to_num(corr)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a feature that never moved: nan, then 0
+        corr = np.corrcoef((e - mean) / spread, rowvar=False) if len(e) > 1 else np.eye(e.shape[1])
+    corr = np.nan_to_num(corr)
     eye = np.eye(len(corr))
     return [(mean, spread, *np.linalg.eigh((1 - s) * corr + s * eye)) for s in shrinkages]
 

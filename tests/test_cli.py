@@ -3,8 +3,10 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+import esojax
 from tests.script import REPO, esojax_command, user_env
 
 
@@ -53,6 +55,18 @@ def test_bad_override_is_one_line_without_traceback(tmp_path, override, message)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.parametrize("family", ["universal1", "universal2"])
+def test_a_family_without_a_reference_case_simulates_its_midpoint_loop(tmp_path, family):
+    proc = run_cli("simulate", f"plant={family}", "plot=null", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    plant = esojax.get_plant(family)
+    params = {n: float(np.mean(r)) for n, r in plant.param_ranges.items()}
+    x0 = [0.5 * plant.x0_range[1]] + [0.0] * (plant.order - 1)
+    lambdas = esojax.bandwidth(plant.design.basic_omega0, plant.order)
+    iae = esojax.simulate(plant, params, lambdas, x0, sigma_n=0.0, seed=0).criteria["IAE"]
+    assert f"IAE = {float(iae):.6g}" in proc.stdout
 
 
 def test_unknown_command(tmp_path):

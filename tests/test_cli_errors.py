@@ -131,6 +131,14 @@ CASES = {
         "unknown plant 'cartpole'; choices: m1d | m1d_limited | motor_speed | ns | universal | universal1 | "
         "universal2, or plant=module:ATTRIBUTE",
     ),
+    "simulate, case null": (
+        ["simulate", "plant=universal2", "case=null", "plot=x.png"],
+        "case must name one of: m1d_bandwidth | ",
+    ),
+    "simulate, the model-free loop": (
+        ["simulate", "plant=universal", "plot=x.png"],
+        "plant=universal is a loop without a model, for esojax tune",
+    ),
     "evaluate, data unset": (["evaluate", "out=ev"], "data"),
     "evaluate, missing data": (["evaluate", "data=nope", "out=ev"], "no dataset split 'test'"),
     "evaluate, garbage manifest": (["evaluate", "data=garbage", "out=ev"], "not a valid esojax manifest"),

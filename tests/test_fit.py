@@ -74,6 +74,10 @@ def test_a_killed_fit_continues_without_redoing_finished_work(fitted):
     assert estimator.calibration.systems == record["plan"]["report_systems"]
     assert len(trust["coverage"]) == len(trust["levels"]) and 0.0 <= trust["coverage"][3][0] <= 1.0
     assert trust["threshold"] == estimator.calibration.threshold and trust["other_family"] == "ns"
+    # The report's study runs before there is a calibration, on features that may never move: silent.
+    assert "carries no calibration" not in second.stderr and "invalid value" not in second.stderr
+    assert "inf %" not in report  # an interval too few systems bound is said to be unbounded
+    assert ("too few to bound" in report) == (trust["half_systems"] < 39)
 
 
 def test_tune_a_recording_logged_at_the_rigs_rate_with_the_fitted_estimator(fitted, tmp_path):

@@ -30,6 +30,25 @@ def test_a_plant_object_is_checked_too():
     assert get_plant("tests.plants.pendulum:PENDULUM").name == "pendulum"
 
 
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(x0_range=(0.2, -0.2)), "plant 'm1d': x0_range must be finite with low <= high"),
+        (dict(sigma_n_range=(-0.01, 0.01)), "plant 'm1d': sigma_n_range must not be negative"),
+        (dict(param_ranges={"b1": 3.0}), "plant 'm1d': param_ranges['b1'] must be two numbers (low, high)"),
+        (dict(param_ranges={"b2": (0.0, float("inf"))}), "plant 'm1d': param_ranges['b2'] must be finite"),
+    ],
+)
+def test_a_sampling_range_that_is_reversed_or_not_two_numbers_is_named(change, message):
+    import dataclasses
+
+    if "param_ranges" in change:
+        change = {"param_ranges": {**esojax.M1D.param_ranges, **change["param_ranges"]}}
+    with pytest.raises(ValueError) as refused:
+        dataclasses.replace(esojax.M1D, **change)
+    assert str(refused.value).startswith(message)
+
+
 def test_a_second_plant_under_a_taken_name_is_refused():
     import dataclasses
 

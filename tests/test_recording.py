@@ -38,7 +38,7 @@ GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
         ("missing.csv", None, "does not exist"),
         ("empty.csv", "", "is empty"),
         ("short.csv", csv_text(GOOD_ROWS[:999]), "expected 1000 samples"),
-        ("cols.csv", csv_text([r[:3] for r in GOOD_ROWS], "t,z1,z2"), "header must name"),
+        ("cols.csv", csv_text([r[:3] for r in GOOD_ROWS], "t,z1,z2"), "names z1, z2, an order-1 recording"),
         (
             "nan.csv",
             csv_text(GOOD_ROWS[:10] + [[0.1, "nan", 0, 0]] + GOOD_ROWS[11:]),
@@ -48,6 +48,11 @@ GOOD_ROWS = [[i / 100, 0.1, 0.2, 0.3] for i in range(1000)]
         ("ragged.csv", "t,z1,z2,z3\n0,1,2\n", "data row 1 has 3 values; the header names 4 columns"),
         ("truncated.csv", csv_text(GOOD_ROWS)[:-9], "data row 1000 has 2 values.*truncated"),
         ("rate.csv", csv_text([[i / 1000, 0.1, 0.2, 0.3] for i in range(1000)]), "100 Hz"),
+        (
+            "unit.csv",  # t in seconds where the design's unit is the millisecond, say
+            csv_text([[i / 100_000, 0.1, 0.2, 0.3] for i in range(1000)]),
+            r"got 1 \(one row in 1000 of 1000: t steps at 1000x the record rate\)$",
+        ),
         ("meta.csv", "# sigma_n = abc\n" + csv_text(GOOD_ROWS), "not numeric"),
         ("bad.npz", b"PK\x03\x04 definitely not a zip", "not an NPZ archive"),
         ("text.npz", csv_text(GOOD_ROWS), "not an NPZ archive .* needs the .csv suffix"),
@@ -104,7 +109,10 @@ def test_other_rates_lengths_and_designs_are_named(tmp_path):
     with pytest.raises(recording.RecordingError, match=r"sampled at 250 Hz; accepted: 100 Hz or a whole"):
         recording.read(tmp_path / "250.csv", PAPER, 2)
     recording.write_csv(tmp_path / "long.csv", np.zeros((10_001, 3)), period=1e-3)
-    with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 1001"):
+    with pytest.raises(
+        recording.RecordingError,
+        match=r"expected 1000 samples \(10 s at 100 Hz, in the .* got 1001 \(one row in 10 of 10001",
+    ):
         recording.read(tmp_path / "long.csv", PAPER, 2)
     recording.write_csv(tmp_path / "w0.csv", np.zeros((1000, 3)), period=0.01, basic_omega0=30.0)
     with pytest.raises(recording.RecordingError, match="basic_omega0 = 30; the design's basic experiment"):
@@ -120,7 +128,10 @@ def test_a_recording_of_another_design(tmp_path):
     rows = np.random.default_rng(2).normal(size=(1000, 3))
     recording.write_csv(tmp_path / "r.csv", rows, period=1 / 200)
     np.testing.assert_array_equal(recording.read(tmp_path / "r.csv", design, 2)[0], rows)
-    with pytest.raises(recording.RecordingError, match=r"expected 1000 samples \(10 s at 100 Hz\), got 500"):
+    with pytest.raises(
+        recording.RecordingError,
+        match=r"expected 1000 samples \(10 s at 100 Hz, in the .* got 500 \(one row in 2",
+    ):
         recording.read(tmp_path / "r.csv", PAPER, 2)  # 200 Hz is twice the paper's rate, but 5 s short
 
 
@@ -135,8 +146,11 @@ def test_a_first_order_recording_has_columns_z1_z2(tmp_path):
     np.testing.assert_array_equal(recording.read(tmp_path / "r.npz", PAPER, 1)[0], z2)
     with pytest.raises(recording.RecordingError, match=r"3 columns \(z1, z2, z3\) for an order-2 plant"):
         recording.read(tmp_path / "r.npz", PAPER, 2)
-    with pytest.raises(recording.RecordingError, match="must name columns z1, z2, z3"):
+    with pytest.raises(recording.RecordingError, match="names z1, z2, an order-1 recording, but an order-2"):
         recording.read(tmp_path / "r.csv", PAPER, 2)
+    (tmp_path / "z13.csv").write_text("t,z1,z3\n" + "0,1,2\n" * 1000)
+    with pytest.raises(recording.RecordingError, match=r"must name columns z1, z2, z3 \(got 't,z1,z3'\)"):
+        recording.read(tmp_path / "z13.csv", PAPER, 2)
     recording.write_csv(tmp_path / "z3.csv", np.zeros((1000, 3)), period=0.01)
     with pytest.raises(recording.RecordingError, match="names z3, but a recording of an order-1 plant"):
         recording.read(tmp_path / "z3.csv", PAPER, 1)

@@ -272,6 +272,14 @@ def test_the_cli_tunes_one_loop_in_two_unit_systems_to_the_same_eigenvalues(tmp_
     a, b = (json.loads((tmp_path / f).read_text()) for f in ("si.json", "milli.json"))
     np.testing.assert_allclose(np.asarray(b["lambdas"]) * MS, a["lambdas"], rtol=1e-9)
     assert a["plant"] == "universal2" and a["J"] == pytest.approx(b["J"], rel=1e-5)
+    assert b["loop"] == {"order": 2, "k": MILLI.k, "g_hat": MILLI.g_hat, "x_scale": MILLI.x_scale}
+    # What is printed is what is recorded, to 6 digits, however small the gains are in these units.
+    printed = {
+        line[:1]: json.loads(line[4:]) for line in milli.stdout.splitlines() if line[:4] in ("λ = ", "l = ")
+    }
+    np.testing.assert_allclose(printed["λ"], b["lambdas"], rtol=1e-5)
+    np.testing.assert_allclose(printed["l"], b["gains"], rtol=1e-5)
+    assert min(np.abs(b["gains"])) < 5e-3  # where three decimals printed a rounded gain
 
 
 def test_a_tuning_study_in_units_refuses_a_family_off_the_loops_protocol():

@@ -44,7 +44,7 @@ def run(cfg: DictConfig) -> dict:
         for key in recording.METADATA
         if cfg[key] is not None
     }
-    name, estimator, design, order, tuner = _loop(cfg)
+    name, estimator, design, order, tuner, units = _loop(cfg)
     z_hat, meta = recording.read(cfg.recording, design, order)
     inputs = _experiment_inputs(cfg, given, meta)
     smooth = estimator.smooth if smooth is None else smooth
@@ -59,7 +59,7 @@ def run(cfg: DictConfig) -> dict:
         refine=refine,
         level=level,
     )
-    _report(cfg, result, weights, estimator.plant)
+    _report(cfg, result, weights, estimator)
     summary = {
         "plant": name,
         "experiment": str(cfg.recording),
@@ -73,6 +73,8 @@ def run(cfg: DictConfig) -> dict:
         **{key: _json_bounds(getattr(result, key)) for key in TRUST_KEYS},
         **inputs,
     }
+    if units is not None:  # the loop the eigenvalues are in the units of
+        summary["loop"] = {"order": units.order, "k": units.k, "g_hat": units.g_hat, "x_scale": units.x_scale}
     atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
     if cfg.plot:
         fig = plotting.landscape(result, title=f"{name}: predicted J")
@@ -99,11 +101,12 @@ def _experiment_inputs(cfg: DictConfig, given: dict, meta: dict) -> dict:
     return inputs
 
 
-def _report(cfg: DictConfig, result, weights: dict, family: str) -> None:
+def _report(cfg: DictConfig, result, weights: dict, estimator) -> None:
     """The choice on stdout: λ, gains, predictions, J, the intervals; one warning line for an
     unfamiliar recording."""
-    print(f"λ = {np.round(result.lambdas, 3).tolist()}")
-    print(f"l = {np.round(result.gains, 3).tolist()}")
+    # Significant digits, not decimals: a loop in slow time units has gains like 3e-4 and 1e-6.
+    print(f"λ = {_significant(result.lambdas)}")
+    print(f"l = {_significant(result.gains)}")
     print("predicted: " + ", ".join(f"{n} = {result.predicted[n]:.4g}" for n in CRITERIA))
     print(f"J = {result.J:.6g}  (weights {weights})")
     if result.interval is not None:
@@ -111,14 +114,24 @@ def _report(cfg: DictConfig, result, weights: dict, family: str) -> None:
         bounds = ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, (a, b) in result.interval.items())
         print(f"{percent} intervals: {bounds}")
         print(f"{percent} interval of J: [{result.J_interval[0]:.6g}, {result.J_interval[1]:.6g}]")
+        if not np.isfinite(result.J_interval).all():
+            systems = estimator.calibration.systems
+            print(
+                f"(an unbounded side: the estimator's calibration holds {systems} systems, too few for "
+                f"a {percent} interval; esojax.trust.calibrate measures more)"
+            )
     if result.familiar is False:
         warnings.warn(
-            f"{cfg.recording} is unlike the recordings the estimator of {family!r} was trained "
+            f"{cfg.recording} is unlike the recordings the estimator of {estimator.plant!r} was trained "
             f"on (novelty {result.novelty:.3g} > threshold {result.novelty_threshold:.3g}): its choice "
             "and intervals may not hold for this loop",
             UnfamiliarRecording,
             stacklevel=3,
         )
+
+
+def _significant(values, digits: int = 6) -> list[float]:
+    return [float(f"{v:.{digits}g}") for v in np.asarray(values, np.float64)]
 
 
 def _json_bounds(value):
@@ -142,8 +155,8 @@ def _export_options(cfg: DictConfig) -> tuple[str | None, float | None]:
 
 
 def _loop(cfg: DictConfig):
-    """``(name, estimator, design, order, tuner)`` for the plant family, or for a loop in its own
-    units (``plant=universal``: order, g_hat, k and x_scale; docs/method.md §7.3).
+    """``(name, estimator, design, order, tuner, units)`` for the plant family (units ``None``), or
+    for a loop in its own units (``plant=universal``: order, g_hat, k and x_scale; docs/method.md §7.3).
 
     The estimator is read before the recording, so that one of another design is named first.
     """
@@ -157,7 +170,7 @@ def _loop(cfg: DictConfig):
         def tuner(*args, **kwargs):  # the family's ĝ, also where tune cannot look it up by name
             return tune(estimator, *args, **kwargs).replace(g_hat=plant.g_hat)
 
-        return plant.name, estimator, plant.design, plant.order, tuner
+        return plant.name, estimator, plant.design, plant.order, tuner, None
     try:
         units = LoopUnits(
             option(cfg, "order", int),
@@ -171,4 +184,4 @@ def _loop(cfg: DictConfig):
     estimator = load_estimator(f"universal{units.order}") if path is None else read_estimator(path)
     require_canonical(estimator, units.order, f"estimator {path}")  # before the recording is read
     tuner = functools.partial(tune_in_units, estimator, units)
-    return f"universal{units.order}", estimator, units.design(), units.order, tuner
+    return f"universal{units.order}", estimator, units.design(), units.order, tuner, units

@@ -108,6 +108,14 @@ class Plant:
             )
         if self.g_hat == 0:
             raise ValueError(f"plant {self.name!r}: g_hat must be non-zero")
+        ranges = {f"param_ranges[{k!r}]": v for k, v in self.param_ranges.items()}
+        ranges |= {"x0_range": self.x0_range, "sigma_n_range": self.sigma_n_range}
+        for field, value in ranges.items():
+            _check_range(self.name, field, value)
+        if self.sigma_n_range[0] < 0:
+            raise ValueError(
+                f"plant {self.name!r}: sigma_n_range must not be negative, got {self.sigma_n_range}"
+            )
 
     @property
     def limited(self) -> bool:
@@ -144,6 +152,16 @@ class Plant:
         """``(low (P,), high (P,))`` of the sampling box."""
         lo, hi = zip(*self.param_ranges.values(), strict=True)
         return np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+
+
+def _check_range(plant: str, field: str, value) -> None:
+    """A sampling range: two finite numbers, low <= high; else one line naming the field."""
+    try:
+        low, high = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"plant {plant!r}: {field} must be two numbers (low, high), got {value!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high)) or low > high:
+        raise ValueError(f"plant {plant!r}: {field} must be finite with low <= high, got {tuple(value)}")
 
 
 def _check_limits(plant: Plant) -> None:
