@@ -36,7 +36,12 @@ ORDER2 = [
     "benchmarks.plants.friction_arm:FRICTION_ARM",
     "benchmarks.plants.levitation:LEVITATION",
 ]
-ORDER1 = ["motor_speed", "benchmarks.plants.tank_level:TANK_LEVEL", "benchmarks.plants.conveyor:CONVEYOR"]
+ORDER1 = [
+    "motor_speed",
+    "benchmarks.plants.tank_level:TANK_LEVEL",
+    "benchmarks.plants.conveyor:CONVEYOR",
+    "benchmarks.plants.oven:OVEN",
+]
 RISKS = (0.5, 0.75, 0.9)
 
 

@@ -35,6 +35,7 @@ DEFAULT_FAMILIES = [
     "benchmarks.plants.conveyor:CONVEYOR",
     "tests.plants.pendulum:PENDULUM",
     "tests.plants.heater:HEATER",
+    "benchmarks.plants.oven:OVEN",
 ]
 
 

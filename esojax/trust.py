@@ -137,6 +137,9 @@ class Calibration:
         predicted, log_ratio = arrays["predicted"], arrays["log_ratio"]
         if predicted.ndim != 3 or predicted.shape != log_ratio.shape or predicted.shape[-1] != N_CRITERIA:
             raise ValueError(f"{path} holds predicted {predicted.shape} and log_ratio {log_ratio.shape}")
+        # The same values laid out criterion by criterion: every tuning's replay of the choice
+        # reads them a column at a time (esojax.criteria.finite_cost), 3x faster contiguous.
+        predicted = np.moveaxis(np.ascontiguousarray(np.moveaxis(predicted, -1, 0)), 0, -1)
         return cls(
             predicted=predicted,
             log_ratio=log_ratio,

@@ -180,8 +180,8 @@ def require_canonical(estimator: Estimator, order: int, what: str = "the estimat
 def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapping | None) -> np.ndarray:
     """J ``(..., M)`` of criteria ``(..., M, C)``, ``inf`` where a constraint is broken or a loop diverged."""
     cost = finite_cost(criteria, alpha)
-    for name, bound in (constraints or {}).items():
-        cost = np.where(criteria[..., CRITERIA.index(name)] <= bound, cost, np.inf)
+    for name, bound in (constraints or {}).items():  # compared in float64, whatever criteria's type
+        cost = np.where(criteria[..., CRITERIA.index(name)].astype(np.float64) <= bound, cost, np.inf)
     return cost
 
 
@@ -220,7 +220,9 @@ def interval_bounds(
     choice rule replayed on each calibration system, split-conformal at ``level``
     (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds."""
     alpha = weight_vector(weights)
-    predicted = calibration.predicted.astype(np.float64)
+    # float32 as stored: the costs come out in float64 column by column (finite_cost), the same
+    # bits as from a float64 copy of the whole (S, M, C) array, which would take longer to make.
+    predicted = calibration.predicted
     factors = None if risk is None else trust.risk_factors(calibration, alpha, risk)
     landscape = _constrained_cost(predicted, alpha, constraints)
     chosen = _choose(predicted, landscape, cands, alpha, smooth, factors)

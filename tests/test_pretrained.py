@@ -12,6 +12,8 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     estimator = esojax.load_estimator(plant)
     stages, info = [], estimator.info
     while isinstance(info, dict):  # the training stages, fine-tuning parents after their children
+        if "from_info" in info:  # a parent moved to a loop's units (init=universal): no training
+            info = info["from_info"]
         stages.append(info["train_samples"] * info.get("group", 1))  # final experiments
         info = info.get("init", {}).get("info")
     assert estimator.plant == plant and max(stages) >= 80_000  # paper size or more, at some stage

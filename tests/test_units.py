@@ -315,7 +315,7 @@ def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
     # same for every weighting), for a weighting where it moves a choice.
     from esojax import trust, tuning
 
-    estimator, risk_weights = esojax.load_estimator("universal1"), {"IAE": 10.0, "IAC": 1.0}
+    estimator, risk_weights = esojax.load_estimator("universal1"), {"IAE": 20.0, "IAC": 1.0, "IACD": 0.005}
     risky = esojax.evaluation.tuning_study(
         estimator, family, systems, [risk_weights], seed=9, units=units, risk=0.9
     )

@@ -1,9 +1,10 @@
 """The universal families: broad loops of order 2 and 1 in canonical units (docs/method.md §7.2).
 
 A loop mapped to canonical units (§7.1) has ĝ = 1, the controller gain 4, states of order 1
-and the paper's design. These families draw what real loops of that kind are made of, each
-term on or off and of either sign where physics allows, so that an estimator trained on them
-has seen the physics of a loop it is handed without a model:
+and the paper's design. These families draw what real loops of that kind are made of, of
+either sign where physics allows, so that an estimator trained on them has seen the physics of
+a loop it is handed without a model (universal1 switches each term on or off as well, so that a
+quiet loop with few terms is as common as one with all of them: :data:`SWITCHED_TERMS1`):
 
 - restoring and destabilising terms: a linear stiffness of either sign (a spring, an inverted
   pendulum's gravity), modulated in time (a rotating or varying load), a cubic term that
@@ -151,19 +152,64 @@ UNIVERSAL2 = register(
 )
 
 
+#: universal1's terms that each system switches on or off (docs/method.md §7.2), with the
+#: parameters each one zeroes when off (``lc = 0``: ``e^lc − 1 = 0``, no viscous friction).
+SWITCHED_TERMS1 = {
+    "viscous": ("lc",),
+    "coulomb": ("fc", "fs"),
+    "drag": ("cd",),
+    "regulation": ("a1",),
+    "varying": ("kt",),
+    "constant_load": ("d0",),
+    "step_load": ("ds",),
+    "ramp_load": ("dr",),
+    "periodic_load": ("da",),
+    "gain_variation": ("gv",),
+}
+
+
 @struct.dataclass
 class Universal1Params(LoadParams):
     a1: jax.Array  # self-regulation (< 0: a runaway process)
     v0: jax.Array  # the operating point friction acts about
+    # Which terms are on: term T is on where its switch s_T < pon. With pon uniform in [0, 1] the
+    # number of terms on is uniform over 0 … 10: a plain integrator or lag with a step load is
+    # as common as a loop with every term at once.
+    pon: jax.Array
+    s_viscous: jax.Array
+    s_coulomb: jax.Array
+    s_drag: jax.Array
+    s_regulation: jax.Array
+    s_varying: jax.Array
+    s_constant_load: jax.Array
+    s_step_load: jax.Array
+    s_ramp_load: jax.Array
+    s_periodic_load: jax.Array
+    s_gain_variation: jax.Array
+
+
+def switched1(p: Universal1Params) -> Universal1Params:
+    """``p`` with every term that is off zeroed (:data:`SWITCHED_TERMS1`)."""
+    off = {}
+    for term, names in SWITCHED_TERMS1.items():
+        on = getattr(p, f"s_{term}") < p.pon
+        off |= {name: jnp.where(on, getattr(p, name), 0.0) for name in names}
+    return p.replace(**off)
 
 
 def f1(p: Universal1Params, x1, e):
+    p = switched1(p)
     regulation = p.a1 + p.kt * e[1]
     return -regulation * x1 - friction(p, x1 + p.v0)
 
 
 def g1(p: Universal1Params, x1, e):
+    p = switched1(p)
     return jnp.exp(p.lg) * (1.0 + p.gv * jnp.tanh(2.0 * x1))
+
+
+def exogenous1(p: Universal1Params, t):
+    return exogenous(switched1(p), t)
 
 
 UNIVERSAL1 = register(
@@ -173,11 +219,17 @@ UNIVERSAL1 = register(
         f=f1,
         g=g1,
         d_star=d_star,
-        exogenous=exogenous,
+        exogenous=exogenous1,
         g_hat=1.0,
         # With friction's viscous part, time constants from 1/30 s to none, and a runaway pole
         # up to 1.5 rad/s (the controller's: 4).
-        param_ranges={**SHARED_RANGES, "a1": (-1.0, 6.0), "v0": (-1.5, 1.5)},
+        param_ranges={
+            **SHARED_RANGES,
+            "a1": (-1.0, 6.0),
+            "v0": (-1.5, 1.5),
+            "pon": (0.0, 1.0),
+            **{f"s_{term}": (0.0, 1.0) for term in SWITCHED_TERMS1},
+        },
         x0_range=(-1.0, 1.0),
         sigma_n_range=(0.0, 0.05),
         order=1,
