@@ -188,13 +188,19 @@ class Universal1Params(LoadParams):
     s_gain_variation: jax.Array
 
 
-def switched1(p: Universal1Params) -> Universal1Params:
-    """``p`` with every term that is off zeroed (:data:`SWITCHED_TERMS1`)."""
+def switched(p, terms):
+    """``p`` with the parameters of every term of ``terms`` (``{term: names}``) that is off
+    zeroed: term T is on where ``p.s_T < p.pon``."""
     off = {}
-    for term, names in SWITCHED_TERMS1.items():
+    for term, names in terms.items():
         on = getattr(p, f"s_{term}") < p.pon
         off |= {name: jnp.where(on, getattr(p, name), 0.0) for name in names}
     return p.replace(**off)
+
+
+def switched1(p: Universal1Params) -> Universal1Params:
+    """``p`` with every term that is off zeroed (:data:`SWITCHED_TERMS1`)."""
+    return switched(p, SWITCHED_TERMS1)
 
 
 def f1(p: Universal1Params, x1, e):
