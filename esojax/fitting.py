@@ -789,11 +789,11 @@ def _width(width: float) -> str:
 
 
 def _unbounded_note(levels, half_systems: int | None) -> list[str]:
-    """Which levels a half of ``half_systems`` systems is too small to bound (they hold the truth
-    always): a split-conformal bound at level L needs ``2 / (1 - L) - 1`` systems."""
+    """Which levels a half of ``half_systems`` systems is too small to bound
+    (:func:`esojax.trust.bounded`): those intervals hold the truth always."""
     if half_systems is None:
         return []
-    unbounded = [x for x in levels if half_systems < 2.0 / (1.0 - x) - 1.0 - 1e-9]
+    unbounded = [x for x in levels if not trust.bounded(half_systems, x)]
     if not unbounded:
         return []
     return [

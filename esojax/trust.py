@@ -83,6 +83,13 @@ class Calibration:
     held_out: np.ndarray
     info: dict = dataclasses.field(default_factory=dict)
 
+    def __post_init__(self):
+        # The same values laid out criterion by criterion: every tuning's replay of the choice
+        # reads them a column at a time (esojax.criteria.finite_cost), 3x faster contiguous.
+        # A calibration already laid out so (one rescaled, say) is not copied again.
+        columns = np.ascontiguousarray(np.moveaxis(np.asarray(self.predicted), -1, 0))
+        object.__setattr__(self, "predicted", np.moveaxis(columns, 0, -1))
+
     @property
     def systems(self) -> int:
         return len(self.predicted)
@@ -137,9 +144,6 @@ class Calibration:
         predicted, log_ratio = arrays["predicted"], arrays["log_ratio"]
         if predicted.ndim != 3 or predicted.shape != log_ratio.shape or predicted.shape[-1] != N_CRITERIA:
             raise ValueError(f"{path} holds predicted {predicted.shape} and log_ratio {log_ratio.shape}")
-        # The same values laid out criterion by criterion: every tuning's replay of the choice
-        # reads them a column at a time (esojax.criteria.finite_cost), 3x faster contiguous.
-        predicted = np.moveaxis(np.ascontiguousarray(np.moveaxis(predicted, -1, 0)), 0, -1)
         return cls(
             predicted=predicted,
             log_ratio=log_ratio,
@@ -345,15 +349,25 @@ def conformal_bounds(scores: np.ndarray, level: float) -> tuple[np.ndarray, np.n
     fresh exchangeable score falls between them with probability at least ``level``; ``-inf``
     / ``+inf`` where S is too small for that order statistic.
     """
-    level = check_level(level)
     s = np.sort(np.asarray(scores, np.float64), axis=0)
-    n, a = len(s), 1.0 - level
-    # The ranks rounded to 1e-9 first: 1 - 0.9 is a hair under 0.1 in binary.
-    low_rank = math.floor((n + 1) * a / 2 + 1e-9)
-    high_rank = math.ceil((n + 1) * (1 - a / 2) - 1e-9)
+    n = len(s)
+    low_rank, high_rank = _ranks(n, level)
     low = s[low_rank - 1] if low_rank >= 1 else np.full(s.shape[1:], -np.inf)
     high = s[high_rank - 1] if high_rank <= n else np.full(s.shape[1:], np.inf)
     return low, high
+
+
+def bounded(n: int, level: float) -> bool:
+    """Whether ``n`` scores bound :func:`conformal_bounds` at ``level`` on both sides."""
+    low_rank, high_rank = _ranks(n, level)
+    return low_rank >= 1 and high_rank <= n
+
+
+def _ranks(n: int, level: float) -> tuple[int, int]:
+    """The 1-based ranks of :func:`conformal_bounds`'s order statistics among ``n`` scores."""
+    a = 1.0 - check_level(level)
+    # Rounded to 1e-9 first: 1 - 0.9 is a hair under 0.1 in binary.
+    return math.floor((n + 1) * a / 2 + 1e-9), math.ceil((n + 1) * (1 - a / 2) - 1e-9)
 
 
 def choice_scores(calibration: Calibration, best: np.ndarray, alpha: np.ndarray) -> np.ndarray:
