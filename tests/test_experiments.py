@@ -204,3 +204,31 @@ def test_valley_finds_the_line_it_was_built_on(w, slope):
     q, p = v["floor"].T
     assert np.all((q > axis.min()) & (q < axis.max())) and np.allclose(w[0] * q + w[1] * p, c)
     assert v["near"] >= 1 and v["sum_range"][0] <= v["sum_range"][1]
+
+
+def test_calibration_keeps_the_rows_of_the_estimators_it_did_not_calibrate_again(first_order_run, tmp_path):
+    from esojax.estimator import read_estimator
+    from esojax.experiments import calibration
+
+    _, estimator = first_order_run
+    estimator.save(tmp_path / "pretrained" / "heater")
+    out = tmp_path / "out"
+    out.mkdir()
+    header = "| estimator | systems | candidates | novelty threshold |\n|---|---|---|---|\n"
+    (out / "table.md").write_text(header + "| m1d | 1000 | 1540 | 1.14 |\n")
+    cfg = OmegaConf.create(
+        {
+            "families": ["tests.plants.heater:HEATER"],
+            "systems": 3,
+            "novelty_systems": 4,
+            "seed": 5,
+            "pretrained_dir": str(tmp_path / "pretrained"),
+        }
+    )
+    for _ in range(2):  # a second run replaces the heater's row, not adds one
+        text = calibration.run(cfg, out)
+    rows = text.splitlines()[2:]
+    assert rows[0] == "| m1d | 1000 | 1540 | 1.14 |" and len(rows) == 2
+    assert rows[1].startswith("| heater | 3 | 210 | ")
+    back = read_estimator(tmp_path / "pretrained" / "heater")
+    assert back.calibration.systems == 3 and back.calibration.predicted.shape == (3, 210, 4)

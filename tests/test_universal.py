@@ -31,19 +31,21 @@ def _stiffness(p, base, t):
     return p[base] + p["kt"] * np.sin(2 * np.pi * p["fk"] * t)
 
 
-def _f2(p, x1, x2, t):
-    return -_stiffness(p, "k1", t) * x1 - p["k3"] * x1**3 + p["q2"] * x2**2 - _friction(p, x2)
-
-
-UNIVERSAL2_REF = RefPlant(
-    name="universal2",
-    param_names=esojax.get_plant("universal2").param_names,
-    g_hat=1.0,
-    f=_f2,
-    g=lambda p, x1, x2, t: np.exp(p["lg"]) * (1 + p["gv"] * np.tanh(2 * x1) + p["gw"] * np.sin(2 * x2)),
-    d_star=_load,
-)
-#: docs/method.md §7.2's switched terms of universal1 and what each zeroes when off.
+#: docs/method.md §7.2's switched terms of each family and what each zeroes when off.
+TERMS2 = {
+    "viscous": ["lc"],
+    "coulomb": ["fc", "fs"],
+    "drag": ["cd"],
+    "stiffness": ["k1"],
+    "cubic": ["k3"],
+    "varying": ["kt"],
+    "quadratic": ["q2"],
+    "constant_load": ["d0"],
+    "step_load": ["ds"],
+    "ramp_load": ["dr"],
+    "periodic_load": ["da"],
+    "gain_variation": ["gv", "gw"],
+}
 TERMS1 = {
     "viscous": ["lc"],
     "coulomb": ["fc", "fs"],
@@ -56,24 +58,43 @@ TERMS1 = {
     "periodic_load": ["da"],
     "gain_variation": ["gv"],
 }
+TERMS = {"universal1": TERMS1, "universal2": TERMS2}
 
 
-def _on1(p):
-    """universal1's parameters with each term that is off (its switch >= pon) at zero."""
+def _on(p, terms):
+    """The parameters with each term of ``terms`` that is off (its switch >= pon) at zero."""
     q = dict(p)
-    for term, names in TERMS1.items():
+    for term, names in terms.items():
         for name in names:
             q[name] = np.where(p[f"s_{term}"] < p["pon"], p[name], 0.0)
     return q
 
 
+def _f2(p, x1, x2, t):
+    p = _on(p, TERMS2)
+    return -_stiffness(p, "k1", t) * x1 - p["k3"] * x1**3 + p["q2"] * x2**2 - _friction(p, x2)
+
+
+def _g2(p, x1, x2, t):
+    p = _on(p, TERMS2)
+    return np.exp(p["lg"]) * (1 + p["gv"] * np.tanh(2 * x1) + p["gw"] * np.sin(2 * x2))
+
+
+UNIVERSAL2_REF = RefPlant(
+    name="universal2",
+    param_names=esojax.get_plant("universal2").param_names,
+    g_hat=1.0,
+    f=_f2,
+    g=_g2,
+    d_star=lambda p, t: _load(_on(p, TERMS2), t),
+)
 UNIVERSAL1_REF = RefPlant1(
     name="universal1",
     param_names=esojax.get_plant("universal1").param_names,
     g_hat=1.0,
-    f=lambda p, x1, t: -_stiffness(_on1(p), "a1", t) * x1 - _friction(_on1(p), x1 + p["v0"]),
-    g=lambda p, x1, t: np.exp(p["lg"]) * (1 + _on1(p)["gv"] * np.tanh(2 * x1)),
-    d_star=lambda p, t: _load(_on1(p), t),
+    f=lambda p, x1, t: -_stiffness(_on(p, TERMS1), "a1", t) * x1 - _friction(_on(p, TERMS1), x1 + p["v0"]),
+    g=lambda p, x1, t: np.exp(p["lg"]) * (1 + _on(p, TERMS1)["gv"] * np.tanh(2 * x1)),
+    d_star=lambda p, t: _load(_on(p, TERMS1), t),
 )
 
 
@@ -101,20 +122,23 @@ def test_universal2_matches_the_float64_reference():
     assert_matches_reference(result, ref, rtol=pinned.FLOAT32_RTOL)
 
 
-def test_universal1_switches_its_terms_so_that_the_number_on_is_uniform():
-    plant = esojax.get_plant("universal1")
+@pytest.mark.parametrize("name", ["universal1", "universal2"])
+def test_the_universal_families_switch_their_terms_so_that_the_number_on_is_uniform(name):
+    plant, terms = esojax.get_plant(name), TERMS[name]
     params = np.stack([s.params for s in esojax.systems.draw_systems(plant, 4000, 11)])
     p = dict(zip(plant.param_names, params.T, strict=True))
-    on = np.stack([p[f"s_{term}"] < p["pon"] for term in TERMS1], axis=1)
-    counts = np.bincount(on.sum(axis=1), minlength=len(TERMS1) + 1) / len(on)
-    # Uniform over 0 … 10 terms on: 1/11 each, within 4000 draws' binomial spread (±0.45 % s.d.).
-    np.testing.assert_allclose(counts, 1 / 11, atol=0.02)
-    # A system with every term off is a pure integrator: f = 0, g = e^lg, no load.
+    on = np.stack([p[f"s_{term}"] < p["pon"] for term in terms], axis=1)
+    counts = np.bincount(on.sum(axis=1), minlength=len(terms) + 1) / len(on)
+    # Uniform over 0 … len(terms) terms on, within 4000 draws' binomial spread (±0.45 % s.d.).
+    np.testing.assert_allclose(counts, 1 / (len(terms) + 1), atol=0.02)
+    # A system with every term off is a pure integrator (of its order): f = 0, g = e^lg, no load.
     plain = {k: v[0] for k, v in p.items()} | {"pon": 0.0}
     jp = plant.params_type(**{k: np.float32(v) for k, v in plain.items()})
     e = plant.exogenous(jp, 3.0)
-    np.testing.assert_array_equal(np.asarray(plant.f(jp, np.linspace(-1.0, 1.0, 5), e)), 0.0)
-    assert float(e[0]) == 0.0 and float(plant.g(jp, 0.7, e)) == pytest.approx(np.exp(plain["lg"]))
+    states = [np.linspace(-1.0, 1.0, 5)] * plant.order
+    np.testing.assert_array_equal(np.asarray(plant.f(jp, *states, e)), 0.0)
+    assert float(e[0]) == 0.0
+    assert float(plant.g(jp, *[0.7] * plant.order, e)) == pytest.approx(np.exp(plain["lg"]))
 
 
 @pytest.mark.pinned

@@ -1,6 +1,6 @@
 """universal2 drawn densely where its shipped estimator fails zero-shot (experiments/universal/dense/).
 
-The same loops as ``esojax.plants.universal.UNIVERSAL2`` (docs/method.md §7.2) but with each
+universal2's loops as they were drawn before it switched its terms (docs/method.md §7.2), with each
 friction term (viscous, Coulomb, Stribeck, drag), the static stiffness (k1, k3) and its time
 variation truly off in a share of the systems, and the quadratic velocity term q2 in [−2, 2]:
 undamped, marginally stable loops such as NS, which uniform draws of universal2 almost never
@@ -13,14 +13,22 @@ import jax.numpy as jnp
 from flax import struct
 
 from esojax import Plant
-from esojax.plants.universal import UNIVERSAL2, Universal2Params, d_star, exogenous, f2, g2
+from esojax.plants.universal import (
+    UNIVERSAL2,
+    UNIVERSAL2_TERM_RANGES,
+    Universal2Terms,
+    d_star,
+    exogenous,
+    force2,
+    gain2,
+)
 
 #: Each switch is drawn uniformly from [0, 1]; its terms are off below this share.
 OFF_SHARE = 0.35
 
 
 @struct.dataclass
-class Universal2DenseParams(Universal2Params):
+class Universal2DenseParams(Universal2Terms):
     on_viscous: jax.Array
     on_coulomb: jax.Array
     on_stribeck: jax.Array
@@ -45,7 +53,7 @@ def _switched(p: Universal2DenseParams) -> Universal2DenseParams:
 
 
 def f(p, x1, x2, e):
-    return f2(_switched(p), x1, x2, e)
+    return force2(_switched(p), x1, x2, e)
 
 
 def exogenous_switched(p, t):
@@ -56,12 +64,12 @@ UNIVERSAL2_DENSE = Plant(
     name="universal2_dense",
     params_type=Universal2DenseParams,
     f=f,
-    g=g2,
+    g=gain2,
     d_star=d_star,
     exogenous=exogenous_switched,
     g_hat=1.0,
     param_ranges={
-        **UNIVERSAL2.param_ranges,
+        **UNIVERSAL2_TERM_RANGES,
         "q2": (-2.0, 2.0),
         **{
             name: (0.0, 1.0)

@@ -22,7 +22,7 @@ def run(cfg, out: Path) -> str:
     root = Path(cfg.get("pretrained_dir") or str(resources.files("esojax") / "pretrained"))
     families = [get_plant(name) for name in cfg.families]  # an unknown family is named before any run
     counts = {p.name: option(cfg, f"systems_of.{p.name}", int, 2, optional=True) or systems for p in families}
-    lines = ["| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|"]
+    rows = _table_rows(out / "table.md")  # the estimators calibrated before keep their rows
     for plant in families:
         path = root / plant.name
         estimator = read_estimator(path, of=plant)
@@ -38,7 +38,18 @@ def run(cfg, out: Path) -> str:
             )
         attach_calibration(path, calibration)
         shape, threshold = calibration.predicted.shape, calibration.threshold
-        lines.append(f"| {plant.name} | {shape[0]} | {shape[1]} | {threshold:.3g} |")
-        table = "\n".join(lines) + "\n"
+        rows[plant.name] = f"| {plant.name} | {shape[0]} | {shape[1]} | {threshold:.3g} |"
+        table = "\n".join([*HEADER, *rows.values()]) + "\n"
         atomic_write(out / "table.md", lambda f, t=table: f.write(t.encode()))  # each family as it lands
     return table
+
+
+HEADER = ("| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|")
+
+
+def _table_rows(path: Path) -> dict[str, str]:
+    """``{estimator: row}`` of the table at ``path`` (none if there is none yet)."""
+    if not path.is_file():
+        return {}
+    lines = [line for line in path.read_text().splitlines() if line.startswith("| ")]
+    return {line.split("|")[1].strip(): line for line in lines if line not in HEADER}

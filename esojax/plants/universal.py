@@ -3,8 +3,9 @@
 A loop mapped to canonical units (§7.1) has ĝ = 1, the controller gain 4, states of order 1
 and the paper's design. These families draw what real loops of that kind are made of, of
 either sign where physics allows, so that an estimator trained on them has seen the physics of
-a loop it is handed without a model (universal1 switches each term on or off as well, so that a
-quiet loop with few terms is as common as one with all of them: :data:`SWITCHED_TERMS1`):
+a loop it is handed without a model. Each system switches each term on or off as well, so that
+a quiet loop with few terms is as common as one with all of them (:data:`SWITCHED_TERMS2`,
+:data:`SWITCHED_TERMS1`):
 
 - restoring and destabilising terms: a linear stiffness of either sign (a spring, an inverted
   pendulum's gravity), modulated in time (a rotating or varying load), a cubic term that
@@ -110,21 +111,101 @@ def d_star(p, e):
     return e[0]
 
 
+def switched(p, terms):
+    """``p`` with the parameters of every term of ``terms`` (``{term: names}``) that is off
+    zeroed: term T is on where ``p.s_T < p.pon``."""
+    off = {}
+    for term, names in terms.items():
+        on = getattr(p, f"s_{term}") < p.pon
+        off |= {name: jnp.where(on, getattr(p, name), 0.0) for name in names}
+    return p.replace(**off)
+
+
 @struct.dataclass
-class Universal2Params(LoadParams):
+class Universal2Terms(LoadParams):
+    """universal2's terms, every one on: what a family that switches them its own way builds on."""
+
     k1: jax.Array  # linear stiffness (< 0: destabilising)
     k3: jax.Array  # cubic stiffening (< 0: softening)
     q2: jax.Array  # asymmetric quadratic velocity term
     gw: jax.Array  # the input gain's dependence on x2
 
 
-def f2(p: Universal2Params, x1, x2, e):
+#: The ranges of :class:`Universal2Terms`' fields. Natural frequencies up to 4 rad/s (the
+#: controller's poles) and an unstable pole up to 2 rad/s: slow and fast, stable and unstable
+#: plants alike.
+UNIVERSAL2_TERM_RANGES = {
+    **SHARED_RANGES,
+    "k1": (-4.0, 16.0),
+    "k3": (-3.0, 6.0),
+    "q2": (-1.0, 1.0),
+    "gw": (-0.3, 0.3),
+}
+
+
+def force2(p: Universal2Terms, x1, x2, e):
+    """universal2's f with every term of ``p`` as it is (no switches applied)."""
     stiffness = p.k1 + p.kt * e[1]
     return -stiffness * x1 - p.k3 * x1**3 + p.q2 * x2 * x2 - friction(p, x2)
 
 
-def g2(p: Universal2Params, x1, x2, e):
+def gain2(p: Universal2Terms, x1, x2, e):
+    """universal2's g with every term of ``p`` as it is (no switches applied)."""
     return jnp.exp(p.lg) * (1.0 + p.gv * jnp.tanh(2.0 * x1) + p.gw * jnp.sin(2.0 * x2))
+
+
+#: universal2's terms that each system switches on or off (docs/method.md §7.2), with the
+#: parameters each one zeroes when off.
+SWITCHED_TERMS2 = {
+    "viscous": ("lc",),
+    "coulomb": ("fc", "fs"),
+    "drag": ("cd",),
+    "stiffness": ("k1",),
+    "cubic": ("k3",),
+    "varying": ("kt",),
+    "quadratic": ("q2",),
+    "constant_load": ("d0",),
+    "step_load": ("ds",),
+    "ramp_load": ("dr",),
+    "periodic_load": ("da",),
+    "gain_variation": ("gv", "gw"),
+}
+
+
+@struct.dataclass
+class Universal2Params(Universal2Terms):
+    # As universal1's: term T is on where s_T < pon, so the number of terms on is uniform over
+    # 0 … 12 (a double integrator with one load step is as common as every term at once).
+    pon: jax.Array
+    s_viscous: jax.Array
+    s_coulomb: jax.Array
+    s_drag: jax.Array
+    s_stiffness: jax.Array
+    s_cubic: jax.Array
+    s_varying: jax.Array
+    s_quadratic: jax.Array
+    s_constant_load: jax.Array
+    s_step_load: jax.Array
+    s_ramp_load: jax.Array
+    s_periodic_load: jax.Array
+    s_gain_variation: jax.Array
+
+
+def switched2(p: Universal2Params) -> Universal2Params:
+    """``p`` with every term that is off zeroed (:data:`SWITCHED_TERMS2`)."""
+    return switched(p, SWITCHED_TERMS2)
+
+
+def f2(p: Universal2Params, x1, x2, e):
+    return force2(switched2(p), x1, x2, e)
+
+
+def g2(p: Universal2Params, x1, x2, e):
+    return gain2(switched2(p), x1, x2, e)
+
+
+def exogenous2(p: Universal2Params, t):
+    return exogenous(switched2(p), t)
 
 
 UNIVERSAL2 = register(
@@ -134,16 +215,12 @@ UNIVERSAL2 = register(
         f=f2,
         g=g2,
         d_star=d_star,
-        exogenous=exogenous,
+        exogenous=exogenous2,
         g_hat=1.0,
-        # Natural frequencies up to 4 rad/s (the controller's poles) and an unstable pole up to
-        # 2 rad/s: slow and fast, stable and unstable plants alike.
         param_ranges={
-            **SHARED_RANGES,
-            "k1": (-4.0, 16.0),
-            "k3": (-3.0, 6.0),
-            "q2": (-1.0, 1.0),
-            "gw": (-0.3, 0.3),
+            **UNIVERSAL2_TERM_RANGES,
+            "pon": (0.0, 1.0),
+            **{f"s_{term}": (0.0, 1.0) for term in SWITCHED_TERMS2},
         },
         x0_range=(-1.0, 1.0),
         sigma_n_range=(0.0, 0.05),
@@ -186,16 +263,6 @@ class Universal1Params(LoadParams):
     s_ramp_load: jax.Array
     s_periodic_load: jax.Array
     s_gain_variation: jax.Array
-
-
-def switched(p, terms):
-    """``p`` with the parameters of every term of ``terms`` (``{term: names}``) that is off
-    zeroed: term T is on where ``p.s_T < p.pon``."""
-    off = {}
-    for term, names in terms.items():
-        on = getattr(p, f"s_{term}") < p.pon
-        off |= {name: jnp.where(on, getattr(p, name), 0.0) for name in names}
-    return p.replace(**off)
 
 
 def switched1(p: Universal1Params) -> Universal1Params:
