@@ -129,7 +129,7 @@ def test_the_universal_families_switch_their_terms_so_that_the_number_on_is_unif
     p = dict(zip(plant.param_names, params.T, strict=True))
     on = np.stack([p[f"s_{term}"] < p["pon"] for term in terms], axis=1)
     counts = np.bincount(on.sum(axis=1), minlength=len(terms) + 1) / len(on)
-    # Uniform over 0 … len(terms) terms on, within 4000 draws' binomial spread (±0.45 % s.d.).
+    # Uniform over 0 … len(terms) terms on, within 4000 draws' binomial spread (under 0.5 % s.d.).
     np.testing.assert_allclose(counts, 1 / (len(terms) + 1), atol=0.02)
     # A system with every term off is a pure integrator (of its order): f = 0, g = e^lg, no load.
     plain = {k: v[0] for k, v in p.items()} | {"pon": 0.0}

@@ -14,6 +14,9 @@ from esojax.estimator import attach_calibration, read_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 
+#: The table's header lines (table.md).
+HEADER = ("| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|")
+
 
 def run(cfg, out: Path) -> str:
     systems = option(cfg, "systems", int, 2)
@@ -42,9 +45,6 @@ def run(cfg, out: Path) -> str:
         table = "\n".join([*HEADER, *rows.values()]) + "\n"
         atomic_write(out / "table.md", lambda f, t=table: f.write(t.encode()))  # each family as it lands
     return table
-
-
-HEADER = ("| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|")
 
 
 def _table_rows(path: Path) -> dict[str, str]:
