@@ -71,7 +71,14 @@ def _sample_key(seed, split_id, index, attempt) -> jax.Array:
 
 
 def draw_inputs(
-    plant: Plant, seed: int, split: str, indices, attempts, group: int = 1, grid_share: float = 0.0
+    plant: Plant,
+    seed: int,
+    split: str,
+    indices,
+    attempts,
+    group: int = 1,
+    grid_share: float = 0.0,
+    log_share: float = 0.0,
 ) -> dict[str, np.ndarray]:
     """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
 
@@ -81,6 +88,12 @@ def draw_inputs(
     grid's corners included, which a uniform draw over the λ box all but misses. ``p = 0`` draws
     exactly what it always did.
 
+    ``log_share = q > 0``: each final Λ drawn off the grid is, with probability q, drawn with
+    every |λi| log-uniform over the design's bounds instead of uniform (docs/method.md §3.1).
+    A uniform draw puts an eigenvalue slower than 5 (of [-80, -1]) in 5 % of draws, all three
+    in 0.013 % (log-uniform: 37 % and 5 %); there the criteria change fastest and the optimum
+    of an effort-weighted J often lies. ``q = 0`` draws exactly what it always did.
+
     Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, n)``, ``x0 (m, n)``,
     ``lambdas (m, n + 1)`` (``(m, group, n + 1)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
@@ -89,6 +102,7 @@ def draw_inputs(
         plant,
         group,
         float(grid_share),
+        float(log_share),
         seed,
         SPLITS[split],
         jnp.asarray(indices, jnp.uint32),
@@ -97,8 +111,10 @@ def draw_inputs(
     return jax.tree.map(np.asarray, drawn)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2))
-def _draw_inputs(plant: Plant, group: int, grid_share: float, seed, split_id, indices, attempts):
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
+def _draw_inputs(
+    plant: Plant, group: int, grid_share: float, log_share: float, seed, split_id, indices, attempts
+):
     lambda_shape = (plant.n_lambdas,) if group == 1 else (group, plant.n_lambdas)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
 
@@ -111,12 +127,22 @@ def _draw_inputs(plant: Plant, group: int, grid_share: float, seed, split_id, in
         chosen = jax.random.bernoulli(pick, grid_share, lambda_shape[:-1])
         return jnp.where(chosen[..., None], snapped, lambdas)
 
+    def log_uniform(key, lambdas):
+        # Streams of their own (folded off the Λ key): the uniform and grid draws stay what they were.
+        pick, which = jax.random.split(jax.random.fold_in(key, 2))
+        fast, slow = (jnp.log(-jnp.float32(b)) for b in plant.design.lambda_bounds)
+        drawn = -jnp.exp(jax.random.uniform(which, lambda_shape, jnp.float32, slow, fast))
+        chosen = jax.random.bernoulli(pick, log_share, lambda_shape[:-1])
+        low, high = plant.design.lambda_bounds  # exp(log) may round a hair outside them
+        return jnp.where(chosen[..., None], jnp.clip(drawn, low, high), lambdas)
+
     def one(index, attempt):
         keys = jax.random.split(_sample_key(seed, split_id, index, attempt), 7)
         uniform = lambda k, shape, bounds: jax.random.uniform(  # noqa: E731
             k, shape, jnp.float32, bounds[0], bounds[1]
         )
         lambdas = uniform(keys[4], lambda_shape, plant.design.lambda_bounds)
+        lambdas = log_uniform(keys[4], lambdas) if log_share else lambdas
         return {
             "params": jax.random.uniform(keys[0], lo.shape, jnp.float32, lo, hi),
             "sigma_n": uniform(keys[1], (), plant.sigma_n_range),
@@ -172,6 +198,7 @@ def generate_shard(
     min_loops: int = 1,
     group: int = 1,
     grid_share: float = 0.0,
+    log_share: float = 0.0,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
 
@@ -191,7 +218,9 @@ def generate_shard(
                 f"draws in a row (|x| > {plant.design.divergence_bound:g}): check g_hat against g "
                 "(g / g_hat must stay in (0, 3)) and the family's ranges"
             )
-        inputs = draw_inputs(plant, seed, split, indices[pending], attempts[pending], group, grid_share)
+        inputs = draw_inputs(
+            plant, seed, split, indices[pending], attempts[pending], group, grid_share, log_share
+        )
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
         values = {
@@ -245,6 +274,7 @@ def dataset_config(
     shard_size: int,
     group: int = 1,
     grid_share: float = 0.0,
+    log_share: float = 0.0,
 ) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
     config = {
@@ -264,6 +294,7 @@ def dataset_config(
     config |= {"group": group} if group > 1 else {}
     config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"grid_share": grid_share} if grid_share else {}
+    config |= {"log_share": log_share} if log_share else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
     # The actuator limits change every loop's bytes (docs/method.md §1.9): a split resumed under
     # other limits is refused by name.
@@ -342,13 +373,15 @@ def generate(
     shard_range: tuple[int, int] | None = None,
     group: int = 1,
     grid_share: float = 0.0,
+    log_share: float = 0.0,
     progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
 
     ``group = K > 1`` gives each sample K final experiments (see the module docstring).
     ``grid_share = p`` draws each final Λ from the design's tuning grid with probability p
-    (:func:`draw_inputs`; docs/method.md §3.1).
+    (:func:`draw_inputs`; docs/method.md §3.1); ``log_share = q`` draws each other final Λ
+    log-uniform in |λ| with probability q.
 
     ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
     split is assembled by whichever run finds every shard present.
@@ -359,10 +392,12 @@ def generate(
     """
     plant = get_plant(plant)
     n_steps = plant.design.n_steps if n_steps is None else n_steps
-    _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share)
+    _check_generate_args(
+        plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share
+    )
     out = Path(out)
     config = dataset_config(
-        plant, split, int(n), int(seed), n_steps, shard_size, int(group), float(grid_share)
+        plant, split, int(n), int(seed), n_steps, shard_size, int(group), float(grid_share), float(log_share)
     )
     _check_out_dir(out, config)
     split_dir = out / split
@@ -387,7 +422,9 @@ def generate(
     return {"config": config, "complete": False}
 
 
-def _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share):
+def _check_generate_args(
+    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share=0.0
+):
     """:func:`generate`'s arguments, each bad one named before anything is written."""
     if split not in SPLITS:
         raise ValueError(f"split must be one of {sorted(SPLITS)}, got {split!r}")
@@ -395,8 +432,9 @@ def _check_generate_args(plant, split, n, n_steps, shard_size, chunk_size, shard
         raise ValueError(f"n must be a positive integer, got {n!r}")
     if not isinstance(group, (int, np.integer)) or group < 1:
         raise ValueError(f"group must be a positive integer, got {group!r}")
-    if not (isinstance(grid_share, (int, float)) and 0.0 <= grid_share <= 1.0):
-        raise ValueError(f"grid_share must be a share in [0, 1], got {grid_share!r}")
+    for name, share in (("grid_share", grid_share), ("log_share", log_share)):
+        if not (isinstance(share, (int, float)) and 0.0 <= share <= 1.0):
+            raise ValueError(f"{name} must be a share in [0, 1], got {share!r}")
     m = plant.design.decimation
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
         raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
@@ -432,6 +470,7 @@ def _write_shard(shard_dir: Path, i: int, rows, plant: Plant, config: dict, dtyp
         min_loops=(1 + group) * config["shard_size"],
         group=group,
         grid_share=float(config.get("grid_share", 0.0)),
+        log_share=float(config.get("log_share", 0.0)),
     )
     records = np.empty(b - a, dtype)
     for name in ARRAYS:
@@ -489,7 +528,8 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     """Split ``split`` of the datasets at ``sources``, rows in that order, as split ``split`` at
     ``out``: more data for a family than one generation made. Returns its manifest.
 
-    The sources must be splits of one family, design, horizon, group, grid share and precision,
+    The sources must be splits of one family, design, horizon, group, grid share and precision
+    (their log shares may differ: the union's is the row-weighted mean),
     each of its own seed (sample ``i`` is a function of ``(seed, split, i)``: two splits of one
     seed share their rows). Each array is written atomically, the manifest last, recording the
     sources (path, seed, count); its ``config`` is the first source's with the total count. A
@@ -498,7 +538,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
 
     Raises:
       DatasetError: fewer than two sources, a missing or incomplete source split, sources
-        that differ in anything but seed and count (naming the fields), a repeated seed, or
+        that differ in anything but seed, count and log share (naming the fields), a repeated seed, or
         ``out`` already holding split ``split`` (one stopped before its manifest is redone).
     """
     paths = [Path(path) for path in sources]
@@ -507,8 +547,16 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     records = [manifest(path, split) for path in paths]
     first = records[0]
     for path, record in zip(paths[1:], records[1:], strict=True):
+        # The log share may differ: the union is a mixture, its share the sources' row-weighted mean.
         mine, theirs = (
-            {**r["config"], "n": None, "seed": None, "design": r["design"], "precision": r.get("precision")}
+            {
+                **r["config"],
+                "n": None,
+                "seed": None,
+                "log_share": None,
+                "design": r["design"],
+                "precision": r.get("precision"),
+            }
             for r in (record, first)
         )
         changed = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
@@ -525,9 +573,11 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     arrays = [load(path, split) for path in paths]  # shapes checked against each manifest
     files = {name: _concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS}
     offsets = np.cumsum([0] + [record["count"] for record in records])
+    log_share = sum(r["config"].get("log_share", 0.0) * r["count"] for r in records) / n
+    config = {k: v for k, v in first["config"].items() if k != "log_share"} | {"n": n}
     result = {
         **{k: v for k, v in first.items() if k not in ("criteria_normaliser",)},
-        "config": {**first["config"], "n": n},
+        "config": config | ({"log_share": log_share} if log_share else {}),
         "count": n,
         "files": files,
         "diverged_redrawn": sum(record["diverged_redrawn"] for record in records),
@@ -538,6 +588,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
         ],
         "sources": [
             {"path": str(path.absolute()), "seed": record["config"]["seed"], "count": record["count"]}
+            | ({"log_share": record["config"]["log_share"]} if "log_share" in record["config"] else {})
             for path, record in zip(paths, records, strict=True)
         ],
         "versions": _versions(),

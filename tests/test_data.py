@@ -387,6 +387,42 @@ def test_grid_share_draws_that_share_of_lambda_on_the_grid_and_leaves_the_rest(t
     assert not (tmp_path / "x").exists()
 
 
+def test_log_share_draws_that_share_of_the_off_grid_lambda_log_uniform(tmp_path):
+    n, group = 400, 8
+    args = (esojax.M1D, 0, "train", np.arange(n), np.zeros(n))
+    plain = data.draw_inputs(*args, group=group, grid_share=0.5)
+    mixed = data.draw_inputs(*args, group=group, grid_share=0.5, log_share=0.5)
+    low, high = esojax.M1D.design.lambda_bounds
+    assert mixed["lambdas"].min() >= low and mixed["lambdas"].max() <= high
+    changed = (mixed["lambdas"] != plain["lambdas"]).any(-1)
+    # The grid's draws stay, and half of the rest (a quarter of all) are drawn anew.
+    assert 0.2 < changed.mean() < 0.3
+    for name in ("params", "sigma_n", "x0", "key_final"):
+        np.testing.assert_array_equal(mixed[name], plain[name])
+    # log|λ| uniform over [log 1, log 80]: its quartiles at 80^(1/4), 80^(1/2), 80^(3/4).
+    redrawn = -mixed["lambdas"][changed].ravel()
+    np.testing.assert_allclose(
+        np.quantile(redrawn, [0.25, 0.5, 0.75]), [80**0.25, 80**0.5, 80**0.75], rtol=0.1
+    )
+    manifest = data.generate(
+        "m1d", "validation", 8, 0, tmp_path, n_steps=SHORT, log_share=0.25, progress=False
+    )
+    assert manifest["config"]["log_share"] == 0.25
+    assert "log_share" not in make(tmp_path, "plain", n=8)[1]["config"]  # earlier splits' configs stay
+    with pytest.raises(ValueError, match=r"log_share must be a share in \[0, 1\]"):
+        data.generate("m1d", "train", 8, 0, tmp_path / "x", log_share=-0.1, progress=False)
+    assert not (tmp_path / "x").exists()
+
+
+def test_concatenate_mixes_splits_of_other_log_shares_at_their_row_weighted_share(tmp_path):
+    a = make(tmp_path, "a", n=30, shard_size=16)[0]
+    b = make(tmp_path, "b", seed=1, n=10, shard_size=16, log_share=1.0)[0]
+    manifest = data.concatenate([a, b], tmp_path / "ab")
+    assert manifest["config"]["log_share"] == 0.25
+    assert [s.get("log_share") for s in manifest["sources"]] == [None, 1.0]
+    assert len(data.load(tmp_path / "ab", "train", verify=True)["lambdas"]) == 40
+
+
 def test_concatenate_appends_the_rows_of_splits_of_other_seeds_and_refuses_mismatches(tmp_path):
     fitted = dataclasses.replace(esojax.M1D, criteria_normaliser=None)  # each split fits its own
     kw = dict(n=20, shard_size=16, plant=fitted, group=2)

@@ -39,6 +39,7 @@ def run(cfg: DictConfig) -> list[dict]:
             shard_range=shard_range,
             group=option(cfg, "group", int, 1),
             grid_share=option(cfg, "grid_share", float, 0.0),
+            log_share=option(cfg, "log_share", float, 0.0),
             progress=option(cfg, "progress", bool),
             n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )
