@@ -423,7 +423,7 @@ def generate(
 
 
 def _check_generate_args(
-    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share=0.0
+    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share
 ):
     """:func:`generate`'s arguments, each bad one named before anything is written."""
     if split not in SPLITS:
