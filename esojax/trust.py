@@ -13,9 +13,9 @@ them seen in training:
   underestimates) and the final experiment's own noise, for any weighting;
 - for the *familiarity* score, features of the basic experiments of N systems (the encoder's
   embedding, the scaled ẑ's per-channel statistics and the scaled σn and states) give a mean
-  and a shrunk covariance; a recording's novelty is its mean squared whitened distance from
-  that mean, and the threshold is the ``1 - FALSE_ALARM`` quantile of the scores of N other
-  (held-out) systems.
+  and a shrunk covariance that whiten them; a recording's novelty is its mean squared whitened
+  distance from the *nearest* of those N recordings, and the threshold is the ``1 - FALSE_ALARM``
+  quantile of the scores of N other (held-out) systems.
 """
 
 from __future__ import annotations
@@ -49,14 +49,21 @@ FILE = "calibration.npz"
 class Familiarity(NamedTuple):
     """The familiarity score of a family (:func:`novelty_model`): ``mean (F,)`` and ``whitening
     (F, F)`` of its :func:`recording_features`, the ``threshold`` above which a recording is
-    unfamiliar, the ``held_out (H,)`` scores it is the ``1 - FALSE_ALARM`` quantile of, and the
-    correlation ``shrinkage`` chosen."""
+    unfamiliar, the ``held_out (H,)`` scores it is the ``1 - FALSE_ALARM`` quantile of, the
+    correlation ``shrinkage`` chosen and the whitened features of the family's recordings,
+    ``reference (R, F)`` float16, that a score measures the distance to the nearest of (``None``:
+    the distance to the mean, as calibrations made before session 17 score)."""
 
     mean: np.ndarray
     whitening: np.ndarray
     threshold: float
     held_out: np.ndarray
     shrinkage: float
+    reference: np.ndarray | None = None
+
+    def novelty(self, features) -> np.ndarray:
+        """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)``."""
+        return novelty_scores(features, self.mean, self.whitening, self.reference)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -73,6 +80,9 @@ class Calibration:
       threshold: novelty above it is unfamiliar; held_out: ``(H,)`` the held-out scores it is
         the ``1 - FALSE_ALARM`` quantile of.
       info: how it was made (family, systems, seed).
+      reference: ``(R, F)`` float16, the whitened features of the recordings whose nearest a
+        score measures the distance to; ``None`` for a calibration made before session 17, which
+        scores the distance to the mean (its threshold was set so).
     """
 
     predicted: np.ndarray
@@ -82,6 +92,7 @@ class Calibration:
     threshold: float
     held_out: np.ndarray
     info: dict = dataclasses.field(default_factory=dict)
+    reference: np.ndarray | None = None
 
     def __post_init__(self):
         # The same values laid out criterion by criterion: every tuning's replay of the choice
@@ -95,12 +106,8 @@ class Calibration:
         return len(self.predicted)
 
     def novelty(self, features) -> np.ndarray:
-        """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (about 1 for a typical
-        recording of the family)."""
-        with np.errstate(invalid="ignore", over="ignore"):  # a diverged recording's inf and NaN
-            white = (np.asarray(features, np.float64) - self.mean) @ self.whitening
-            score = np.mean(white**2, axis=-1)
-        return np.where(np.isfinite(score), score, np.inf)  # a diverged recording: unlike any
+        """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (:func:`novelty_scores`)."""
+        return novelty_scores(features, self.mean, self.whitening, self.reference)
 
     def rescaled(self, factors) -> Calibration:
         """The calibration of criteria ``factors (4,) · c`` (an estimator moved to a loop's
@@ -119,6 +126,7 @@ class Calibration:
                 mean=self.mean,
                 whitening=self.whitening.astype(np.float32),
                 held_out=self.held_out,
+                **({} if self.reference is None else {"reference": self.reference.astype(np.float16)}),
             )
 
         atomic_write(Path(directory) / FILE, write)
@@ -137,6 +145,7 @@ class Calibration:
         try:
             with np.load(path) as f:
                 arrays = {k: f[k] for k in ("predicted", "log_ratio", "mean", "whitening", "held_out")}
+                reference = f["reference"] if "reference" in f.files else None
         except FileNotFoundError:
             raise ValueError(f"{path} is missing: estimator.json records a calibration there") from None
         except Exception as exc:  # zip and npy errors of a damaged file come in several types
@@ -152,6 +161,7 @@ class Calibration:
             threshold=float(record["threshold"]),
             held_out=arrays["held_out"],
             info=dict(record["info"]),
+            reference=reference,
         )
 
 
@@ -218,7 +228,13 @@ def _familiarity_fields(familiar: Familiarity, info: dict) -> dict:
         "whitening": familiar.whitening,
         "threshold": familiar.threshold,
         "held_out": familiar.held_out,
-        "info": info | {"novelty_systems": len(familiar.held_out), "shrinkage": familiar.shrinkage},
+        "reference": familiar.reference,
+        "info": info
+        | {
+            "novelty_systems": len(familiar.held_out),
+            "shrinkage": familiar.shrinkage,
+            "novelty_score": "mean" if familiar.reference is None else "nearest",
+        },
     }
 
 
@@ -291,7 +307,9 @@ def novelty_model(features: np.ndarray, held_out: np.ndarray) -> Familiarity:
     shrunk towards the identity; the shrinkage is the one of :data:`SHRINKAGES` under which a
     Gaussian fitted to one half of ``features`` gives the other half the highest likelihood
     (both ways round). The whitening is the inverse square root of the shrunk correlation after
-    the standardisation."""
+    the standardisation; the ``N`` whitened recordings are the reference a score measures the
+    distance to the nearest of (:func:`novelty_scores`), and the threshold is the ``1 -
+    FALSE_ALARM`` quantile of the ``H`` held-out scores."""
     e = np.asarray(features, np.float64)
     halves = (e[: len(e) // 2], e[len(e) // 2 :])
     fits = [_gaussian(half, SHRINKAGES) for half in halves]
@@ -302,8 +320,36 @@ def novelty_model(features: np.ndarray, held_out: np.ndarray) -> Familiarity:
     shrinkage = SHRINKAGES[int(np.argmax(likelihood))] if len(e) >= 4 else SHRINKAGES[0]
     ((mean, spread, values, vectors),) = _gaussian(e, (shrinkage,))
     whitening = np.diag(1.0 / spread) @ vectors @ np.diag(values**-0.5) @ vectors.T
-    scores = np.mean(((np.asarray(held_out, np.float64) - mean) @ whitening) ** 2, axis=-1)
-    return Familiarity(mean, whitening, float(np.quantile(scores, 1 - FALSE_ALARM)), scores, shrinkage)
+    # Rounded as it is stored, so the held-out scores are those a reloaded calibration gives.
+    reference = ((e - mean) @ whitening).astype(np.float16)
+    scores = novelty_scores(held_out, mean, whitening, reference)
+    threshold = float(np.quantile(scores, 1 - FALSE_ALARM))
+    return Familiarity(mean, whitening, threshold, scores, shrinkage, reference)
+
+
+def novelty_scores(features, mean, whitening, reference=None, chunk: int = 1024) -> np.ndarray:
+    """The novelty ``(...)`` of :func:`recording_features` ``(..., F)``: the mean square over the
+    F whitened features of the difference to the nearest of the ``reference (R, F)`` recordings
+    (to ``mean`` where ``reference`` is ``None``); ``inf`` for a recording with a non-finite
+    feature (one that diverged).
+
+    The nearest recording, not the mean: a family's recordings fill a curved, clustered set
+    whose Gaussian ellipsoid also holds another family's recordings that lie between its
+    clusters (docs/method.md §8.2)."""
+    with np.errstate(invalid="ignore", over="ignore"):  # a diverged recording's inf and NaN
+        white = (np.asarray(features, np.float64) - mean) @ whitening
+        if reference is None:
+            score = np.mean(white**2, axis=-1)
+        else:
+            ref = np.asarray(reference, np.float64)
+            flat = white.reshape(-1, white.shape[-1])
+            ref_norm = np.sum(ref**2, axis=-1)
+            nearest = [
+                np.min(ref_norm - 2 * rows @ ref.T, axis=-1) + np.sum(rows**2, axis=-1)
+                for rows in np.array_split(flat, max(1, -(-len(flat) // chunk)))
+            ]
+            score = np.maximum(np.concatenate(nearest), 0.0).reshape(white.shape[:-1]) / white.shape[-1]
+    return np.where(np.isfinite(score), score, np.inf)  # a diverged recording: unlike any
 
 
 def _gaussian(e: np.ndarray, shrinkages) -> list[tuple]:

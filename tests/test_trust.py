@@ -87,7 +87,8 @@ def test_a_calibration_round_trips_with_its_estimator_and_a_damaged_one_is_named
     estimator = first_order_run[1]
     estimator.save(tmp_path / "e")
     back = read_estimator(tmp_path / "e")
-    for field in ("predicted", "log_ratio", "mean", "held_out"):
+    assert estimator.calibration.reference is not None
+    for field in ("predicted", "log_ratio", "mean", "held_out", "reference"):
         np.testing.assert_array_equal(getattr(back.calibration, field), getattr(estimator.calibration, field))
     np.testing.assert_allclose(back.calibration.whitening, estimator.calibration.whitening, rtol=1e-6)
     assert back.calibration.threshold == estimator.calibration.threshold
@@ -130,8 +131,30 @@ def test_the_familiarity_score_shrinks_less_the_more_recordings_it_has_and_sees_
     assert np.mean(many.held_out > many.threshold) == pytest.approx(trust.FALSE_ALARM, abs=0.005)
     off = recordings(200)
     off[:, :20] = off[:, 20:]  # every value seen before, the pattern not
-    scores = np.mean(((off - many.mean) @ many.whitening) ** 2, axis=-1)
-    assert np.mean(scores > many.threshold) > 0.95
+    assert np.mean(many.novelty(off) > many.threshold) > 0.95
+
+
+def test_a_recording_between_the_familys_clusters_is_novel_though_near_their_mean():
+    # A family whose recordings fall in two clusters (a switch on or off, say); another family's
+    # sit midway, at the family's mean, so the distance to the mean finds them typical and the
+    # distance to the nearest recording does not.
+    rng = np.random.default_rng(1)
+
+    def family(n):
+        x = 0.3 * rng.normal(size=(n, 3))
+        x[:, 0] += 3.0 * rng.choice([-1.0, 1.0], n)
+        return x
+
+    familiar = trust.novelty_model(family(2000), family(2000))
+    assert np.mean(familiar.held_out > familiar.threshold) == pytest.approx(trust.FALSE_ALARM, abs=0.005)
+    between = 0.3 * rng.normal(size=(200, 3))
+    to_mean = lambda x: trust.novelty_scores(x, familiar.mean, familiar.whitening)  # noqa: E731
+    assert np.mean(to_mean(between) > np.quantile(to_mean(family(2000)), 0.98)) < 0.05
+    assert np.mean(familiar.novelty(between) > familiar.threshold) > 0.95
+    assert np.mean(familiar.novelty(family(500)) > familiar.threshold) < 0.05
+    diverged = family(2)
+    diverged[0, 2] = np.nan
+    assert familiar.novelty(diverged)[0] == np.inf and np.isfinite(familiar.novelty(diverged)[1])
 
 
 def test_the_interval_of_a_choice_is_replayed_on_the_calibration_with_the_same_rule():
