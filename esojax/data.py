@@ -8,7 +8,10 @@ criteria. At the paper's design ω0 = 25, T = 1000 and (order n = 2) ẑ has 3 c
 and x0 are ``(n,)``, Λ ``(n + 1,)``. A sample whose
 basic or final experiment diverges is redrawn from ``(seed, split, i, attempt + 1)``
 and counted, so the first m samples of a split of size n > m equal a split of size m,
-whatever the shard size, chunk size or device count.
+whatever the shard size, chunk size or device count. With ``keep_diverged`` only a diverged
+basic experiment redraws the sample: a final loop that diverged keeps its criteria, ``inf``,
+which a target clips to the normaliser's top, so the estimator learns that those Λ fail
+instead of only ever seeing the loops that survived (docs/method.md §3.1).
 
 A split made with ``group = K > 1`` holds K final experiments per basic experiment: sample
 ``i`` draws K Λ, ``lambdas (K, n + 1)`` and ``criteria (K, 4)``, the K loops sharing one
@@ -157,12 +160,18 @@ def _draw_inputs(
 
 
 def simulate_samples(
-    plant: Plant, inputs: Mapping[str, np.ndarray], n_steps: int, chunk_size: int, min_size: int = 1
+    plant: Plant,
+    inputs: Mapping[str, np.ndarray],
+    n_steps: int,
+    chunk_size: int,
+    min_size: int = 1,
+    keep_diverged: bool = False,
 ):
     """Basic and final experiment(s) of each sample -> ``(z_hat_test, criteria, diverged)``.
 
-    ``criteria`` is ``(m, 4)``, or ``(m, K, 4)`` for grouped ``lambdas (m, K, n + 1)``; a sample
-    diverged if its basic or any of its final experiments did.
+    ``criteria`` is ``(m, 4)``, or ``(m, K, 4)`` for grouped ``lambdas (m, K, n + 1)``, ``inf``
+    for a final loop that diverged; a sample diverged if its basic or any of its final
+    experiments did (its basic one only, with ``keep_diverged``).
     """
     m = len(inputs["sigma_n"])
     grouped = inputs["lambdas"].ndim == 3
@@ -183,7 +192,7 @@ def simulate_samples(
     criteria, diverged_final = criteria[m:], diverged[m:].reshape(m, group).any(axis=1)
     if grouped:
         criteria = criteria.reshape(m, group, N_CRITERIA)
-    return z_hat[:m], criteria, diverged[:m] | diverged_final
+    return z_hat[:m], criteria, diverged[:m] if keep_diverged else diverged[:m] | diverged_final
 
 
 def generate_shard(
@@ -199,8 +208,10 @@ def generate_shard(
     group: int = 1,
     grid_share: float = 0.0,
     log_share: float = 0.0,
+    keep_diverged: bool = False,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
+    With ``keep_diverged``, a sample whose final loop diverged is kept, its criteria ``inf``.
 
     The first pass simulates at least ``min_loops`` loops (padding), so every shard of a
     split, the shorter last one included, runs at one compiled size.
@@ -222,7 +233,9 @@ def generate_shard(
             plant, seed, split, indices[pending], attempts[pending], group, grid_share, log_share
         )
         min_size = min_loops if len(pending) == len(indices) else 1
-        z_hat, criteria, diverged = simulate_samples(plant, inputs, n_steps, chunk_size, min_size)
+        z_hat, criteria, diverged = simulate_samples(
+            plant, inputs, n_steps, chunk_size, min_size, keep_diverged
+        )
         values = {
             "z_hat_test": z_hat,
             "lambdas": inputs["lambdas"],
@@ -275,6 +288,7 @@ def dataset_config(
     group: int = 1,
     grid_share: float = 0.0,
     log_share: float = 0.0,
+    keep_diverged: bool = False,
 ) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
     config = {
@@ -295,6 +309,7 @@ def dataset_config(
     config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"grid_share": grid_share} if grid_share else {}
     config |= {"log_share": log_share} if log_share else {}
+    config |= {"keep_diverged": True} if keep_diverged else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
     # The actuator limits change every loop's bytes (docs/method.md §1.9): a split resumed under
     # other limits is refused by name.
@@ -374,6 +389,7 @@ def generate(
     group: int = 1,
     grid_share: float = 0.0,
     log_share: float = 0.0,
+    keep_diverged: bool = False,
     progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
@@ -381,7 +397,8 @@ def generate(
     ``group = K > 1`` gives each sample K final experiments (see the module docstring).
     ``grid_share = p`` draws each final Λ from the design's tuning grid with probability p
     (:func:`draw_inputs`; docs/method.md §3.1); ``log_share = q`` draws each other final Λ
-    log-uniform in |λ| with probability q.
+    log-uniform in |λ| with probability q. ``keep_diverged`` keeps a sample whose final loop
+    diverged, its criteria ``inf`` (the module docstring), and counts those loops.
 
     ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
     split is assembled by whichever run finds every shard present.
@@ -395,9 +412,20 @@ def generate(
     _check_generate_args(
         plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share
     )
+    if not isinstance(keep_diverged, bool):
+        raise ValueError(f"keep_diverged must be true or false, got {keep_diverged!r}")
     out = Path(out)
     config = dataset_config(
-        plant, split, int(n), int(seed), n_steps, shard_size, int(group), float(grid_share), float(log_share)
+        plant,
+        split,
+        int(n),
+        int(seed),
+        n_steps,
+        shard_size,
+        int(group),
+        float(grid_share),
+        float(log_share),
+        keep_diverged,
     )
     _check_out_dir(out, config)
     split_dir = out / split
@@ -471,13 +499,17 @@ def _write_shard(shard_dir: Path, i: int, rows, plant: Plant, config: dict, dtyp
         group=group,
         grid_share=float(config.get("grid_share", 0.0)),
         log_share=float(config.get("log_share", 0.0)),
+        keep_diverged=bool(config.get("keep_diverged", False)),
     )
     records = np.empty(b - a, dtype)
     for name in ARRAYS:
         records[name] = arrays[name]
     data_path = shard_dir / f"{i:05d}.npy"
     atomic_write(data_path, lambda f, r=records: np.save(f, r, allow_pickle=False))
-    write_json(shard_dir / f"{i:05d}.json", {"sha256": sha256(data_path), "redraws": redraws, "count": b - a})
+    record = {"sha256": sha256(data_path), "redraws": redraws, "count": b - a}
+    if config.get("keep_diverged"):
+        record["diverged_kept"] = int(np.sum(~np.isfinite(arrays["criteria"]).all(axis=-1)))
+    write_json(shard_dir / f"{i:05d}.json", record)
 
 
 def _progress(total: int, enabled: bool):
@@ -499,6 +531,7 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, plant: Plant) -> dic
         "complete": True,
         "count": n,
         "diverged_redrawn": sum(m["redraws"] for m in metas),
+        **({"diverged_kept": sum(m["diverged_kept"] for m in metas)} if config.get("keep_diverged") else {}),
         "files": files,
         "shards": [
             {
@@ -529,7 +562,8 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     ``out``: more data for a family than one generation made. Returns its manifest.
 
     The sources must be splits of one family, design, horizon, group, grid share and precision
-    (their log shares may differ: the union's is the row-weighted mean),
+    (their log shares may differ: the union's is the row-weighted mean; so may ``keep_diverged``:
+    the union keeps diverged loops where any source did, and lists each source's),
     each of its own seed (sample ``i`` is a function of ``(seed, split, i)``: two splits of one
     seed share their rows). Each array is written atomically, the manifest last, recording the
     sources (path, seed, count); its ``config`` is the first source's with the total count. A
@@ -538,7 +572,8 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
 
     Raises:
       DatasetError: fewer than two sources, a missing or incomplete source split, sources
-        that differ in anything but seed, count and log share (naming the fields), a repeated seed, or
+        that differ in anything but seed, count, log share and keep_diverged (naming the fields), a
+        repeated seed, or
         ``out`` already holding split ``split`` (one stopped before its manifest is redone).
     """
     paths = [Path(path) for path in sources]
@@ -547,13 +582,14 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     records = [manifest(path, split) for path in paths]
     first = records[0]
     for path, record in zip(paths[1:], records[1:], strict=True):
-        # The log share may differ: the union is a mixture, its share the sources' row-weighted mean.
+        # The log share and keep_diverged may differ: the union is a mixture of its sources.
         mine, theirs = (
             {
                 **r["config"],
                 "n": None,
                 "seed": None,
                 "log_share": None,
+                "keep_diverged": None,
                 "design": r["design"],
                 "precision": r.get("precision"),
             }
@@ -574,13 +610,17 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     files = {name: _concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS}
     offsets = np.cumsum([0] + [record["count"] for record in records])
     log_share = sum(r["config"].get("log_share", 0.0) * r["count"] for r in records) / n
-    config = {k: v for k, v in first["config"].items() if k != "log_share"} | {"n": n}
+    keep_diverged = any(r["config"].get("keep_diverged", False) for r in records)
+    config = {k: v for k, v in first["config"].items() if k not in ("log_share", "keep_diverged")} | {"n": n}
+    mixed = {"log_share": log_share} if log_share else {}
+    mixed |= {"keep_diverged": True} if keep_diverged else {}
     result = {
-        **{k: v for k, v in first.items() if k not in ("criteria_normaliser",)},
-        "config": config | ({"log_share": log_share} if log_share else {}),
+        **{k: v for k, v in first.items() if k not in ("criteria_normaliser", "diverged_kept")},
+        "config": config | mixed,
         "count": n,
         "files": files,
         "diverged_redrawn": sum(record["diverged_redrawn"] for record in records),
+        **({"diverged_kept": sum(r.get("diverged_kept", 0) for r in records)} if keep_diverged else {}),
         "shards": [
             {**shard, "range": [shard["range"][0] + int(offset), shard["range"][1] + int(offset)]}
             for record, offset in zip(records, offsets[:-1], strict=True)
@@ -588,7 +628,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
         ],
         "sources": [
             {"path": str(path.absolute()), "seed": record["config"]["seed"], "count": record["count"]}
-            | ({"log_share": record["config"]["log_share"]} if "log_share" in record["config"] else {})
+            | {k: record["config"][k] for k in ("log_share", "keep_diverged") if k in record["config"]}
             for path, record in zip(paths, records, strict=True)
         ],
         "versions": _versions(),

@@ -39,14 +39,14 @@ def predict_split(estimator: Estimator, arrays: Mapping[str, np.ndarray], batch_
 
 
 def accuracy(pred: np.ndarray, true: np.ndarray) -> dict[str, dict[str, float]]:
-    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., C)``."""
+    """``{criterion: {"MAE", "MAPE"}}`` plus ``"mean"`` MAPE; MAPE in %. Labels ``(..., C)``; a
+    non-finite label (a loop kept although it diverged) has no error and is left out."""
     pred, true = np.reshape(pred, (-1, N_CRITERIA)), np.reshape(true, (-1, N_CRITERIA))
-    err = np.abs(pred - true)
-    relative = relative_error(pred, true)
-    table = {
-        name: {"MAE": float(err[:, i].mean()), "MAPE": float(100 * relative[:, i].mean())}
-        for i, name in enumerate(CRITERIA)
-    }
+    table = {}
+    for i, name in enumerate(CRITERIA):
+        finite = np.isfinite(true[:, i])
+        p, t = pred[finite, i], true[finite, i]
+        table[name] = {"MAE": float(np.abs(p - t).mean()), "MAPE": float(100 * relative_error(p, t).mean())}
     table["mean"] = {"MAPE": float(np.mean([table[n]["MAPE"] for n in CRITERIA]))}
     return table
 

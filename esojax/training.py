@@ -172,13 +172,17 @@ def train_step(state: train_state.TrainState, batch, *, model, normaliser, scale
 @functools.partial(jax.jit, static_argnames=_STATIC)
 def eval_step(params, batch, *, model, normaliser, scaler, loss, rank_weight=0.0):
     """Of a batch's (weighted) rows: the summed loss, the summed relative error per criterion
-    ``(N_CRITERIA,)`` (original units) and the number of rows."""
+    ``(N_CRITERIA,)`` (original units) over the finite labels, the number of rows and the number
+    of finite labels per criterion ``(N_CRITERIA,)`` (a loop kept although it diverged has none)."""
     z, lam, extras, target, true = prepare_batch(normaliser, scaler, batch)
     weight = _batch_weight(batch)
     pred = _predict_groups(model, params, z, lam, extras)
-    relative = relative_error(normaliser.denormalise(pred), true, jnp)
+    finite = jnp.isfinite(true)
+    relative = relative_error(normaliser.denormalise(pred), jnp.where(finite, true, 1.0), jnp)
+    relative = jnp.where(finite, relative, 0.0)
     value = _row_objective(normaliser, loss, rank_weight, pred, target)
-    return jnp.sum(weight * value), jnp.einsum("b,bkc->c", weight, relative), jnp.sum(weight)
+    labels = jnp.einsum("b,bkc->c", weight, finite.astype(jnp.float32))
+    return jnp.sum(weight * value), jnp.einsum("b,bkc->c", weight, relative), jnp.sum(weight), labels
 
 
 def create_train_state(
@@ -236,7 +240,7 @@ def train_epoch(
 
 
 def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float, float]:
-    """Mean loss and mean MAPE (%, averaged over the criteria and every label) over a split.
+    """Mean loss and mean MAPE (%, averaged over the criteria and every finite label) over a split.
 
     Data parallel over ``mesh``, where ``params`` are replicated already (default: every device,
     ``params`` replicated here); the last batch is padded: one compilation.
@@ -247,16 +251,17 @@ def evaluate(params, arrays, *, batch_size=512, mesh=None, **kw) -> tuple[float,
         params = parallel.replicate(params, mesh)
     n = len(arrays["sigma_n"])
     batch_size = min(batch_size, n)
-    total, relative, rows = 0.0, np.zeros(N_CRITERIA), 0.0
+    total, relative, rows, labels = 0.0, np.zeros(N_CRITERIA), 0.0, np.zeros(N_CRITERIA)
     for a in range(0, n, batch_size):
         batch = parallel.global_batch(
             lambda r: data.gather(arrays, r), np.arange(a, min(a + batch_size, n)), mesh, size=batch_size
         )
-        value, rel, count = eval_step(params, batch, **kw)
+        value, rel, count, finite = eval_step(params, batch, **kw)
         total += float(value)
         relative += np.asarray(rel, np.float64)
         rows += float(count)
-    return total / rows, float(100 * relative.mean() / (rows * data.group_size(arrays)))
+        labels += np.asarray(finite, np.float64)
+    return total / rows, float(100 * np.mean(relative / np.maximum(labels, 1.0)))
 
 
 def _subset(arrays, limit):

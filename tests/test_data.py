@@ -125,6 +125,35 @@ def test_diverged_samples_are_redrawn_and_counted(tmp_path):
     assert (d["criteria"] < 1e6).all()
 
 
+def test_keep_diverged_keeps_a_final_loop_that_diverged_as_inf_and_redraws_a_diverged_basic_one(tmp_path):
+    wild = dataclasses.replace(
+        esojax.NS, name="ns_wild", param_ranges=dict(esojax.NS.param_ranges, a4=(-1.5, 1.5))
+    )
+    out, manifest = make(tmp_path, "k", plant=wild, n=100, group=4, log_share=1.0, keep_diverged=True)
+    d = data.load(out, "train", verify=True)
+    lost = ~np.isfinite(d["criteria"])  # (100, 4, 4)
+    # A loop that diverged has no finite criterion; the count is of loops.
+    np.testing.assert_array_equal(lost.any(-1), lost.all(-1))
+    assert manifest["diverged_kept"] == lost.all(-1).sum() > 0
+    assert manifest["diverged_redrawn"] > 0 and np.isfinite(d["z_hat_test"]).all()
+    assert manifest["config"]["keep_diverged"] is True
+    i, k = np.argwhere(lost.all(-1))[0]
+    again = esojax.simulate(wild, d["params"][i], d["lambdas"][i, k], d["x0"][i], n_steps=SHORT)
+    assert bool(again.diverged)
+    # The default still redraws such samples, and its config has no key for it.
+    plain = make(tmp_path, "p", plant=wild, n=100, group=4, log_share=1.0)[1]
+    assert "keep_diverged" not in plain["config"] and "diverged_kept" not in plain
+    assert np.isfinite(data.load(tmp_path / "p", "train")["criteria"]).all()
+    with pytest.raises(ValueError, match="keep_diverged must be true or false, got 'yes'"):
+        make(tmp_path, "x", keep_diverged="yes")
+    assert not (tmp_path / "x").exists()
+    # A union with a split that redrew them keeps them where its source did.
+    other = make(tmp_path, "o", plant=wild, n=20, seed=1, group=4, log_share=1.0)[0]
+    union = data.concatenate([out, other], tmp_path / "u")
+    assert union["config"]["keep_diverged"] is True and union["diverged_kept"] == manifest["diverged_kept"]
+    assert [s.get("keep_diverged") for s in union["sources"]] == [True, None]
+
+
 def esojax_cli(*args, **popen):
     return subprocess.Popen([*esojax_command(), *args], env=user_env(), **popen)
 

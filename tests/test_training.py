@@ -185,13 +185,42 @@ def test_a_grouped_batch_is_its_labels_one_by_one(grouped_dataset):
     scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
     params = init_params(model, jax.random.key(0), 100, 2)
     kw = dict(model=model, normaliser=get_plant("m1d").criteria_normaliser, scaler=scaler, loss="log_mse")
-    grouped_loss, grouped_rel, groups = eval_step(params, d, **kw)
-    flat_loss, flat_rel, rows = eval_step(params, flat, **kw)
+    grouped_loss, grouped_rel, groups, _ = eval_step(params, d, **kw)
+    flat_loss, flat_rel, rows, _ = eval_step(params, flat, **kw)
     assert (float(groups), float(rows)) == (8, 32)
     np.testing.assert_allclose(float(grouped_loss) / 8, float(flat_loss) / 32, rtol=1e-5)
     np.testing.assert_allclose(np.asarray(grouped_rel), np.asarray(flat_rel), rtol=1e-5)
-    ranked, _, _ = eval_step(params, d, **kw, rank_weight=1.0)
+    ranked, _, _, _ = eval_step(params, d, **kw, rank_weight=1.0)
     assert float(ranked) > float(grouped_loss)  # an untrained model mis-ranks
+
+
+def test_a_loop_kept_though_it_diverged_is_a_target_at_the_top_and_no_part_of_the_mape(grouped_dataset):
+    # esojax generate keep_diverged=true stores such a loop's criteria as inf: its target is the
+    # normaliser's top (the estimator learns the Λ fails) and its relative error is not counted.
+    import jax
+
+    from esojax.estimator import InputScaler, build_model, init_params
+    from esojax.evaluation import accuracy
+    from esojax.training import eval_step, prepare_batch
+
+    d = {k: np.asarray(v[:8]) for k, v in data.load(grouped_dataset, "train").items()}
+    lost = {k: v.copy() for k, v in d.items()}
+    lost["criteria"][2, 1] = np.inf
+    model = build_model("tiny")
+    normaliser = get_plant("m1d").criteria_normaliser
+    scaler = InputScaler.fit(get_plant("m1d"), d["z_hat_test"])
+    params = init_params(model, jax.random.key(0), 100, 2)
+    target = np.asarray(prepare_batch(normaliser, scaler, lost)[3])
+    np.testing.assert_array_equal(target[2, 1], np.ones(4))
+    kw = dict(model=model, normaliser=normaliser, scaler=scaler, loss="log_mse", rank_weight=1.0)
+    loss, rel, rows, labels = eval_step(params, lost, **kw)
+    _, all_rel, _, all_labels = eval_step(params, d, **kw)
+    assert np.isfinite(float(loss)) and float(rows) == 8
+    np.testing.assert_array_equal(np.asarray(labels), np.asarray(all_labels) - 1)
+    assert np.all(np.asarray(rel) < np.asarray(all_rel)) and np.isfinite(np.asarray(rel)).all()
+    # esojax evaluate's table likewise: the errors of the finite labels only.
+    table = accuracy(np.ones((3, 4)), np.array([[1.0] * 4, [2.0] * 4, [np.inf] * 4]))
+    assert table["IAE"] == {"MAE": 0.5, "MAPE": 25.0} and table["mean"]["MAPE"] == 25.0
 
 
 def test_training_on_grouped_data_with_the_ranking_term(grouped_dataset, tmp_path):

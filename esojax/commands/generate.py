@@ -40,14 +40,17 @@ def run(cfg: DictConfig) -> list[dict]:
             group=option(cfg, "group", int, 1),
             grid_share=option(cfg, "grid_share", float, 0.0),
             log_share=option(cfg, "log_share", float, 0.0),
+            keep_diverged=option(cfg, "keep_diverged", bool),
             progress=option(cfg, "progress", bool),
             n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )
         elapsed = time.perf_counter() - start
         if manifest.get("complete"):
+            kept = manifest.get("diverged_kept")
+            kept = "" if kept is None else f", {kept} diverged loops kept"
             print(
                 f"{plant.name} {split}: {manifest['count']} samples in {cfg.out}/{split} "
-                f"({manifest['diverged_redrawn']} diverged and redrawn; {elapsed:.1f} s)"
+                f"({manifest['diverged_redrawn']} diverged and redrawn{kept}; {elapsed:.1f} s)"
             )
         else:
             print(
