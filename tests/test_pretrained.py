@@ -50,9 +50,9 @@ def test_every_shipped_estimator_carries_a_calibration_of_its_own_family(name):
     calibration = estimator.calibration
     assert calibration is not None and calibration.info["plant"] == name
     systems = calibration.info["systems"]
-    assert systems >= 200 and calibration.info["novelty_systems"] == 3000
+    assert systems >= 200 and calibration.info["novelty_systems"] == 6000
     n_candidates = 1540 if estimator.order == 2 else 210
     assert calibration.predicted.shape == (systems, n_candidates, 4) and calibration.threshold > 0
-    # The familiarity score finds the nearest of the 3 000 recordings that fitted it (§8.2).
+    # The familiarity score finds the nearest of the 6 000 recordings that fitted it (§8.2).
     assert calibration.info["novelty_score"] == "nearest"
-    assert calibration.reference.shape == (3000, calibration.mean.shape[0])
+    assert calibration.reference.shape == (6000, calibration.mean.shape[0])

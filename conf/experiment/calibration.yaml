@@ -8,7 +8,7 @@ systems: 200          # calibration systems: each runs every grid candidate (1 5
 # the draw's spread to ±1 %; universal1's (refitted, session 14) covered 85.9 % with 200 and
 # universal2's (refitted, session 15) 85.8 % (experiments/calibration/README.md).
 systems_of: {m1d: 1000, universal1: 1000, universal2: 1000}
-novelty_systems: 3000 # basic experiments that fit the familiarity score (the reference a score finds the nearest of), and as many that set its threshold
+novelty_systems: 6000 # basic experiments that fit the familiarity score (the reference a score finds the nearest of), and as many that set its threshold
 seed: 50000
 familiarity_only: false  # true: measure only the familiarity score again, keep the intervals' arrays
 pretrained_dir: null  # where the estimators are; null: esojax/pretrained (what esojax.load_estimator reads)
