@@ -572,9 +572,9 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
 
     Raises:
       DatasetError: fewer than two sources, a missing or incomplete source split, sources
-        that differ in anything but seed, count, log share and keep_diverged (naming the fields), a
-        repeated seed, or
-        ``out`` already holding split ``split`` (one stopped before its manifest is redone).
+        that differ in anything but seed, count, log share and keep_diverged (naming the fields),
+        a repeated seed, or ``out`` already holding split ``split`` (one stopped before its
+        manifest is redone).
     """
     paths = [Path(path) for path in sources]
     if len(paths) < 2:

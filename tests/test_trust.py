@@ -105,6 +105,29 @@ def test_a_calibration_round_trips_with_its_estimator_and_a_damaged_one_is_named
         read_estimator(tmp_path / "e")
 
 
+def test_a_calibration_written_before_the_nearest_recording_score_is_read_as_it_was_made(
+    first_order_run, tmp_path
+):
+    # Without a reference it scores the whitened distance to the mean, which its threshold was
+    # set for; with one, the distance to the nearest reference recording.
+    estimator = first_order_run[1]
+    legacy = dataclasses.replace(estimator.calibration, reference=None)
+    legacy.save(tmp_path)
+    with np.load(tmp_path / trust.FILE) as f:
+        assert "reference" not in f.files
+    back = trust.Calibration.read(tmp_path, legacy.record())
+    assert back.reference is None
+    s = draw_systems(HEATER, 3, 9)
+    z, sigma, x_test0, x0 = trust.basic_experiments(HEATER, s, 9)
+    features = trust.recording_features(estimator, z, sigma, x_test0, x0)
+    white = (features - back.mean) @ back.whitening
+    np.testing.assert_allclose(back.novelty(features), np.mean(white**2, -1), rtol=1e-12)
+    nearest = estimator.calibration.novelty(features)
+    reference = estimator.calibration.reference.astype(np.float64)
+    expected = [np.min(np.mean((w - reference) ** 2, -1)) for w in white]
+    np.testing.assert_allclose(nearest, expected, rtol=1e-6)
+
+
 def test_conformal_bounds_are_the_order_statistics_of_the_split_conformal_interval():
     scores = np.arange(1.0, 20.0)[:, None]  # 19 scores: (19 + 1) · 0.05 = 1st and 19th at level 0.9
     low, high = trust.conformal_bounds(scores, 0.9)
