@@ -21,6 +21,7 @@ them seen in training:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 from typing import NamedTuple
@@ -100,11 +101,6 @@ class Calibration:
         # A calibration already laid out so (one rescaled, say) is not copied again.
         columns = np.ascontiguousarray(np.moveaxis(np.asarray(self.predicted), -1, 0))
         object.__setattr__(self, "predicted", np.moveaxis(columns, 0, -1))
-        # Every tuning scores its recording against the reference: widened and normed once here
-        # (10x faster than per call for 6 000 recordings).
-        if self.reference is not None:
-            wide = np.ascontiguousarray(self.reference, np.float64)
-            object.__setattr__(self, "_reference", (wide, np.sum(wide**2, axis=-1)))
 
     @property
     def systems(self) -> int:
@@ -112,14 +108,25 @@ class Calibration:
 
     def novelty(self, features) -> np.ndarray:
         """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (:func:`novelty_scores`)."""
-        reference = getattr(self, "_reference", (None, None))
-        return novelty_scores(features, self.mean, self.whitening, *reference)
+        return novelty_scores(features, self.mean, self.whitening, *self._wide_reference)
+
+    @functools.cached_property
+    def _wide_reference(self) -> tuple:
+        """The reference widened to float64 and its squared norms, made once: every tuning scores
+        its recording against them (4x faster than widening 6 000 recordings per call)."""
+        if self.reference is None:
+            return None, None
+        wide = np.ascontiguousarray(self.reference, np.float64)
+        return wide, np.sum(wide**2, axis=-1)
 
     def rescaled(self, factors) -> Calibration:
         """The calibration of criteria ``factors (4,) · c`` (an estimator moved to a loop's
         units): the predictions scale, their log ratios to the truth do not."""
         factors = np.asarray(factors, np.float64)
-        return dataclasses.replace(self, predicted=(self.predicted * factors).astype(np.float32))
+        moved = dataclasses.replace(self, predicted=(self.predicted * factors).astype(np.float32))
+        if "_wide_reference" in self.__dict__:  # the familiarity score does not move with units
+            moved.__dict__["_wide_reference"] = self._wide_reference
+        return moved
 
     # -- persistence
 
