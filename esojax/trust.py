@@ -124,8 +124,9 @@ class Calibration:
         units): the predictions scale, their log ratios to the truth do not."""
         factors = np.asarray(factors, np.float64)
         moved = dataclasses.replace(self, predicted=(self.predicted * factors).astype(np.float32))
-        if "_wide_reference" in self.__dict__:  # the familiarity score does not move with units
-            moved.__dict__["_wide_reference"] = self._wide_reference
+        # The familiarity score does not move with units: its widened reference is shared, made
+        # once on the canonical calibration that every move starts from.
+        moved.__dict__["_wide_reference"] = self._wide_reference
         return moved
 
     # -- persistence
