@@ -410,10 +410,18 @@ def generate(
     plant = get_plant(plant)
     n_steps = plant.design.n_steps if n_steps is None else n_steps
     _check_generate_args(
-        plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share
+        plant,
+        split,
+        n,
+        n_steps,
+        shard_size,
+        chunk_size,
+        shard_range,
+        group,
+        grid_share,
+        log_share,
+        keep_diverged,
     )
-    if not isinstance(keep_diverged, bool):
-        raise ValueError(f"keep_diverged must be true or false, got {keep_diverged!r}")
     out = Path(out)
     config = dataset_config(
         plant,
@@ -451,7 +459,7 @@ def generate(
 
 
 def _check_generate_args(
-    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share
+    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share, keep_diverged
 ):
     """:func:`generate`'s arguments, each bad one named before anything is written."""
     if split not in SPLITS:
@@ -463,6 +471,8 @@ def _check_generate_args(
     for name, share in (("grid_share", grid_share), ("log_share", log_share)):
         if not (isinstance(share, (int, float)) and 0.0 <= share <= 1.0):
             raise ValueError(f"{name} must be a share in [0, 1], got {share!r}")
+    if not isinstance(keep_diverged, bool):
+        raise ValueError(f"keep_diverged must be true or false, got {keep_diverged!r}")
     m = plant.design.decimation
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
         raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
