@@ -1,0 +1,43 @@
+"""A weight average ("model soup", Wortsman et al., 2022) of estimators fine-tuned from one start.
+
+    python soup.py OUT DIR [DIR ...]     # DIR an estimator directory, or 'shipped' (universal2)
+
+The estimators must share the family, architecture, input scaler, criteria normaliser and
+design (fine-tunes of one estimator do); OUT is an estimator with their mean weights and the blur
+esojax fit records (smooth 0.75), for `benchmarks/universal.py --universal2 OUT`.
+"""
+
+import sys
+
+import jax
+
+import esojax
+
+
+def main(out: str, *sources: str) -> None:
+    parts = [esojax.load_estimator("universal2", None if s == "shipped" else s) for s in sources]
+    first = parts[0]
+    for source, part in zip(sources[1:], parts[1:], strict=True):
+        same = (part.plant, part.model_spec, part.scaler, part.criteria_normaliser, part.design)
+        if same != (first.plant, first.model_spec, first.scaler, first.criteria_normaliser, first.design):
+            raise SystemExit(f"{source} is not a fine-tune of {sources[0]}'s start: cannot average")
+    params = jax.tree_util.tree_map(lambda *a: sum(a) / len(a), *[p.params for p in parts])
+    # The first part's own record stays the top one (its training stages, as every estimator's),
+    # the others' beside it.
+    info = first.info | {"soup_of": list(sources), "averaged_with": [p.info for p in parts[1:]]}
+    soup = first.__class__(
+        plant=first.plant,
+        model_spec=first.model_spec,
+        scaler=first.scaler,
+        params=params,
+        criteria_normaliser=first.criteria_normaliser,
+        design=first.design,
+        info=info,
+        smooth=0.75,
+    )
+    soup.save(out)
+    print(f"{out}: the mean weights of {', '.join(sources)}")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
