@@ -25,6 +25,8 @@ def main(out: str, *sources: str) -> None:
     # The first part's own record stays the top one (its training stages, as every estimator's),
     # the others' beside it.
     info = first.info | {"soup_of": list(sources), "averaged_with": [p.info for p in parts[1:]]}
+    # A new estimator, not a copy of the first: a calibration belongs to the weights it was
+    # measured on, and the shipped one carries one.
     soup = first.__class__(
         plant=first.plant,
         model_spec=first.model_spec,
