@@ -20,23 +20,24 @@ def main(src: str, out: str) -> None:
     record = data.manifest(src, "train")
     arrays = data.load(src, "train")
     finite = np.isfinite(arrays["criteria"]).all(axis=tuple(range(1, arrays["criteria"].ndim)))
+    kept = int(finite.sum())
     split_dir = Path(out) / "train"
     split_dir.mkdir(parents=True, exist_ok=False)
     files = {
         name: data._concatenated(split_dir / f"{name}.npy", [np.asarray(a)[finite]])
         for name, a in arrays.items()
     }
-    config = {k: v for k, v in record["config"].items() if k != "keep_diverged"} | {"n": int(finite.sum())}
+    config = {k: v for k, v in record["config"].items() if k != "keep_diverged"} | {"n": kept}
     result = {
         **{k: v for k, v in record.items() if k not in ("diverged_kept", "shards")},
         "config": config,
-        "count": int(finite.sum()),
+        "count": kept,
         "files": files,
         "shards": [],
-        "filtered_from": {"path": str(Path(src).absolute()), "samples_left_out": int((~finite).sum())},
+        "filtered_from": {"path": str(Path(src).absolute()), "samples_left_out": len(finite) - kept},
     }
     write_json(split_dir / "manifest.json", result)
-    print(f"kept {finite.sum()} of {len(finite)} samples")
+    print(f"kept {kept} of {len(finite)} samples")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ design (fine-tunes of one estimator do); OUT is an estimator with their mean wei
 esojax fit records (smooth 0.75), for `benchmarks/universal.py --universal2 OUT`.
 """
 
+import dataclasses
 import sys
 
 import jax
@@ -17,26 +18,19 @@ import esojax
 def main(out: str, *sources: str) -> None:
     parts = [esojax.load_estimator("universal2", None if s == "shipped" else s) for s in sources]
     first = parts[0]
+
+    def start(e):  # what fine-tunes of one start share
+        return e.plant, e.model_spec, e.scaler, e.criteria_normaliser, e.design
+
     for source, part in zip(sources[1:], parts[1:], strict=True):
-        same = (part.plant, part.model_spec, part.scaler, part.criteria_normaliser, part.design)
-        if same != (first.plant, first.model_spec, first.scaler, first.criteria_normaliser, first.design):
+        if start(part) != start(first):
             raise SystemExit(f"{source} is not a fine-tune of {sources[0]}'s start: cannot average")
     params = jax.tree_util.tree_map(lambda *a: sum(a) / len(a), *[p.params for p in parts])
     # The first part's own record stays the top one (its training stages, as every estimator's),
     # the others' beside it.
     info = first.info | {"soup_of": list(sources), "averaged_with": [p.info for p in parts[1:]]}
-    # A new estimator, not a copy of the first: a calibration belongs to the weights it was
-    # measured on, and the shipped one carries one.
-    soup = first.__class__(
-        plant=first.plant,
-        model_spec=first.model_spec,
-        scaler=first.scaler,
-        params=params,
-        criteria_normaliser=first.criteria_normaliser,
-        design=first.design,
-        info=info,
-        smooth=0.75,
-    )
+    # No calibration: one belongs to the weights it was measured on, and the shipped one has one.
+    soup = dataclasses.replace(first, params=params, info=info, smooth=0.75, calibration=None)
     soup.save(out)
     print(f"{out}: the mean weights of {', '.join(sources)}")
 
