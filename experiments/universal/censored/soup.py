@@ -8,7 +8,10 @@ esojax fit records (smooth 0.75), for `benchmarks/universal.py --universal2 OUT`
 """
 
 import dataclasses
+import hashlib
 import sys
+from importlib import resources
+from pathlib import Path
 
 import jax
 
@@ -28,11 +31,20 @@ def main(out: str, *sources: str) -> None:
     params = jax.tree_util.tree_map(lambda *a: sum(a) / len(a), *[p.params for p in parts])
     # The first part's own record stays the top one (its training stages, as every estimator's),
     # the others' beside it.
-    info = first.info | {"soup_of": list(sources), "averaged_with": [p.info for p in parts[1:]]}
+    # Each part named by its weights' checksum too: 'shipped' means another file once a soup ships.
+    info = first.info | {
+        "soup_of": [f"{s} (params.msgpack sha256 {_weights_sha(s)[:16]})" for s in sources],
+        "averaged_with": [p.info for p in parts[1:]],
+    }
     # No calibration: one belongs to the weights it was measured on, and the shipped one has one.
     soup = dataclasses.replace(first, params=params, info=info, smooth=0.75, calibration=None)
     soup.save(out)
     print(f"{out}: the mean weights of {', '.join(sources)}")
+
+
+def _weights_sha(source: str) -> str:
+    path = resources.files("esojax") / "pretrained" / "universal2" if source == "shipped" else Path(source)
+    return hashlib.sha256((path / "params.msgpack").read_bytes()).hexdigest()
 
 
 if __name__ == "__main__":
