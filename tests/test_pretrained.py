@@ -37,8 +37,8 @@ def test_shipped_estimator_loads_and_predicts_fresh_systems(plant, tmp_path):
     true = d["criteria"][:]
     mape = 100 * np.mean(np.abs(pred - true) / true, axis=0)
     # Far from an untrained network (hundreds of %); docs/pretrained.md reports the full test split
-    # (mean 1.86 % M1D, 2.59 % NS, 2.33 % motor_speed, 4.87 % universal1, 7.35 % universal2, whose
-    # IADEE is 18.3 %): 64 samples give a noisier figure, hence the margins.
+    # (mean 1.86 % M1D, 2.59 % NS, 2.33 % motor_speed, 4.87 % universal1, 7.32 % universal2, whose
+    # IADEE is 18.0 %): 64 samples give a noisier figure, hence the margins.
     assert np.isfinite(pred).all()
     broad = plant.startswith("universal")  # families of every kind of loop: a harder fit
     assert (mape < (35 if broad else 15)).all() and mape.mean() < (15 if broad else 6), mape
