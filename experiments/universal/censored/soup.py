@@ -8,7 +8,6 @@ esojax fit records (smooth 0.75), for `benchmarks/universal.py --universal2 OUT`
 """
 
 import dataclasses
-import hashlib
 import sys
 from importlib import resources
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import jax
 
 import esojax
+from esojax.io import sha256
 
 
 def main(out: str, *sources: str) -> None:
@@ -44,7 +44,7 @@ def main(out: str, *sources: str) -> None:
 
 def _weights_sha(source: str) -> str:
     path = resources.files("esojax") / "pretrained" / "universal2" if source == "shipped" else Path(source)
-    return hashlib.sha256((path / "params.msgpack").read_bytes()).hexdigest()
+    return sha256(path / "params.msgpack")
 
 
 if __name__ == "__main__":
