@@ -8,14 +8,13 @@ esojax fit records (smooth 0.75), for `benchmarks/universal.py --universal2 OUT`
 """
 
 import dataclasses
+import hashlib
 import sys
-from importlib import resources
-from pathlib import Path
 
 import jax
+from flax import serialization
 
 import esojax
-from esojax.io import sha256
 
 
 def main(out: str, *sources: str) -> None:
@@ -30,21 +29,17 @@ def main(out: str, *sources: str) -> None:
             raise SystemExit(f"{source} is not a fine-tune of {sources[0]}'s start: cannot average")
     params = jax.tree_util.tree_map(lambda *a: sum(a) / len(a), *[p.params for p in parts])
     # The first part's own record stays the top one (its training stages, as every estimator's),
-    # the others' beside it.
-    # Each part named by its weights' checksum too: 'shipped' means another file once a soup ships.
+    # the others' beside it; each part named by its weights' checksum too, since 'shipped' means
+    # another file once a soup ships (the bytes Estimator.save writes as params.msgpack).
+    digests = [hashlib.sha256(serialization.to_bytes(p.params)).hexdigest()[:16] for p in parts]
     info = first.info | {
-        "soup_of": [f"{s} (params.msgpack sha256 {_weights_sha(s)[:16]})" for s in sources],
+        "soup_of": [f"{s} (params.msgpack sha256 {d})" for s, d in zip(sources, digests, strict=True)],
         "averaged_with": [p.info for p in parts[1:]],
     }
     # No calibration: one belongs to the weights it was measured on, and the shipped one has one.
     soup = dataclasses.replace(first, params=params, info=info, smooth=0.75, calibration=None)
     soup.save(out)
     print(f"{out}: the mean weights of {', '.join(sources)}")
-
-
-def _weights_sha(source: str) -> str:
-    path = resources.files("esojax") / "pretrained" / "universal2" if source == "shipped" else Path(source)
-    return sha256(path / "params.msgpack")
 
 
 if __name__ == "__main__":
