@@ -15,5 +15,6 @@ progress: true      # a progress bar on stderr
 group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
 grid_share: 0.0    # share of the final Λ drawn from the tuning grid's distinct candidates (esojax fit: 0.5)
 log_share: 0.0     # share of the other final Λ drawn log-uniform in |λ| (slow observers more often; docs/method.md §3.1)
+grid_log: false    # weight the grid draw's candidates log-uniformly in |λ| (the slow corner 26x as often; §3.1)
 keep_diverged: false  # keep a sample whose final loop diverged, its criteria inf (the estimator learns which Λ fail; §3.1)
 n_steps: null       # horizon in steps of dt; null: the family's design (10 000 for the paper's; shorter only for quick tests)

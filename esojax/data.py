@@ -82,6 +82,7 @@ def draw_inputs(
     group: int = 1,
     grid_share: float = 0.0,
     log_share: float = 0.0,
+    grid_log: bool = False,
 ) -> dict[str, np.ndarray]:
     """The inputs of samples ``indices (m,)`` at ``attempts (m,)``: a pure function of both.
 
@@ -97,6 +98,11 @@ def draw_inputs(
     in 0.013 % (log-uniform: 37 % and 5 %); there the criteria change fastest and the optimum
     of an effort-weighted J often lies. ``q = 0`` draws exactly what it always did.
 
+    ``grid_log``: the grid draw weights each candidate by the log-uniform mass of its cells
+    instead (each λi drawn on the grid's axis with the log-uniform measure of the values
+    nearest it, then sorted): the slowest corner, all three at the bound nearest zero, comes
+    1.7 % of the grid draws at the paper's design instead of 0.065 %. Off: what it always did.
+
     Returns float32 ``params (m, P)``, ``sigma_n (m,)``, ``x_test0 (m, n)``, ``x0 (m, n)``,
     ``lambdas (m, n + 1)`` (``(m, group, n + 1)`` when ``group > 1``) and uint32 noise keys
     ``key_basic``, ``key_final (m, 2)``.
@@ -106,6 +112,7 @@ def draw_inputs(
         group,
         float(grid_share),
         float(log_share),
+        bool(grid_log),
         seed,
         SPLITS[split],
         jnp.asarray(indices, jnp.uint32),
@@ -114,9 +121,25 @@ def draw_inputs(
     return jax.tree.map(np.asarray, drawn)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
+def log_cell_mass(axis: np.ndarray) -> np.ndarray:
+    """``(m,)``: the share of a log-uniform |λ| over ``[axis[0], axis[-1]]`` (``axis`` ascending,
+    every value < 0) whose nearest value of ``axis`` is each one; the weights of ``grid_log``."""
+    edges = np.concatenate([axis[:1], (axis[1:] + axis[:-1]) / 2, axis[-1:]])
+    mass = -np.diff(np.log(-edges))
+    return mass / mass.sum()
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
 def _draw_inputs(
-    plant: Plant, group: int, grid_share: float, log_share: float, seed, split_id, indices, attempts
+    plant: Plant,
+    group: int,
+    grid_share: float,
+    log_share: float,
+    grid_log: bool,
+    seed,
+    split_id,
+    indices,
+    attempts,
 ):
     lambda_shape = (plant.n_lambdas,) if group == 1 else (group, plant.n_lambdas)
     lo, hi = (jnp.asarray(b, jnp.float32) for b in plant.param_bounds())
@@ -127,6 +150,14 @@ def _draw_inputs(
         # A stream of its own (folded off the Λ key): the uniform draws stay what they were.
         pick, which = jax.random.split(jax.random.fold_in(key, 1))
         snapped = cands[jax.random.randint(which, lambda_shape[:-1], 0, len(cands))]
+        if grid_log:
+            # Its own stream too; each axis value weighted by the log-uniform mass of the λ
+            # nearest it, the three sorted as the candidates are (ascending).
+            values = jnp.asarray(axis, jnp.float32)
+            picks = jax.random.categorical(
+                jax.random.fold_in(key, 3), jnp.log(log_cell_mass(axis)), shape=lambda_shape
+            )
+            snapped = jnp.sort(values[picks], axis=-1)
         chosen = jax.random.bernoulli(pick, grid_share, lambda_shape[:-1])
         return jnp.where(chosen[..., None], snapped, lambdas)
 
@@ -209,6 +240,7 @@ def generate_shard(
     grid_share: float = 0.0,
     log_share: float = 0.0,
     keep_diverged: bool = False,
+    grid_log: bool = False,
 ) -> tuple[dict[str, np.ndarray], int]:
     """Samples ``[start, stop)`` of a split, redrawing diverged ones; -> (arrays, redraws).
     With ``keep_diverged``, a sample whose final loop diverged is kept, its criteria ``inf``.
@@ -230,7 +262,7 @@ def generate_shard(
                 "(g / g_hat must stay in (0, 3)) and the family's ranges"
             )
         inputs = draw_inputs(
-            plant, seed, split, indices[pending], attempts[pending], group, grid_share, log_share
+            plant, seed, split, indices[pending], attempts[pending], group, grid_share, log_share, grid_log
         )
         min_size = min_loops if len(pending) == len(indices) else 1
         z_hat, criteria, diverged = simulate_samples(
@@ -289,6 +321,7 @@ def dataset_config(
     grid_share: float = 0.0,
     log_share: float = 0.0,
     keep_diverged: bool = False,
+    grid_log: bool = False,
 ) -> dict:
     """What determines a split's bytes; two runs with equal configs write equal files."""
     config = {
@@ -309,6 +342,7 @@ def dataset_config(
     config |= {"order": plant.order} if plant.order != 2 else {}
     config |= {"grid_share": grid_share} if grid_share else {}
     config |= {"log_share": log_share} if log_share else {}
+    config |= {"grid_log": True} if grid_log else {}
     config |= {"keep_diverged": True} if keep_diverged else {}
     config |= {"precision": "float64"} if precision() == "float64" else {}
     # The actuator limits change every loop's bytes (docs/method.md §1.9): a split resumed under
@@ -390,6 +424,7 @@ def generate(
     grid_share: float = 0.0,
     log_share: float = 0.0,
     keep_diverged: bool = False,
+    grid_log: bool = False,
     progress: bool = True,
 ) -> dict:
     """Generate (or finish) split ``split`` of ``n`` samples under ``out``; return its manifest.
@@ -397,7 +432,8 @@ def generate(
     ``group = K > 1`` gives each sample K final experiments (see the module docstring).
     ``grid_share = p`` draws each final Λ from the design's tuning grid with probability p
     (:func:`draw_inputs`; docs/method.md §3.1); ``log_share = q`` draws each other final Λ
-    log-uniform in |λ| with probability q. ``keep_diverged`` keeps a sample whose final loop
+    log-uniform in |λ| with probability q; ``grid_log`` weights the grid draw log-uniformly.
+    ``keep_diverged`` keeps a sample whose final loop
     diverged, its criteria ``inf`` (the module docstring), and counts those loops.
 
     ``shard_range = (a, b)`` generates only shards ``a <= s < b`` (one job of a sweep); the
@@ -421,6 +457,7 @@ def generate(
         grid_share,
         log_share,
         keep_diverged,
+        grid_log,
     )
     out = Path(out)
     config = dataset_config(
@@ -434,6 +471,7 @@ def generate(
         float(grid_share),
         float(log_share),
         keep_diverged,
+        grid_log,
     )
     _check_out_dir(out, config)
     split_dir = out / split
@@ -459,7 +497,18 @@ def generate(
 
 
 def _check_generate_args(
-    plant, split, n, n_steps, shard_size, chunk_size, shard_range, group, grid_share, log_share, keep_diverged
+    plant,
+    split,
+    n,
+    n_steps,
+    shard_size,
+    chunk_size,
+    shard_range,
+    group,
+    grid_share,
+    log_share,
+    keep_diverged,
+    grid_log=False,
 ):
     """:func:`generate`'s arguments, each bad one named before anything is written."""
     if split not in SPLITS:
@@ -471,8 +520,9 @@ def _check_generate_args(
     for name, share in (("grid_share", grid_share), ("log_share", log_share)):
         if not (isinstance(share, (int, float)) and 0.0 <= share <= 1.0):
             raise ValueError(f"{name} must be a share in [0, 1], got {share!r}")
-    if not isinstance(keep_diverged, bool):
-        raise ValueError(f"keep_diverged must be true or false, got {keep_diverged!r}")
+    for name, flag in (("keep_diverged", keep_diverged), ("grid_log", grid_log)):
+        if not isinstance(flag, bool):
+            raise ValueError(f"{name} must be true or false, got {flag!r}")
     m = plant.design.decimation
     if shard_size <= 0 or n_steps <= 0 or n_steps % m:
         raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
@@ -510,6 +560,7 @@ def _write_shard(shard_dir: Path, i: int, rows, plant: Plant, config: dict, dtyp
         grid_share=float(config.get("grid_share", 0.0)),
         log_share=float(config.get("log_share", 0.0)),
         keep_diverged=bool(config.get("keep_diverged", False)),
+        grid_log=bool(config.get("grid_log", False)),
     )
     records = np.empty(b - a, dtype)
     for name in ARRAYS:

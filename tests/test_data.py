@@ -475,3 +475,42 @@ def test_concatenate_appends_the_rows_of_splits_of_other_seeds_and_refuses_misma
     with pytest.raises(data.DatasetError, match="differs from .* in group"):
         data.concatenate([a, other], tmp_path / "ac")
     assert not (tmp_path / "aa").exists() and not (tmp_path / "ac").exists()
+
+
+def test_log_cell_mass_is_the_log_uniform_share_nearest_each_grid_value():
+    axis = esojax.M1D.design.grid_axis()  # -80 ... -1, 20 values 4.16 apart
+    mass = data.log_cell_mass(axis)
+    assert mass.shape == (20,) and np.isclose(mass.sum(), 1.0)
+    h = (axis[1] - axis[0]) / 2
+    np.testing.assert_allclose(mass[-1], np.log(-(axis[-1] - h)) / np.log(80), rtol=1e-12)  # [-3.08, -1]
+    np.testing.assert_allclose(mass[0], np.log(80 / -(axis[0] + h)) / np.log(80), rtol=1e-12)
+    assert np.all(np.diff(mass) > 0)  # slower values weigh more
+
+
+def test_grid_log_weights_the_grid_draw_by_the_log_uniform_mass_of_its_cells(tmp_path):
+    n, group = 2000, 8
+    args = (esojax.M1D, 0, "train", np.arange(n), np.zeros(n))
+    plain = data.draw_inputs(*args, group=group, grid_share=0.5, log_share=0.5)
+    logged = data.draw_inputs(*args, group=group, grid_share=0.5, log_share=0.5, grid_log=True)
+    axis, index = esojax.M1D.design.grid(3)
+    candidates = {tuple(c) for c in axis[index].astype(np.float32)}
+    on_grid = np.array([tuple(lam) in candidates for lam in plain["lambdas"].reshape(-1, 3)])
+    moved = (logged["lambdas"] != plain["lambdas"]).any(-1).ravel()
+    assert not moved[~on_grid].any()  # the off-grid draws stay
+    assert 0.4 < on_grid.mean() < 0.6 and moved[on_grid].mean() > 0.9
+    drawn = logged["lambdas"].reshape(-1, 3)[on_grid]
+    assert all(tuple(lam) in candidates for lam in drawn)  # still the candidates, ascending
+    for name in ("params", "sigma_n", "x0", "key_final"):
+        np.testing.assert_array_equal(logged[name], plain[name])
+    # The slowest corner: each of the three at -1 with the mass of [-3.08, -1], 0.257.
+    corner = (drawn == axis[-1]).all(-1).mean()
+    assert 0.012 < corner < 0.022, corner  # 1.69 %; uniformly over the 1 540: 0.065 %
+    assert (plain["lambdas"].reshape(-1, 3)[on_grid] == axis[-1]).all(-1).mean() < 0.003
+    manifest = data.generate(
+        "m1d", "validation", 8, 0, tmp_path, n_steps=SHORT, grid_share=0.5, grid_log=True, progress=False
+    )
+    assert manifest["config"]["grid_log"] is True
+    assert "grid_log" not in make(tmp_path, "plain", n=8)[1]["config"]  # earlier splits' configs stay
+    with pytest.raises(ValueError, match="grid_log must be true or false"):
+        data.generate("m1d", "train", 8, 0, tmp_path / "x", grid_log=1, progress=False)
+    assert not (tmp_path / "x").exists()

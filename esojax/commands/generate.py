@@ -41,6 +41,7 @@ def run(cfg: DictConfig) -> list[dict]:
             grid_share=option(cfg, "grid_share", float, 0.0),
             log_share=option(cfg, "log_share", float, 0.0),
             keep_diverged=option(cfg, "keep_diverged", bool),
+            grid_log=option(cfg, "grid_log", bool),
             progress=option(cfg, "progress", bool),
             n_steps=option(cfg, "n_steps", int, 1, optional=True),
         )

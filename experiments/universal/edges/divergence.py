@@ -1,0 +1,45 @@
+"""How many universal2 systems diverge under fixed observers, with the session-19 ranges and
+the current ones (docs/method.md §7.2's count).
+
+    python experiments/universal/edges/divergence.py [--systems 2048] [--seed 0]
+"""
+
+import argparse
+import dataclasses
+import math
+
+import numpy as np
+
+import esojax
+from esojax.simulation import simulate
+from esojax.systems import draw_systems
+
+#: What session 20 widened (esojax/plants/universal.py).
+SESSION_19 = {"q2": (-1.0, 1.0), "le": (math.log(0.003), math.log(0.05))}
+
+
+def diverged_shares(plant, systems: int, seed: int) -> dict[str, float]:
+    drawn = draw_systems(plant, systems, seed)
+    params = np.stack([s.params for s in drawn])
+    x0 = np.stack([s.x_test0 for s in drawn])
+    sigma = np.array([s.sigma_n for s in drawn])
+    low, high = plant.design.lambda_bounds
+    rng = np.random.default_rng(seed)
+    observers = {f"omega0 = {w:g}": np.full((systems, 3), -w) for w in (25.0, 80.0, 1.0)}
+    observers["uniform Λ"] = rng.uniform(low, high, (systems, 3))
+    return {
+        name: float(np.mean(simulate(plant, params, lam, x0, sigma_n=sigma, seed=seed).diverged))
+        for name, lam in observers.items()
+    }
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser()
+    p.add_argument("--systems", type=int, default=2048)
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args()
+    now = esojax.get_plant("universal2")
+    before = dataclasses.replace(now, param_ranges={**now.param_ranges, **SESSION_19})
+    for name, plant in (("session 19", before), ("session 20", now)):
+        shares = diverged_shares(plant, a.systems, a.seed)
+        print(f"{name}: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in shares.items()))
