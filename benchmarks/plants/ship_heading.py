@@ -3,12 +3,18 @@ out: written before any estimator or family change was measured on it, session 2
 
 Nomoto's second-order model with Norrbin's nonlinear manoeuvring term (Fossen, "Handbook of
 Marine Craft Hydrodynamics and Motion Control", 2011, §7.2):
-``ψ'' = −(1/T)(ψ' + n3 ψ'³) + (K/T) δ + d(t)``, ψ the heading error (°), δ the rudder (°).
-1/T may be negative: a directionally unstable hull. The rudder's effectiveness K/T falls with
-the speed through the water, which itself drops as the ship turns (a gain that depends on ψ',
-even in it). Waves give a yaw moment at their encounter period (5 to 15 s, above the loop's
-bandwidth), a wind gust steps in at a random time, and a current gives a constant moment. A slow
-loop: k = 0.4 rad/s, so its design runs the canonical protocol at that k (100 s, 10 Hz).
+``ψ'' = −(n1 ψ' + n3 ψ'³)/T + (K/T) δ + d(t)``, ψ the heading error (°), δ the rudder (°).
+n1 may be negative: a directionally unstable hull, whose cubic term n3 > 0 still stabilises
+large turn rates. The rudder's effectiveness K/T falls with the speed through the water, which
+itself drops as the ship turns hard (by up to 40 %: a gain that depends on ψ', even in it).
+Waves give a yaw moment at their encounter period (5 to 15 s, above the loop's bandwidth), a
+wind gust steps in at a random time, and a current gives a constant moment. A slow loop:
+k = 0.4 rad/s, so its design runs the canonical protocol at that k (100 s, 10 Hz).
+
+First written with the cubic term's sign tied to n1's (``−(1/T)(ψ' + n3 ψ'³)``), which made
+an unstable hull's cubic destabilising too: 8 of 100 systems then diverged under every grid
+observer, and the benchmark had no ideal choice for them. Mended before any estimator's regret
+on the family was looked at.
 """
 
 import jax
@@ -22,10 +28,10 @@ G_HAT = 0.02  # nominal K/T, °/s² per ° of rudder
 
 @struct.dataclass
 class ShipHeadingParams:
-    s1: jax.Array  # 1/T, 1/s (< 0: unstable hull)
-    s2: jax.Array  # Norrbin coefficient n3, (s/°)²
+    s1: jax.Array  # n1/T, 1/s (< 0: unstable hull)
+    s2: jax.Array  # n3/T, s/°²
     s3: jax.Array  # rudder effectiveness K/T, °/s² per °
-    s4: jax.Array  # its loss with the turn rate, per (°/s)²
+    s4: jax.Array  # its loss in a hard turn
     s5: jax.Array  # wave yaw moment amplitude, °/s²
     s6: jax.Array  # wave encounter frequency, rad/s
     s7: jax.Array  # wave phase
@@ -35,11 +41,11 @@ class ShipHeadingParams:
 
 
 def f(p, x1, x2, t):
-    return -p.s1 * (x2 + p.s2 * x2**3)
+    return -p.s1 * x2 - p.s2 * x2**3
 
 
 def g(p, x1, x2, t):
-    return p.s3 / (1.0 + p.s4 * x2 * x2)
+    return p.s3 * (1.0 - p.s4 * jnp.square(jnp.tanh(x2 / 3.0)))
 
 
 def d_star(p, t):
@@ -56,9 +62,9 @@ SHIP_HEADING = Plant(
     g_hat=G_HAT,
     param_ranges={
         "s1": (-0.02, 0.2),
-        "s2": (0.0, 0.1),
+        "s2": (0.0, 0.01),
         "s3": (0.012, 0.035),
-        "s4": (0.0, 0.1),
+        "s4": (0.0, 0.4),
         "s5": (0.0, 0.8),
         "s6": (0.4, 1.25),
         "s7": (0.0, 6.283),
