@@ -36,6 +36,8 @@ DEFAULT_FAMILIES = [
     "tests.plants.pendulum:PENDULUM",
     "tests.plants.heater:HEATER",
     "benchmarks.plants.oven:OVEN",
+    "benchmarks.plants.ship_heading:SHIP_HEADING",
+    "benchmarks.plants.quad_altitude:QUAD_ALTITUDE",
 ]
 
 

@@ -136,13 +136,9 @@ class Universal2Terms(LoadParams):
 #: plants alike.
 UNIVERSAL2_TERM_RANGES = {
     **SHARED_RANGES,
-    # Friction smoothed over up to 0.2 (universal1: 0.05): a mechanism with soft friction sits
-    # inside the range, not at its edge, where an estimator's predictions bend towards the
-    # family's interior (experiments/universal/edges/).
-    "le": (math.log(0.003), math.log(0.2)),
     "k1": (-4.0, 16.0),
     "k3": (-3.0, 6.0),
-    "q2": (-2.0, 2.0),  # NS's x2² (q2 = 1) inside, not on the edge: as le above
+    "q2": (-1.0, 1.0),
     "gw": (-0.3, 0.3),
 }
 

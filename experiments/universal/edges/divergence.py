@@ -1,21 +1,21 @@
-"""How many universal2 systems diverge under fixed observers, with the session-19 ranges and
-the current ones (docs/method.md §7.2's count).
+"""How many systems diverge under fixed observers: universal2 against its widened variant
+(benchmarks/plants/universal2_wide.py; docs/method.md §7.2's count).
 
     python experiments/universal/edges/divergence.py [--systems 2048] [--seed 0]
 """
 
 import argparse
-import dataclasses
-import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
-import esojax
-from esojax.simulation import simulate
-from esojax.systems import draw_systems
+sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
 
-#: What session 20 widened (esojax/plants/universal.py).
-SESSION_19 = {"q2": (-1.0, 1.0), "le": (math.log(0.003), math.log(0.05))}
+import esojax  # noqa: E402
+from benchmarks.plants.universal2_wide import UNIVERSAL2_WIDE  # noqa: E402
+from esojax.simulation import simulate  # noqa: E402
+from esojax.systems import draw_systems  # noqa: E402
 
 
 def diverged_shares(plant, systems: int, seed: int) -> dict[str, float]:
@@ -38,8 +38,6 @@ if __name__ == "__main__":
     p.add_argument("--systems", type=int, default=2048)
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args()
-    now = esojax.get_plant("universal2")
-    before = dataclasses.replace(now, param_ranges={**now.param_ranges, **SESSION_19})
-    for name, plant in (("session 19", before), ("session 20", now)):
+    for name, plant in (("universal2", esojax.get_plant("universal2")), ("universal2_wide", UNIVERSAL2_WIDE)):
         shares = diverged_shares(plant, a.systems, a.seed)
         print(f"{name}: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in shares.items()))
