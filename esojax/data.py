@@ -149,7 +149,6 @@ def _draw_inputs(
         cands = jnp.asarray(axis[index], jnp.float32)
         # A stream of its own (folded off the Λ key): the uniform draws stay what they were.
         pick, which = jax.random.split(jax.random.fold_in(key, 1))
-        snapped = cands[jax.random.randint(which, lambda_shape[:-1], 0, len(cands))]
         if grid_log:
             # Its own stream too; each axis value weighted by the log-uniform mass of the λ
             # nearest it, the three sorted as the candidates are (ascending).
@@ -158,6 +157,8 @@ def _draw_inputs(
                 jax.random.fold_in(key, 3), jnp.log(log_cell_mass(axis)), shape=lambda_shape
             )
             snapped = jnp.sort(values[picks], axis=-1)
+        else:
+            snapped = cands[jax.random.randint(which, lambda_shape[:-1], 0, len(cands))]
         chosen = jax.random.bernoulli(pick, grid_share, lambda_shape[:-1])
         return jnp.where(chosen[..., None], snapped, lambdas)
 
