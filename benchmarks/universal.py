@@ -41,17 +41,25 @@ DEFAULT_FAMILIES = [
 ]
 
 
-def study(name: str, systems: int, seed: int, risk: float | None = None, paths: dict | None = None) -> dict:
+def family_in_units(name: str, systems: int, seed: int):
+    """``(plant, units, in_units, drawn)``: the family ``name``, its ``LoopUnits``, the family on the
+    canonical protocol in those units, and ``systems`` fresh systems of it (stream ``seed``)."""
     import esojax
-    from esojax import evaluation
     from esojax.systems import draw_systems
-    from esojax.tuning import PAPER_WEIGHTINGS
     from esojax.units import LoopUnits
 
     plant = esojax.get_plant(name)
     units = LoopUnits.of_plant(plant)
     in_units = dataclasses.replace(plant, design=units.design())
-    drawn = draw_systems(in_units, systems, seed)
+    return plant, units, in_units, draw_systems(in_units, systems, seed)
+
+
+def study(name: str, systems: int, seed: int, risk: float | None = None, paths: dict | None = None) -> dict:
+    import esojax
+    from esojax import evaluation
+    from esojax.tuning import PAPER_WEIGHTINGS
+
+    plant, units, in_units, drawn = family_in_units(name, systems, seed)
     start = time.perf_counter()
     estimator = esojax.load_estimator(f"universal{plant.order}", (paths or {}).get(plant.order))
     zero_shot = evaluation.tuning_study(

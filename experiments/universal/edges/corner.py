@@ -9,7 +9,6 @@ did not diverge there.
 """
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,19 +18,15 @@ REPO = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(REPO))
 
 import esojax  # noqa: E402
+from benchmarks.universal import family_in_units  # noqa: E402
 from esojax import evaluation  # noqa: E402
-from esojax.systems import draw_systems  # noqa: E402
 from esojax.tuning import PAPER_WEIGHTINGS  # noqa: E402
-from esojax.units import LoopUnits  # noqa: E402
 
 SLOWEST = 60  # the candidates nearest the corner, left out of "elsewhere"
 
 
 def corner_errors(name: str, estimator, systems: int = 100, seed: int = 7) -> dict:
-    plant = esojax.get_plant(name)
-    units = LoopUnits.of_plant(plant)
-    in_units = dataclasses.replace(plant, design=units.design())
-    drawn = draw_systems(in_units, systems, seed)
+    plant, units, in_units, drawn = family_in_units(name, systems, seed)
     out = evaluation.tuning_study(estimator, in_units, drawn, PAPER_WEIGHTINGS[:1], seed=seed, units=units)
     with np.errstate(divide="ignore", invalid="ignore"):  # a diverged loop's criteria are inf
         error = np.abs(np.log(out["predicted"] / out["true"]))  # (S, M, C); the corner last

@@ -5,7 +5,6 @@
 """
 
 import argparse
-import dataclasses
 import sys
 import warnings
 from pathlib import Path
@@ -15,8 +14,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
 
 import esojax  # noqa: E402
-from esojax.systems import draw_systems  # noqa: E402
-from esojax.units import LoopUnits  # noqa: E402
+from benchmarks.universal import family_in_units  # noqa: E402
+from esojax.trust import basic_experiments  # noqa: E402
 
 FAMILIES = [
     "ns",
@@ -27,15 +26,8 @@ FAMILIES = [
 
 
 def unfamiliar_share(name: str, systems: int = 100, seed: int = 7) -> float:
-    plant = esojax.get_plant(name)
-    units = LoopUnits.of_plant(plant)
-    in_units = dataclasses.replace(plant, design=units.design())
-    drawn = draw_systems(in_units, systems, seed)
-    basic = esojax.bandwidth(in_units.design.basic_omega0, plant.order)
-    params = np.stack([s.params for s in drawn])
-    x_test0 = np.stack([s.x_test0 for s in drawn])
-    sigma = np.array([s.sigma_n for s in drawn])
-    z_hat = esojax.simulate(in_units, params, basic, x_test0, sigma_n=sigma, seed=seed).z_hat
+    plant, units, in_units, drawn = family_in_units(name, systems, seed)
+    z_hat = basic_experiments(in_units, drawn, seed)[0]
     estimator = esojax.load_estimator(f"universal{plant.order}")
     familiar = [
         esojax.tune_in_units(
