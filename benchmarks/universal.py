@@ -38,6 +38,7 @@ DEFAULT_FAMILIES = [
     "benchmarks.plants.oven:OVEN",
     "benchmarks.plants.ship_heading:SHIP_HEADING",
     "benchmarks.plants.quad_altitude:QUAD_ALTITUDE",
+    "benchmarks.plants.hydraulic_axis:HYDRAULIC_AXIS",
 ]
 
 
