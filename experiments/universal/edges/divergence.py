@@ -1,7 +1,7 @@
-"""How many systems diverge under fixed observers: universal2 against its widened variant
-(benchmarks/plants/universal2_wide.py; docs/method.md §7.2's count).
+"""How many systems diverge under fixed observers: universal2 against its variants
+(benchmarks/plants/universal2_wide.py by default; docs/method.md §7.2's count).
 
-    python experiments/universal/edges/divergence.py [--systems 2048] [--seed 0]
+    python experiments/universal/edges/divergence.py [--systems 2048] [--seed 0] [--families F ...]
 """
 
 import argparse
@@ -13,7 +13,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
 
 import esojax  # noqa: E402
-from benchmarks.plants.universal2_wide import UNIVERSAL2_WIDE  # noqa: E402
 from esojax.simulation import simulate  # noqa: E402
 from esojax.systems import draw_systems  # noqa: E402
 
@@ -37,7 +36,11 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser()
     p.add_argument("--systems", type=int, default=2048)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--families", nargs="+", default=["universal2", "benchmarks.plants.universal2_wide:UNIVERSAL2_WIDE"]
+    )
     a = p.parse_args()
-    for name, plant in (("universal2", esojax.get_plant("universal2")), ("universal2_wide", UNIVERSAL2_WIDE)):
+    for name in a.families:
+        plant = esojax.get_plant(name)
         shares = diverged_shares(plant, a.systems, a.seed)
-        print(f"{name}: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in shares.items()))
+        print(f"{plant.name}: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in shares.items()))

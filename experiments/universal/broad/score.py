@@ -1,0 +1,125 @@
+"""Order-2 universal estimators scored zero-shot on benchmarks/universal.py's systems, the truth
+simulated once.
+
+    python experiments/universal/broad/score.py --truth DIR --out results.json \
+        --estimators shipped NAME=ESTIMATOR_DIR ... [--ensembles NAME+NAME ...] --families F ...
+
+For each family (100 systems, seed 7, in its own units on the canonical protocol at its k, as
+``benchmarks/universal.py`` draws them), ``DIR/<family>.npz`` keeps ``evaluation.tuning_study``'s
+arrays with the shipped universal2: every grid candidate's simulated criteria and the shipped
+estimator's predictions (made once, reused when present). Each other estimator predicts the same
+basic experiments, and each weighting's choice is ``tune``'s (the estimator's blur) made on its
+predictions; an ensemble chooses on the geometric mean of its members' predictions. Printed and
+written: the regret's median and 90th percentile over the paper's seven weightings, and each
+weighting's 90th percentile.
+"""
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(REPO))
+
+import esojax  # noqa: E402
+from benchmarks.universal import family_in_units  # noqa: E402
+from esojax import evaluation  # noqa: E402
+from esojax.criteria import cost  # noqa: E402
+from esojax.io import write_json  # noqa: E402
+from esojax.simulation import simulate  # noqa: E402
+from esojax.tuning import PAPER_WEIGHTINGS, TrustUnavailable, candidates, choose, tune_in_units  # noqa: E402
+
+SEED = 7
+SYSTEMS = 100
+
+
+def kept_truth(name: str, truth_dir: Path) -> tuple:
+    """``(plant, units, in_units, drawn, arrays)``: the family and its study's arrays, simulated
+    with the shipped universal2 unless ``truth_dir`` holds them."""
+    plant, units, in_units, drawn = family_in_units(name, SYSTEMS, SEED)
+    file = truth_dir / f"{plant.name}.npz"
+    if not file.exists():
+        study = evaluation.tuning_study(
+            esojax.load_estimator("universal2"), in_units, drawn, PAPER_WEIGHTINGS, seed=SEED, units=units
+        )
+        partial = file.with_suffix(".partial.npz")
+        np.savez(partial, **study)
+        partial.replace(file)
+    return plant, units, in_units, drawn, dict(np.load(file))
+
+
+def predictions(estimator, units, in_units, drawn) -> np.ndarray:
+    """``(S, M, C)`` the estimator's criteria of every grid candidate from each system's basic
+    experiment (the study's noise, stream ``SEED``), in the loop's units."""
+    basic_lambdas = esojax.bandwidth(in_units.design.basic_omega0, in_units.order)
+    params = np.stack([s.params for s in drawn])
+    sigma = np.array([s.sigma_n for s in drawn])
+    x_test0 = np.stack([s.x_test0 for s in drawn])
+    basic = simulate(in_units, params, np.asarray(basic_lambdas), x_test0, sigma_n=sigma, seed=SEED).z_hat
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TrustUnavailable)  # a fine-tune carries no calibration
+        tuned = [
+            tune_in_units(estimator, units, basic[i], s.x_test0, s.x0, {"IAE": 1.0}, sigma_n=s.sigma_n)
+            for i, s in enumerate(drawn)
+        ]
+    return np.stack([t.criteria for t in tuned])
+
+
+def regret(predicted: np.ndarray, true: np.ndarray, cands: np.ndarray, smooth: float) -> np.ndarray:
+    """``(S, W)`` J_NN / J_ideal − 1 of each system and weighting, the choice made on ``predicted``."""
+    out = np.zeros((len(true), len(PAPER_WEIGHTINGS)))
+    for w, weights in enumerate(PAPER_WEIGHTINGS):
+        j = np.asarray(cost(true, weights), np.float64)
+        best = choose(predicted, cands, weights, smooth=smooth)
+        out[:, w] = j[np.arange(len(j)), best] / j.min(axis=1) - 1.0
+    return out
+
+
+def summary(r: np.ndarray) -> dict:
+    r = 100.0 * r
+    return {
+        "regret_median": float(np.median(r)),
+        "regret_p90": float(np.quantile(r, 0.9)),
+        "p90_per_weighting": [float(np.quantile(r[:, w], 0.9)) for w in range(r.shape[1])],
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--truth", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--estimators", nargs="+", default=["shipped"], help="shipped, or NAME=DIR")
+    p.add_argument("--ensembles", nargs="*", default=[], help="NAME+NAME: geometric mean of predictions")
+    p.add_argument("--families", nargs="+", required=True)
+    a = p.parse_args()
+    a.truth.mkdir(parents=True, exist_ok=True)
+    named = dict(s.split("=", 1) if "=" in s else (s, None) for s in a.estimators)
+    estimators = {n: esojax.load_estimator("universal2", path) for n, path in named.items()}
+    smooth = {n: e.smooth for n, e in estimators.items()}
+    rows = {}
+    for family in a.families:
+        plant, units, in_units, drawn, study = kept_truth(family, a.truth)
+        cands = candidates(None, in_units.design, in_units.n_lambdas)
+        predicted = {
+            n: study["predicted"] if path is None else predictions(estimators[n], units, in_units, drawn)
+            for n, path in named.items()
+        }
+        row = {n: summary(regret(predicted[n], study["true"], cands, smooth[n])) for n in named}
+        for ensemble in a.ensembles:
+            members = ensemble.split("+")
+            mean = np.exp(np.mean([np.log(np.maximum(predicted[m], 1e-30)) for m in members], axis=0))
+            row[ensemble] = summary(regret(mean, study["true"], cands, max(smooth[m] for m in members)))
+        rows[plant.name] = row
+        print(
+            f"{plant.name:16s} "
+            + " | ".join(f"{n} {s['regret_median']:.2f} / {s['regret_p90']:.2f}" for n, s in row.items()),
+            flush=True,
+        )
+        write_json(a.out, {"systems": SYSTEMS, "seed": SEED, "estimators": named, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
