@@ -19,9 +19,21 @@ taskset -c 0 esojax train plant=$P model=lean data=$OUT/tr validation=$OUT/val i
   lr=3e-4 batch_size=32 epochs=10 max_seconds=2100 fill_budget=true rank_weight=2.0 schedule=cosine \
   loss=log_mse calibration_systems=0 progress=false out=$OUT/train
 python experiments/universal/censored/soup.py $OUT/broad_soup $OUT/train/estimator shipped
+# The same fine-tune at two lower peak learning rates, side by side, one core each.
+for lr_core in "1e-4 0" "3e-5 1"; do
+  set -- $lr_core
+  taskset -c $2 esojax train plant=$P model=lean data=$OUT/tr validation=$OUT/val init=esojax/pretrained/universal2 \
+    lr=$1 batch_size=32 epochs=10 max_seconds=2100 fill_budget=true rank_weight=2.0 schedule=cosine \
+    loss=log_mse calibration_systems=0 progress=false out=$OUT/train_lr$1 &
+done
+wait
+FAMILIES="ns benchmarks.plants.ship_heading:SHIP_HEADING tests.plants.pendulum:PENDULUM \
+  benchmarks.plants.friction_arm:FRICTION_ARM benchmarks.plants.hydraulic_axis:HYDRAULIC_AXIS \
+  benchmarks.plants.quad_altitude:QUAD_ALTITUDE"
 # Every grid candidate's truth on the benchmark's systems once, then each estimator scored on it.
-FAMILIES="ns benchmarks.plants.friction_arm:FRICTION_ARM tests.plants.pendulum:PENDULUM \
-  benchmarks.plants.levitation:LEVITATION m1d benchmarks.plants.ship_heading:SHIP_HEADING \
-  benchmarks.plants.quad_altitude:QUAD_ALTITUDE benchmarks.plants.hydraulic_axis:HYDRAULIC_AXIS"
-python $HERE/score.py --truth $OUT/truth --out $HERE/results.json \
-  --estimators shipped broad=$OUT/train/estimator broad_soup=$OUT/broad_soup --families $FAMILIES
+python $HERE/score.py --truth $OUT/truth --out $HERE/results.json --ensembles shipped+broad \
+  --estimators shipped broad=$OUT/train/estimator broad_soup=$OUT/broad_soup \
+  broad_lr1e-4=$OUT/train_lr1e-4/estimator broad_lr3e-5=$OUT/train_lr3e-5/estimator --families $FAMILIES
+python $HERE/errors.py --truth $OUT/truth --validation $OUT/val --estimators shipped \
+  broad=$OUT/train/estimator broad_lr3e-5=$OUT/train_lr3e-5/estimator \
+  --families ns benchmarks.plants.friction_arm:FRICTION_ARM benchmarks.plants.ship_heading:SHIP_HEADING > $HERE/errors.txt
