@@ -7,7 +7,8 @@ of each criterion (IAE, IAC, IACD, IADEE).
 On each family's kept study (``score.py --truth DIR``: benchmarks/universal.py's systems), split
 by candidate: the slowest, every eigenvalue at −k/4; those with some eigenvalue slower than
 −2.5·k; the rest. With ``--validation``, also on a generated split (``esojax generate``'s
-``validation``) as a whole.
+``validation``) as a whole, with the training loss there (log-MSE, rank weight 2: the
+fine-tunes' ``val`` figure).
 """
 
 import argparse
@@ -21,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from score import kept_truth, predictions  # noqa: E402
 
 import esojax  # noqa: E402
-from esojax import data, evaluation  # noqa: E402
+from esojax import data, evaluation, training  # noqa: E402
 from esojax.design import PAPER  # noqa: E402
 from esojax.tuning import candidates  # noqa: E402
 
@@ -59,7 +60,17 @@ def main() -> None:
         true = np.asarray(arrays["criteria"][:])
         for n, estimator in estimators.items():
             pred = evaluation.predict_split(estimator, arrays)
-            print(f"{'validation':16s} {n:12s} {median_log_errors(pred, true)}", flush=True)
+            loss, mape = training.evaluate(
+                estimator.params,
+                arrays,
+                model=estimator.model,
+                normaliser=estimator.criteria_normaliser,
+                scaler=estimator.scaler,
+                loss="log_mse",
+                rank_weight=2.0,
+            )
+            errors = median_log_errors(pred, true)
+            print(f"{'validation':16s} {n:12s} {errors} loss {loss:.5f} MAPE {mape:.2f} %", flush=True)
 
 
 if __name__ == "__main__":
