@@ -8,7 +8,7 @@ HERE=experiments/universal/broad
 export PYTHONPATH=.
 # Under universal2's name (AS_UNIVERSAL2): the fine-tune keeps universal2's criteria normaliser.
 P=benchmarks.plants.universal2_broad:AS_UNIVERSAL2
-python experiments/universal/edges/divergence.py --families universal2 benchmarks.plants.universal2_broad:UNIVERSAL2_BROAD
+python experiments/universal/edges/divergence.py --systems 1024 --families benchmarks.plants.universal2_broad:UNIVERSAL2_BROAD
 # 4 000 validation groups (67 s) and 120 000 training groups (both cores, about 25 minutes).
 esojax generate plant=$P split=validation n=4000 seed=0 group=8 grid_share=0.5 grid_log=true \
   out=$OUT/val progress=false
