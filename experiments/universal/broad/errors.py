@@ -19,9 +19,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from score import kept_truth, predictions  # noqa: E402
+from score import kept_truth, named_estimators, predictions  # noqa: E402
 
-import esojax  # noqa: E402
 from esojax import data, evaluation, training  # noqa: E402
 from esojax.design import PAPER  # noqa: E402
 from esojax.tuning import candidates  # noqa: E402
@@ -41,12 +40,12 @@ def main() -> None:
     p.add_argument("--families", nargs="*", default=[])
     p.add_argument("--validation", type=Path)
     a = p.parse_args()
-    named = dict(s.split("=", 1) if "=" in s else (s, None) for s in a.estimators)
-    estimators = {n: esojax.load_estimator("universal2", path) for n, path in named.items()}
+    named, estimators = named_estimators(a.estimators)
     cands = candidates(None, PAPER, 3)  # canonical: −1 is −k/4, −10 is −2.5·k
+    slowest = np.all(cands == -1.0, axis=1)
     regions = {
-        "slowest": np.all(cands == -1.0, axis=1),
-        "some slower than -2.5k": (cands.max(axis=1) > -10.0) & ~np.all(cands == -1.0, axis=1),
+        "slowest": slowest,
+        "some slower than -2.5k": (cands.max(axis=1) > -10.0) & ~slowest,
         "all -2.5k or faster": cands.max(axis=1) <= -10.0,
     }
     for family in a.families:

@@ -29,7 +29,7 @@ from benchmarks.universal import family_in_units  # noqa: E402
 from esojax import evaluation  # noqa: E402
 from esojax.criteria import cost  # noqa: E402
 from esojax.io import write_json  # noqa: E402
-from esojax.simulation import simulate  # noqa: E402
+from esojax.trust import basic_experiments  # noqa: E402
 from esojax.tuning import PAPER_WEIGHTINGS, TrustUnavailable, candidates, choose, tune_in_units  # noqa: E402
 
 SEED = 7
@@ -51,14 +51,17 @@ def kept_truth(name: str, truth_dir: Path) -> tuple:
     return plant, units, in_units, drawn, dict(np.load(file))
 
 
+def named_estimators(specs) -> tuple[dict, dict]:
+    """``({name: dir or None}, {name: Estimator})`` of ``--estimators`` specs: ``shipped`` (the
+    shipped universal2) or ``NAME=DIR``."""
+    named = dict(s.split("=", 1) if "=" in s else (s, None) for s in specs)
+    return named, {n: esojax.load_estimator("universal2", path) for n, path in named.items()}
+
+
 def predictions(estimator, units, in_units, drawn) -> np.ndarray:
     """``(S, M, C)`` the estimator's criteria of every grid candidate from each system's basic
     experiment (the study's noise, stream ``SEED``), in the loop's units."""
-    basic_lambdas = esojax.bandwidth(in_units.design.basic_omega0, in_units.order)
-    params = np.stack([s.params for s in drawn])
-    sigma = np.array([s.sigma_n for s in drawn])
-    x_test0 = np.stack([s.x_test0 for s in drawn])
-    basic = simulate(in_units, params, np.asarray(basic_lambdas), x_test0, sigma_n=sigma, seed=SEED).z_hat
+    basic = basic_experiments(in_units, drawn, SEED)[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TrustUnavailable)  # a fine-tune carries no calibration
         tuned = [
@@ -96,8 +99,7 @@ def main() -> None:
     p.add_argument("--families", nargs="+", required=True)
     a = p.parse_args()
     a.truth.mkdir(parents=True, exist_ok=True)
-    named = dict(s.split("=", 1) if "=" in s else (s, None) for s in a.estimators)
-    estimators = {n: esojax.load_estimator("universal2", path) for n, path in named.items()}
+    named, estimators = named_estimators(a.estimators)
     smooth = {n: e.smooth for n, e in estimators.items()}
     rows = {}
     for family in a.families:
