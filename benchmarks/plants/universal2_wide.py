@@ -16,3 +16,8 @@ WIDENED = {"q2": (-2.0, 2.0), "le": (math.log(0.003), math.log(0.2))}
 UNIVERSAL2_WIDE = dataclasses.replace(
     UNIVERSAL2, name="universal2_wide", param_ranges={**UNIVERSAL2.param_ranges, **WIDENED}
 )
+
+#: The same family under universal2's name, to generate data for a fine-tune of the shipped
+#: universal2: ``esojax train`` keeps an ``init``'s criteria normaliser only for a family of its
+#: name, and the estimator it writes then loads as universal2's.
+AS_UNIVERSAL2 = dataclasses.replace(UNIVERSAL2_WIDE, name="universal2")

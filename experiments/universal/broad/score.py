@@ -5,7 +5,8 @@ simulated once.
         --estimators shipped NAME=ESTIMATOR_DIR ... [--ensembles NAME+NAME ...] --families F ...
 
 For each family (100 systems, seed 7, in its own units on the canonical protocol at its k, as
-``benchmarks/universal.py`` draws them), ``DIR/<family>.npz`` keeps ``evaluation.tuning_study``'s
+``benchmarks/universal.py`` draws them; another draw with ``--seed``, ``--systems``),
+``DIR/<family>.npz`` keeps ``evaluation.tuning_study``'s
 arrays with the shipped universal2: every grid candidate's simulated criteria and the shipped
 estimator's predictions (made once, reused when present). Each other estimator predicts the same
 basic experiments, and each weighting's choice is ``tune``'s (the estimator's blur) made on its
@@ -36,14 +37,17 @@ SEED = 7
 SYSTEMS = 100
 
 
-def kept_truth(name: str, truth_dir: Path) -> tuple:
+def kept_truth(name: str, truth_dir: Path, seed: int = SEED, systems: int = SYSTEMS) -> tuple:
     """``(plant, units, in_units, drawn, arrays)``: the family and its study's arrays, simulated
-    with the shipped universal2 unless ``truth_dir`` holds them."""
-    plant, units, in_units, drawn = family_in_units(name, SYSTEMS, SEED)
-    file = truth_dir / f"{plant.name}.npz"
+    with the shipped universal2 unless ``truth_dir`` holds them (``<family>.npz`` for the
+    benchmark's draw, ``<family>-s<seed>-n<systems>.npz`` for another)."""
+    plant, units, in_units, drawn = family_in_units(name, systems, seed)
+    tag = "" if (seed, systems) == (SEED, SYSTEMS) else f"-s{seed}-n{systems}"
+    file = truth_dir / f"{plant.name}{tag}.npz"
     if not file.exists():
+        truth_dir.mkdir(parents=True, exist_ok=True)  # before the minutes of simulation, not after
         study = evaluation.tuning_study(
-            esojax.load_estimator("universal2"), in_units, drawn, PAPER_WEIGHTINGS, seed=SEED, units=units
+            esojax.load_estimator("universal2"), in_units, drawn, PAPER_WEIGHTINGS, seed=seed, units=units
         )
         partial = file.with_suffix(".partial.npz")
         np.savez(partial, **study)
@@ -58,10 +62,10 @@ def named_estimators(specs) -> tuple[dict, dict]:
     return named, {n: esojax.load_estimator("universal2", path) for n, path in named.items()}
 
 
-def predictions(estimator, units, in_units, drawn) -> np.ndarray:
+def predictions(estimator, units, in_units, drawn, seed: int = SEED) -> np.ndarray:
     """``(S, M, C)`` the estimator's criteria of every grid candidate from each system's basic
-    experiment (the study's noise, stream ``SEED``), in the loop's units."""
-    basic = basic_experiments(in_units, drawn, SEED)[0]
+    experiment (the study's noise, stream ``seed``), in the loop's units."""
+    basic = basic_experiments(in_units, drawn, seed)[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TrustUnavailable)  # a fine-tune carries no calibration
         tuned = [
@@ -71,14 +75,19 @@ def predictions(estimator, units, in_units, drawn) -> np.ndarray:
     return np.stack([t.criteria for t in tuned])
 
 
-def regret(predicted: np.ndarray, true: np.ndarray, cands: np.ndarray, smooth: float) -> np.ndarray:
-    """``(S, W)`` J_NN / J_ideal − 1 of each system and weighting, the choice made on ``predicted``."""
+def regret_of(true: np.ndarray, pick) -> np.ndarray:
+    """``(S, W)`` J / J_ideal − 1 of each system and weighting, at the candidates
+    ``pick(weights) -> (S,)`` indices chooses."""
     out = np.zeros((len(true), len(PAPER_WEIGHTINGS)))
     for w, weights in enumerate(PAPER_WEIGHTINGS):
         j = np.asarray(cost(true, weights), np.float64)
-        best = choose(predicted, cands, weights, smooth=smooth)
-        out[:, w] = j[np.arange(len(j)), best] / j.min(axis=1) - 1.0
+        out[:, w] = j[np.arange(len(j)), pick(weights)] / j.min(axis=1) - 1.0
     return out
+
+
+def regret(predicted: np.ndarray, true: np.ndarray, cands: np.ndarray, smooth: float) -> np.ndarray:
+    """``(S, W)`` J_NN / J_ideal − 1 of each system and weighting, ``tune``'s choice made on ``predicted``."""
+    return regret_of(true, lambda weights: choose(predicted, cands, weights, smooth=smooth))
 
 
 def summary(r: np.ndarray) -> dict:
@@ -97,16 +106,19 @@ def main() -> None:
     p.add_argument("--estimators", nargs="+", default=["shipped"], help="shipped, or NAME=DIR")
     p.add_argument("--ensembles", nargs="*", default=[], help="NAME+NAME: geometric mean of predictions")
     p.add_argument("--families", nargs="+", required=True)
+    p.add_argument("--seed", type=int, default=SEED, help="the systems' stream (default: the benchmark's)")
+    p.add_argument("--systems", type=int, default=SYSTEMS)
     a = p.parse_args()
-    a.truth.mkdir(parents=True, exist_ok=True)
     named, estimators = named_estimators(a.estimators)
     smooth = {n: e.smooth for n, e in estimators.items()}
     rows = {}
     for family in a.families:
-        plant, units, in_units, drawn, study = kept_truth(family, a.truth)
+        plant, units, in_units, drawn, study = kept_truth(family, a.truth, a.seed, a.systems)
         cands = candidates(None, in_units.design, in_units.n_lambdas)
         predicted = {
-            n: study["predicted"] if path is None else predictions(estimators[n], units, in_units, drawn)
+            n: study["predicted"]
+            if path is None
+            else predictions(estimators[n], units, in_units, drawn, a.seed)
             for n, path in named.items()
         }
         row = {n: summary(regret(predicted[n], study["true"], cands, smooth[n])) for n in named}
@@ -120,7 +132,7 @@ def main() -> None:
             + " | ".join(f"{n} {s['regret_median']:.2f} / {s['regret_p90']:.2f}" for n, s in row.items()),
             flush=True,
         )
-        write_json(a.out, {"systems": SYSTEMS, "seed": SEED, "estimators": named, "rows": rows})
+        write_json(a.out, {"systems": a.systems, "seed": a.seed, "estimators": named, "rows": rows})
 
 
 if __name__ == "__main__":
