@@ -16,3 +16,6 @@ python $HERE/rules.py --truth $TRUTH --families $FAMILIES \
 # A fresh draw: seed 23, 200 systems, the three families that miss.
 python $HERE/rules.py --truth $TRUTH --seed 23 --systems 200 --families ns \
   benchmarks.plants.friction_arm:FRICTION_ARM benchmarks.plants.ship_heading:SHIP_HEADING > $HERE/rules_seed23.txt
+# Session 23: the shipped estimator's predicted / true criteria at the slowest corner and elsewhere.
+python $HERE/corner_bias.py --truth $TRUTH --families ns benchmarks.plants.friction_arm:FRICTION_ARM \
+  benchmarks.plants.ship_heading:SHIP_HEADING > $HERE/corner_bias.txt
