@@ -39,7 +39,7 @@ import jax
 import numpy as np
 
 import esojax
-from esojax import recording, tuning
+from esojax import evaluation, recording, tuning
 from esojax.criteria import cost
 from esojax.design import Design
 from esojax.estimator import PerformanceEstimator
@@ -174,14 +174,14 @@ def quality(plant_name, estimator, n_systems, seed=0):
     e, e_se = 100 * np.mean(expected, axis=0), 100 * np.std(expected, axis=0, ddof=1) / np.sqrt(n_systems)
     print(
         f"{plant_name}: {n_systems} systems  regret median {np.median(r[:, 0]):6.2f} %  (goal <= 1 %)   "
-        f"90th pct {np.percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
+        f"90th pct {evaluation.regret_percentile(r[:, 0], 90):6.2f} %  (goal <= 5 %)   "
         f"NN beats random ω0 in {b[0]:5.1f} % of single draws, "
         f"{e[0]:5.1f} ± {e_se[0]:.1f} % in expectation (goal >= 95 %)"
     )
     for col, label in ((1, f"smooth={SMOOTH}"), (2, "refine=True")):
         print(
             f"{plant_name}:   with {label}: regret median {np.median(r[:, col]):6.2f} %, 90th pct "
-            f"{np.percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / "
+            f"{evaluation.regret_percentile(r[:, col], 90):6.2f} %, beats random ω0 in {b[col]:5.1f} % / "
             f"{e[col]:5.1f} ± {e_se[col]:.1f} %"
         )
     print(

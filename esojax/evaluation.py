@@ -247,20 +247,33 @@ def _nearest(cands: np.ndarray, lambdas: np.ndarray) -> int:
     return int(np.argmin(np.abs(cands - lambdas).sum(axis=1)))
 
 
+def regret_percentile(regret: np.ndarray, q: float) -> float:
+    """The ``q``-th percentile of ``regret`` (any shape; each value ≥ 0, ``inf`` where the
+    choice diverged, nan where a system had no finite ideal).
+
+    numpy's linear interpolation between two diverged neighbours is ``inf − inf``, which is
+    nan; their percentile is ``inf``. A nan in ``regret`` still gives nan.
+    """
+    regret = np.asarray(regret, np.float64)
+    with np.errstate(invalid="ignore"):
+        value = float(np.percentile(regret, q))
+    return np.inf if np.isnan(value) and not np.isnan(regret).any() else value
+
+
 def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:
     """Regret median and 90th percentile (%), and the shares (%), over systems and weightings."""
     regret = study["regret"]
     return {
-        "regret_median": float(100 * np.median(regret)),
-        "regret_p90": float(100 * np.percentile(regret, 90)),
+        "regret_median": 100 * regret_percentile(regret, 50),
+        "regret_p90": 100 * regret_percentile(regret, 90),
         "beats_random": float(100 * study["beats_random"].mean()),
         "beats_basic": float(100 * study["beats_basic"].mean()),
         "ideal_beats_random": float(100 * study["ideal_beats_random"].mean()),
-        "basic_regret_median": float(100 * np.median(study["basic_regret"])),
+        "basic_regret_median": 100 * regret_percentile(study["basic_regret"], 50),
     } | (
         {
-            "default_regret_median": float(100 * np.median(study["default_regret"])),
-            "default_regret_p90": float(100 * np.percentile(study["default_regret"], 90)),
+            "default_regret_median": 100 * regret_percentile(study["default_regret"], 50),
+            "default_regret_p90": 100 * regret_percentile(study["default_regret"], 90),
         }
         if "default_regret" in study
         else {}
