@@ -249,15 +249,23 @@ def _nearest(cands: np.ndarray, lambdas: np.ndarray) -> int:
 
 def regret_percentile(regret: np.ndarray, q: float) -> float:
     """The ``q``-th percentile of ``regret`` (any shape; each value ≥ 0, ``inf`` where the
-    choice diverged, nan where a system had no finite ideal).
+    choice diverged, nan where a system had no finite ideal), interpolated linearly between the
+    sorted values as ``np.percentile`` does.
 
-    numpy's linear interpolation between two diverged neighbours is ``inf − inf``, which is
-    nan; their percentile is ``inf``. A nan in ``regret`` still gives nan.
+    Next to a diverged regret numpy's interpolation ``a + g (b − a)`` can give nan (``inf − inf``,
+    or ``0 · inf`` where the percentile falls on ``a`` itself); here it is its limit: ``a``
+    where it falls on ``a``, ``inf`` where it falls short of an infinite ``b``. A nan in
+    ``regret`` gives nan.
     """
-    regret = np.asarray(regret, np.float64)
-    with np.errstate(invalid="ignore"):
-        value = float(np.percentile(regret, q))
-    return np.inf if np.isnan(value) and not np.isnan(regret).any() else value
+    x = np.asarray(regret, np.float64).ravel()
+    if np.isfinite(x).all() or np.isnan(x).any():
+        return float(np.percentile(x, q))
+    x = np.sort(x)
+    h = (x.size - 1) * q / 100.0
+    lo = int(np.floor(h))
+    if h == lo or np.isinf(x[lo]):
+        return float(x[lo])
+    return np.inf if np.isinf(x[lo + 1]) else float(x[lo] + (h - lo) * (x[lo + 1] - x[lo]))
 
 
 def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:

@@ -34,6 +34,18 @@ def test_a_percentile_of_finite_regrets_is_numpys():
     assert summary["regret_median"] == pytest.approx(100 * np.median(regret), rel=1e-12)
 
 
-def test_one_diverged_neighbour_still_gives_inf_and_a_missing_regret_stays_nan():
+def test_a_percentile_next_to_a_diverged_choice_is_its_limit():
+    # Falling on a finite value: that value (numpy: a + 0 * inf = nan).
+    assert evaluation.regret_percentile(np.array([0.0, 1.0, np.inf]), 50) == 1.0
+    odd = np.array([0.01] * 17 + [0.02] + [np.inf] * 17)
+    assert evaluation.regret_percentile(odd, 50) == 0.02 == np.median(odd)
+    # Falling short of an infinite value: inf (numpy gives nan here too, at weight 0.8).
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(np.percentile([0.0, 0.1, np.inf], 90))
     assert evaluation.regret_percentile(np.array([0.0, 0.1, np.inf]), 90) == np.inf
+    # Between two finite values below the diverged ones: numpy's interpolation.
+    assert evaluation.regret_percentile(np.array([0.0, 0.1, 0.3, np.inf]), 50) == pytest.approx(0.2)
+
+
+def test_a_missing_regret_stays_nan():
     assert np.isnan(evaluation.regret_percentile(np.array([0.0, np.nan, 0.2]), 50))

@@ -35,6 +35,7 @@ from score import SEED, SYSTEMS, kept_truth, named_estimators, predictions, regr
 import esojax  # noqa: E402
 from esojax import trust  # noqa: E402
 from esojax.criteria import cost  # noqa: E402
+from esojax.evaluation import regret_percentile  # noqa: E402
 from esojax.tuning import PAPER_WEIGHTINGS, candidates, choose, smoothed_landscape, weight_vector  # noqa: E402
 
 IAE_IAC = PAPER_WEIGHTINGS.index({"IAE": 1.0, "IAC": 1.0})
@@ -124,8 +125,8 @@ def main() -> None:
         )
         for rule, r in rules(study, cands, in_loop_units, shipped.smooth, members).items():
             print(
-                f"  {rule:11s} {np.median(r):5.2f} / {np.quantile(r, 0.9):6.2f} %"
-                f"  [1 IAE + 1 IAC: {np.quantile(r[:, IAE_IAC], 0.9):5.1f}]",
+                f"  {rule:11s} {regret_percentile(r, 50):5.2f} / {regret_percentile(r, 90):6.2f} %"
+                f"  [1 IAE + 1 IAC: {regret_percentile(r[:, IAE_IAC], 90):5.1f}]",
                 flush=True,
             )
 
