@@ -257,30 +257,30 @@ def regret_percentile(regret: np.ndarray, q: float) -> float:
     where it falls on ``a``, ``inf`` where it falls short of an infinite ``b``. A nan in
     ``regret`` gives nan.
     """
-    x = np.asarray(regret, np.float64).ravel()
-    if np.isfinite(x).all() or np.isnan(x).any():
-        return float(np.percentile(x, q))
-    x = np.sort(x)
-    h = (x.size - 1) * q / 100.0
-    lo = int(np.floor(h))
-    if h == lo or np.isinf(x[lo]):
-        return float(x[lo])
-    return np.inf if np.isinf(x[lo + 1]) else float(x[lo] + (h - lo) * (x[lo + 1] - x[lo]))
+    x = np.asarray(regret, np.float64)
+    with np.errstate(invalid="ignore"):
+        value = np.percentile(x, q)
+    if not np.isnan(value) or np.isnan(x).any():
+        return float(value)
+    # numpy's nan: the sorted neighbours are the same value (the percentile falls on it), or
+    # the upper one is infinite.
+    lower, higher = (np.percentile(x, q, method=m) for m in ("lower", "higher"))
+    return float(lower) if lower == higher else np.inf
 
 
 def tuning_summary(study: Mapping[str, np.ndarray]) -> dict[str, float]:
     """Regret median and 90th percentile (%), and the shares (%), over systems and weightings."""
     regret = study["regret"]
     return {
-        "regret_median": 100 * regret_percentile(regret, 50),
+        "regret_median": float(100 * np.median(regret)),
         "regret_p90": 100 * regret_percentile(regret, 90),
         "beats_random": float(100 * study["beats_random"].mean()),
         "beats_basic": float(100 * study["beats_basic"].mean()),
         "ideal_beats_random": float(100 * study["ideal_beats_random"].mean()),
-        "basic_regret_median": 100 * regret_percentile(study["basic_regret"], 50),
+        "basic_regret_median": float(100 * np.median(study["basic_regret"])),
     } | (
         {
-            "default_regret_median": 100 * regret_percentile(study["default_regret"], 50),
+            "default_regret_median": float(100 * np.median(study["default_regret"])),
             "default_regret_p90": 100 * regret_percentile(study["default_regret"], 90),
         }
         if "default_regret" in study

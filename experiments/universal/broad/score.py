@@ -93,7 +93,7 @@ def regret(predicted: np.ndarray, true: np.ndarray, cands: np.ndarray, smooth: f
 def summary(r: np.ndarray) -> dict:
     r = 100.0 * r
     return {
-        "regret_median": evaluation.regret_percentile(r, 50),
+        "regret_median": float(np.median(r)),
         "regret_p90": evaluation.regret_percentile(r, 90),
         "p90_per_weighting": [evaluation.regret_percentile(r[:, w], 90) for w in range(r.shape[1])],
     }

@@ -46,7 +46,7 @@ def main() -> None:
         plant, _, in_units, _, study = kept_truth(family, a.truth, a.seed, a.systems)
         cands = np.abs(candidates(None, in_units.design, in_units.n_lambdas))
         corner = np.all(np.isclose(cands, cands.min()), axis=1)
-        ratio = np.nan_to_num(study["predicted"] / study["true"], nan=0.0)  # (S, M, C)
+        ratio = study["predicted"] / study["true"]  # (S, M, C)
         print(f"{plant.name} (seed {a.seed}, {a.systems} systems)")
         print(ratio_line("slowest corner", ratio[:, corner].reshape(-1, ratio.shape[-1])))
         print(ratio_line("the others", ratio[:, ~corner].reshape(-1, ratio.shape[-1])))

@@ -125,7 +125,7 @@ def main() -> None:
         )
         for rule, r in rules(study, cands, in_loop_units, shipped.smooth, members).items():
             print(
-                f"  {rule:11s} {regret_percentile(r, 50):5.2f} / {regret_percentile(r, 90):6.2f} %"
+                f"  {rule:11s} {np.median(r):5.2f} / {regret_percentile(r, 90):6.2f} %"
                 f"  [1 IAE + 1 IAC: {regret_percentile(r[:, IAE_IAC], 90):5.1f}]",
                 flush=True,
             )
