@@ -61,14 +61,20 @@ def study(name: str, systems: int, seed: int) -> dict:
     weightings = tuning.PAPER_WEIGHTINGS
     arrays = evaluation.tuning_study(estimator, plant, drawn, weightings, seed=2 * seed)
     cands = tuning.candidates(None, plant.design, plant.n_lambdas)
-    coverage = evaluation.interval_coverage(
-        calibration,
-        arrays["predicted"],
-        arrays["true"],
-        cands,
-        weightings,
-        levels=(0.9,),
-        smooth=estimator.smooth,
+    # tune's intervals, and beside them the pooled one (one set of scores for every choice, as
+    # before session 24), on the same choices.
+    coverage, pooled = (
+        evaluation.interval_coverage(
+            calibration,
+            arrays["predicted"],
+            arrays["true"],
+            cands,
+            weightings,
+            levels=(0.9,),
+            smooth=estimator.smooth,
+            pooled=p,
+        )
+        for p in (False, True)
     )
     # The peer: scores at one random candidate per calibration system, not at its choice.
     rng = np.random.default_rng(seed)
@@ -104,12 +110,24 @@ def study(name: str, systems: int, seed: int) -> dict:
         "coverage_90_mean": float(coverage["coverage"][0].mean()),
         "width_90": coverage["width"].tolist(),
         "width_90_median": float(np.median(coverage["width"])),
+        "slow_choices": float(coverage["slow"].mean()),
+        **{
+            f"{name}coverage_90_{where}": _share(c["inside"][0], c["slow"] if where == "slow" else ~c["slow"])
+            for name, c in (("", coverage), ("pooled_", pooled))
+            for where in ("slow", "rest")
+        },
+        "pooled_coverage_90_mean": float(pooled["coverage"][0].mean()),
         "naive_coverage_90": naive,
         "naive_coverage_90_mean": float(np.mean(naive)),
         "own_flagged": float(np.mean(own > calibration.threshold)),
         "other_flagged": others,
         "regret": regret,
     }
+
+
+def _share(inside: np.ndarray, where: np.ndarray) -> float | None:
+    """The share of ``inside`` that is true where ``where`` is; ``None`` where it never is."""
+    return float(inside[where].mean()) if where.any() else None
 
 
 def _regret(arrays, cands, weightings, smooth, risk) -> dict:
@@ -127,6 +145,10 @@ def _regret(arrays, cands, weightings, smooth, risk) -> dict:
         regrets.append(j[rows, best] / j.min(axis=1) - 1.0)
     regrets = np.stack(regrets, 1)
     return {"median": float(100 * np.median(regrets)), "p90": float(100 * np.percentile(regrets, 90))}
+
+
+def _percent(share: float | None) -> str:
+    return "-" if share is None else f"{100 * share:.1f} %"
 
 
 def main() -> None:
@@ -150,7 +172,11 @@ def main() -> None:
             f"{100 * row['coverage_90_mean']:.1f} % "
             f"(per weighting {', '.join(f'{100 * c:.0f}' for c in row['coverage_90'])}), median width "
             f"{100 * row['width_90_median']:.1f} %; peer (scores at a random candidate) "
-            f"{100 * row['naive_coverage_90_mean']:.1f} %; own recordings flagged "
+            f"{100 * row['naive_coverage_90_mean']:.1f} %; at the {100 * row['slow_choices']:.0f} % "
+            f"of choices in the slow corner {_percent(row['coverage_90_slow'])}, elsewhere "
+            f"{_percent(row['coverage_90_rest'])} (pooled interval, before session 24: "
+            f"{_percent(row['pooled_coverage_90_slow'])}, {_percent(row['pooled_coverage_90_rest'])}); "
+            f"own recordings flagged "
             f"{100 * row['own_flagged']:.1f} %, "
             f"others {others}; regret median / 90th: {risks}",
             flush=True,

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from esojax import trust
 from esojax.criteria import CRITERIA, N_CRITERIA, cost, finite_cost, relative_error
 from esojax.defaults import default_lambdas
 from esojax.estimator import Estimator
@@ -197,45 +198,72 @@ def _score(out: dict, at: tuple, j: np.ndarray, m: int, chosen: int, fixed: int 
 
 
 def interval_coverage(
-    calibration, predicted, true, cands, weightings, *, levels=(0.5, 0.7, 0.8, 0.9, 0.95), smooth: float = 0.0
+    calibration,
+    predicted,
+    true,
+    cands,
+    weightings,
+    *,
+    levels=(0.5, 0.7, 0.8, 0.9, 0.95),
+    smooth: float = 0.0,
+    pooled: bool = False,
 ) -> dict[str, np.ndarray]:
     """How often ``esojax.tune``'s intervals hold the truth on systems the calibration never saw.
 
     ``predicted``, ``true``: ``(S, M, C)`` on the design grid ``cands (M, n + 1)``, as
     :func:`tuning_study` returns them. For each weighting the choice rule picks each system's
-    candidate from ``predicted``; its J interval at each level comes from ``calibration``.
+    candidate from ``predicted``; its J interval at each level comes from ``calibration``, for the
+    class of that candidate (:func:`esojax.trust.class_scores`) as ``esojax.tune`` makes it, or
+    with ``pooled`` from all the calibration's choices.
 
     Returns:
       ``{"levels": (L,), "coverage": (L, W)`` the share of systems whose true J lies inside,
       ``"criteria_coverage": (L, W, C)``, ``"width": (W,)`` the median relative width
-      ``(high - low) / J`` of the J interval at level 0.9 (``inf`` where it is unbounded)``}``.
+      ``(high - low) / J`` of the J interval at level 0.9 (``inf`` where it is unbounded),
+      ``"slow": (S, W)`` bool, whether each choice is in the slow corner's class
+      (:func:`esojax.trust.slow_corner`), ``"inside": (L, S, W)`` bool, whether its J interval
+      holds the truth``}``.
     """
     predicted, true = np.asarray(predicted, np.float64), np.asarray(true, np.float64)
     rows = np.arange(len(predicted))
-    coverage = np.zeros((len(levels), len(weightings)))
+    slow = trust.slow_corner(cands)
+    # One candidate of each class: the bounds depend on the choice only through its class.
+    members = {c: int(np.flatnonzero(slow == c)[0]) for c in (False, True) if np.any(slow == c)}
+    inside = np.zeros((len(levels), len(predicted), len(weightings)), bool)
     criteria_coverage = np.zeros((len(levels), len(weightings), N_CRITERIA))
     width = np.zeros(len(weightings))
+    slow_choice = np.zeros((len(predicted), len(weightings)), bool)
     for w, weights in enumerate(weightings):
         alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])
         best = choose(predicted, cands, weights, smooth=smooth)
         pred, truth = predicted[rows, best], true[rows, best]
         j_pred, j_true = pred @ alpha, finite_cost(truth, alpha)
-        # Each level's bounds once, the 0.9 of the width among them.
-        bounds = {
-            level: np.exp(interval_bounds(calibration, cands, weights, smooth=smooth, level=level))
-            for level in (*levels, 0.9)
-        }
+        slow_choice[:, w] = slow[best]
+        # Each level's and class's bounds once, the 0.9 of the width among them: (S, C + 1) each.
+        bounds = {}
+        for level in (*levels, 0.9):
+            by_class = {
+                c: np.exp(
+                    interval_bounds(
+                        calibration, cands, weights, smooth=smooth, level=level, at=None if pooled else at
+                    )
+                )
+                for c, at in members.items()
+            }
+            bounds[level] = tuple(np.stack([by_class[c][side] for c in slow[best]]) for side in (0, 1))
         for i, level in enumerate(levels):
             low, high = bounds[level]
-            coverage[i, w] = np.mean((j_pred * low[-1] <= j_true) & (j_true <= j_pred * high[-1]))
+            inside[i, :, w] = (j_pred * low[:, -1] <= j_true) & (j_true <= j_pred * high[:, -1])
             criteria_coverage[i, w] = np.mean(
-                (pred * low[:N_CRITERIA] <= truth) & (truth <= pred * high[:N_CRITERIA]), axis=0
+                (pred * low[:, :N_CRITERIA] <= truth) & (truth <= pred * high[:, :N_CRITERIA]), axis=0
             )
         low, high = bounds[0.9]
-        width[w] = high[-1] - low[-1]
+        width[w] = np.median(high[:, -1] - low[:, -1])
     return {
+        "inside": inside,
+        "slow": slow_choice,
+        "coverage": inside.mean(axis=1),
         "levels": np.asarray(levels),
-        "coverage": coverage,
         "criteria_coverage": criteria_coverage,
         "width": width,
     }

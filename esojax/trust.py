@@ -43,6 +43,10 @@ FALSE_ALARM = 0.02
 #: embedding of 256 ReLU features has directions with (almost) no spread, which would make any
 #: new recording infinitely novel along them, and few recordings need more shrinkage than many.
 SHRINKAGES = (0.3, 0.1, 0.03, 0.01, 0.003, 0.001)
+#: The least number of calibration choices a class of the intervals (:func:`slow_corner`) is taken
+#: alone from; a class with fewer, or too few to bound the interval at its level, takes the
+#: pooled scores (docs/method.md §8.1).
+MIN_CLASS = 30
 #: The file beside ``estimator.json`` that holds a calibration.
 FILE = "calibration.npz"
 
@@ -432,6 +436,29 @@ def _ranks(n: int, level: float) -> tuple[int, int]:
     a = 1.0 - check_level(level)
     # Rounded to 1e-9 first: 1 - 0.9 is a hair under 0.1 in binary.
     return math.floor((n + 1) * a / 2 + 1e-9), math.ceil((n + 1) * (1 - a / 2) - 1e-9)
+
+
+def slow_corner(cands: np.ndarray) -> np.ndarray:
+    """``(M,)`` bool: the candidates of ``cands (M, n + 1)`` with every eigenvalue but at most one
+    at the grid's slowest value. They are observers slower than the loop, where the estimator's
+    error is several times its error elsewhere (a basic experiment at −6.25·k says least about
+    them), so the intervals are calibrated on these choices apart from the rest (docs/method.md §8.1)."""
+    cands = np.asarray(cands, np.float64)
+    return np.isclose(cands, cands.max()).sum(axis=-1) >= cands.shape[-1] - 1
+
+
+def class_scores(
+    scores: np.ndarray, chosen: np.ndarray, cands: np.ndarray, at: int, level: float
+) -> np.ndarray:
+    """The rows of ``scores`` (:func:`choice_scores` of ``chosen (S,)``) an interval at candidate
+    ``at`` is made from: for a choice in the slow corner (:func:`slow_corner`) those of the
+    calibration's choices there, so that it holds the truth at its rate there and not only over
+    every choice (Mondrian split-conformal); for any other choice, and where the corner holds fewer
+    than :data:`MIN_CLASS` choices or too few to bound the interval at ``level``, all of them."""
+    slow = slow_corner(cands)
+    there = slow[chosen[chosen >= 0]]
+    n = int(there.sum())
+    return scores[there] if slow[at] and n >= MIN_CLASS and bounded(n, level) else scores
 
 
 def choice_scores(calibration: Calibration, best: np.ndarray, alpha: np.ndarray) -> np.ndarray:

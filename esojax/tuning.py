@@ -214,11 +214,14 @@ def interval_bounds(
     smooth: float = 0.0,
     level: float = trust.LEVEL,
     risk: float | None = None,
+    at: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The log-ratio bounds ``(low (C + 1,), high (C + 1,))`` of the true IAE, IAC, IACD, IADEE and J over
     their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
     choice rule replayed on each calibration system, split-conformal at ``level``
-    (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds."""
+    (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds. ``at``:
+    the index in ``cands`` of the choice the bounds are for; the scores are then those of the
+    calibration choices of its class (:func:`esojax.trust.class_scores`); ``None``: of all."""
     alpha = weight_vector(weights)
     # float32 as stored: the costs come out in float64 column by column (finite_cost), the same
     # bits as from a float64 copy of the whole (S, M, C) array, which would take longer to make.
@@ -226,7 +229,10 @@ def interval_bounds(
     factors = None if risk is None else trust.risk_factors(calibration, alpha, risk)
     landscape = _constrained_cost(predicted, alpha, constraints)
     chosen = _choose(predicted, landscape, cands, alpha, smooth, factors)
-    return trust.conformal_bounds(trust.choice_scores(calibration, chosen, alpha), level)
+    scores = trust.choice_scores(calibration, chosen, alpha)
+    if at is not None:
+        scores = trust.class_scores(scores, chosen, cands, at, level)
+    return trust.conformal_bounds(scores, level)
 
 
 def choose(
@@ -245,6 +251,7 @@ def _trust(
     embedding,
     on_design_grid,
     cands,
+    best,
     weights,
     constraints,
     smooth,
@@ -252,7 +259,7 @@ def _trust(
     risk,
 ):
     """The familiarity of ``recording`` (``(z_hat, sigma_n, x_test0, x0)``, embedded as ``embedding``)
-    and the log-ratio bounds of the choice rule's criteria and J
+    and the log-ratio bounds of the choice rule's criteria and J at the choice ``cands[best]``
     on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields."""
     calibration = estimator.calibration
     if calibration is None:
@@ -269,7 +276,7 @@ def _trust(
     if not on_design_grid:  # the calibration holds the design grid's candidates only
         return out
     bounds = interval_bounds(
-        calibration, cands, weights, constraints=constraints, smooth=smooth, level=level, risk=risk
+        calibration, cands, weights, constraints=constraints, smooth=smooth, level=level, risk=risk, at=best
     )
     return out | {"level": level, "bounds": bounds}
 
@@ -363,7 +370,7 @@ def tune(
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
     trusted = _trust(
-        estimator, recording, embedding, grid is None, cands, weights, constraints, smooth, level, risk
+        estimator, recording, embedding, grid is None, cands, best, weights, constraints, smooth, level, risk
     )
     if refine:
         result = _refined(estimator, result, embedding, recording, alpha, constraints, steps)

@@ -296,3 +296,77 @@ def test_esojax_tune_warns_in_one_line_for_a_recording_of_another_family(tmp_pat
     )
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert result["familiar"] is False and result["novelty"] > result["novelty_threshold"]
+
+
+def test_the_slow_corner_is_every_eigenvalue_but_at_most_one_at_the_grids_slowest_value():
+    design = esojax.Design(grid_points=4)
+    for size, expected in ((3, 4), (2, 4)):  # n + 1 = 3: (s, s, s), (x, s, s) for x of 3 others
+        axis, index = design.grid(size)
+        cands = axis[index]
+        slow = trust.slow_corner(cands)
+        assert slow.sum() == expected
+        at_slowest = np.isclose(cands, axis.max()).sum(axis=1)
+        np.testing.assert_array_equal(slow, at_slowest >= size - 1)
+
+
+def _slow_and_fast(n_slow: int, n_fast: int, seed: int = 0):
+    """Conformity scores of ``n_slow`` choices in the slow corner (spread 2) and ``n_fast``
+    elsewhere (spread 0.1), with the choices ``(S,)`` and grid they came from."""
+    cands = np.array([[-2.0, -2.0, -2.0], [-2.0, -1.0, -1.0], [-1.0, -1.0, -1.0]])
+    rng = np.random.default_rng(seed)
+    chosen = np.concatenate([np.full(n_slow, 2), np.zeros(n_fast, int), [-1]])
+    scores = np.concatenate([2.0 * rng.normal(size=(n_slow, 5)), 0.1 * rng.normal(size=(n_fast, 5))])
+    return scores, chosen, cands
+
+
+def test_a_choice_in_the_slow_corner_takes_the_scores_of_the_calibrations_choices_there():
+    scores, chosen, cands = _slow_and_fast(60, 300)
+    np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 2, 0.9), scores[:60])
+    np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 1, 0.9), scores[:60])
+    # Elsewhere, every choice's: as wide as the pooled interval, never narrower.
+    np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 0, 0.9), scores)
+    # Too few there for the class alone (MIN_CLASS), or to bound the interval at the level: pooled.
+    few, chosen_few, _ = _slow_and_fast(trust.MIN_CLASS - 1, 300)
+    np.testing.assert_array_equal(trust.class_scores(few, chosen_few, cands, 2, 0.9), few)
+    assert not trust.bounded(60, 0.99)
+    np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 2, 0.99), scores)
+
+
+def test_an_interval_in_the_slow_corner_holds_the_truth_at_its_rate_there():
+    # A calibration whose slow-corner choices are off by a factor of e² and the rest by 10 %: the
+    # pooled interval covers the slow choices of fresh systems far less than 90 %, the class's does.
+    rng = np.random.default_rng(3)
+    cands = np.array([[-2.0, -2.0, -2.0], [-1.0, -1.0, -1.0]])
+
+    def systems(n):
+        # Each system's predictions choose the slow candidate with probability 0.3.
+        predicted = np.ones((n, 2, 4), np.float32)
+        slow = rng.random(n) < 0.3
+        predicted[slow, 0] = predicted[~slow, 1] = 2.0
+        spread = np.where(slow, 2.0, 0.1)[:, None, None]
+        return predicted, predicted * np.exp(spread * rng.normal(size=(n, 2, 4))), slow
+
+    familiar = trust.Familiarity(np.zeros(2), np.eye(2), 1.0, np.zeros(4), 0.1)
+    calibration = trust.from_arrays(*systems(1000)[:2], familiar)
+    predicted, true, slow = systems(4000)
+    weights = {"IAE": 1.0}
+    inside = {}
+    for name, at in (("slow", 1), ("rest", 0), ("pooled", None)):
+        low, high = np.exp(esojax.tuning.interval_bounds(calibration, cands, weights, at=at))
+        chosen = np.where(slow, 1, 0)
+        ratio = (true[np.arange(4000), chosen, 0] / predicted[np.arange(4000), chosen, 0]).astype(float)
+        inside[name] = (low[-1] <= ratio) & (ratio <= high[-1])
+    assert 0.86 <= inside["slow"][slow].mean() <= 0.95
+    assert inside["pooled"][slow].mean() < 0.8
+    np.testing.assert_array_equal(inside["rest"], inside["pooled"])
+
+
+def test_tune_makes_its_interval_from_the_class_of_its_own_choice(first_order_run, monkeypatch):
+    estimator = first_order_run[1]
+    s = draw_systems(HEATER, 1, 7)[0]
+    seen = []
+    class_scores = trust.class_scores
+    monkeypatch.setattr(trust, "class_scores", lambda *a: seen.append(a[3]) or class_scores(*a))
+    result = esojax.tune(estimator, _basic(HEATER, s, 3), s.x_test0, s.x0, WEIGHTS, sigma_n=s.sigma_n)
+    assert len(seen) == 1
+    np.testing.assert_array_equal(np.sort(result.candidates[seen[0]]), result.lambdas)
