@@ -8,9 +8,11 @@ experiment and every grid candidate (``evaluation.tuning_study``), and for the p
 weightings it prints
 
 - the share of systems whose true J at ``esojax.tune``'s choice lies inside its 90 % interval,
-  and the interval's relative width; beside it, the peer measured in the same run: the same
-  split-conformal interval made from the calibration's log ratios at a *random* candidate
+  and the interval's median relative width; beside it, the peer measured in the same run: the
+  same split-conformal interval made from the calibration's log ratios at a *random* candidate
   (what a test-split error gives, blind to the arg-min's selection effect);
+- that share at the choices in the slow corner (``esojax.trust.slow_corner``) and elsewhere,
+  beside the pooled interval's (every calibration choice's scores, as before session 24);
 - the share of the family's own recordings flagged unfamiliar, and of every other shipped or
   benchmark family's of the same order run on this family's design;
 - the regret J_NN / J_ideal − 1 (median, 90th percentile) of the plain choice and of the
@@ -112,8 +114,8 @@ def study(name: str, systems: int, seed: int) -> dict:
         "width_90_median": float(np.median(coverage["width"])),
         "slow_choices": float(coverage["slow"].mean()),
         **{
-            f"{name}coverage_90_{where}": _share(c["inside"][0], c["slow"] if where == "slow" else ~c["slow"])
-            for name, c in (("", coverage), ("pooled_", pooled))
+            f"{prefix}coverage_90_{where}": _share(c["inside"][0], c["slow"] == (where == "slow"))
+            for prefix, c in (("", coverage), ("pooled_", pooled))
             for where in ("slow", "rest")
         },
         "pooled_coverage_90_mean": float(pooled["coverage"][0].mean()),

@@ -762,7 +762,7 @@ def _markdown_trust(trust_r: dict) -> list[str]:
         "",
         "Intervals made from one half of the systems above, checked on the other (both ways): "
         "observed coverage of the true J at the choice against the nominal level, and the 90 % "
-        "interval's relative width.",
+        "interval's median relative width.",
         "",
         "| weighting | " + " | ".join(f"{100 * x:g} %" for x in levels) + " | width at 90 % |",
         "|---|" + "---|" * (len(levels) + 1),

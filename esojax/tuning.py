@@ -220,8 +220,9 @@ def interval_bounds(
     their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
     choice rule replayed on each calibration system, split-conformal at ``level``
     (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds. ``at``:
-    the index in ``cands`` of the choice the bounds are for; the scores are then those of the
-    calibration choices of its class (:func:`esojax.trust.class_scores`); ``None``: of all."""
+    the index in ``cands`` of the choice the bounds are for, whose scores
+    :func:`esojax.trust.class_scores` picks (the slow corner's own for a choice there, where
+    enough fell there; all of them otherwise); ``None``: all of them, the pooled interval."""
     alpha = weight_vector(weights)
     # float32 as stored: the costs come out in float64 column by column (finite_cost), the same
     # bits as from a float64 copy of the whole (S, M, C) array, which would take longer to make.

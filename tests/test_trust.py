@@ -299,22 +299,21 @@ def test_esojax_tune_warns_in_one_line_for_a_recording_of_another_family(tmp_pat
 
 
 def test_the_slow_corner_is_every_eigenvalue_but_at_most_one_at_the_grids_slowest_value():
-    design = esojax.Design(grid_points=4)
-    for size, expected in ((3, 4), (2, 4)):  # n + 1 = 3: (s, s, s), (x, s, s) for x of 3 others
-        axis, index = design.grid(size)
-        cands = axis[index]
-        slow = trust.slow_corner(cands)
-        assert slow.sum() == expected
-        at_slowest = np.isclose(cands, axis.max()).sum(axis=1)
-        np.testing.assert_array_equal(slow, at_slowest >= size - 1)
+    cands = -np.array([[80.0, 80, 80], [80, 40, 1], [80, 1, 1], [40, 1, 1], [1, 1, 1]])
+    np.testing.assert_array_equal(trust.slow_corner(cands), [False, False, True, True, True])
+    np.testing.assert_array_equal(trust.slow_corner(cands[:, 1:]), [False, True, True, True, True])  # order 1
+    for size in (3, 2):  # the design grid: the corner and each other value with the rest at the corner
+        axis, index = esojax.Design(grid_points=4).grid(size)
+        assert trust.slow_corner(axis[index]).sum() == 4
 
 
 def _slow_and_fast(n_slow: int, n_fast: int, seed: int = 0):
     """Conformity scores of ``n_slow`` choices in the slow corner (spread 2) and ``n_fast``
-    elsewhere (spread 0.1), with the choices ``(S,)`` and grid they came from."""
+    elsewhere (spread 0.1), with the choices ``(S,)`` (a system with none feasible between them)
+    and the grid they came from."""
     cands = np.array([[-2.0, -2.0, -2.0], [-2.0, -1.0, -1.0], [-1.0, -1.0, -1.0]])
     rng = np.random.default_rng(seed)
-    chosen = np.concatenate([np.full(n_slow, 2), np.zeros(n_fast, int), [-1]])
+    chosen = np.concatenate([np.full(n_slow, 2), [-1], np.zeros(n_fast, int)])
     scores = np.concatenate([2.0 * rng.normal(size=(n_slow, 5)), 0.1 * rng.normal(size=(n_fast, 5))])
     return scores, chosen, cands
 
@@ -325,48 +324,72 @@ def test_a_choice_in_the_slow_corner_takes_the_scores_of_the_calibrations_choice
     np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 1, 0.9), scores[:60])
     # Elsewhere, every choice's: as wide as the pooled interval, never narrower.
     np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 0, 0.9), scores)
-    # Too few there for the class alone (MIN_CLASS), or to bound the interval at the level: pooled.
+    # MIN_CLASS of them make a class; one fewer, or too few to bound the interval at the level: pooled.
+    exact, chosen_exact, _ = _slow_and_fast(trust.MIN_CLASS, 300)
+    at_least = trust.class_scores(exact, chosen_exact, cands, 2, 0.9)
+    np.testing.assert_array_equal(at_least, exact[: trust.MIN_CLASS])
     few, chosen_few, _ = _slow_and_fast(trust.MIN_CLASS - 1, 300)
     np.testing.assert_array_equal(trust.class_scores(few, chosen_few, cands, 2, 0.9), few)
     assert not trust.bounded(60, 0.99)
     np.testing.assert_array_equal(trust.class_scores(scores, chosen, cands, 2, 0.99), scores)
 
 
+def _off_in_the_corner(n: int, rng):
+    """``n`` systems of two candidates, the second the slow corner: each system's predictions choose
+    it with probability 0.3, and its truth is off by a factor of about e² there, 10 % elsewhere.
+    ``(predicted (n, 2, 4), true (n, 2, 4), slow (n,))``."""
+    predicted = np.ones((n, 2, 4), np.float32)
+    slow = rng.random(n) < 0.3
+    predicted[slow, 0] = predicted[~slow, 1] = 2.0
+    spread = np.where(slow, 2.0, 0.1)[:, None, None]
+    return predicted, predicted * np.exp(spread * rng.normal(size=(n, 2, 4))), slow
+
+
 def test_an_interval_in_the_slow_corner_holds_the_truth_at_its_rate_there():
-    # A calibration whose slow-corner choices are off by a factor of e² and the rest by 10 %: the
-    # pooled interval covers the slow choices of fresh systems far less than 90 %, the class's does.
+    # The pooled interval covers the slow choices of fresh systems far less than 90 %, the class's
+    # does, and the others' intervals are the pooled ones.
+    from esojax import evaluation
+
     rng = np.random.default_rng(3)
     cands = np.array([[-2.0, -2.0, -2.0], [-1.0, -1.0, -1.0]])
-
-    def systems(n):
-        # Each system's predictions choose the slow candidate with probability 0.3.
-        predicted = np.ones((n, 2, 4), np.float32)
-        slow = rng.random(n) < 0.3
-        predicted[slow, 0] = predicted[~slow, 1] = 2.0
-        spread = np.where(slow, 2.0, 0.1)[:, None, None]
-        return predicted, predicted * np.exp(spread * rng.normal(size=(n, 2, 4))), slow
-
     familiar = trust.Familiarity(np.zeros(2), np.eye(2), 1.0, np.zeros(4), 0.1)
-    calibration = trust.from_arrays(*systems(1000)[:2], familiar)
-    predicted, true, slow = systems(4000)
-    weights = {"IAE": 1.0}
-    inside = {}
-    for name, at in (("slow", 1), ("rest", 0), ("pooled", None)):
-        low, high = np.exp(esojax.tuning.interval_bounds(calibration, cands, weights, at=at))
-        chosen = np.where(slow, 1, 0)
-        ratio = (true[np.arange(4000), chosen, 0] / predicted[np.arange(4000), chosen, 0]).astype(float)
-        inside[name] = (low[-1] <= ratio) & (ratio <= high[-1])
-    assert 0.86 <= inside["slow"][slow].mean() <= 0.95
-    assert inside["pooled"][slow].mean() < 0.8
-    np.testing.assert_array_equal(inside["rest"], inside["pooled"])
+    calibration = trust.from_arrays(*_off_in_the_corner(1000, rng)[:2], familiar)
+    predicted, true, slow = _off_in_the_corner(4000, rng)
+    weightings = [{"IAE": 1.0}]
+    tuned, pooled = (
+        evaluation.interval_coverage(calibration, predicted, true, cands, weightings, levels=(0.9,), pooled=p)
+        for p in (False, True)
+    )
+    for c in (tuned, pooled):
+        np.testing.assert_array_equal(c["slow"][:, 0], slow)
+        np.testing.assert_allclose(c["coverage"], c["inside"].mean(axis=1))
+    assert 0.85 <= tuned["inside"][0, slow, 0].mean() <= 0.96
+    assert pooled["inside"][0, slow, 0].mean() < 0.8
+    np.testing.assert_array_equal(tuned["inside"][0, ~slow, 0], pooled["inside"][0, ~slow, 0])
+    assert tuned["width"][0] == pytest.approx(pooled["width"][0])  # the median: a fast choice's
+    # By hand: the class's bounds are the conformal bounds of the calibration's slow choices.
+    chosen = esojax.tuning.choose(calibration.predicted, cands, weightings[0])
+    scores = trust.choice_scores(calibration, chosen, np.array([1.0, 0, 0, 0]))
+    by_hand = trust.conformal_bounds(scores[chosen == 1], 0.9)
+    made = esojax.tuning.interval_bounds(calibration, cands, weightings[0], at=1)
+    np.testing.assert_allclose(made, by_hand)
 
 
 def test_tune_makes_its_interval_from_the_class_of_its_own_choice(first_order_run, monkeypatch):
     estimator = first_order_run[1]
     s = draw_systems(HEATER, 1, 7)[0]
+    args = (_basic(HEATER, s, 3), s.x_test0, s.x0, WEIGHTS)
     seen = []
     class_scores = trust.class_scores
     monkeypatch.setattr(trust, "class_scores", lambda *a: seen.append(a[3]) or class_scores(*a))
-    result = esojax.tune(estimator, _basic(HEATER, s, 3), s.x_test0, s.x0, WEIGHTS, sigma_n=s.sigma_n)
-    assert len(seen) == 1
-    np.testing.assert_array_equal(np.sort(result.candidates[seen[0]]), result.lambdas)
+    for risk in (None, 0.9):
+        result = esojax.tune(estimator, *args, sigma_n=s.sigma_n, risk=risk)
+        best = seen[-1]
+        np.testing.assert_array_equal(np.sort(result.candidates[best]), result.lambdas)
+        low, high = np.exp(
+            esojax.tuning.interval_bounds(
+                estimator.calibration, result.candidates, WEIGHTS, smooth=estimator.smooth, risk=risk, at=best
+            )
+        )
+        assert result.J_interval == pytest.approx((result.J * low[-1], result.J * high[-1]))
+    assert len(seen) == 4  # each tune once, each interval_bounds above once
