@@ -368,6 +368,11 @@ def tune(
     smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
     factors = None if risk is None else trust.risk_factors(estimator.calibration, alpha, risk)
     best = int(_choose(criteria, landscape, cands, alpha, smooth, factors))
+    if best < 0:  # only the risk rule leaves none: every feasible candidate's factor is infinite
+        raise ValueError(
+            f"risk={risk:g}: at every feasible candidate more than {1 - risk:.0%} of the calibration's "
+            "loops diverged; choose without risk="
+        )
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
     trusted = _trust(

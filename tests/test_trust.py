@@ -256,6 +256,18 @@ def test_a_risk_aware_choice_weighs_each_candidate_by_its_quantile_of_underestim
         esojax.tune(estimator, *args, sigma_n=s.sigma_n, risk=2)
 
 
+def test_a_risk_rule_that_leaves_no_candidate_says_so_instead_of_choosing_the_last(first_order_run):
+    estimator = first_order_run[1]
+    diverged = dataclasses.replace(
+        estimator.calibration, log_ratio=np.full_like(estimator.calibration.log_ratio, np.inf)
+    )
+    s = draw_systems(HEATER, 1, 6)[0]
+    args = (_basic(HEATER, s, 2), s.x_test0, s.x0, WEIGHTS)
+    with pytest.raises(ValueError, match=r"^risk=0\.9: at every feasible candidate"):
+        esojax.tune(dataclasses.replace(estimator, calibration=diverged), *args, sigma_n=s.sigma_n, risk=0.9)
+    assert esojax.tune(estimator, *args, sigma_n=s.sigma_n, risk=0.9).J > 0  # the real calibration chooses
+
+
 def test_risk_needs_a_calibrated_estimator(tiny_run, tiny_dataset):
     d = esojax.data.load(tiny_dataset, "test")
     with pytest.raises(ValueError, match="risk= needs an estimator with a calibration"):
