@@ -16,7 +16,7 @@ from esojax.estimator import Estimator
 from esojax.observer import bandwidth
 from esojax.plants import Plant
 from esojax.simulation import simulate
-from esojax.tuning import candidates, choose, interval_bounds, tune, tune_in_units
+from esojax.tuning import candidates, choose, replayed_choices, tune, tune_in_units
 from esojax.units import LoopUnits
 
 #: The paper's Table 2 (test split): mean MAPE in % per plant.
@@ -239,13 +239,15 @@ def interval_coverage(
         pred, truth = predicted[rows, best], true[rows, best]
         j_pred, j_true = pred @ alpha, finite_cost(truth, alpha)
         slow_choice[:, w] = slow[best]
-        # Each level's and class's bounds once, the 0.9 of the width among them: (S, C + 1) each.
+        # The calibration's choices once; each level's and class's bounds from their scores, as
+        # interval_bounds makes them, the 0.9 of the width among them: (S, C + 1) each.
+        chosen, scores = replayed_choices(calibration, cands, weights, smooth=smooth)
         bounds = {}
         for level in (*levels, 0.9):
             by_class = {
                 c: np.exp(
-                    interval_bounds(
-                        calibration, cands, weights, smooth=smooth, level=level, at=None if pooled else at
+                    trust.conformal_bounds(
+                        scores if pooled else trust.class_scores(scores, chosen, cands, at, level), level
                     )
                 )
                 for c, at in members.items()

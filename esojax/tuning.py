@@ -223,6 +223,26 @@ def interval_bounds(
     the index in ``cands`` of the choice the bounds are for, whose scores
     :func:`esojax.trust.class_scores` picks (the slow corner's own for a choice there, where
     enough fell there; all of them otherwise); ``None``: all of them, the pooled interval."""
+    chosen, scores = replayed_choices(
+        calibration, cands, weights, constraints=constraints, smooth=smooth, risk=risk
+    )
+    if at is not None:
+        scores = trust.class_scores(scores, chosen, cands, at, level)
+    return trust.conformal_bounds(scores, level)
+
+
+def replayed_choices(
+    calibration: trust.Calibration,
+    cands: np.ndarray,
+    weights: Mapping[str, float],
+    *,
+    constraints: Mapping[str, float] | None = None,
+    smooth: float = 0.0,
+    risk: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tune`'s choice rule replayed on each calibration system: ``(chosen (S,), scores (S', C + 1))``,
+    each system's candidate (``-1`` where none is feasible) and the conformity scores of those
+    chosen (:func:`esojax.trust.choice_scores`), that :func:`interval_bounds` makes its bounds of."""
     alpha = weight_vector(weights)
     # float32 as stored: the costs come out in float64 column by column (finite_cost), the same
     # bits as from a float64 copy of the whole (S, M, C) array, which would take longer to make.
@@ -230,10 +250,7 @@ def interval_bounds(
     factors = None if risk is None else trust.risk_factors(calibration, alpha, risk)
     landscape = _constrained_cost(predicted, alpha, constraints)
     chosen = _choose(predicted, landscape, cands, alpha, smooth, factors)
-    scores = trust.choice_scores(calibration, chosen, alpha)
-    if at is not None:
-        scores = trust.class_scores(scores, chosen, cands, at, level)
-    return trust.conformal_bounds(scores, level)
+    return chosen, trust.choice_scores(calibration, chosen, alpha)
 
 
 def choose(

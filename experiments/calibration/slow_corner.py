@@ -29,7 +29,14 @@ sys.path.insert(0, str(REPO / "experiments/universal/broad"))
 import esojax  # noqa: E402
 from esojax import trust  # noqa: E402
 from esojax.criteria import finite_cost  # noqa: E402
-from esojax.tuning import PAPER_WEIGHTINGS, candidates, choose, interval_bounds, weight_vector  # noqa: E402
+from esojax.tuning import (  # noqa: E402
+    PAPER_WEIGHTINGS,
+    candidates,
+    choose,
+    interval_bounds,
+    replayed_choices,
+    weight_vector,
+)
 
 
 def held(calibration, cal_cands, predicted, true, cands, weights, calibration_weights, smooth, rule):
@@ -51,8 +58,7 @@ def held(calibration, cal_cands, predicted, true, cands, weights, calibration_we
 
 def _each_class_alone(calibration, cands, weights, smooth, slow: bool):
     """Both classes from their own choices' scores (not what ``tune`` does away from the corner)."""
-    chosen = choose(calibration.predicted, cands, weights, smooth=smooth)
-    scores = trust.choice_scores(calibration, chosen, weight_vector(weights))
+    chosen, scores = replayed_choices(calibration, cands, weights, smooth=smooth)
     there = trust.slow_corner(cands)[chosen[chosen >= 0]] == slow
     return trust.conformal_bounds(scores[there], trust.LEVEL)
 
