@@ -24,7 +24,7 @@ k: null              # plant=universal: the loop's controller gain (closed-loop 
 x_scale: 1.0         # plant=universal: the size of the states the loop works at, > 0
 estimator: null     # an estimator directory; null: the pretrained one shipped for the plant
 checkpoint: null    # the older name of estimator=
-out: tune_result.json  # λ, gains, predicted criteria and J, as JSON
-plot: tune_landscape.png  # null: no figure
+out: auto           # FILE: λ, gains, predicted criteria, J and intervals as JSON; auto: tune_result.json here, numbered (tune_result_2.json, ...) so as not to replace an earlier run's; null: none
+plot: auto          # FILE (.png, .pdf, .svg, ...): predicted J over λ; auto: tune_landscape.png here, numbered as out; null: no figure
 export: null        # DIR: write the tuned observer and controller for a rig, DIR/observer.json and DIR/observer.h (C99; docs/method.md §5.4)
 export_dt: null     # the rig's sample period for export=DIR, > 0; null: the design's (for plant=universal: 0.004/k, in the loop's time unit)

@@ -166,6 +166,16 @@ def _filled(comment: str) -> str:
     return comment
 
 
+#: The keys a reference case sets (``conf/case/*.yaml``), shown by the help of the commands that
+#: take a case.
+CASE_KEYS = {
+    "params.NAME": "one parameter of the plant family (esojax <command> --cfg job lists them)",
+    "sigma_n": "the measurement noise's standard deviation, >= 0",
+    "x_test0": "the basic experiment's initial state, one value per plant state",
+    "x0": "the final experiment's initial state (the simulated loop's), one value per plant state",
+}
+
+
 def _command_help(command: str) -> str:
     """``esojax <command> --help``: every option of the command's config with its default and
     meaning (the config's own comments), the config groups and their choices, two examples."""
@@ -174,6 +184,9 @@ def _command_help(command: str) -> str:
         key = DISPLAYED_KEYS.get((command, key), key)
         lines.append(f"  {key:<14s} {value:<28s} {_filled(comment)}")
     groups = _groups(command)
+    if "case" in groups:  # the case's keys, which a case file sets and the command line overrides
+        for key, meaning in CASE_KEYS.items():
+            lines.append(f"  {key:<14s} {'(the case)':<28s} {meaning.replace('<command>', command)}")
     if groups:
         lines += ["", "groups (group=choice):"]
         for g in groups:
@@ -302,6 +315,10 @@ def _main(argv: list[str] | None) -> None:
     if any(a in ("-h", "--help") for a in rest):
         print(_command_help(command))
         sys.exit(0)
+    flag = _bad_flag(command, rest)
+    if flag:
+        print(f"esojax {command}: error: {flag}", file=sys.stderr)
+        sys.exit(2)
     # Hydra and JAX load here, after the help and version answers that need neither.
     import hydra
     from hydra.errors import HydraException
@@ -329,6 +346,14 @@ def _main(argv: list[str] | None) -> None:
         message = _in_our_words(command, exc) or _hydra_message(exc)
         print(f"esojax {command}: error: {message}", file=sys.stderr)
         sys.exit(2)
+    except OSError as exc:  # Hydra's own folders (hydra.run.dir, hydra.sweep.dir): the command's are named
+        where = f" {exc.filename}" if exc.filename else ""
+        print(
+            f"esojax {command}: error: cannot make Hydra's run folder{where}: {exc.strerror or exc} "
+            "(hydra.run.dir / hydra.sweep.dir)",
+            file=sys.stderr,
+        )
+        sys.exit(2)
     finally:
         sys.argv = saved_argv
         if saved_full_error is None:
@@ -340,6 +365,75 @@ def _main(argv: list[str] | None) -> None:
 def _one_line_warning(command, message, category, filename, lineno, file=None, line=None):
     """A warning as one line in the project's words, without Python's source line."""
     print(f"esojax {command}: warning: {message}", file=sys.stderr)
+
+
+#: Hydra's own flags (hydra._internal.utils.get_args_parser) -> the values each takes: ``None`` no
+#: value, ``()`` any value, else its choices (``--info`` may also stand alone). Spelled out in full:
+#: argparse would read ``--experiment`` as an abbreviation of ``--experimental-rerun``.
+HYDRA_FLAGS = {
+    "--hydra-help": None,
+    "--cfg": ("job", "hydra", "all"),
+    "-c": ("job", "hydra", "all"),
+    "--resolve": None,
+    "--package": (),
+    "-p": (),
+    "--run": None,
+    "-r": None,
+    "--multirun": None,
+    "-m": None,
+    "--shell-completion": None,
+    "-sc": None,
+    "--config-path": (),
+    "-cp": (),
+    "--config-name": (),
+    "-cn": (),
+    "--config-dir": (),
+    "-cd": (),
+    "--experimental-rerun": (),
+    "--info": ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath"),
+    "-i": ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath"),
+}
+
+
+def _bad_flag(command: str, args: list[str]) -> str | None:
+    """A flag Hydra does not know (or a value it does not take), in one line; None if all are fine."""
+    position = 0
+    while position < len(args):
+        arg = args[position]
+        position += 1
+        if not arg.startswith("-") or arg == "-":
+            continue
+        name, joined, value = arg.partition("=") if arg.startswith("--") else (arg, "", "")
+        if name not in HYDRA_FLAGS:
+            key = name.lstrip("-")
+            following = args[position] if position < len(args) else ""
+            if not joined and following and "=" not in following and not following.startswith("-"):
+                value = following  # `--experiment rec.csv`: the value the user meant
+            hint = (
+                f"; options are key=value: {key}={value or '...'}"
+                if key in _options(command) or key.partition(".")[0] in _options(command)
+                else ""
+            )
+            return (
+                f"unknown flag {name!r}{hint} (esojax {command} --help lists the options; "
+                f"Hydra's flags: {', '.join(f for f in HYDRA_FLAGS if f.startswith('--'))})"
+            )
+        takes = HYDRA_FLAGS[name]
+        if takes is None:
+            if joined:
+                return f"{name} takes no value, got {arg!r}"
+            continue
+        if not joined:
+            following = args[position] if position < len(args) else None
+            if name in ("--info", "-i") and (following is None or following not in takes):
+                continue  # --info alone: all
+            if following is None:
+                return f"{name} needs a value" + (f": one of {', '.join(takes)}" if takes else "")
+            value = following
+            position += 1
+        if takes and value not in takes:
+            return f"{name} takes one of {', '.join(takes)}, got {value!r}"
+    return None
 
 
 def _plant_paths(args: list[str]) -> list[str]:

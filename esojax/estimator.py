@@ -115,6 +115,24 @@ class InputScaler:
             self.lambda_high * units.s,
         )
 
+    def outside_ranges(self, sigma_n: float, x_test0, x0) -> list[str]:
+        """Which of a basic experiment's ``sigma_n``, ``x_test0 (n,)`` and ``x0 (n,)`` lie outside
+        the ranges the estimator was trained on (``σn`` in ``[0, sigma_max]``, each state in
+        ``[x_low, x_high]``), each as a phrase naming the value and its range; ``[]`` inside."""
+        n = self.order
+        low = np.broadcast_to(np.asarray(self.x_low, np.float64), (n,))
+        high = np.broadcast_to(np.asarray(self.x_high, np.float64), (n,))
+        slack = 1e-6 * (high - low)  # a value stored at the range's end reads back inside it
+        found = []
+        if sigma_n > self.sigma_max * (1 + 1e-6):
+            found.append(f"sigma_n = {sigma_n:.4g} above the training range's top {self.sigma_max:.4g}")
+        for name, x in (("x_test0", x_test0), ("x0", x0)):
+            x = np.asarray(x, np.float64).reshape(n)
+            if ((x < low - slack) | (x > high + slack)).any():
+                ranges = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(low, high, strict=True))
+                found.append(f"{name} = {np.round(x, 4).tolist()} outside the training range {ranges}")
+        return found
+
     def z_hat(self, z):
         low, high = jnp.asarray(self.z_low), jnp.asarray(self.z_high)
         return (jnp.asarray(z, jnp.float32) - low) / (high - low)

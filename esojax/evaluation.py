@@ -5,6 +5,7 @@ Criteria arrays end in an axis of ``C`` = :data:`esojax.criteria.N_CRITERIA`, in
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -18,6 +19,7 @@ from esojax.plants import Plant
 from esojax.simulation import simulate
 from esojax.tuning import candidates, choose, replayed_choices, tune, tune_in_units
 from esojax.units import LoopUnits
+from esojax.warning_categories import UnfamiliarRecording
 
 #: The paper's Table 2 (test split): mean MAPE in % per plant.
 PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
@@ -130,20 +132,25 @@ def tuning_study(
         for w in (weightings if units else ())
     ]
     bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
-    for i, s in enumerate(bar):
-        truth = simulate(
-            plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
-        ).criteria_array.astype(np.float64)
-        out["true"][i] = truth[: len(cands)]
-        for w, weights in enumerate(weightings):
-            experiment = (basic[i], s.x_test0, s.x0, weights)
-            if units is None:
-                nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
-            else:
-                nn = tune_in_units(estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
-            out["predicted"][i] = nn.criteria  # the same grid for every weighting
-            j = np.asarray(cost(truth, weights), np.float64)
-            _score(out, (i, w), j, len(cands), _nearest(cands, nn.lambdas), fixed[w] if units else None)
+    with warnings.catch_warnings():
+        # A study scores every system, familiar or not: the warning is for one user's recording.
+        warnings.simplefilter("ignore", UnfamiliarRecording)
+        for i, s in enumerate(bar):
+            truth = simulate(
+                plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
+            ).criteria_array.astype(np.float64)
+            out["true"][i] = truth[: len(cands)]
+            for w, weights in enumerate(weightings):
+                experiment = (basic[i], s.x_test0, s.x0, weights)
+                if units is None:
+                    nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
+                else:
+                    nn = tune_in_units(
+                        estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk
+                    )
+                out["predicted"][i] = nn.criteria  # the same grid for every weighting
+                j = np.asarray(cost(truth, weights), np.float64)
+                _score(out, (i, w), j, len(cands), _nearest(cands, nn.lambdas), fixed[w] if units else None)
     return out
 
 

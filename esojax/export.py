@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from esojax import checks
 from esojax.controller import feedback_gains
-from esojax.io import atomic_write
+from esojax.io import atomic_write, require_writable_dir
 from esojax.observer import h_matrix, observer_gains, zoh_integral, zoh_squarings
 
 #: What :func:`write` puts in the directory.
@@ -66,8 +66,9 @@ def discrete_observer(lambdas: ArrayLike, g_hat: float, k: float, dt: float) -> 
       and ``K (n + 1,)``, as plain floats and lists of floats.
 
     Raises:
-      ValueError: naming the argument, for λ ≥ 0 or not of shape (3,) or (2,), ĝ = 0, k ≤ 0, or
-        a ``dt`` that is not a positive finite number.
+      ValueError: naming the argument, for λ ≥ 0 or not of shape (3,) or (2,), ĝ = 0, k ≤ 0, a
+        ``dt`` that is not a positive finite number, or one longer than the fastest eigenvalue's
+        time constant (``max |λ| · dt > 1``).
     """
     lam = checks.hurwitz_lambdas(lambdas, size=None)
     if lam.ndim != 1:
@@ -77,6 +78,14 @@ def discrete_observer(lambdas: ArrayLike, g_hat: float, k: float, dt: float) -> 
         raise ValueError("g_hat must be non-zero (the loop's nominal input gain)")
     k = float(checks.positive("k", checks.real_number("k", k)))
     dt = sample_period(dt)
+    fastest = float(np.max(-lam))
+    if fastest * dt > 1:
+        # Past one time constant per step the rig's sampled loop no longer follows the observer
+        # the estimator judged: the discrete update is exact, but of a loop sampled too slowly.
+        raise ValueError(
+            f"dt = {dt:g} is too long for this observer: its fastest eigenvalue {-fastest:g} gives "
+            f"|λ|·dt = {fastest * dt:.3g} > 1; a rig must sample at dt <= {1 / fastest:.4g}"
+        )
     order = lam.size - 1
     gains = np.asarray(observer_gains(lam), np.float64)
     # The simulator's own Ψ = ∫₀^dt exp(H s) ds, in float64 even in a float32 process: the rig's
@@ -191,7 +200,7 @@ static inline double esojax_control(const double *z_hat)
 def write(directory: str | os.PathLike, observer: dict) -> tuple[Path, Path]:
     """Write ``observer.json`` and ``observer.h`` of the record ``observer`` into ``directory``
     (made if missing), each atomically. Returns their paths."""
-    directory = Path(directory)
+    directory = require_writable_dir(directory, "directory")
     json_path, header_path = (directory / name for name in FILES)
     text = json.dumps(observer, indent=2) + "\n"  # json writes floats by repr: round-trip exact
     atomic_write(json_path, lambda f: f.write(text.encode()))

@@ -6,6 +6,7 @@ import hashlib
 import json
 import os
 import secrets
+import tempfile
 from pathlib import Path
 
 
@@ -39,6 +40,61 @@ def atomic_write(path: str | os.PathLike, write) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def require_writable_file(path: str | os.PathLike, option: str) -> Path:
+    """Refuse, before any work, a file output that :func:`atomic_write` could not write: ``path``
+    a directory, a folder on its way a file, or a folder that cannot be written (read-only, no
+    permission). Nothing is created: the nearest existing folder is probed with a temporary file.
+
+    Raises:
+      OSError: one line naming ``option``, the path and the problem.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OSError(f"{option}={path} is a directory, not a file")
+    _require_writable_folder(path.parent, option, path)
+    return path
+
+
+def require_writable_dir(path: str | os.PathLike, option: str) -> Path:
+    """Refuse, before any work, a folder output whose files could not be written: ``path`` an
+    existing file, a folder on its way a file, or not writable. Nothing is created.
+
+    Raises:
+      OSError: one line naming ``option``, the path and the problem.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OSError(f"{option}={path} is a file, not a directory")
+    _require_writable_folder(path, option, path)
+    return path
+
+
+def _require_writable_folder(folder: Path, option: str, path: Path) -> None:
+    existing = folder
+    while not existing.exists():  # atomic_write makes the missing folders below it
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OSError(f"{option}={path}: {existing} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=existing, prefix=".esojax-probe-"):
+            pass
+    except OSError as exc:
+        raise OSError(f"{option}={path}: cannot write in {existing} ({exc.strerror.lower()})") from None
+
+
+def unused_path(path: str | os.PathLike, *companions: str | os.PathLike) -> tuple[Path, ...]:
+    """``path`` and its ``companions`` (files written with it), or, where any of them exists,
+    the first ``stem_N.suffix`` of each (N = 2, 3, …) none of which exists: a default output
+    name that never replaces an earlier run's file."""
+    paths = [Path(p) for p in (path, *companions)]
+    number = 1
+    while True:
+        named = [p if number == 1 else p.with_name(f"{p.stem}_{number}{p.suffix}") for p in paths]
+        if not any(p.exists() for p in named):
+            return tuple(named)
+        number += 1
 
 
 def write_json(path: str | os.PathLike, obj) -> None:

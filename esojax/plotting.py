@@ -6,8 +6,40 @@ backend chosen, and a faster import (``esojax tune`` start-up).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from matplotlib.figure import Figure
+
+from esojax.io import atomic_write, require_writable_file
+
+#: Figure formats a ``plot=`` file may name by its suffix: what matplotlib's Agg, PDF, PS and
+#: SVG backends write.
+FORMATS = ("png", "pdf", "svg", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+
+
+def figure_path(path, option: str = "plot") -> Path:
+    """``path`` of a figure to write, checked before any work: its suffix names a format in
+    :data:`FORMATS` and its folder can be written.
+
+    Raises:
+      ValueError: naming ``option`` for a suffix that names no format (or none);
+      OSError: naming ``option`` for a path that cannot be written.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in FORMATS:
+        raise ValueError(
+            f"{option}={path}: the suffix names the figure's format; use one of "
+            f"{', '.join('.' + f for f in FORMATS)}"
+        )
+    return require_writable_file(path, option)
+
+
+def save(fig: Figure, path, *, dpi: int = 110) -> None:
+    """Write ``fig`` atomically in the format ``path``'s suffix names (``.pdf``: a PDF)."""
+    fmt = Path(path).suffix.lower().lstrip(".")
+    atomic_write(path, lambda f: fig.savefig(f, format=fmt, dpi=dpi))
 
 
 def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs) -> tuple[Figure, object]:

@@ -32,6 +32,7 @@ from esojax.observer import observer_gains
 from esojax.plants import Plant, get_plant, known_plants
 from esojax.simulation import simulate
 from esojax.units import CANONICAL, LoopUnits
+from esojax.warning_categories import TrustUnavailable, UnfamiliarRecording
 
 #: The weightings the paper tunes for (its Figs. 9-12 and Table 3): M1D's three, then NS's four.
 PAPER_WEIGHTINGS = (
@@ -122,6 +123,19 @@ class TuneResult:
           ValueError: naming ``dt`` when it is not a positive finite number; naming what this
             result does not know (``g_hat``, ``k`` or ``dt``) when it cannot say the loop.
         """
+        observer = self.observer(dt)
+        write_observer(directory, observer)
+        return observer
+
+    def observer(self, dt: float | None = None) -> dict:
+        """The record :meth:`export` writes (``observer.json``'s), computed and checked without
+        writing anything: the discrete observer and controller at sample period ``dt``
+        (``None``: the design's).
+
+        Raises:
+          ValueError: as :meth:`export`, and for a ``dt`` longer than the fastest eigenvalue's
+            time constant (:func:`esojax.export.discrete_observer`).
+        """
         if dt is not None:
             dt = sample_period(dt)
         loop = {"g_hat": self.g_hat, "k": self.k, "dt": self.dt if dt is None else dt}
@@ -132,9 +146,7 @@ class TuneResult:
                 f"this TuneResult does not record the loop's {', '.join(unknown)}, which the export "
                 f"needs: give {'it' if len(unknown) == 1 else 'them'} with result.replace({given})"
             )
-        observer = discrete_observer(self.lambdas, **loop)
-        write_observer(directory, observer)
-        return observer
+        return discrete_observer(self.lambdas, **loop)
 
 
 def _result(cands, criteria, landscape, best=None, **loop) -> TuneResult:
@@ -199,10 +211,6 @@ def _choose(criteria, landscape, cands, alpha, smooth: float, factors=None) -> n
         landscape = np.where(np.isfinite(landscape), blurred, np.inf)
     best = np.argmin(landscape, axis=-1)
     return np.where(np.isfinite(landscape).any(axis=-1), best, -1)
-
-
-class TrustUnavailable(UserWarning):
-    """The estimator carries no calibration: no intervals, no familiarity (docs/method.md §8)."""
 
 
 def interval_bounds(
@@ -278,8 +286,12 @@ def _trust(
 ):
     """The familiarity of ``recording`` (``(z_hat, sigma_n, x_test0, x0)``, embedded as ``embedding``)
     and the log-ratio bounds of the choice rule's criteria and J at the choice ``cands[best]``
-    on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields."""
+    on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields.
+
+    A state or noise level outside the estimator's training ranges makes the recording
+    unfamiliar whatever its novelty, also without a calibration."""
     calibration = estimator.calibration
+    outside = estimator.scaler.outside_ranges(*recording[1:])
     if calibration is None:
         warnings.warn(
             f"the estimator of {estimator.plant!r} carries no calibration: no intervals or familiarity "
@@ -287,16 +299,33 @@ def _trust(
             TrustUnavailable,
             stacklevel=3,
         )
-        return {}
+        _warn_unfamiliar(estimator, outside, None)
+        return {"familiar": False} if outside else {}
     novelty = float(calibration.novelty(trust.recording_features(estimator, *recording, embedding=embedding)))
     out = {"novelty": novelty, "novelty_threshold": calibration.threshold}
-    out["familiar"] = bool(novelty <= calibration.threshold)
+    if novelty > calibration.threshold:
+        outside.append(f"novelty {novelty:.3g} above the threshold {calibration.threshold:.3g}")
+    out["familiar"] = not outside
+    _warn_unfamiliar(estimator, outside, calibration)
     if not on_design_grid:  # the calibration holds the design grid's candidates only
         return out
     bounds = interval_bounds(
         calibration, cands, weights, constraints=constraints, smooth=smooth, level=level, risk=risk, at=best
     )
     return out | {"level": level, "bounds": bounds}
+
+
+def _warn_unfamiliar(estimator: Estimator, reasons: list[str], calibration) -> None:
+    """One :class:`UnfamiliarRecording` warning naming every reason, where there is one."""
+    if not reasons:
+        return
+    trusted = "its choice" if calibration is None else "its choice and intervals"
+    warnings.warn(
+        f"the basic experiment is unlike those the estimator of {estimator.plant!r} was trained on "
+        f"({'; '.join(reasons)}): {trusted} may not hold for this loop",
+        UnfamiliarRecording,
+        stacklevel=4,
+    )
 
 
 def _with_intervals(result: TuneResult, trusted: dict) -> TuneResult:
@@ -362,6 +391,9 @@ def tune(
 
     Warns:
       TrustUnavailable: once per family, for an estimator without a calibration.
+      UnfamiliarRecording: a recording whose novelty is above the calibration's threshold, or
+        whose ``sigma_n``, ``x_test0`` or ``x0`` lies outside the estimator's training ranges
+        (``familiar`` is then ``False``; docs/method.md §8.2).
 
     Raises:
       ValueError: naming the argument for bad input, or when no candidate is feasible.

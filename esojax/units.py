@@ -192,7 +192,7 @@ class LoopUnits:
         decides which loops count as diverged (see :meth:`design`).
 
         Raises:
-          ValueError: ``"<what>'s design is not the canonical one in its units (k=…, ĝ=…, X=…):
+          ValueError: ``"the design of <what> is not the canonical one in its units (k=…, ĝ=…, X=…):
             dt is 0.0004, not 0.001; …"``.
         """
         expected = self.design(canonical)
@@ -203,6 +203,6 @@ class LoopUnits:
                 differ.append(f"{f.name} is {have}, not {want}")
         if differ:
             raise ValueError(
-                f"{what}'s design is not the canonical one in its units (order {self.order}, "
+                f"the design of {what} is not the canonical one in its units (order {self.order}, "
                 f"k={self.k:g}, g_hat={self.g_hat:g}, x_scale={self.x_scale:g}): " + "; ".join(differ)
             )

@@ -302,10 +302,8 @@ def test_esojax_tune_warns_in_one_line_for_a_recording_of_another_family(tmp_pat
     )
     assert proc.returncode == 0, proc.stderr
     warnings_ = [line for line in proc.stderr.splitlines() if "warning" in line]
-    assert (
-        len(warnings_) == 1
-        and "ns.csv is unlike the recordings the estimator of 'm1d' was trained on" in warnings_[0]
-    )
+    unlike = "ns.csv: the basic experiment is unlike those the estimator of 'm1d' was trained on"
+    assert len(warnings_) == 1 and unlike in warnings_[0]
     result = json.loads((tmp_path / "tune_result.json").read_text())
     assert result["familiar"] is False and result["novelty"] > result["novelty_threshold"]
 

@@ -373,7 +373,7 @@ def test_a_design_off_the_canonical_protocol_in_the_loops_units_is_named():
     slower = dataclasses.replace(family.design, horizon=2 * family.design.horizon, divergence_bound=1.0)
     with pytest.raises(
         ValueError,
-        match=r"^plant 'p''s design is not the canonical one .*: horizon is 2\.16\d*, not 1\.08\d*$",
+        match=r"^the design of plant 'p' is not the canonical one .*: horizon is 2\.16\d*, not 1\.08\d*$",
     ):
         units.require_design(slower, "plant 'p'")
     with pytest.raises(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 from omegaconf import DictConfig
@@ -11,11 +12,11 @@ from esojax import plotting
 from esojax.config import criterion_weights, estimator_path, option, reference_inputs
 from esojax.criteria import cost
 from esojax.estimator import load_estimator
-from esojax.io import atomic_write
 from esojax.observer import bandwidth
 from esojax.plants import get_plant
 from esojax.simulation import simulate, trajectory
 from esojax.tuning import bandwidth_choice, ideal_tune, tune
+from esojax.warning_categories import UnfamiliarRecording
 
 
 def run(cfg: DictConfig) -> dict:
@@ -23,6 +24,8 @@ def run(cfg: DictConfig) -> dict:
     plant = family.name
     params, sigma_n, x_test0, x0 = reference_inputs(family, cfg)
     weights = criterion_weights(cfg)
+    plot_path = None if cfg.plot is None else plotting.figure_path(cfg.plot, "plot")
+    estimator = load_estimator(family, estimator_path(cfg))  # a bad one refused before any work
     basic_seed = option(cfg, "seed", int)
     final_seed = basic_seed + 1
     design = family.design
@@ -33,8 +36,9 @@ def run(cfg: DictConfig) -> dict:
     z_hat = simulate(
         family, params, bandwidth(omega0, family.order), x_test0, sigma_n=sigma_n, seed=basic_seed
     ).z_hat
-    estimator = load_estimator(family, estimator_path(cfg))
-    tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)  # compile once, then time
+    with warnings.catch_warnings():  # compile once, then time: the timed call warns, once
+        warnings.simplefilter("ignore", UnfamiliarRecording)
+        tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)
     start = time.perf_counter()
     nn = tune(estimator, z_hat, x_test0, x0, weights, sigma_n=sigma_n)
     latency = time.perf_counter() - start
@@ -42,6 +46,7 @@ def run(cfg: DictConfig) -> dict:
         f"2. NN tuning over {len(nn.candidates)} distinct candidates in {1e3 * latency:.1f} ms: "
         f"λ = {np.round(nn.lambdas, 2).tolist()}"
     )
+    print(f"   {_familiarity(nn)}")
     print("3. ideal tuning: every candidate simulated on the true plant (the ground truth)")
     ideal = ideal_tune(family, params, x0, weights, sigma_n=sigma_n, seed=final_seed)
     best_bw = bandwidth_choice(ideal)
@@ -70,9 +75,20 @@ def run(cfg: DictConfig) -> dict:
     )
     table.append(f"(J = {label}; the NN predicted J = {nn.J:.5g} for its choice{interval})")
     print("\n".join(table))
-    if cfg.plot:
+    if plot_path is not None:
         title = f"{plant} reference case, J = {label}"
-        fig = plotting.compare_transients(records, title=title, dt=design.dt)
-        atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
-        print(f"figure: {cfg.plot}")
+        plotting.save(plotting.compare_transients(records, title=title, dt=design.dt), plot_path)
+        print(f"figure: {plot_path}")
     return {name: {"lambdas": lam.tolist(), "J": j} for name, lam, j in rows}
+
+
+def _familiarity(result) -> str:
+    """Whether the estimator knows recordings like this one (docs/method.md §8.2), in a line."""
+    if result.familiar is None:
+        return "familiarity: unknown (the estimator carries no calibration)"
+    if result.novelty is None:  # no calibration, but a state or noise outside the training ranges
+        return "familiarity: UNFAMILIAR, outside the estimator's training ranges (the warning above)"
+    score = f"novelty {result.novelty:.3g}, threshold {result.novelty_threshold:.3g}"
+    if result.familiar:
+        return f"familiarity: like the recordings the estimator was trained on ({score})"
+    return f"familiarity: UNFAMILIAR ({score}; the warning above): the interval may not hold"

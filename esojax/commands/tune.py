@@ -15,29 +15,34 @@ from esojax.cli import UserError
 from esojax.config import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator, read_estimator
-from esojax.export import FILES, sample_period
-from esojax.io import atomic_write
+from esojax.export import sample_period
+from esojax.export import write as write_observer
+from esojax.io import atomic_write, require_writable_dir, require_writable_file, unused_path
 from esojax.plants import get_plant
 from esojax.tuning import require_canonical, tune, tune_in_units
 from esojax.units import LoopUnits
+from esojax.warning_categories import (
+    EsojaxWarning,
+    UnfamiliarRecording,  # noqa: F401  (its old home)
+)
 
 #: ``plant=universal``: a loop in its own units, tuned by the universal estimator of its order.
 UNIVERSAL = "universal"
 #: What ``tune_result.json`` holds of docs/method.md §8 (``null`` without a calibration).
 TRUST_KEYS = ("level", "interval", "J_interval", "novelty", "novelty_threshold", "familiar")
-
-
-class UnfamiliarRecording(UserWarning):
-    """The recording's novelty is above the estimator's threshold (docs/method.md §8.2)."""
+#: ``out=auto``, ``plot=auto``: these names in the current folder, numbered so as to keep earlier runs'.
+AUTO, DEFAULT_OUT, DEFAULT_PLOT = "auto", "tune_result.json", "tune_landscape.png"
 
 
 def run(cfg: DictConfig) -> dict:
-    # The options first: a mistyped one is named before any file is read.
+    # The options first: a mistyped one is named before any file is read, and every output is
+    # checked before any work, so a refusal leaves nothing written.
     weights = criterion_weights(cfg)
     constraints = criteria_values(cfg, "constraints") or None
     smooth = option(cfg, "smooth", float, 0.0, optional=True)
     refine = option(cfg, "refine", bool)
     level = option(cfg, "level", float)
+    out_path, plot_path = _outputs(cfg)
     export_dir, export_dt = _export_options(cfg)
     given = {
         key: (option(cfg, key, float, 0.0) if key == "sigma_n" else state(cfg[key], key))
@@ -46,20 +51,27 @@ def run(cfg: DictConfig) -> dict:
     }
     name, estimator, design, order, tuner, units = _loop(cfg)
     z_hat, meta = recording.read(cfg.recording, design, order)
+    for note in meta.pop("notes", ()):
+        print(f"{cfg.recording}: {note}")
     inputs = _experiment_inputs(cfg, given, meta)
     smooth = estimator.smooth if smooth is None else smooth
-    result = tuner(
-        z_hat,
-        inputs["x_test0"],
-        inputs["x0"],
-        weights,
-        sigma_n=inputs["sigma_n"],
-        constraints=constraints,
-        smooth=smooth,
-        refine=refine,
-        level=level,
-    )
-    _report(cfg, result, weights, estimator)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always", EsojaxWarning)
+        result = tuner(
+            z_hat,
+            inputs["x_test0"],
+            inputs["x0"],
+            weights,
+            sigma_n=inputs["sigma_n"],
+            constraints=constraints,
+            smooth=smooth,
+            refine=refine,
+            level=level,
+        )
+    for warning in said:  # the library's warnings, naming the file they are about
+        warnings.warn(f"{cfg.recording}: {warning.message}", warning.category, stacklevel=1)
+    observer = None if export_dir is None else result.observer(export_dt)  # a dt refused, first
+    _report(result, weights, estimator)
     summary = {
         "plant": name,
         "experiment": str(cfg.recording),
@@ -75,15 +87,35 @@ def run(cfg: DictConfig) -> dict:
     }
     if units is not None:  # the loop the eigenvalues are in the units of
         summary["loop"] = {"order": units.order, "k": units.k, "g_hat": units.g_hat, "x_scale": units.x_scale}
-    atomic_write(cfg.out, lambda f: f.write(json.dumps(summary, indent=2).encode()))
-    if cfg.plot:
-        fig = plotting.landscape(result, title=f"{name}: predicted J")
-        atomic_write(cfg.plot, lambda f: fig.savefig(f, format="png", dpi=110))
-    if export_dir is not None:
-        observer = result.export(export_dir, export_dt)
-        files = ", ".join(str(Path(export_dir) / name) for name in FILES)
-        print(f"observer at dt = {observer['dt']:.6g}: {files}")
+    written = []
+    if out_path is not None:
+        atomic_write(out_path, lambda f: f.write(json.dumps(summary, indent=2).encode()))
+        written.append(str(out_path))
+    if plot_path is not None:
+        plotting.save(plotting.landscape(result, title=f"{name}: predicted J"), plot_path)
+        written.append(str(plot_path))
+    if observer is not None:
+        paths = write_observer(export_dir, observer)
+        written.append(f"the observer at dt = {observer['dt']:.6g} in {', '.join(map(str, paths))}")
+    if written:
+        print(f"written: {'; '.join(written)}")
     return summary
+
+
+def _outputs(cfg: DictConfig) -> tuple[Path | None, Path | None]:
+    """``out=`` and ``plot=``, checked writable: ``auto`` (the default) is ``tune_result.json``
+    and ``tune_landscape.png`` in the current folder, numbered (``tune_result_2.json``, …) where
+    an earlier run's files are there; a name given is replaced; ``null``: not written."""
+    out, plot = cfg.get("out"), cfg.get("plot")
+    auto = [default for value, default in ((out, DEFAULT_OUT), (plot, DEFAULT_PLOT)) if value == AUTO]
+    fresh = dict(zip(auto, unused_path(*auto), strict=True)) if auto else {}
+    out = fresh.get(DEFAULT_OUT, out) if out == AUTO else out
+    plot = fresh.get(DEFAULT_PLOT, plot) if plot == AUTO else plot
+    out_path = None if out is None else require_writable_file(out, "out")
+    plot_path = None if plot is None else plotting.figure_path(plot, "plot")
+    if out_path is not None and plot_path is not None and out_path.absolute() == plot_path.absolute():
+        raise UserError(f"out and plot name the same file {out_path}")
+    return out_path, plot_path
 
 
 def _experiment_inputs(cfg: DictConfig, given: dict, meta: dict) -> dict:
@@ -101,9 +133,9 @@ def _experiment_inputs(cfg: DictConfig, given: dict, meta: dict) -> dict:
     return inputs
 
 
-def _report(cfg: DictConfig, result, weights: dict, estimator) -> None:
-    """The choice on stdout: λ, gains, predictions, J, the intervals; one warning line for an
-    unfamiliar recording."""
+def _report(result, weights: dict, estimator) -> None:
+    """The choice on stdout: λ, gains, predictions, J, the intervals (an unfamiliar recording is
+    warned of by :func:`esojax.tune`, in one line)."""
     # Significant digits, not decimals: a loop in slow time units has gains like 3e-4 and 1e-6.
     print(f"λ = {_significant(result.lambdas)}")
     print(f"l = {_significant(result.gains)}")
@@ -120,14 +152,6 @@ def _report(cfg: DictConfig, result, weights: dict, estimator) -> None:
                 f"(an unbounded side: the estimator's calibration holds {systems} systems, too few for "
                 f"a {percent} interval; esojax.trust.calibrate measures more)"
             )
-    if result.familiar is False:
-        warnings.warn(
-            f"{cfg.recording} is unlike the recordings the estimator of {estimator.plant!r} was trained "
-            f"on (novelty {result.novelty:.3g} > threshold {result.novelty_threshold:.3g}): its choice "
-            "and intervals may not hold for this loop",
-            UnfamiliarRecording,
-            stacklevel=3,
-        )
 
 
 def _significant(values, digits: int = 6) -> list[float]:
@@ -147,6 +171,8 @@ def _json_bounds(value):
 def _export_options(cfg: DictConfig) -> tuple[str | None, float | None]:
     """``export=DIR`` and ``export_dt=`` (the rig's sample period; null: the design's)."""
     export_dir = cfg.get("export")
+    if export_dir is not None:
+        export_dir = require_writable_dir(export_dir, "export")
     if cfg.get("export_dt") is None:
         return export_dir, None
     if export_dir is None:
