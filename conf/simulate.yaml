@@ -9,3 +9,5 @@ lambdas: null       # the observer's eigenvalues [λ1, λ2, λ3] (order 1: [λ1,
 seed: 0             # the noise stream (the case's sigma_n sets its size)
 k: null             # controller gain; null: the plant family's design (4 for the paper's)
 plot: simulate.png  # null: no figure
+record: null        # FILE (.csv or .npz): write the basic experiment (the case from x_test0 under the design's basic observer) as a recording esojax tune experiment=FILE reads
+record_rate: null   # Hz of the recording's rows: null, the design's record rate; or a whole multiple of it (1000: a rig-like 1 kHz log of the paper's design)

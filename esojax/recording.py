@@ -18,7 +18,9 @@ file must equal the design's. Command-line overrides take precedence over metada
 
 from __future__ import annotations
 
+import codecs
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,12 @@ from esojax.io import atomic_write
 METADATA = ("sigma_n", "x_test0", "x0")
 #: Design fields a recording may state; each must equal the design's.
 DESIGN_METADATA = ("basic_omega0", "k")
+#: The suffixes a recording is read from and written to, and their format.
+FORMATS = {".csv": "csv", ".txt": "csv", ".npz": "npz"}
+#: How far a ``t`` column may stray from an even step: a share of its sample period.
+JITTER = 0.1
+#: Below this share of the sample period a ``t`` column's unevenness is rounding, not said.
+ROUNDING = 1e-3
 
 
 class RecordingError(ValueError):
@@ -39,9 +47,15 @@ def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict
     """``(z_hat (T, n + 1), metadata)`` from a CSV or NPZ file of ``design``'s basic experiment
     of a family of ``order`` n.
 
+    ``metadata`` holds what the file states of ``sigma_n`` (a float), ``x_test0`` and ``x0``
+    (lists of n floats) and, when reading changed anything a user may want to know of (a UTF-8
+    byte-order mark skipped, a clock offset shifted to 0, a jittering ``t`` accepted, a faster log
+    reduced to every m-th row), ``"notes"``: a list of one-line sentences, each naming the file.
+
     Raises:
       RecordingError: one line naming the file and the problem (format, columns, length,
-        rate, non-finite values, a design field that differs).
+        rate, non-finite values, metadata that is not numeric, of the wrong size or out of
+        range, a design field that differs).
     """
     path = Path(path)
     if not path.is_file():
@@ -55,10 +69,11 @@ def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict
         raise RecordingError(f"experiment file {path} {what}")
     suffix = path.suffix.lower()
     columns = _columns(order)
-    if suffix == ".npz":
+    notes: list[str] = []
+    if FORMATS.get(suffix) == "npz":
         z, t, meta = _read_npz(path)
-    elif suffix in (".csv", ".txt"):
-        z, t, meta = _read_csv(path, columns)
+    elif FORMATS.get(suffix) == "csv":
+        z, t, meta = _read_csv(path, columns, notes)
     else:
         raise RecordingError(f"experiment file {path}: unknown format {suffix!r} (use .csv or .npz)")
     if z.ndim != 2 or z.shape[1] != len(columns):
@@ -66,11 +81,7 @@ def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict
             f"{path}: z_hat must have {len(columns)} columns ({', '.join(columns)}) for "
             f"an order-{order} plant family, got shape {z.shape}"
         )
-    for name in ("x_test0", "x0"):
-        if name in meta and np.size(meta[name]) != order:
-            raise RecordingError(
-                f"{path}: {name} must hold {order} value(s) (the plant's state), got {meta[name]}"
-            )
+    meta = _checked_metadata(path, meta, order)
     for name in DESIGN_METADATA:
         stated = meta.pop(name, None)
         if stated is not None and not np.isclose(stated, getattr(design, name), rtol=1e-9):
@@ -78,62 +89,184 @@ def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict
                 f"{path}: the recording states {name} = {stated:g}; the design's "
                 f"basic experiment has {name} = {getattr(design, name):g}"
             )
-    m = 1 if t is None else _rate_multiple(path, t, len(z), design)
+    rows = len(z)
+    m = 1 if t is None else _rate_multiple(path, t, rows, design, notes)
     z = z[::m]
     if z.shape[0] != design.n_samples:
-        # A t column in another time unit than the design's reads as a whole multiple of its rate.
-        kept = f" (one row in {m} of {len(t)}: t steps at {m}x the record rate)" if m > 1 else ""
-        raise RecordingError(
-            f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
-            f"{design.record_rate:g} Hz, in the design's time unit), got {len(z)}{kept}"
+        raise RecordingError(_length_message(path, design, rows, m, t is not None))
+    if m > 1:
+        rate = design.record_rate
+        notes.append(
+            f"{path}: t runs at {m * rate:g} Hz, {m}x the design's record rate of {rate:g} Hz: kept "
+            f"every {_ordinal(m)} row ({rows} rows -> {len(z)} samples)"
         )
     if not np.isfinite(z).all():
         bad = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
         raise RecordingError(f"{path}: non-finite value in sample {bad}")
+    if notes:
+        meta["notes"] = notes
     return z, meta
 
 
-def _rate_multiple(path: Path, t: np.ndarray, rows: int, design: Design) -> int:
-    """m, where column ``t`` runs at ``m · record_rate`` from 0; else one line naming the rate."""
+def _length_message(path: Path, design: Design, rows: int, m: int, timed: bool) -> str:
+    """Why a recording holds the wrong number of samples, in one line."""
+    rate, samples = design.record_rate, rows // m + (rows % m > 0)
+    message = (
+        f"{path}: expected {design.n_samples} samples ({design.horizon:g} s at "
+        f"{rate:g} Hz, in the design's time unit), got {samples}"
+    )
+    if m > 1:  # a t column in another time unit than the design's reads as a whole multiple too
+        fast = m * rate
+        return (
+            f"{message}: t runs at {fast:g} Hz, {m}x the record rate, so every {_ordinal(m)} of its "
+            f"{rows} rows was kept ({rows} rows at {fast:g} Hz span {rows / fast:g} s; the design's "
+            f"{design.horizon:g} s at {fast:g} Hz are {design.n_samples * m} rows)"
+        )
+    if not timed and rows > design.n_samples and rows % design.n_samples == 0:
+        times = rows // design.n_samples
+        return (
+            f"{message} (a log at {times}x the record rate? without a t column every row is "
+            f"taken as one sample; give the t column, in seconds, and every {_ordinal(times)} row is kept)"
+        )
+    return message
+
+
+def _ordinal(m: int) -> str:
+    suffix = "th" if m % 100 in (11, 12, 13) else {1: "st", 2: "nd", 3: "rd"}.get(m % 10, "th")
+    return f"{m}{suffix}"
+
+
+def _checked_metadata(path: Path, meta: dict, order: int) -> dict:
+    """The file's metadata as ``{sigma_n: float, x_test0: [n floats], x0: [n floats], design
+    fields: float}``: each one numeric, finite, of its size, σn >= 0; else one line naming the
+    file and the field."""
+    checked = {}
+    for name, raw in meta.items():
+        values = np.asarray(raw, np.float64).reshape(-1)
+        if name in ("x_test0", "x0"):
+            if values.size != order:
+                got = values.tolist() if values.size > 1 else (values.tolist() or "no value")
+                raise RecordingError(
+                    f"{path}: {name} must hold {order} value(s) (the plant's state), got {got}"
+                )
+        elif values.size != 1:
+            got = f"{values.size} values {values.tolist()}" if values.size else "no value"
+            raise RecordingError(f"{path}: {name} must be one number, got {got}")
+        if not np.isfinite(values).all():
+            raise RecordingError(f"{path}: {name} must be finite, got {_shown(values)}")
+        if name == "sigma_n" and values[0] < 0:
+            raise RecordingError(
+                f"{path}: sigma_n = {values[0]:g}: the measurement noise's standard deviation must be >= 0"
+            )
+        if name in ("basic_omega0", "k") and values[0] <= 0:
+            raise RecordingError(f"{path}: {name} must be > 0, got {values[0]:g}")
+        checked[name] = values.tolist() if name in ("x_test0", "x0") else float(values[0])
+    return checked
+
+
+def _shown(values: np.ndarray):
+    return values.tolist() if values.size > 1 else float(values[0])
+
+
+def _rate_multiple(path: Path, t: np.ndarray, rows: int, design: Design, notes: list[str]) -> int:
+    """m, where column ``t`` runs at ``m · record_rate``; else one line naming the rate.
+
+    The step is estimated robustly (the median step over half the recording), a clock offset is
+    shifted to 0 and jitter up to :data:`JITTER` of the step is accepted, each said in ``notes``.
+    """
     rate = design.record_rate
     accepted = f"{rate:g} Hz or a whole multiple of it ({2 * rate:g}, {3 * rate:g}, … Hz)"
     if t.shape != (rows,) or not np.isfinite(t).all():
         raise RecordingError(f"{path}: column t must hold one finite time per row")
     if rows < 2:
         return 1  # no rate to read off: the length check names what is wrong
-    step = (t[-1] - t[0]) / (rows - 1)
-    if abs(t[0]) > 1e-6 * max(step, 1e-12) + 1e-9:
-        raise RecordingError(f"{path}: column t must start at 0 s, it starts at {t[0]:g} s")
-    if not step > 0 or np.abs(np.diff(t) - step).max() > 1e-3 * step + 1e-9:
-        raise RecordingError(f"{path}: column t must step evenly (a constant sample period)")
+    half = max(1, rows // 2)
+    step = float(np.median((t[half:] - t[:-half]) / half))
+    if not step > 0:
+        raise RecordingError(f"{path}: column t must increase from row to row (a constant sample period)")
+    index = np.arange(rows)
+    offset = float(np.median(t - step * index))
+    residual = t - offset - step * index
+    worst = int(np.argmax(np.abs(residual)))
+    jitter = float(abs(residual[worst]))
+    if jitter > JITTER * step:
+        raise RecordingError(
+            f"{path}: column t strays from an even step of {step:.4g} s by up to {jitter:.3g} s "
+            f"({100 * jitter / step:.3g} % of it, at data row {worst + 1}); accepted: jitter up to a "
+            f"tenth of the sample period ({JITTER * step:.3g} s) — a gap, or rows out of order?"
+        )
+    if jitter > ROUNDING * step + 1e-12:
+        notes.append(
+            f"{path}: column t jitters by up to {jitter:.3g} s about an even step of {step:.4g} s "
+            f"({100 * jitter / step:.2g} % of it; accepted up to {100 * JITTER:g} %): rows taken as "
+            "evenly spaced"
+        )
+    if abs(offset) > max(ROUNDING * step + 1e-12, jitter):  # beyond what the jitter explains
+        notes.append(f"{path}: column t starts at {offset:.6g} s: the clock's offset is shifted to 0")
     found = 1.0 / step
     m = round(found / rate)
-    if m < 1 or abs(found - m * rate) > 1e-4 * found:
-        raise RecordingError(f"{path}: t is sampled at {found:g} Hz; accepted: {accepted}")
+    # The rows kept must stay within JITTER of a sample period of their times over the recording.
+    if m < 1 or abs(m * rate * step - 1.0) * max(rows / m, 1.0) > JITTER:
+        raise RecordingError(f"{path}: t is sampled at {found:.6g} Hz; accepted: {accepted}")
     return m
 
 
 def _read_npz(path: Path):
     try:
-        with np.load(path, allow_pickle=False) as f:
-            names = list(f.files)
-            files = {k: f[k] for k in names}
+        archive = np.load(path, allow_pickle=False)
     except (zipfile.BadZipFile, ValueError, OSError, EOFError):
-        raise RecordingError(
-            f"{path} is not an NPZ archive (a zip of .npy arrays, as numpy.savez "
-            "writes); a text recording needs the .csv suffix"
-        ) from None
-    # A zip may hold one name twice (numpy reads the last): which array is meant is unknowable.
-    repeated = _repeated(names)
-    if repeated:
-        raise RecordingError(
-            f"{path}: the archive holds more than one array named {', '.join(map(repr, repeated))}"
+        archive = None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        what = (
+            "a single .npy array, not an NPZ archive"
+            if isinstance(archive, np.ndarray)
+            else "not an NPZ archive"
         )
-    if "z_hat" not in files:
-        raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(files)})")
-    meta = {k: files[k].astype(np.float64).tolist() for k in METADATA + DESIGN_METADATA if k in files}
-    t = files["t"].astype(np.float64) if "t" in files else None
-    return files["z_hat"].astype(np.float64), t, meta
+        raise RecordingError(
+            f"{path} is {what} (a zip of .npy arrays, as numpy.savez "
+            "writes); a text recording needs the .csv suffix"
+        )
+    with archive as f:
+        names = list(f.files)
+        # A zip may hold one name twice (numpy reads the last): which array is meant is unknowable.
+        repeated = _repeated(names)
+        if repeated:
+            raise RecordingError(
+                f"{path}: the archive holds more than one array named {', '.join(map(repr, repeated))}"
+            )
+        if "z_hat" not in names:
+            raise RecordingError(f"{path}: no array 'z_hat' (found {sorted(names)})")
+        used = [k for k in ("z_hat", "t", *METADATA, *DESIGN_METADATA) if k in names]
+        files = {k: _npz_array(path, f, k) for k in used}
+    meta = {k: files[k] for k in METADATA + DESIGN_METADATA if k in files}
+    t = files["t"].reshape(-1) if "t" in files else None
+    return files["z_hat"], t, meta
+
+
+def _npz_array(path: Path, archive, name: str) -> np.ndarray:
+    """Array ``name`` of the archive as float64; one line naming the file and the array when it
+    is an object array, not numeric, or cannot be read."""
+    try:
+        array = archive[name]
+    except ValueError as exc:
+        if "pickle" in str(exc):  # an object array: numpy would have to unpickle it
+            raise RecordingError(
+                f"{path}: the archive holds an object array {name!r}, which esojax does not read: "
+                "save numeric arrays (numpy.savez(FILE, z_hat=numpy.asarray(z_hat, float), ...))"
+            ) from None
+        raise RecordingError(f"{path}: array {name!r} cannot be read: it is corrupt") from None
+    except (zipfile.BadZipFile, OSError, EOFError, zlib.error):
+        raise RecordingError(
+            f"{path}: array {name!r} cannot be read: the archive is truncated or corrupt"
+        ) from None
+    if array.dtype.kind not in "iuf":
+        if array.dtype.kind in "US":
+            first = array.reshape(-1)[0].item() if array.size else ""
+            got = f"text ({first!r})"
+        else:
+            got = f"an array of {array.dtype}"
+        raise RecordingError(f"{path}: {name} must be numeric, got {got}")
+    return array.astype(np.float64)
 
 
 def _columns(order: int) -> tuple[str, ...]:
@@ -141,11 +274,17 @@ def _columns(order: int) -> tuple[str, ...]:
     return tuple(f"z{i + 1}" for i in range(order + 1))
 
 
-def _read_csv(path: Path, columns: tuple[str, ...]):
+def _read_csv(path: Path, columns: tuple[str, ...], notes: list[str]):
+    raw = path.read_bytes()
+    if raw.startswith(codecs.BOM_UTF8):  # what a spreadsheet's "CSV UTF-8" starts with
+        raw = raw[len(codecs.BOM_UTF8) :]
+        notes.append(f"{path}: skipped the UTF-8 byte-order mark at its start")
     try:
-        text = path.read_text()
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        raise RecordingError(f"{path} is not a text CSV file") from None
+        utf16 = raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+        hint = " (it starts with a UTF-16 byte-order mark: save it as UTF-8 CSV)" if utf16 else ""
+        raise RecordingError(f"{path} is not a text CSV file in UTF-8{hint}") from None
     meta, body = {}, []
     for line in text.splitlines():
         stripped = line.strip()
@@ -158,7 +297,7 @@ def _read_csv(path: Path, columns: tuple[str, ...]):
                 except ValueError:
                     message = f"{path}: metadata {key!r} is not numeric: {value.strip()!r}"
                     raise RecordingError(message) from None
-                meta[key] = values if key in ("x_test0", "x0") else values[0]
+                meta[key] = values  # sizes and ranges: _checked_metadata
         elif stripped:
             body.append(stripped)
     if not body:
@@ -215,6 +354,37 @@ def write_csv(path: str | Path, z_hat: np.ndarray, *, period: float, **meta) -> 
     rows = zip(t.tolist(), z_hat.tolist(), strict=True)
     lines += [",".join(map(repr, [ti] + zi)) for ti, zi in rows]
     atomic_write(path, lambda f: f.write(("\n".join(lines) + "\n").encode()))
+
+
+def write_npz(path: str | Path, z_hat: np.ndarray, *, period: float, **meta) -> None:
+    """Write a recording in the NPZ format this module reads: ``z_hat (rows, n + 1)``, ``t
+    (rows,)`` (one row every ``period`` seconds) and each metadata field as a float64 array."""
+    z_hat = np.asarray(z_hat, np.float64)
+    arrays = {"z_hat": z_hat, "t": np.arange(len(z_hat)) * float(period)}
+    arrays |= {k: np.asarray(v, np.float64) for k, v in meta.items()}
+    atomic_write(path, lambda f: np.savez(f, **arrays))
+
+
+def recording_format(path: str | Path) -> str:
+    """``"csv"`` or ``"npz"``, the format a recording at ``path`` is written in (by its suffix).
+
+    Raises:
+      RecordingError: naming the file, for any other suffix.
+    """
+    found = FORMATS.get(Path(path).suffix.lower())
+    if found is None:
+        suffix = Path(path).suffix or "no suffix"
+        raise RecordingError(
+            f"{path}: a recording is written as {', '.join(FORMATS)} (by its suffix), not {suffix!r}"
+        )
+    return found
+
+
+def write(path: str | Path, z_hat: np.ndarray, *, period: float, **meta) -> None:
+    """Write a recording as :func:`write_csv` or :func:`write_npz`, chosen by the suffix of ``path``
+    (``.csv``, ``.txt``, ``.npz``); another suffix is refused before anything is written."""
+    writer = {"csv": write_csv, "npz": write_npz}[recording_format(path)]
+    writer(path, z_hat, period=period, **meta)
 
 
 def _repeated(names: list[str]) -> list[str]:

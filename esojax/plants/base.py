@@ -277,6 +277,9 @@ def get_plant(plant: str | Plant) -> Plant:
         try:
             found = getattr(importlib.import_module(module_name), attr)
         except Exception as exc:  # no such module or attribute, or the file fails as Python runs it
+            hint = _file_path_hint(plant, module_name, attr)
+            if hint:
+                raise ValueError(hint) from None
             raise ValueError(f"plant {plant!r} cannot be imported: {_import_failure(exc)}") from None
         if not isinstance(found, Plant):
             raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
@@ -288,6 +291,21 @@ def get_plant(plant: str | Plant) -> Plant:
         )
     known = ", ".join(sorted(_REGISTRY))
     raise ValueError(f"unknown plant {plant!r}; known plants: {known} (or 'module:attribute')")
+
+
+def _file_path_hint(plant: str, module_name: str, attr: str) -> str | None:
+    """``plant=my_arm.py:ARM`` (or ``plant=examples/my_arm.py:ARM``) names a file, which Python
+    does not import by its path: one line saying what to write instead; ``None`` otherwise."""
+    if not module_name.endswith(".py") and "/" not in module_name and os.sep not in module_name:
+        return None
+    folder, file = os.path.split(os.path.normpath(module_name))
+    module = file.removesuffix(".py")
+    hint = f"plant={plant} names a file; write plant={module}:{attr}, the module name, run from the folder"
+    if not folder:
+        return f"{hint} holding {module}.py"
+    dotted = folder.replace(os.sep, ".")
+    also = "" if os.path.isabs(folder) or ".." in folder else f", or plant={dotted}.{module}:{attr} from here"
+    return f"{hint} holding {module}.py ({folder}){also}"
 
 
 def known_plants() -> tuple[str, ...]:
