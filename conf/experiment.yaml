@@ -5,3 +5,4 @@ defaults:
   - _self_
 
 out_root: experiments  # each experiment writes under out_root/NAME/
+overwrite: false       # true: replace a folder of committed results (one holding a README.md), as when rerunning experiments/NAME/ in this repository

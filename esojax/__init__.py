@@ -60,6 +60,9 @@ _PUBLIC = {
     "tune_in_units": "esojax.tuning",
     "tune_universal": "esojax.tuning",
     "LoopUnits": "esojax.units",
+    "EsojaxWarning": "esojax.warning_categories",
+    "TrustUnavailable": "esojax.warning_categories",
+    "UnfamiliarRecording": "esojax.warning_categories",
     "data": "esojax.data",
 }
 

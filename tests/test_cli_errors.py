@@ -77,6 +77,14 @@ def workdir(tmp_path, monkeypatch, tiny_dataset, tiny_run):
         recording.write_csv(
             tmp_path / name, np.zeros((rows, 3)), period=period, sigma_n=0.0, x_test0=[0, 0], x0=[0, 0]
         )
+    # The reference M1D system's basic experiment, a recording tune takes as it is.
+    params = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+    basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01)
+    recording.write_csv(
+        tmp_path / "ref.csv", basic.z_hat, period=0.01, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5]
+    )
+    (tmp_path / "committed" / "disturbance").mkdir(parents=True)
+    (tmp_path / "committed" / "disturbance" / "README.md").write_text("# committed results\n")
     return tmp_path
 
 
@@ -84,8 +92,10 @@ def _run_expecting_error(workdir, capfd, *argv):
     before = sorted(p.relative_to(workdir) for p in workdir.rglob("*"))
     with pytest.raises(SystemExit) as exit_info:
         cli.main(list(argv))
-    err = capfd.readouterr().err
+    captured = capfd.readouterr()
+    err = captured.err
     assert exit_info.value.code == 2, err
+    assert not captured.out, captured.out  # nothing said as if the work had begun
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"esojax {argv[0]}: error: "), err
     assert "Traceback" not in err
@@ -269,6 +279,48 @@ CASES = {
     "tune universal, too short": ([*LOOP, "k=8", "experiment=short.csv"], "999"),
     "tune universal, another rate": ([*LOOP, "k=8", "experiment=fast.csv"], "sampled at"),
     "tune, a loop's k for a family": (["tune", "k=8", "experiment=loop.csv"], "for plant=universal only"),
+    # Hydra's own flags, spelled in full and with their values checked.
+    "tune, --experiment": (
+        ["tune", "--experiment", "ref.csv"],
+        "unknown flag '--experiment'; options are key=value: experiment=ref.csv",
+    ),
+    "tune, --cfg jobb": (["tune", "--cfg", "jobb"], "--cfg takes one of job, hydra, all, got 'jobb'"),
+    "simulate, --cfg alone": (["simulate", "--cfg"], "--cfg needs a value: one of job, hydra, all"),
+    "simulate, --resolve=1": (["simulate", "--resolve=1"], "--resolve takes no value"),
+    # Every output checked before any is written: a refusal leaves the ones before it unwritten too.
+    "tune, export a file": (
+        ["tune", "experiment=ref.csv", "out=t.json", "plot=t.png", "export=ref.csv"],
+        "export=ref.csv is a file, not a directory",
+    ),
+    "tune, export under a file": (
+        ["tune", "experiment=ref.csv", "out=t.json", "plot=t.png", "export=ref.csv/rig"],
+        "export=ref.csv/rig: ref.csv is a file, not a folder",
+    ),
+    "tune, export_dt too long for the observer": (
+        ["tune", "experiment=ref.csv", "out=t.json", "plot=t.png", "export=rig", "export_dt=10"],
+        "dt = 10 is too long for this observer",
+    ),
+    "tune, plot of no format": (
+        ["tune", "experiment=ref.csv", "out=t.json", "plot=land.pdfx"],
+        "plot=land.pdfx: the suffix names the figure's format; use one of .png, .pdf, .svg",
+    ),
+    "tune, out a folder": (
+        ["tune", "experiment=ref.csv", "out=empty"],
+        "out=empty is a directory, not a file",
+    ),
+    "tune, out and plot one file": (
+        ["tune", "experiment=ref.csv", "out=same.png", "plot=same.png"],
+        "out and plot name the same file same.png",
+    ),
+    "tune, hydra.run.dir under a file": (
+        ["tune", "experiment=ref.csv", "hydra.run.dir=ref.csv/run"],
+        "cannot make Hydra's run folder ref.csv/run: Not a directory",
+    ),
+    "demo, plot of no format": (["demo", "plot=demo.gif"], "plot=demo.gif: the suffix names"),
+    "experiment, over committed results": (
+        ["experiment", "disturbance", "out_root=committed"],
+        "committed/disturbance holds committed results (its README.md): give out_root=DIR",
+    ),
     "train, plant=universal": (
         [*TRAIN, "plant=universal", "data=good"],
         "its families are universal1 and universal2",
@@ -301,7 +353,7 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(workdir, capfd, case):
     argv, message = CASES[case]
     line = _run_expecting_error(workdir, capfd, *argv)
     assert message in line
-    assert "recording" not in line  # tune's internal name of experiment=
+    assert "recording=" not in line and "'recording'" not in line  # tune's internal name of experiment=
 
 
 @pytest.mark.parametrize(
@@ -338,3 +390,8 @@ def test_a_slurm_launcher_without_its_plugin_says_what_to_install(workdir, capfd
         f"hydra/launcher={launcher} runs the jobs through Hydra's submitit launcher, "
         "which is not installed: pip install hydra-submitit-launcher"
     )
+
+
+def test_demo_refuses_a_bad_estimator_before_its_first_step(workdir, capfd):
+    # _run_expecting_error asserts an empty stdout: no "1. basic experiment" before the refusal.
+    assert "estimator.json is missing" in _run_expecting_error(workdir, capfd, "demo", "estimator=nope")
