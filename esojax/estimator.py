@@ -129,8 +129,9 @@ class InputScaler:
         for name, x in (("x_test0", x_test0), ("x0", x0)):
             x = np.asarray(x, np.float64).reshape(n)
             if ((x < low - slack) | (x > high + slack)).any():
-                ranges = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(low, high, strict=True))
-                found.append(f"{name} = {np.round(x, 4).tolist()} outside the training range {ranges}")
+                ranges = [f"[{a:.4g}, {b:.4g}]" for a, b in zip(low, high, strict=True)]
+                span = f"{ranges[0]} of each state" if len(set(ranges)) == 1 else ", ".join(ranges)
+                found.append(f"{name} = {np.round(x, 4).tolist()} outside the training range {span}")
         return found
 
     def z_hat(self, z):

@@ -511,3 +511,34 @@ def test_a_log_of_generate_holds_its_summary_once_and_no_bar(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "100%" not in proc.stderr and "sample/s" not in proc.stderr
     assert proc.stdout.count("m1d test: 64 samples in d/test") == 1
+
+
+def test_tune_numbers_its_default_outputs_instead_of_replacing_them_and_writes_the_suffixs_format(tmp_path):
+    from esojax import recording
+
+    params = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+    basic = esojax.simulate("m1d", params, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01)
+    recording.write_csv(
+        tmp_path / "rec.csv", basic.z_hat, period=0.01, sigma_n=0.01, x_test0=[-0.5, -0.5], x0=[0.5, 0.5]
+    )
+    (tmp_path / "tune_landscape.png").write_bytes(b"an earlier run's figure")
+    first = run_cli("tune", "experiment=rec.csv", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    # The landscape's name is taken, so both defaults move on together.
+    assert "written: tune_result_2.json; tune_landscape_2.png" in first.stdout
+    assert (tmp_path / "tune_landscape.png").read_bytes() == b"an earlier run's figure"
+    assert not (tmp_path / "tune_result.json").exists()
+    second = run_cli("tune", "experiment=rec.csv", "plot=land.pdf", "out=null", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    assert "written: land.pdf" in second.stdout
+    assert (tmp_path / "land.pdf").read_bytes().startswith(b"%PDF")
+    assert not (tmp_path / "tune_result_3.json").exists()
+
+
+def test_demo_says_whether_the_recording_is_familiar(tmp_path):
+    proc = run_cli("demo", "case=m1d_ood", "plot=null", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "familiarity: UNFAMILIAR" in proc.stdout
+    # The out-of-range noise is named in the one warning line.
+    warning = [line for line in proc.stderr.splitlines() if "warning" in line]
+    assert len(warning) == 1 and "sigma_n = 0.03 above the training range's top 0.02" in warning[0]

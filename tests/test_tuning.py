@@ -1,4 +1,6 @@
 import itertools
+import re
+import warnings
 
 import numpy as np
 import pytest
@@ -274,3 +276,56 @@ def test_an_estimators_own_smooth_is_the_default_of_tune(tiny_run, experiment, t
     plain = tuning.tune(loaded, weights=weights, smooth=0.0, **experiment)
     assert plain.lambdas.tolist() == tuning.tune(estimator, weights=weights, **experiment).lambdas.tolist()
     assert blurs == [1.5, 1.5]  # the estimator's blur by default, the asked one, and none when 0
+
+
+REFERENCE_PARAMS = dict(b1=-12.0, b2=-20.0, b3=0.5, b4=0.5, b5=1.0, b6=0.5, b7=1.0)
+
+
+@pytest.mark.parametrize(
+    "recorded, x_test0, x0, sigma_n, reason",
+    [
+        (False, [-0.5, -0.5], [0.5, 0.5], 0.01, "novelty"),  # an all-zero ẑ
+        (True, [-0.5, -0.5], [10.0, 10.0], 0.01, "x0 = [10.0, 10.0] outside the training range"),
+        (True, [4.0, -0.5], [0.5, 0.5], 0.01, "x_test0 = [4.0, -0.5] outside the training range"),
+        (True, [-0.5, -0.5], [0.5, 0.5], 0.05, "sigma_n = 0.05 above the training range's top 0.02"),
+    ],
+)
+def test_tune_warns_of_an_unfamiliar_recording_or_inputs_outside_the_training_ranges(
+    recorded, x_test0, x0, sigma_n, reason
+):
+    m1d = esojax.load_estimator("m1d")
+    if recorded:
+        z = esojax.simulate(
+            "m1d", REFERENCE_PARAMS, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01, seed=3
+        ).z_hat
+    else:
+        z = np.zeros((1000, 3))
+    with pytest.warns(esojax.UnfamiliarRecording, match=re.escape(reason)) as said:
+        result = esojax.tune(m1d, z, x_test0, x0, {"IAE": 1.0}, sigma_n=sigma_n)
+    assert len(said) == 1 and result.familiar is False
+    assert issubclass(esojax.UnfamiliarRecording, esojax.EsojaxWarning)
+
+
+def test_a_familiar_recording_inside_the_ranges_tunes_without_a_warning():
+    m1d = esojax.load_estimator("m1d")
+    z = esojax.simulate(
+        "m1d", REFERENCE_PARAMS, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01, seed=3
+    ).z_hat
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", esojax.EsojaxWarning)
+        result = esojax.tune(m1d, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0}, sigma_n=0.01)
+    assert result.familiar is True
+
+
+def test_export_refuses_a_sample_period_longer_than_the_observers_fastest_time_constant(tmp_path):
+    m1d = esojax.load_estimator("m1d")
+    z = esojax.simulate(
+        "m1d", REFERENCE_PARAMS, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01, seed=3
+    ).z_hat
+    result = esojax.tune(m1d, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0}, sigma_n=0.01)
+    fastest = float(np.max(-result.lambdas))
+    with pytest.raises(ValueError, match=r"too long for this observer: .*> 1; a rig must sample at dt <="):
+        result.export(tmp_path / "rig", dt=1.01 / fastest)
+    assert not (tmp_path / "rig").exists()
+    result.export(tmp_path / "rig", dt=0.99 / fastest)  # just inside: written
+    assert (tmp_path / "rig" / "observer.h").is_file()
