@@ -10,10 +10,12 @@ records n + 1 columns: ``z1, z2`` at order 1. Formats:
   in seconds), then the data rows; optional metadata as leading comment lines ``# sigma_n = 0.01``,
   ``# x_test0 = -0.5, -0.5``, ``# x0 = 0.5, 0.5``, ``# basic_omega0 = 25``.
 
-A ``t`` column must start at 0 and step evenly at the design's record rate or a whole multiple
-m of it (a rig logging at 1 kHz, say): the recording is then reduced to its samples 0, m, 2m,
-…, as the simulator samples ẑ, and must hold T samples after that. Design fields given in the
-file must equal the design's. Command-line overrides take precedence over metadata.
+A ``t`` column must step evenly, to within a tenth of its period (jitter), at the design's record
+rate or a whole multiple m of it (a rig logging at 1 kHz, say); a clock offset is shifted to 0.
+The recording is then reduced to its samples 0, m, 2m, …, as the simulator samples ẑ, and must
+hold T samples after that. Design fields given in the file must equal the design's. Command-line
+overrides take precedence over metadata. :func:`write` (:func:`write_csv`, :func:`write_npz`)
+writes both formats.
 """
 
 from __future__ import annotations

@@ -28,8 +28,8 @@ def run(cfg: DictConfig) -> dict:
         raise ValueError(
             "plant=universal is a loop without a model, for esojax tune plant=universal order= g_hat= k= "
             "(docs/method.md §7.3): it has no plant to simulate; plant=universal2 (or universal1) simulates "
-            "its family in canonical units (record=FILE: a recording for esojax tune plant=universal "
-            "order=2 g_hat=1 k=4 x_scale=1)"
+            "its family in canonical units (with record=FILE, a basic experiment for esojax tune "
+            "plant=universal order=2 g_hat=1 k=4 x_scale=1)"
         )
     plant = get_plant(cfg.plant.name)
     params, sigma_n, x_test0, x0 = reference_inputs(plant, cfg)
