@@ -1,4 +1,4 @@
-# esojax simulate: one closed loop, its four criteria and a plot of x1, u and d vs d̂.
+# esojax simulate: one closed loop, its four criteria and a plot of x1, u and d vs d̂ (record=FILE: the basic experiment as a recording for esojax tune).
 defaults:
   - cli_defaults
   - plant: m1d
