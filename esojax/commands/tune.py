@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import sys
 import warnings
 from pathlib import Path
 
@@ -51,8 +52,8 @@ def run(cfg: DictConfig) -> dict:
     }
     name, estimator, design, order, tuner, units = _loop(cfg)
     z_hat, meta = recording.read(cfg.recording, design, order)
-    for note in meta.pop("notes", ()):
-        print(f"{cfg.recording}: {note}")
+    for note in meta.pop("notes", ()):  # what was done to read a rig's log, each naming the file
+        print(f"esojax tune: note: {note}", file=sys.stderr)
     inputs = _experiment_inputs(cfg, given, meta)
     smooth = estimator.smooth if smooth is None else smooth
     with warnings.catch_warnings(record=True) as said:
