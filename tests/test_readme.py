@@ -136,6 +136,46 @@ def test_a_documented_command_works_as_written(command, tmp_path, monkeypatch, c
     assert ("IAE" in out) if whole else out.strip()
 
 
+def _recording_blocks() -> list:
+    """Each bash block of a document that writes a recording (``record=``) and tunes it: its
+    recordings and tunings run whole, in order, in one folder, as a new user pastes them."""
+    params = []
+    for document in DOCUMENTS:
+        for index, block in enumerate(re.findall(r"```bash\n(.*?)```", document.read_text(), re.S)):
+            commands = [
+                c
+                for c in commands_of_block(block)
+                if c.startswith("esojax tune ") or (c.startswith("esojax simulate ") and " record=" in c)
+            ]
+            if any(" record=" in c for c in commands) and any(c.startswith("esojax tune ") for c in commands):
+                params.append(pytest.param(commands, id=f"{_name(document)} block {index}"))
+    return params
+
+
+def commands_of_block(block: str) -> list[str]:
+    joined = re.sub(r"\\\n\s*", " ", block)
+    return [line.split(" #")[0].strip() for line in joined.splitlines()]
+
+
+@pytest.mark.parametrize("commands", _recording_blocks())
+def test_a_documented_recording_is_written_and_tuned_as_pasted(commands, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HYDRA_FULL_ERROR", "1")
+    monkeypatch.setattr(absl_logging.get_absl_handler().python_handler, "stream", sys.__stderr__)
+    for command in commands:
+        try:
+            cli.main(command.split()[1:])
+        except SystemExit as exc:
+            pytest.fail(f"`{command}` exited {exc.code}: {capsys.readouterr().err.strip()}")
+        out = capsys.readouterr().out
+        if command.startswith("esojax tune "):
+            assert "λ = " in out and "written: " in out, out
+
+
+def test_the_readme_shows_a_recording_to_tune():
+    assert any("README.md" in p.id for p in _recording_blocks())
+
+
 def _check_a_family(value):
     esojax.simulate(
         value,
