@@ -12,7 +12,13 @@ from esojax.plants import get_plant
             "plant 'wrong_shape': f must return one scalar per loop, it returned shape (2,)",
         ),
         ("tests.plants.broken:NAN_F", "plant 'nan_f': f returned nan at params"),
-        ("tests.plants.broken:NOT_A_PLANT", "is a dict, not a Plant"),
+        (
+            "tests.plants.broken:NOT_A_PLANT",
+            "plant 'tests.plants.broken:NOT_A_PLANT' is of type dict, not an esojax.Plant",
+        ),
+        ("esojax.plants.universal:friction", "is of type function, not an esojax.Plant"),  # not "a int"
+        ("esojax.plants.universal:STEP_RISE", "is of type float, not an esojax.Plant"),
+        ("tests.plants.broken:dataclasses", "is of type module, not an esojax.Plant"),
         ("tests.plants.broken:MISSING", "cannot be imported"),
         ("no_such_module_anywhere:PLANT", "cannot be imported: No module named 'no_such_module_anywhere'"),
     ],

@@ -282,7 +282,7 @@ def get_plant(plant: str | Plant) -> Plant:
                 raise ValueError(hint) from None
             raise ValueError(f"plant {plant!r} cannot be imported: {_import_failure(exc)}") from None
         if not isinstance(found, Plant):
-            raise ValueError(f"plant {plant!r} is a {type(found).__name__}, not a Plant")
+            raise ValueError(f"plant {plant!r} is of type {type(found).__name__}, not an esojax.Plant")
         return check_plant(found)
     if plant == "universal":
         raise ValueError(
