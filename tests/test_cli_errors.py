@@ -260,7 +260,10 @@ CASES = {
         [*TRAIN, "data=good", "fill_budget=maybe"],
         "fill_budget must be true or false (or 1 or 0), got 'maybe'",
     ),
-    "simulate, unwritable plot": (["simulate", "plot=/proc/x.png"], "cannot write /proc/x.png"),
+    "simulate, unwritable plot": (
+        ["simulate", "plot=/proc/x.png"],
+        "plot=/proc/x.png: cannot write in /proc",
+    ),
     "train, patience 0": ([*TRAIN, "data=good", "patience=0"], "patience must be >= 1"),
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
     "tune, repeated column": (["tune", "experiment=repeated.csv"], "the header names 'z1' more than once"),
