@@ -146,7 +146,9 @@ def agreement(n: int) -> bool:
 def throughput(loops: int, repeats: int) -> dict:
     import jax
 
-    import esojax  # noqa: F401  (one CPU device per core, before JAX starts)
+    import esojax
+
+    esojax.use_every_core()  # before JAX starts
     from benchmarks.peers import numba_peer, numpy_peer
 
     data = {p: inputs(p, loops) for p in PLANTS}

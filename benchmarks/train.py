@@ -3,7 +3,7 @@
     python benchmarks/train.py [--steps 20] [--presets lean paper] [--group 16]
 
 Three layouts, each in a fresh subprocess (``JAX_NUM_CPU_DEVICES`` is fixed when JAX starts):
-one CPU device (``JAX_NUM_CPU_DEVICES=1``); one device per core, as ``import esojax`` sets up,
+one CPU device (``JAX_NUM_CPU_DEVICES=1``); one device per core, as ``esojax.use_every_core()`` sets up,
 with training and inference on ``devices=auto`` (one device per process on CPUs, what
 ``esojax train`` does); and the same devices with the work split over all of them
 (``devices=all``). Synthetic batches of the real shapes (ẑ ``(·, 1000, 3)``), so it runs from
@@ -213,7 +213,7 @@ def main():
     base, default = results["1 device"], results[f"{cores} dev, auto"]
     print(
         f"cores: {cores}; medians of {args.repeats} rounds; '{cores} dev' = one CPU device per core as "
-        "import esojax sets up, training on devices=auto (one per process on CPUs), inference on all; "
+        "use_every_core() sets up, training on devices=auto (one per process on CPUs), inference on all; "
         "'all' = everything split over the devices (peer); ratio: esojax's default against 1 device"
     )
     best = {"grouped": "auto", "ungrouped": "auto", "gflops": "auto", "inference": "all"}

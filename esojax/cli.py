@@ -236,6 +236,15 @@ def _report_errors(command: str, run):
         except OmegaConfBaseException as exc:  # e.g. a mandatory ``???`` value left unset
             print(f"esojax {command}: error: {str(exc).strip().splitlines()[0]}", file=sys.stderr)
             sys.exit(2)
+        except KeyboardInterrupt as exc:  # Ctrl-C: one line, what was kept (esojax.jobs.Interrupted)
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while exiting: no traceback
+            print(f"esojax {command}: {str(exc) or 'interrupted'}", file=sys.stderr, flush=True)
+            sys.stdout.flush()
+            # Files are closed and checkpoints finished (esojax.jobs); an interpreter shutdown with
+            # XLA's threads mid-work was seen to crash (SIGSEGV), so the process ends here.
+            os._exit(130)
 
     return wrapped
 
@@ -319,7 +328,11 @@ def _main(argv: list[str] | None) -> None:
     if flag:
         print(f"esojax {command}: error: {flag}", file=sys.stderr)
         sys.exit(2)
-    # Hydra and JAX load here, after the help and version answers that need neither.
+    # Hydra and JAX load here, after the help and version answers that need neither; a device
+    # per core first, which only counts before JAX starts (esojax.cpu_devices).
+    from esojax.cpu_devices import use_every_core
+
+    use_every_core()
     import hydra
     from hydra.errors import HydraException
 

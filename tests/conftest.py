@@ -6,6 +6,11 @@ import pytest
 # Example plants and the reference are importable as "tests.<module>" (user-plant path test).
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from esojax.cpu_devices import use_every_core  # noqa: E402  (after the path, before JAX starts)
+
+# The suite shards over a device per core, as the console script does.
+use_every_core()
+
 
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):

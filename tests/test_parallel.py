@@ -6,12 +6,11 @@ import jax
 import numpy as np
 import pytest
 
-import esojax  # noqa: F401  (sets up one CPU device per core)
 from esojax import parallel
 
 
 def test_training_uses_one_cpu_device_per_process_unless_told_all():
-    assert jax.device_count() == len(os.sched_getaffinity(0))  # what import esojax set up
+    assert jax.device_count() == len(os.sched_getaffinity(0))  # what conftest's use_every_core set up
     assert parallel.compute_devices("auto") == [jax.devices()[0]]
     assert parallel.compute_devices("all") == jax.devices()
     assert parallel.data_mesh("all").size == jax.device_count()
@@ -38,29 +37,39 @@ def _devices_of(script: str, **env_vars) -> str:
     return run.stdout.strip()
 
 
-def test_import_esojax_loads_no_jax_and_its_submodules_load_on_use():
+def test_import_esojax_loads_no_jax_changes_no_environment_and_its_submodules_load_on_use():
     script = (
-        "import sys, esojax; print('jax' in sys.modules, end=' '); "
+        "import os, sys; before = dict(os.environ); import esojax; "
+        "print('jax' in sys.modules, dict(os.environ) == before, end=' '); "
         "esojax.simulation.trajectory, esojax.tuning.tune; import jax; print(jax.device_count())"
     )
-    assert _devices_of(script) == f"False {len(os.sched_getaffinity(0))}"
+    assert _devices_of(script) == "False True 1"
 
 
-def test_a_process_started_after_import_esojax_keeps_its_own_device_choice():
-    child = "import esojax, jax; print(jax.device_count())"
+def test_use_every_core_asks_for_a_device_per_core_before_jax_starts():
+    cores = len(os.sched_getaffinity(0))
+    script = "import esojax; print(esojax.use_every_core(), end=' '); import jax; print(jax.device_count())"
+    assert _devices_of(script) == f"{cores} {cores}"
+    # With JAX imported but not started, through its config.
+    script = "import jax, esojax; print(esojax.use_every_core(), end=' '); print(jax.device_count())"
+    assert _devices_of(script) == f"{cores} {cores}"
+
+
+def test_use_every_core_keeps_a_choice_already_made():
+    script = "import esojax; print(esojax.use_every_core(), end=' '); import jax; print(jax.device_count())"
+    assert _devices_of(script, JAX_NUM_CPU_DEVICES="1") == "None 1"
+    assert _devices_of(script, XLA_FLAGS="--xla_force_host_platform_device_count=1") == "None 1"
     script = (
-        "import os, subprocess, sys, esojax; "
+        "import jax; jax.config.update('jax_num_cpu_devices', 1); import esojax; "
+        "print(esojax.use_every_core(), end=' '); print(jax.device_count())"
+    )
+    assert _devices_of(script) == "None 1"
+    # A process started after it inherits the choice as an exported XLA_FLAGS, and keeps its own.
+    child = "import jax; print(jax.device_count())"
+    script = (
+        "import os, subprocess, sys, esojax; esojax.use_every_core(); "
         "env = dict(os.environ, XLA_FLAGS='--xla_force_host_platform_device_count=1'); "
         f"run = subprocess.run([sys.executable, '-c', {child!r}], env=env, capture_output=True, text=True); "
         "print(run.stdout)"
     )
     assert _devices_of(script) == "1"
-
-
-def test_a_device_count_set_through_jax_config_before_import_is_kept():
-    script = (
-        "import jax; jax.config.update('jax_num_cpu_devices', 1); import esojax; print(jax.device_count())"
-    )
-    env = {k: v for k, v in os.environ.items() if k not in ("JAX_NUM_CPU_DEVICES", "XLA_FLAGS")}
-    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
-    assert run.stdout.strip() == "1"
