@@ -1,6 +1,6 @@
 """The console script's answers that need no simulation: time from process start to exit.
 
-    python benchmarks/cli.py [--repeats 7]
+    python -m benchmarks.cli [--repeats 7]
 
 Runs the installed ``esojax`` script (beside this interpreter) for ``--help``, ``tune --help``
 and ``--version``, each ``--repeats`` times in a fresh process, and prints the median wall time

@@ -1,6 +1,6 @@
 """``esojax fit`` benchmark: what a budget buys on this machine, for families that are not the paper's.
 
-    python benchmarks/fit.py [--plants P ...] [--minutes 5 10 20] [--systems 100] [--root runs/bench-fit]
+    python -m benchmarks.fit [--plants P ...] [--minutes 5 10 20] [--systems 100] [--root runs/bench-fit]
                              [--init m1d]
 
 For each plant family and budget it runs ``esojax fit plant=P out=ROOT/NAME-Mmin minutes=M`` as a
@@ -81,7 +81,6 @@ def main() -> None:
         "not rerun, only its systems tuned again; entries keyed '-smoothS')",
     )
     args = parser.parse_args()
-    sys.path.insert(0, str(REPO))
     import esojax
     from esojax import data, evaluation
 

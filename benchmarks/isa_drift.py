@@ -1,6 +1,6 @@
 """How far each number the tests pin (tests/pinned.py) moves with the CPU's instruction set.
 
-    python benchmarks/isa_drift.py [--isa default AVX512 AVX2 AVX SSE4_2] [--loops 12]
+    python -m benchmarks.isa_drift [--isa default AVX512 AVX2 AVX SSE4_2] [--loops 12]
 
 Each instruction set runs in fresh subprocesses with ``XLA_FLAGS=--xla_cpu_max_isa=<isa>``
 (XLA then compiles what a CPU with only that set would run; a set above the machine's is the
@@ -28,7 +28,6 @@ ISAS = ("default", "AVX512", "AVX2", "AVX", "SSE4_2")
 
 def worker(loops: int) -> dict:
     """The pinned quantities' deviations in this process (float32 or float64 as it runs)."""
-    sys.path.insert(0, str(REPO))
     import esojax
     from benchmarks.numerics import worker as reference_errors
     from tests import pinned
@@ -54,7 +53,6 @@ def worker(loops: int) -> dict:
 
 
 def tolerances() -> dict:
-    sys.path.insert(0, str(REPO))
     from tests import pinned
 
     shipped = {f"shipped {p} predictions": pinned.SHIPPED_RTOL for p in pinned.SHIPPED_PREDICTIONS}
@@ -72,7 +70,7 @@ def run_worker(isa: str, x64: bool, loops: int) -> dict:
         flags += f" --xla_cpu_max_isa={isa}"
     env["XLA_FLAGS"] = flags.strip()
     run = subprocess.run(
-        [sys.executable, __file__, "--worker", "--loops", str(loops)],
+        [sys.executable, "-m", "benchmarks.isa_drift", "--worker", "--loops", str(loops)],
         env=env,
         capture_output=True,
         text=True,

@@ -1,6 +1,6 @@
 """Worst relative error of esojax.simulate against the float64 reference, in float32 and in float64.
 
-    python benchmarks/numerics.py [--loops 24]
+    python -m benchmarks.numerics [--loops 24]
 
 Each precision runs in a fresh subprocess (``JAX_ENABLE_X64`` is process-wide): random systems
 of both plants from their sampling ranges (docs/method.md §2.3), λ = −80 ×3 and (−80, −1, −1)
@@ -26,7 +26,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def worker(loops: int) -> dict:
-    sys.path.insert(0, str(REPO))
     import esojax
     from esojax.criteria import CRITERIA
     from esojax.noise import unit_noise
@@ -70,8 +69,9 @@ def main():
     for precision, flag in (("float32", "0"), ("float64", "1")):
         env = dict(os.environ, JAX_ENABLE_X64=flag)
         run = subprocess.run(
-            [sys.executable, __file__, "--worker", "--loops", str(args.loops)],
+            [sys.executable, "-m", "benchmarks.numerics", "--worker", "--loops", str(args.loops)],
             env=env,
+            cwd=REPO,
             capture_output=True,
             text=True,
             check=True,

@@ -1,8 +1,8 @@
 """Throughput of the closed-loop simulator: esojax against its Numba and NumPy peers.
 
-    python benchmarks/simulate.py [--loops 16384] [--repeats 2] [--quick]
-    python benchmarks/simulate.py --limits [--loops 16384] [--repeats 5]
-    python benchmarks/simulate.py --paper-dataset
+    python -m benchmarks.simulate [--loops 16384] [--repeats 2] [--quick]
+    python -m benchmarks.simulate --limits [--loops 16384] [--repeats 5]
+    python -m benchmarks.simulate --paper-dataset
 
 The job timed is the whole of ``esojax.simulate``'s: N noisy loops of each plant, 10 s at
 1 kHz (10 000 steps), inputs drawn uniformly from the sampling ranges of docs/method.md §2.3
@@ -49,11 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script: make `benchmarks.peers` importable
-    sys.path.insert(0, str(ROOT))
+from benchmarks.peers import sample_inputs
 
-from benchmarks.peers import sample_inputs  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 N_STEPS = 10_000
 PLANTS = ("m1d", "ns")
@@ -339,8 +337,9 @@ def _numba_threads() -> int:
 def subprocess_json(argv: list[str], env: dict | None = None) -> dict:
     """Run this script's worker mode in a fresh interpreter; return its last stdout line as JSON."""
     out = subprocess.run(
-        [sys.executable, str(Path(__file__).resolve()), *argv],
+        [sys.executable, "-m", "benchmarks.simulate", *argv],
         env=env,
+        cwd=ROOT,
         capture_output=True,
         text=True,
         check=False,

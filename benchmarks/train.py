@@ -1,6 +1,6 @@
 """Estimator throughput on 1 and on all CPU devices in one run: training, inference, tuning, GFLOP/s.
 
-    python benchmarks/train.py [--steps 20] [--presets lean paper] [--group 16]
+    python -m benchmarks.train [--steps 20] [--presets lean paper] [--group 16]
 
 Three layouts, each in a fresh subprocess (``JAX_NUM_CPU_DEVICES`` is fixed when JAX starts):
 one CPU device (``JAX_NUM_CPU_DEVICES=1``); one device per core, as ``esojax.use_every_core()`` sets up,

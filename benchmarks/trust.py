@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,7 +159,6 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=8888)
     parser.add_argument("--out", type=Path, default=REPO / "experiments" / "calibration" / "results.json")
     args = parser.parse_args()
-    sys.path.insert(0, str(REPO))
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     for name in args.families:
         row = study(name, args.systems, args.seed)

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 import time
 from pathlib import Path
 
@@ -97,7 +96,6 @@ def main():
     p.add_argument("--universal2", type=Path, help="likewise, order 2")
     p.add_argument("--out", type=Path, default=REPO / "experiments" / "universal" / "results.json")
     args = p.parse_args()
-    sys.path.insert(0, str(REPO))
     from esojax.io import write_json
 
     rows = []
