@@ -1,6 +1,6 @@
 """What a rig whose sample period is not the canonical 0.004/k costs the universal estimators.
 
-    python benchmarks/universal_dt.py [--order 1] [--systems 50] [--dtk 0.001 0.002 0.004 0.008 0.01 0.02]
+    python -m benchmarks.universal_dt [--order 1] [--systems 50] [--dtk 0.001 0.002 0.004 0.008 0.01 0.02]
 
 The canonical protocol samples the loop every 0.004/k (docs/method.md §7.1); a rig runs its ESO
 and controller at the period it has. For each ``dt·k`` the universal family of ``--order`` runs
@@ -15,10 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
-from pathlib import Path
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def main():
@@ -28,7 +24,6 @@ def main():
     p.add_argument("--seed", type=int, default=5)
     p.add_argument("--dtk", type=float, nargs="+", default=[0.001, 0.002, 0.004, 0.008, 0.01, 0.02])
     args = p.parse_args()
-    sys.path.insert(0, str(REPO))
     import esojax
     from esojax import evaluation
     from esojax.systems import draw_systems

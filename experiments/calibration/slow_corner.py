@@ -1,7 +1,7 @@
 """How often the shipped estimators' 90 % J intervals hold the truth at choices in the slow corner
 and elsewhere: pooled scores (every calibration choice's) against the slow corner's own.
 
-    python experiments/calibration/slow_corner.py [--estimators m1d ns motor_speed universal1 universal2]
+    python -m experiments.calibration.slow_corner [--estimators m1d ns motor_speed universal1 universal2]
         [--truth DIR --families ns ...]
 
 Each estimator's calibration (docs/method.md §8.1) is split in two halves of its systems; each half
@@ -11,25 +11,20 @@ true J, over all choices, over those in the slow corner (``esojax.trust.slow_cor
 rest, and each's median relative width, for the pooled interval (``interval_bounds(at=None)``),
 the one ``esojax.tune`` makes (``at=`` its choice) and one that takes each class's scores alone,
 away from the corner too. With ``--truth`` (a
-``experiments/universal/broad/score.py`` truth directory), the same for the shipped universal2's
+``python -m experiments.universal.score`` truth directory), the same for the shipped universal2's
 full calibration on those held-out families' systems, in their own units, zero-shot.
 """
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "experiments/universal/broad"))
-
-import esojax  # noqa: E402
-from esojax import trust  # noqa: E402
-from esojax.criteria import finite_cost  # noqa: E402
-from esojax.tuning import (  # noqa: E402
+import esojax
+from esojax import trust
+from esojax.criteria import finite_cost
+from esojax.tuning import (
     PAPER_WEIGHTINGS,
     candidates,
     choose,
@@ -117,7 +112,7 @@ def main() -> None:
                     runs[rule].append(held(half, cands, predicted[t], true[t], cands, w, w, e.smooth, rule))
         report(f"{name} ({n})", runs)
     if a.families:
-        from score import kept_truth
+        from experiments.universal.score import kept_truth
 
         e = esojax.load_estimator("universal2")
         cal_cands = candidates(None, e.design, 3)
