@@ -11,7 +11,7 @@ out: ???            # dataset directory (one sub-directory per split)
 shard_size: 4096    # samples per atomically written shard (the unit of resumption)
 chunk_size: 16384   # loops per compiled simulation call
 shard_range: null   # [first, stop): only these shards (one job of a sweep)
-progress: true      # a progress bar on stderr
+progress: true      # on a terminal only, a bar on stderr: "generate train" (the summary line prints either way)
 group: 1           # final experiments (Λ) per basic experiment; > 1: for ranking-aware training
 grid_share: 0.0    # share of the final Λ drawn from the tuning grid's distinct candidates (esojax fit: 0.5)
 log_share: 0.0     # share of the other final Λ drawn log-uniform in |λ| (slow observers more often; docs/method.md §3.1)

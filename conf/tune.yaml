@@ -10,6 +10,7 @@ recording: ???       # FILE: a CSV or NPZ of the basic experiment's ẑ (docs/me
 sigma_n: null       # null: taken from the file's metadata
 x_test0: null       # the basic experiment's initial state, one value per plant state (x1 or [x1, x2]); null: from the file
 x0: null            # the final experiment's initial state, one value per plant state (x1 or [x1, x2]); null: from the file
+# The choice rule (esojax.ChoiceRule, docs/method.md §4.4): weights, constraints, smooth, refine.
 weights: {IAE: 1.0, IAC: 0.0, IACD: 0.0, IADEE: 0.0}  # α of J = Σ α·criterion
 constraints: {IAE: null, IAC: null, IACD: null, IADEE: null}  # e.g. constraints.IAC=5: predicted IAC <= 5
 smooth: null         # > 0: arg-min of the predicted log J blurred by a Gaussian of this many grid steps; 0: the plain arg-min; null: the estimator's own (esojax fit's: 0.75, the shipped ones: 0)

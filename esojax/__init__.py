@@ -28,6 +28,8 @@ _PUBLIC = {
     "get_plant": "esojax.plants",
     "Rollout": "esojax.simulation",
     "simulate": "esojax.simulation",
+    "ChoiceRule": "esojax.choice",
+    "Recording": "esojax.recording",
     "TuneResult": "esojax.tuning",
     "ideal_tune": "esojax.tuning",
     "tune": "esojax.tuning",

@@ -17,6 +17,7 @@ import orbax.checkpoint as ocp
 from jax.experimental import multihost_utils
 
 from esojax.io import sha256, write_json
+from esojax.jobs import deferred_interrupts
 
 
 def manager(directory: str | Path, keep: int) -> ocp.CheckpointManager:
@@ -25,7 +26,8 @@ def manager(directory: str | Path, keep: int) -> ocp.CheckpointManager:
     return ocp.CheckpointManager(Path(directory), options=options)
 
 
-def _digest_dir(manager: ocp.CheckpointManager) -> Path:
+def digest_dir(manager: ocp.CheckpointManager) -> Path:
+    """``<manager dir>.digests``: where the steps' digests are recorded."""
     return Path(str(manager.directory) + ".digests")
 
 
@@ -42,15 +44,20 @@ def _tree_digest(step_dir: Path) -> dict[str, list]:
 
 
 def save(manager: ocp.CheckpointManager, step: int, item) -> None:
-    """Save ``item`` (a pytree) as ``step``, wait for it, then record its digest."""
-    manager.save(step, args=ocp.args.StandardSave(item))
-    manager.wait_until_finished()
-    if jax.process_index() == 0:  # Orbax saved collectively; the digest is written once
-        write_json(_digest_dir(manager) / f"{step}.json", _tree_digest(_step_dir(manager, step)))
-        kept = {str(s) for s in manager.all_steps()}
-        for stale in _digest_dir(manager).glob("*.json"):
-            if stale.stem not in kept:
-                stale.unlink(missing_ok=True)
+    """Save ``item`` (a pytree) as ``step``, wait for it, then record its digest.
+
+    Ctrl-C is held back until all three are done (:func:`esojax.jobs.deferred_interrupts`): a
+    KeyboardInterrupt inside Orbax's wait would leave its asynchronous save running as Python
+    unwinds, and the step without a digest."""
+    with deferred_interrupts():
+        manager.save(step, args=ocp.args.StandardSave(item))
+        manager.wait_until_finished()
+        if jax.process_index() == 0:  # Orbax saved collectively; the digest is written once
+            write_json(digest_dir(manager) / f"{step}.json", _tree_digest(_step_dir(manager, step)))
+            kept = {str(s) for s in manager.all_steps()}
+            for stale in digest_dir(manager).glob("*.json"):
+                if stale.stem not in kept:
+                    stale.unlink(missing_ok=True)
     if jax.process_count() > 1:  # no process reads the digest before it exists
         multihost_utils.sync_global_devices(f"esojax checkpoint digest {manager.directory} {step}")
 
@@ -58,7 +65,7 @@ def save(manager: ocp.CheckpointManager, step: int, item) -> None:
 def status(manager: ocp.CheckpointManager, step: int) -> str:
     """``"ok"``, ``"corrupt"`` or ``"unrecorded"`` (no digest: killed between Orbax's commit and
     the digest, or written by plain Orbax)."""
-    path = _digest_dir(manager) / f"{step}.json"
+    path = digest_dir(manager) / f"{step}.json"
     if not path.exists():
         return "unrecorded"
     try:
@@ -80,7 +87,7 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
     if state != "ok":
         what = "truncated or corrupt" if state == "corrupt" else "unverified"
         raise ValueError(
-            f"checkpoint {where} is {what} (its files do not match {_digest_dir(manager).name}/{step}.json)"
+            f"checkpoint {where} is {what} (its files do not match {digest_dir(manager).name}/{step}.json)"
         )
     # Fitted on Orbax's metadata before it reads: reads of arrays that do not fit fail in
     # TensorStore coroutines that are never awaited, each a traceback when Python exits.

@@ -44,6 +44,7 @@ import numpy as np
 from esojax.criteria import N_CRITERIA
 from esojax.design import Design
 from esojax.io import atomic_write, require_format, sha256, write_json
+from esojax.jobs import Interrupted, require_writable_dir
 from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
@@ -363,9 +364,14 @@ def precision() -> str:
 
 
 def _check_out_dir(out: Path, config: dict) -> None:
-    """``out`` must be a directory holding nothing but this config's data."""
+    """``out`` must be a directory this process can write (or make), holding nothing but this
+    config's data."""
     if out.exists() and not out.is_dir():
         raise DatasetError(f"out={out} is a file, not a directory")
+    try:
+        require_writable_dir(out)
+    except ValueError as exc:
+        raise DatasetError(str(exc)) from None
     for manifest_path in sorted(out.glob("*/manifest.json")) + sorted(out.glob("*/shards/config.json")):
         try:
             other = json.loads(manifest_path.read_text())
@@ -485,15 +491,31 @@ def generate(
     shard_dir.mkdir(parents=True, exist_ok=True)
     if not (shard_dir / "config.json").exists():
         write_json(shard_dir / "config.json", config)
-    dtype = _shard_dtype(plant, n_steps, group)
-    bar = _progress(total=sum(b - a for a, b in (ranges[i] for i in todo)), enabled=progress)
-    for i in todo:
-        a, b = ranges[i]
-        _write_shard(shard_dir, i, (a, b), plant, config, dtype, chunk_size)
-        bar.update(b - a)
+    total = sum(b - a for a, b in (ranges[i] for i in todo))
+    bar = _progress(total=total, enabled=progress, label=f"generate {split}")
+    made = 0
+    try:
+        dtype = _shard_dtype(plant, n_steps, group)
+        for i in todo:
+            a, b = ranges[i]
+            _write_shard(shard_dir, i, (a, b), plant, config, dtype, chunk_size)
+            bar.update(b - a)
+            made += 1
+    except KeyboardInterrupt:  # each shard is written atomically: the finished ones are whole
+        bar.close()
+        k, done = made, len(ranges) - len(todo) + made
+        raise Interrupted(
+            f"generating split {split!r} (shard {k + 1} of the {len(todo)} to make)",
+            f"{done} of its {len(ranges)} shards are done and kept in {shard_dir}",
+        ) from None
     bar.close()
     if all(_shard_done(shard_dir, i) for i in range(len(ranges))):
-        return _assemble(split_dir, config, len(ranges), plant)
+        try:
+            return _assemble(split_dir, config, len(ranges), plant)
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"assembling split {split!r}", f"its {len(ranges)} shards are kept in {shard_dir}"
+            ) from None
     return {"config": config, "complete": False}
 
 
@@ -525,8 +547,12 @@ def _check_generate_args(
         if not isinstance(flag, bool):
             raise ValueError(f"{name} must be true or false, got {flag!r}")
     m = plant.design.decimation
-    if shard_size <= 0 or n_steps <= 0 or n_steps % m:
-        raise ValueError(f"shard_size must be > 0 and n_steps a positive multiple of {m}")
+    if not isinstance(shard_size, (int, np.integer)) or shard_size < 1:
+        raise ValueError(f"shard_size must be a positive integer (samples per shard), got {shard_size!r}")
+    if not isinstance(n_steps, (int, np.integer)) or n_steps <= 0 or n_steps % m:
+        raise ValueError(
+            f"n_steps must be a positive multiple of {m} (the design's record decimation), got {n_steps!r}"
+        )
     if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise ValueError(
             f"chunk_size must be a positive integer (loops simulated at once), got {chunk_size!r}"
@@ -574,11 +600,13 @@ def _write_shard(shard_dir: Path, i: int, rows, plant: Plant, config: dict, dtyp
     write_json(shard_dir / f"{i:05d}.json", record)
 
 
-def _progress(total: int, enabled: bool):
+def _progress(total: int, enabled: bool, label: str | None = None):
     from tqdm.auto import tqdm
 
     # disable=None: no bar where stderr is not a terminal; a log gets the summary line alone.
-    return tqdm(total=total, unit="sample", disable=None if enabled and total else True, smoothing=0.1)
+    return tqdm(
+        total=total, desc=label, unit="sample", disable=None if enabled and total else True, smoothing=0.1
+    )
 
 
 def _assemble(split_dir: Path, config: dict, n_shards: int, plant: Plant) -> dict:

@@ -11,13 +11,13 @@ from collections.abc import Mapping
 import numpy as np
 
 from esojax import trust
+from esojax.choice import ChoiceRule
 from esojax.criteria import CRITERIA, N_CRITERIA, cost, finite_cost, relative_error
 from esojax.defaults import default_lambdas
 from esojax.estimator import Estimator
 from esojax.observer import bandwidth
 from esojax.plants import Plant
-from esojax.simulation import simulate
-from esojax.tuning import candidates, choose, replayed_choices, tune, tune_in_units
+from esojax.tuning import candidates, tune, tune_in_units
 from esojax.units import LoopUnits
 from esojax.warning_categories import UnfamiliarRecording
 
@@ -86,19 +86,21 @@ def tuning_study(
 ) -> dict:
     """NN tuning against the truth on ``systems`` of a family, for each of ``weightings``.
 
-    Each system runs its basic experiment (noise from ``(seed, i)``), the estimator tunes it
-    for every weighting, and one noise realisation (common random numbers, ``seed + 1 + i``)
-    gives the true criteria of every grid candidate (so the ideal choice and the NN choice's
-    true J), of ``n_omega`` evenly spaced bandwidth observers over the design's ω range (the
-    random-ω0 baseline in expectation) and of the basic experiment's ω0.
+    The protocol of :func:`esojax.trust.trials`: each system runs its basic experiment (noise from
+    ``(seed, i)``), the estimator tunes it by every rule, and one noise realisation (common
+    random numbers, ``seed + 1 + i``) gives the true criteria of every grid candidate (so the
+    ideal choice and the NN choice's true J), of ``n_omega`` evenly spaced bandwidth observers
+    over the design's ω range (the random-ω0 baseline in expectation) and of the basic
+    experiment's ω0.
 
     Args:
       plant: the family (a :class:`~esojax.plants.Plant`: its design's grid and ω range).
       systems: ``esojax.systems.System`` s (``params (P,)``, ``sigma_n``,
         ``x_test0 (n,)``, ``x0 (n,)``).
-      smooth: the NN choice's blur (``esojax.tune(..., smooth=)``); 0: the plain arg-min; None:
-        the estimator's own.
-      risk: the NN choice's ``esojax.tune(..., risk=)`` (docs/method.md §8.4); None: the arg-min.
+      weightings: the choice rules (:class:`esojax.ChoiceRule`, in the loop's units with
+        ``units``), or weight mappings, each then the rule ``ChoiceRule(weights, smooth=smooth,
+        risk=risk)``: ``smooth`` (None: the estimator's own) and ``risk`` are the older form,
+        kept until the next version, for mappings only.
       units: an ``esojax.units.LoopUnits``: the family is a loop in its own units on the
         canonical protocol (``design == units.design()``), tuned by a canonical-design
         ``estimator`` through ``esojax.tune_in_units`` (docs/method.md §7.1).
@@ -114,44 +116,59 @@ def tuning_study(
 
     Raises:
       ValueError: ``units`` of another order than the family's, or whose protocol
-        (``units.design()``) is not the family's design.
+        (``units.design()``) is not the family's design; ``smooth`` or ``risk`` beside a rule.
     """
-    from tqdm.auto import tqdm
-
     _check_units(units, plant)
+    rules = _rules(weightings, smooth=smooth, risk=risk)
     cands = candidates(None, plant.design, plant.n_lambdas)
-    truth_lambdas, basic_lambdas = _truth_lambdas(plant, cands, n_omega)
-    params = np.stack([s.params for s in systems])
-    sigma = np.array([s.sigma_n for s in systems])
-    x_test0 = np.stack([s.x_test0 for s in systems])
-    basic = simulate(plant, params, basic_lambdas, x_test0, sigma_n=sigma, seed=seed).z_hat
-    out = _empty_study(len(systems), len(weightings), len(cands), units is not None)
+    truth_lambdas = _truth_lambdas(plant, cands, n_omega)[0]
+    out = _empty_study(len(systems), len(rules), len(cands), units is not None)
     # The fixed default of each weighting (a grid candidate): the same on every system.
     fixed = [
-        _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(w)))
-        for w in (weightings if units else ())
+        _nearest(cands, default_lambdas(units.order, units.k, units.weights_to_canonical(r.weights)))
+        for r in (rules if units else ())
     ]
-    bar = tqdm(systems, desc="tuning study", unit="system", disable=None if progress else True)
+
+    def tuned(recordings):  # trials' predict: every rule's tuning of system i
+        def by_rule(i):
+            r = recordings[i]
+            experiment = (r.z_hat, r.x_test0, r.x0)
+            if units is None:
+                return [tune(estimator, *experiment, sigma_n=r.sigma_n, rule=rule) for rule in rules]
+            return [
+                tune_in_units(estimator, units, *experiment, sigma_n=r.sigma_n, rule=rule) for rule in rules
+            ]
+
+        return by_rule
+
     with warnings.catch_warnings():
         # A study scores every system, familiar or not: the warning is for one user's recording.
         warnings.simplefilter("ignore", UnfamiliarRecording)
-        for i, s in enumerate(bar):
-            truth = simulate(
-                plant, s.params, truth_lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
-            ).criteria_array.astype(np.float64)
+        study = trust.trials(
+            plant, systems, seed, truth_lambdas, tuned, progress=progress, desc="tuning study"
+        )
+        for i, _, _, results, truth in study:
             out["true"][i] = truth[: len(cands)]
-            for w, weights in enumerate(weightings):
-                experiment = (basic[i], s.x_test0, s.x0, weights)
-                if units is None:
-                    nn = tune(estimator, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk)
-                else:
-                    nn = tune_in_units(
-                        estimator, units, *experiment, sigma_n=s.sigma_n, smooth=smooth, risk=risk
-                    )
+            for w, (rule, nn) in enumerate(zip(rules, results, strict=True)):
                 out["predicted"][i] = nn.criteria  # the same grid for every weighting
-                j = np.asarray(cost(truth, weights), np.float64)
+                j = np.asarray(cost(truth, rule.weights), np.float64)
                 _score(out, (i, w), j, len(cands), _nearest(cands, nn.lambdas), fixed[w] if units else None)
     return out
+
+
+def _rules(weightings, **options) -> list[ChoiceRule]:
+    """The study's :class:`ChoiceRule` s: each of ``weightings`` a rule, or weights with ``options``
+    (the older form's ``smooth=``, ``risk=``; ``None`` left out)."""
+    given = {k: v for k, v in options.items() if v is not None}
+    rules = []
+    for w in weightings:
+        if isinstance(w, ChoiceRule):
+            if given:
+                raise ValueError(f"{', '.join(sorted(given))}: give them in the rules, not beside them")
+            rules.append(w)
+        else:
+            rules.append(ChoiceRule(w, **given))
+    return rules
 
 
 def _check_units(units, plant: Plant) -> None:
@@ -212,16 +229,20 @@ def interval_coverage(
     weightings,
     *,
     levels=(0.5, 0.7, 0.8, 0.9, 0.95),
-    smooth: float = 0.0,
+    smooth: float | None = None,
     pooled: bool = False,
 ) -> dict[str, np.ndarray]:
     """How often ``esojax.tune``'s intervals hold the truth on systems the calibration never saw.
 
     ``predicted``, ``true``: ``(S, M, C)`` on the design grid ``cands (M, n + 1)``, as
-    :func:`tuning_study` returns them. For each weighting the choice rule picks each system's
-    candidate from ``predicted``; its J interval at each level comes from ``calibration``, for the
-    class of that candidate (:func:`esojax.trust.class_scores`) as ``esojax.tune`` makes it, or
-    with ``pooled`` from all the calibration's choices.
+    :func:`tuning_study` returns them. ``weightings``: the choice rules (:class:`esojax.ChoiceRule`;
+    their ``smooth=None`` is the plain arg-min here, there being no estimator: give the
+    estimator's, ``rule.for_estimator(estimator)``), or weight mappings with the older form's
+    ``smooth`` (None: 0), kept until the next version. For each rule, each system's candidate is
+    chosen from ``predicted`` (the grid choice: no refinement); its J interval at each level
+    comes from the rule replayed on ``calibration``, for the class of that candidate
+    (:func:`esojax.trust.class_scores`) as ``esojax.tune`` makes it, or with ``pooled`` from all
+    the calibration's choices.
 
     Returns:
       ``{"levels": (L,), "coverage": (L, W)`` the share of systems whose true J lies inside,
@@ -240,15 +261,16 @@ def interval_coverage(
     criteria_coverage = np.zeros((len(levels), len(weightings), N_CRITERIA))
     width = np.zeros(len(weightings))
     slow_choice = np.zeros((len(predicted), len(weightings)), bool)
-    for w, weights in enumerate(weightings):
-        alpha = np.array([weights.get(name, 0.0) for name in CRITERIA])
-        best = choose(predicted, cands, weights, smooth=smooth)
+    rules = _rules(weightings, smooth=smooth)
+    for w, rule in enumerate(rules):
+        alpha = rule.alpha
+        best = rule.choose(predicted, cands, calibration=calibration)
         pred, truth = predicted[rows, best], true[rows, best]
         j_pred, j_true = pred @ alpha, finite_cost(truth, alpha)
         slow_choice[:, w] = slow[best]
         # The calibration's choices once; each level's and class's bounds from their scores, as
         # interval_bounds makes them, the 0.9 of the width among them: (S, C + 1) each.
-        chosen, scores = replayed_choices(calibration, cands, weights, smooth=smooth)
+        chosen, scores = rule.replay(calibration, cands)
         bounds = {}
         for level in (*levels, 0.9):
             by_class = {

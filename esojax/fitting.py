@@ -35,6 +35,7 @@ from esojax.criteria import N_CRITERIA
 from esojax.distributed import from_process_0
 from esojax.estimator import MODEL_PRESETS, Estimator, InputScaler, build_model, load_estimator
 from esojax.io import atomic_write, require_format, write_json
+from esojax.jobs import Interrupted, require_writable_dir
 from esojax.normalisation import CriteriaNormaliser
 from esojax.observer import bandwidth
 from esojax.plants import M1D, MOTOR_SPEED, NS, UNIVERSAL1, Plant, get_plant
@@ -136,6 +137,8 @@ def fit(
     init: str | Path | None = "auto",
     model: str = "lean",
     progress: bool = True,
+    keep_data: bool = True,
+    summary: bool = True,
 ) -> Estimator:
     """Fit an estimator for ``plant``'s family in ``minutes`` of wall time, into ``out``.
 
@@ -162,6 +165,15 @@ def fit(
         ``"universal"`` where the plant's design allows it and ``model`` is the universal
         estimator's, else random weights (``None``).
       model: a model preset (``esojax.estimator.MODEL_PRESETS``).
+      progress: stage lines and bars on stderr (bars on a terminal only).
+      keep_data: ``False`` removes ``out/data`` (the splits, most of the fit's bytes) once the
+        report is written; a finished fit rerun says it is complete and redoes nothing either way
+        (rerun with ``keep_data=False`` to drop the data of a fit finished with it).
+      summary: with ``progress``, end with :func:`final_line` on stderr (``esojax fit`` prints it
+        on stdout instead).
+
+    Ctrl-C raises :class:`esojax.jobs.Interrupted`, saying which stage stopped and what is kept;
+    the same call resumes.
 
     Raises:
       ValueError: a bad argument, an ``out`` holding another fit or a plan of another format
@@ -169,6 +181,8 @@ def fit(
     """
     plant = get_plant(plant)
     minutes, seed, out = _checked_fit_args(minutes, seed, model, out)
+    if not isinstance(keep_data, bool):
+        raise ValueError(f"keep_data must be true or false, got {keep_data!r}")
     started = time.perf_counter()
     init_path = _init_path(plant, init, model)
     asked = {
@@ -180,35 +194,136 @@ def fit(
         "model": model,
     }
     lead = jax.process_index() == 0
-    plan = _lead(lambda: _recorded_plan(out, asked, progress))
-    if from_process_0(plan is None):
-        t0 = time.perf_counter()
-        _stage(progress and lead, 1, "plan", "timing the simulator and the train step on this machine")
-        # Every process times the train step: it is data parallel over all of them, as training is.
-        groups_per_s = _train_rate(plant, model)
-        plan = _lead(lambda: _new_plan(plant, out, asked, init_path, groups_per_s, t0, progress))
-    _lead(lambda: _make_data(plant, out, plan, progress))
-    train_seconds = from_process_0(_lead(lambda: _training_time(out, plan, started)) or 0.0)
-    plan = _read_plan(out / "plan.json")  # the epochs fixed by process 0
-    _stage(
-        progress and lead,
-        3,
-        "train",
-        f"{plan.model} model, up to {plan.epochs} epochs or "
-        f"{train_seconds / 60:.1f} min, best validation loss kept",
-    )
-    t0 = _lead(lambda: _open_stage(out, "train"))
-    estimator = train(
-        plant,
-        out / "data",
-        out / "train",
-        model=plan.model,
-        config=_train_config(plan, train_seconds),
-        init=init_path,
-        progress=progress,
-    )
-    _lead(lambda: _finish(plant, out, plan, estimator, t0, progress))
+    stage = ["plan"]  # the stage running, for the line an interrupt prints
+    try:
+        plan = _lead(lambda: _recorded_plan(out, asked, progress))
+        if from_process_0(bool(_lead(lambda: plan is not None and _complete(out)))):
+            # Finished before (its data perhaps dropped): nothing is redone.
+            _lead(lambda: _finish_again(out, keep_data, progress, summary))
+            return load_estimator(plant, out / "estimator")
+        if from_process_0(plan is None):
+            t0 = time.perf_counter()
+            _stage(progress and lead, 1, "plan", "timing the simulator and the train step on this machine")
+            # Every process times the train step: it is data parallel over all of them, as training is.
+            groups_per_s = _train_rate(plant, model)
+            plan = _lead(lambda: _new_plan(plant, out, asked, init_path, groups_per_s, t0, progress))
+        stage[0] = "data"
+        _lead(lambda: _make_data(plant, out, plan, progress))
+        train_seconds = from_process_0(_lead(lambda: _training_time(out, plan, started)) or 0.0)
+        plan = _read_plan(out / "plan.json")  # the epochs fixed by process 0
+        stage[0] = "train"
+        _stage(
+            progress and lead,
+            3,
+            "train",
+            f"{plan.model} model, up to {plan.epochs} epochs or "
+            f"{train_seconds / 60:.1f} min, best validation loss kept",
+        )
+        t0 = _lead(lambda: _open_stage(out, "train"))
+        estimator = train(
+            plant,
+            out / "data",
+            out / "train",
+            model=plan.model,
+            config=_train_config(plan, train_seconds),
+            init=init_path,
+            progress=progress,
+        )
+        stage[0] = "report"
+        _lead(lambda: _finish(plant, out, plan, estimator, t0, progress))
+        _lead(lambda: _drop_data(out, keep_data))
+        if progress and summary and lead:
+            print(f"esojax fit: {final_line(out)}", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        if lead:
+            _charge_running_stage(out)
+        raise _interrupted(out, stage[0], exc) from None
     return load_estimator(plant, out / "estimator")
+
+
+def _interrupted(out: Path, stage: str, exc: KeyboardInterrupt) -> Interrupted:
+    """Ctrl-C in ``stage``: the line naming it and what the same command resumes from."""
+    what = f"in stage {STAGES.index(stage) + 1}/{len(STAGES)} ({stage})"
+    kept = f"what was finished is kept in {out}"
+    if isinstance(exc, Interrupted):  # the split's shards or the run's checkpoints: said by them
+        what, kept = f"{what}, {exc.what}", f"{kept}: {exc.kept}"
+    if not (out / "plan.json").exists():
+        return Interrupted(what, "nothing was kept", "the same command starts over")
+    return Interrupted(what, kept)
+
+
+def _charge_running_stage(out: Path) -> None:
+    """Charge the stage an interrupt stopped with its time so far (``stages.json``): the
+    resumed fit keeps to the one budget."""
+    try:
+        ledger = _read_ledger(out)
+    except ValueError:
+        return
+    running = ledger.pop("running", None)
+    if running is None:
+        return
+    ledger[running["stage"]] = ledger.get(running["stage"], 0.0) + max(0.0, time.time() - running["since"])
+    write_json(out / "stages.json", ledger)
+
+
+def _complete(out: Path) -> bool:
+    """The fit in ``out`` has finished: its report written and its estimator published."""
+    return _read_ledger(out).get("complete") is True and (out / "estimator" / "estimator.json").exists()
+
+
+def _finish_again(out: Path, keep_data: bool, progress: bool, summary: bool) -> None:
+    """A rerun of a finished fit: drop its data where asked, and say that it is complete."""
+    _drop_data(out, keep_data)
+    if progress:
+        print(f"esojax fit: the fit in {out} is complete: nothing to redo", file=sys.stderr)
+        if summary:
+            print(f"esojax fit: {final_line(out)}", file=sys.stderr)
+
+
+def _drop_data(out: Path, keep_data: bool) -> None:
+    """``keep_data=False``: remove ``out/data`` once the report is written (renamed first, so
+    that a kill while deleting leaves no half dataset under its name), noting it in the ledger."""
+    if keep_data or not (out / "data").exists():
+        return
+    doomed = out / ".data.dropped"
+    shutil.rmtree(doomed, ignore_errors=True)
+    (out / "data").rename(doomed)
+    ledger = _read_ledger(out)
+    ledger["data_dropped"] = True
+    write_json(out / "stages.json", ledger)
+    shutil.rmtree(doomed, ignore_errors=True)
+
+
+def _size(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.exists() else 0
+
+
+def _megabytes(n: int) -> str:
+    return f"{n / 1e6:.1f} MB"
+
+
+def final_line(out: str | Path) -> str:
+    """What a finished fit in ``out`` took, where its estimator and report are, and what it keeps
+    on disk (each part's size)."""
+    out = Path(out)
+    ledger = _read_ledger(out)
+    plan = _read_plan(out / "plan.json")
+    parts = {name: _size(out / name) for name in ("estimator", "train", "data")}
+    parts["report"] = _size(out) - sum(parts.values()) - _size(out / ".data.dropped")
+    shown = ", ".join(
+        f"{k}/ {_megabytes(v)}" if k != "report" else f"report {_megabytes(v)}" for k, v in parts.items() if v
+    )
+    if ledger.get("data_dropped"):
+        data = "data/ dropped (keep_data=false)"
+    else:
+        data = "keep_data=false drops data/"
+    return (
+        f"{plan.plant} done in {_spent(out) / 60:.1f} min of {plan.minutes:g} (over {_runs(out)} run(s)); "
+        f"estimator: {out / 'estimator'}; report: {out / 'report.md'}; kept in {out}: "
+        f"{_megabytes(sum(parts.values()))} ({shown}); {data}"
+    )
 
 
 def _checked_fit_args(minutes, seed, model, out) -> tuple[float, int, Path]:
@@ -227,9 +342,7 @@ def _checked_fit_args(minutes, seed, model, out) -> tuple[float, int, Path]:
         raise ValueError(f"model must be one of {sorted(MODEL_PRESETS)}, got {model!r}")
     if not isinstance(out, str | Path) or not str(out):
         raise ValueError(f"out must be a directory path, got {out!r}")
-    out = Path(out).absolute()
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out={out} is a file, not a directory: use another out")
+    out = require_writable_dir(out)  # a file, or a read-only place: refused before the timing
     return minutes, seed, out
 
 
@@ -315,6 +428,7 @@ def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float
     dataclasses.replace(estimator, calibration=calibration).save(out / "train" / "estimator")
     _publish(out / "train" / "estimator", out / "estimator")
     _close_stage(out, "report", t0)
+    write_json(out / "stages.json", _read_ledger(out) | {"complete": True})
     if _spent(out) > 1.1 * 60.0 * plan.minutes:
         # The plan is sized from rates measured at its start; a machine that turned busier, or
         # compilation beyond what the plan stage allowed for, shows here.
@@ -324,12 +438,6 @@ def _finish(plant: Plant, out: Path, plan: Plan, estimator: Estimator, t0: float
             "budget cannot absorb)",
             BudgetWarning,
             stacklevel=4,
-        )
-    if progress:
-        print(
-            f"esojax fit: {plant.name} done in {_spent(out) / 60:.1f} min of {plan.minutes:g} (over "
-            f"{_runs(out)} run(s)); estimator: {out / 'estimator'}; report: {out / 'report.md'}",
-            file=sys.stderr,
         )
 
 
@@ -363,6 +471,8 @@ def _recorded_plan(out: Path, asked: dict, progress: bool) -> Plan | None:
     if recorded != asked:
         changed = ", ".join(f"{k}={recorded[k]!r}" for k in asked if recorded[k] != asked[k])
         raise ValueError(f"out={out} holds a fit made with {changed}: rerun it as it was, or use another out")
+    if _complete(out):
+        return plan  # finished: nothing resumes
     _stage(progress, 1, "plan", f"resuming the fit planned in {path}")
     _resume_ledger(out)
     return plan
@@ -707,7 +817,7 @@ def _markdown_plan(r: dict) -> list[str]:
         f"validation groups, {plan['test_samples']} test samples. Training: model {plan['model']}, "
         f"log-ratio loss + within-group term (weight {RECIPE.rank_weight:g}), lr {plan['lr']:g} "
         f"{RECIPE.schedule} over {plan['epochs']} epochs, "
-        f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch']}.",
+        f"{r['epochs_run']} run, best validation loss at epoch {r['best_epoch'] + 1} (counted from 1).",
         "",
     ]
 
@@ -844,8 +954,26 @@ def _resume_ledger(out: Path) -> None:
 
 
 def _read_ledger(out: Path) -> dict:
+    """``out/stages.json`` (empty before the fit's first stage).
+
+    Raises:
+      ValueError: naming the file when it is not a ledger, and what to do.
+    """
     path = out / "stages.json"
-    return json.loads(path.read_text()) if path.exists() else {}
+    if not path.exists():
+        return {}
+    try:
+        ledger = json.loads(path.read_text())
+    except ValueError:
+        ledger = None
+    if not isinstance(ledger, dict) or not all(
+        isinstance(v, (int, float)) for k, v in ledger.items() if k in STAGES
+    ):
+        raise ValueError(
+            f"{path} is not an esojax fit ledger (damaged?): delete it to resume the fit (the "
+            f"stages' times so far are then forgotten), or delete {out} to start over"
+        )
+    return ledger
 
 
 def _spent(out: Path, stages: tuple[str, ...] = STAGES) -> float:

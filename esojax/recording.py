@@ -21,12 +21,14 @@ writes both formats.
 from __future__ import annotations
 
 import codecs
+import dataclasses
 import zipfile
 import zlib
 from pathlib import Path
 
 import numpy as np
 
+from esojax import checks
 from esojax.design import Design
 from esojax.io import atomic_write
 
@@ -43,6 +45,85 @@ ROUNDING = 1e-3
 
 class RecordingError(ValueError):
     """A recording that cannot be used: the message names the file and the problem."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Recording:
+    """A basic experiment as the estimator reads it (docs/method.md §4.2): ``z_hat (..., T, n + 1)``,
+    ``sigma_n (...)`` its noise level, ``x_test0 (..., n)`` its initial state and ``x0 (..., n)``
+    the final experiment's. One recording has no leading axes; a batch of S (one per system,
+    :func:`esojax.trust.basic_recordings`) has ``(S,)`` ahead of each.
+
+    :meth:`checked` makes one for an estimator's design, each field checked with a one-line
+    ``ValueError`` naming it; the constructor takes the arrays as given. It unpacks as the
+    4-tuple ``(z_hat, sigma_n, x_test0, x0)`` that travelled before it; ``recording[i]`` is the
+    batch's i-th recording.
+    """
+
+    z_hat: np.ndarray
+    sigma_n: float | np.ndarray
+    x_test0: np.ndarray
+    x0: np.ndarray
+
+    @classmethod
+    def checked(cls, design: Design, order: int, z_hat, sigma_n, x_test0, x0, *, z_name: str = "z_hat_test"):
+        """One recording for an estimator of ``design`` and ``order`` n: ``z_hat (T, n + 1)`` at
+        the design's samples (named ``z_name`` in errors), ``sigma_n`` one number ≥ 0, ``x_test0``
+        and ``x0`` ``(n,)``, as finite float64.
+
+        Raises:
+          ValueError: one line naming the field that is not so.
+        """
+        z = checks.exact_array(z_name, z_hat, (design.n_samples, order + 1))
+        sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
+        xt = checks.exact_array("x_test0", x_test0, (order,))
+        return cls(z, sigma, xt, checks.exact_array("x0", x0, (order,)))
+
+    @classmethod
+    def from_file(cls, path: str | Path, design: Design, order: int, **given) -> Recording:
+        """The recording in ``path`` (:func:`read`), ``given`` (``sigma_n=``, ``x_test0=``, ``x0=``)
+        taking precedence over what the file states, checked as :meth:`checked`.
+
+        Raises:
+          RecordingError: as :func:`read`, or naming a field neither in the file nor given.
+        """
+        z, meta = read(path, design, order)
+        unknown = sorted(set(given) - set(METADATA))
+        if unknown:
+            raise ValueError(f"Recording.from_file: unknown fields {unknown} (known: {', '.join(METADATA)})")
+        values = {}
+        for key in METADATA:
+            value = given.get(key, meta.get(key))
+            if value is None:
+                raise RecordingError(f"{key} is neither in {path} nor given")
+            values[key] = value
+        return cls.checked(design, order, z, **values)
+
+    def in_canonical(self, units) -> Recording:
+        """The recording of a loop in ``units`` (:class:`esojax.units.LoopUnits`) in canonical
+        units (docs/method.md §7.1), each field named in errors as :func:`esojax.tune_in_units`
+        takes it; ``sigma_n`` left an array (:meth:`checked` names one that is not one number)."""
+        return Recording(
+            units.z_hat_to_canonical(self.z_hat, "z_hat_test"),
+            units.sigma_n_to_canonical(self.sigma_n),
+            units.states_to_canonical(self.x_test0, "x_test0"),
+            units.states_to_canonical(self.x0, "x0"),
+        )
+
+    def __iter__(self):
+        return iter((self.z_hat, self.sigma_n, self.x_test0, self.x0))
+
+    def __len__(self) -> int:
+        """The batch's number of recordings (``TypeError`` for one recording)."""
+        if np.ndim(self.z_hat) < 3:
+            raise TypeError("one Recording has no len(); a batch has one per system")
+        return len(self.z_hat)
+
+    def __getitem__(self, i) -> Recording:
+        """The batch's ``i``-th recording (or a sub-batch for a slice or index array)."""
+        if np.ndim(self.z_hat) < 3:
+            raise TypeError("one Recording cannot be indexed; a batch is indexed by system")
+        return Recording(self.z_hat[i], self.sigma_n[i], self.x_test0[i], self.x0[i])
 
 
 def read(path: str | Path, design: Design, order: int) -> tuple[np.ndarray, dict]:

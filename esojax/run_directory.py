@@ -172,6 +172,16 @@ class RunDirectory:
                 f"every checkpoint under {latest.directory} is truncated or corrupt; "
                 f"delete {self.path} to start the run over"
             )
+        digests = checkpointing.digest_dir(latest)
+        if len(steps) > 1 and set(status.values()) == {"unrecorded"}:
+            # A kill between Orbax's commit and the digest leaves the newest step alone without
+            # one: steps none of which has a digest lost theirs, and cannot be verified.
+            shown = ", ".join(str(step + 1) for step in sorted(steps))
+            raise ValueError(
+                f"{latest.directory} holds the checkpoints of epochs {shown} without their digests "
+                f"({digests} is missing or lacks them), so they cannot be verified: restore "
+                f"{digests.name}, or delete {self.path} to start the run over"
+            )
         for step in steps:
             if status[step] == "ok":
                 return checkpointing.restore(latest, step, template)
@@ -179,6 +189,13 @@ class RunDirectory:
                 warnings.warn(
                     f"checkpoint {latest.directory}/{step} is truncated or corrupt: deleted, "
                     "resuming from the one before",
+                    stacklevel=4,
+                )
+            elif step == steps[0] and len(steps) == 1:
+                warnings.warn(
+                    f"checkpoint {latest.directory}/{step} has no digest in {digests.name} (a run "
+                    f"stopped while saving it, or the digest was deleted): not used, epoch {step + 1} "
+                    "runs again",
                     stacklevel=4,
                 )
             latest.delete(step)

@@ -21,19 +21,31 @@ def _option(default, help: str):
     return dataclasses.field(default=default, metadata={"help": help})
 
 
+#: The paper's recipe (docs/method.md §3.5): its model, Adam at a constant 1e-4 for 100 epochs,
+#: here with ``loss=mse`` (the paper names no loss). ``esojax train recipe=paper`` (conf/recipe/).
+PAPER_RECIPE = {"model": "paper", "lr": 1e-4, "epochs": 100, "loss": "mse", "schedule": "constant"}
+#: The recipe of the shipped estimators' first stage (docs/pretrained.md), :class:`TrainConfig`'s
+#: defaults and ``esojax train``'s: the lean model, Adam at 1e-3 on a cosine schedule over 26
+#: epochs, the log-ratio loss. 56.6 % against 25.6 % validation MAPE at an equal budget.
+SHIPPED_RECIPE = {"model": "lean", "lr": 1e-3, "epochs": 26, "loss": "log_mse", "schedule": "cosine"}
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """The paper's recipe by default: Adam at 1e-4, batch 128, 100 epochs (docs/method.md §3.5)."""
+    """The shipped estimators' recipe by default (:data:`SHIPPED_RECIPE`, with ``model="lean"``);
+    ``TrainConfig.paper()`` is the paper's (:data:`PAPER_RECIPE`, with ``model="paper"``)."""
 
-    lr: float = _option(1e-4, "Adam's learning rate (the top of the schedule)")
+    lr: float = _option(1e-3, "Adam's learning rate (the top of the schedule)")
     batch_size: int = _option(128, "samples a step (groups on a grouped split)")
-    epochs: int = _option(100, "passes over the train split; the best validation loss is kept")
-    seed: int = _option(0, "initial weights and the batch order")
-    loss: str = _option("mse", "mse | mae on the [0, 1] targets; log_mse on log criteria (relative)")
+    epochs: int = _option(26, "passes over the train split; the best validation loss is kept")
+    seed: int = _option(0, "initial weights and the batch order (an integer >= 0)")
+    loss: str = _option(
+        "log_mse", "log_mse on log criteria (a relative error, as MAPE is) | mse | mae on the [0, 1] targets"
+    )
     rank_weight: float = _option(
         0.0, "grouped data (generate group=K): weight of the within-group log-error term"
     )
-    schedule: str = _option("constant", "constant | cosine")
+    schedule: str = _option("cosine", "cosine (over the epochs) | constant")
     max_train: int | None = _option(None, "first train samples only (quick runs)")
     max_validation: int | None = _option(None, "first validation samples only (quick runs)")
     max_seconds: float | None = _option(None, "time budget: stop after the epoch that passes it")
@@ -58,6 +70,8 @@ class TrainConfig:
             raise ValueError(
                 f"calibration_systems must be 0 or an integer >= 2, got {self.calibration_systems!r}"
             )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         for name in ("batch_size", "epochs", "max_train", "max_validation", "patience"):
             value = getattr(self, name)
             if value is not None and value < 1:
@@ -68,6 +82,12 @@ class TrainConfig:
             raise ValueError(f"loss must be one of {sorted(LOSS_NAMES)}, got {self.loss!r}")
         if self.schedule not in SCHEDULE_NAMES:
             raise ValueError(f"schedule must be one of {list(SCHEDULE_NAMES)}, got {self.schedule!r}")
+
+    @classmethod
+    def paper(cls, **changes) -> TrainConfig:
+        """The paper's recipe (:data:`PAPER_RECIPE` but its model, which :func:`esojax.train`
+        takes as ``model="paper"``), with ``changes``."""
+        return cls(**({k: v for k, v in PAPER_RECIPE.items() if k != "model"} | changes))
 
     @classmethod
     def from_config(cls, cfg) -> TrainConfig:

@@ -1,7 +1,9 @@
 """Training the performance estimator: a pure jitted step, epochs, validation, checkpoints.
 
-The paper's recipe is the default: Adam, learning rate 1e-4, batch 128, 100 epochs, keep the
-weights with the best validation loss. Orbax keeps two checkpoints under ``out/``:
+The shipped estimators' recipe is the default (:data:`esojax.train_config.SHIPPED_RECIPE`: the
+lean model, Adam at 1e-3 on a cosine schedule, 26 epochs, the log-ratio loss, batch 128, the
+weights with the best validation loss kept); ``TrainConfig.paper()`` with ``model="paper"`` is
+the paper's. Orbax keeps two checkpoints under ``out/``:
 ``latest/`` (the whole train state, to resume) and ``best/`` (the best weights). A run killed at
 any point resumes from its latest finished epoch and continues as if uninterrupted: epoch e
 shuffles with ``(seed, e)`` only.
@@ -42,6 +44,7 @@ from esojax.estimator import (
     load_estimator,
     read_estimator,
 )
+from esojax.jobs import Interrupted, require_writable_dir
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants import Plant, get_plant
 from esojax.run_directory import RunDirectory
@@ -225,14 +228,17 @@ def train_epoch(
     config: TrainConfig,
     mesh,
     progress: bool = False,
+    label: str | None = None,
     **kw,
 ) -> tuple[train_state.TrainState, float]:
     """One pass over a split's whole batches in epoch ``epoch``'s order (``(config.seed, epoch)``
-    only): ``(state, mean train loss)``. ``kw``: :func:`train_step`'s keywords."""
+    only): ``(state, mean train loss)``. ``progress``: a bar on a terminal, ``label`` its name
+    (default ``train, epoch <epoch + 1>``). ``kw``: :func:`train_step`'s keywords."""
     n = len(arrays["sigma_n"])
     losses = []
     batches = data.batch_rows(n, config.batch_size, config.seed, epoch)
-    for rows in _bar(batches, n // config.batch_size, f"epoch {epoch}", progress):
+    label = f"train, epoch {epoch + 1}" if label is None else label
+    for rows in _bar(batches, n // config.batch_size, label, progress):
         batch = parallel.global_batch(lambda r: data.gather(arrays, r), rows, mesh)
         state, value = train_step(state, batch, **kw)
         losses.append(value)
@@ -273,7 +279,7 @@ def train(
     data_path: str | Path,
     out: str | Path,
     *,
-    model: str | Mapping = "paper",
+    model: str | Mapping = "lean",
     config: TrainConfig | None = None,
     init: str | Path | None = None,
     validation: str | Path | None = None,
@@ -319,6 +325,7 @@ def train(
     """
     config = TrainConfig() if config is None else config
     plant = get_plant(plant)
+    out = require_writable_dir(out)  # a file, or a read-only place: refused before the data are read
     val_path = data_path if validation is None else validation
     train_arrays, val_arrays = load_splits(plant, data_path, val_path, config)
     network: PerformanceEstimator = build_model(model)
@@ -329,7 +336,7 @@ def train(
         plant, init, network, resolved, config, data_path, train_arrays, info
     )
     run_record = _run_record(plant, resolved, train_arrays, scaler, normaliser, info)
-    run = RunDirectory(Path(out).absolute())
+    run = RunDirectory(out)
     _require_same_run(run, run_record)
     mesh = parallel.data_mesh(devices)
     state = create_train_state(network, params, make_optimizer(config, steps_per_epoch), mesh)
@@ -342,19 +349,42 @@ def train(
         state, epochs = _resumed_epochs(state, record, config, steps_per_epoch)
         epoch = record["epoch"]
         first = epoch + 1  # this process's first epoch includes compiling the step: not a rate
-        while (epoch := epoch + 1) < epochs:
-            # Process 0's decision: the processes' clocks differ, their epochs must not.
-            if from_process_0(_finished(config, record)):
-                break
-            state, line, took = _epoch(
-                run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw
-            )
-            if epoch > first:
-                state, epochs = _fill_budget(state, record, config, steps_per_epoch, took, epochs, epoch)
-            run.save_epoch(epoch, state, record, line)
-            if (progress if log is None else log) and run.lead:
-                _log_epoch(line)
-    return _calibrated(run, plant, run.export(), config, progress)
+        try:
+            while (epoch := epoch + 1) < epochs:
+                # Process 0's decision: the processes' clocks differ, their epochs must not.
+                if from_process_0(_finished(config, record)):
+                    break
+                state, line, took = _epoch(
+                    run, state, record, epoch, epochs, train_arrays, val_arrays, config, mesh, progress, kw
+                )
+                if epoch > first:
+                    state, epochs = _fill_budget(state, record, config, steps_per_epoch, took, epochs, epoch)
+                run.save_epoch(epoch, state, record, line)
+                if (progress if log is None else log) and run.lead:
+                    _log_epoch(line, epochs)
+        except KeyboardInterrupt:
+            # Checkpoints are saved whole or not at all (checkpointing.save): say what is kept.
+            raise _interrupted(run, epoch, epochs) from None
+    try:
+        return _calibrated(run, plant, run.export(), config, progress)
+    except KeyboardInterrupt:
+        raise _interrupted(run, epochs, epochs, "while exporting and calibrating the estimator") from None
+
+
+def _interrupted(run: RunDirectory, epoch: int, epochs: int, what: str | None = None) -> Interrupted:
+    """Ctrl-C in epoch ``epoch`` (from 0) of ``epochs`` (or in ``what``): the line saying which
+    epoch's checkpoint the same command resumes from. Said from 1, as the epoch lines count."""
+    saved = [int(p.name) for p in (run.path / "latest").glob("*") if p.name.isdigit()]
+    latest = max(saved, default=-1)
+    if what is None:  # an interrupt held back while a checkpoint was saved lands after it
+        what = (
+            f"after epoch {epoch + 1} of {epochs}" if latest >= epoch else f"in epoch {epoch + 1} of {epochs}"
+        )
+    if latest < 0:
+        return Interrupted(
+            what, f"no epoch had finished, no checkpoint kept in {run.path}", "the same command starts over"
+        )
+    return Interrupted(what, f"checkpoints kept in {run.path} (latest: epoch {latest + 1})")
 
 
 def _steps_per_epoch(train_arrays: dict, config: TrainConfig) -> int:
@@ -411,10 +441,11 @@ def _fill_budget(
     return state.replace(tx=make_optimizer(config, steps_per_epoch, resized)), resized
 
 
-def _log_epoch(line: dict) -> None:
-    """The summary line of an epoch's metrics ``line`` on stderr."""
+def _log_epoch(line: dict, epochs: int) -> None:
+    """The summary line of an epoch's metrics ``line`` (of ``epochs``) on stderr; epochs count
+    from 1 in what users read (from 0 in ``metrics.jsonl`` and the checkpoints' steps)."""
     print(
-        f"epoch {line['epoch']}: train {line['train_loss']:.5f}  val {line['val_loss']:.5f}  "
+        f"epoch {line['epoch'] + 1}/{epochs}: train {line['train_loss']:.5f}  val {line['val_loss']:.5f}  "
         f"val MAPE {line['val_mape']:.2f} %  ({line['samples_per_s']:.0f} samples/s)",
         file=sys.stderr,
         flush=True,
@@ -477,12 +508,19 @@ def _starting_point(plant, init, network, resolved, config, data_path, train_arr
     return start.scaler, start.params, start.criteria_normaliser if same_family else normaliser
 
 
-def _epoch(run, state, record, epoch, train_arrays, val_arrays, config, mesh, progress, kw):
-    """One epoch and its validation: the best weights saved, ``record`` advanced; returns the
-    state, the epoch's metrics line and the seconds both took."""
+def _epoch(run, state, record, epoch, epochs, train_arrays, val_arrays, config, mesh, progress, kw):
+    """One epoch (of ``epochs``) and its validation: the best weights saved, ``record`` advanced;
+    returns the state, the epoch's metrics line and the seconds both took."""
     start = time.perf_counter()
     state, train_loss = train_epoch(
-        state, train_arrays, epoch, config=config, mesh=mesh, progress=progress and run.lead, **kw
+        state,
+        train_arrays,
+        epoch,
+        config=config,
+        mesh=mesh,
+        progress=progress and run.lead,
+        label=f"train, epoch {epoch + 1}/{epochs}",
+        **kw,
     )
     elapsed = time.perf_counter() - start
     val_loss, val_mape = evaluate(state.params, val_arrays, mesh=mesh, **kw)

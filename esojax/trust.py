@@ -32,6 +32,7 @@ from esojax.criteria import N_CRITERIA, finite_cost
 from esojax.io import atomic_write
 from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
+from esojax.recording import Recording
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 
@@ -109,6 +110,21 @@ class Calibration:
     @property
     def systems(self) -> int:
         return len(self.predicted)
+
+    @functools.cached_property
+    def columns(self) -> np.ndarray:
+        """``(4, S, M)`` float32: :attr:`predicted` criterion by criterion, each contiguous (a view)."""
+        return np.ascontiguousarray(np.moveaxis(self.predicted, -1, 0))
+
+    @functools.cached_property
+    def finite(self) -> np.ndarray:
+        """``(S, M)`` bool: where every predicted criterion is finite, made once for every replay
+        of a choice (:meth:`esojax.ChoiceRule.replay`)."""
+        return np.logical_and.reduce(np.isfinite(self.columns), axis=0)
+
+    @functools.cached_property
+    def all_finite(self) -> bool:
+        return bool(self.finite.all())
 
     def novelty(self, features) -> np.ndarray:
         """:func:`recording_features` ``(..., F)`` -> novelty scores ``(...)`` (:func:`novelty_scores`)."""
@@ -203,25 +219,35 @@ def calibrate(
     Raises:
       ValueError: an estimator of another design or order than the family's, or a count < 2.
     """
-    from tqdm.auto import tqdm
-
     plant = _family_of(estimator, plant)
     _count("systems", systems)
-    design = plant.design
-    axis, index = design.grid(plant.n_lambdas)
-    cands = axis[index]
-    drawn = draw_systems(plant, systems, seed)
-    embedded = _embeddings(estimator, basic_experiments(plant, drawn, seed)[0])
-    predicted = np.empty((systems, len(cands), N_CRITERIA), np.float32)
-    true = np.empty((systems, len(cands), N_CRITERIA), np.float64)
-    bar = tqdm(drawn, desc="calibration", unit="system", disable=None if progress else True)
-    for i, s in enumerate(bar):
-        predicted[i] = estimator.predict_on_grid(embedded[i], axis, index, s.sigma_n, s.x_test0, s.x0)
-        true[i] = simulate(
-            plant, s.params, cands, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
-        ).criteria_array
+    axis, index = plant.design.grid(plant.n_lambdas)
+    predicted = np.empty((systems, len(index), N_CRITERIA), np.float32)
+    true = np.empty((systems, len(index), N_CRITERIA), np.float64)
+    for trial in trials(
+        plant,
+        draw_systems(plant, systems, seed),
+        seed,
+        axis[index],
+        functools.partial(grid_predictions, estimator, axis, index),
+        progress=progress,
+        desc="calibration",
+    ):
+        predicted[trial.index], true[trial.index] = trial.predicted, trial.true
     info = {"plant": plant.name, "systems": systems, "seed": seed}
     return from_arrays(predicted, true, familiarity(estimator, plant, novelty_systems, seed + 1), info)
+
+
+def grid_predictions(estimator, axis: np.ndarray, index: np.ndarray, recordings: Recording):
+    """:func:`trials`'s ``predict`` of a calibration: the estimator's criteria ``(M, 4)`` of every
+    candidate ``axis[index]`` for system i, every ẑ encoded first in batches."""
+    embedded = _embeddings(estimator, recordings.z_hat)
+
+    def predicted(i: int):
+        r = recordings[i]
+        return estimator.predict_on_grid(embedded[i], axis, index, r.sigma_n, r.x_test0, r.x0)
+
+    return predicted
 
 
 def from_arrays(predicted, true, familiar: Familiarity, info: dict | None = None) -> Calibration:
@@ -266,28 +292,72 @@ def familiarity(estimator, plant: str | Plant, systems: int = 1000, seed: int = 
     return novelty_model(features[:systems], features[systems:])
 
 
-def basic_experiments(plant: Plant, systems, seed: int) -> tuple[np.ndarray, ...]:
-    """``(z_hat (S, T, n + 1), sigma_n (S,), x_test0 (S, n), x0 (S, n))`` of the basic experiments
-    of ``systems`` (loop i's noise from ``(seed, i)``)."""
+def basic_recordings(plant: Plant, systems, seed: int) -> Recording:
+    """The basic experiments of ``systems``, one batch (loop i's noise from ``(seed, i)``):
+    ``z_hat (S, T, n + 1)``, ``sigma_n (S,)``, ``x_test0 (S, n)``, ``x0 (S, n)``."""
     params = np.stack([s.params for s in systems])
     x_test0 = np.stack([s.x_test0 for s in systems])
     sigma = np.array([s.sigma_n for s in systems])
     basic = bandwidth(plant.design.basic_omega0, plant.order)
     z = simulate(plant, params, basic, x_test0, sigma_n=sigma, seed=seed).z_hat
-    return z, sigma, x_test0, np.stack([s.x0 for s in systems])
+    return Recording(z, sigma, x_test0, np.stack([s.x0 for s in systems]))
+
+
+def basic_experiments(plant: Plant, systems, seed: int) -> tuple[np.ndarray, ...]:
+    """:func:`basic_recordings` as the tuple ``(z_hat, sigma_n, x_test0, x0)``."""
+    return tuple(basic_recordings(plant, systems, seed))
+
+
+class Trial(NamedTuple):
+    """One system of :func:`trials`: its ``index``, the ``system``, its basic experiment
+    ``recording``, what ``predict`` made of it, and ``true (L, 4)`` float64, the simulated
+    criteria of the final experiment of every Λ asked for."""
+
+    index: int
+    system: object
+    recording: Recording
+    predicted: object
+    true: np.ndarray
+
+
+def trials(plant: Plant, systems, seed: int, lambdas: np.ndarray, predict, *, progress=False, desc="systems"):
+    """The protocol a calibration and a tuning study share (docs/method.md §8.1): the basic
+    experiments of every system (one batch, noise ``(seed, i)``); then, system by system,
+    ``predict``'s predictions from its basic experiment, and the truth of every Λ of ``lambdas
+    (L, n + 1)`` in its final experiment from ``x0``, one noise realisation (``seed + 1 + i``)
+    shared by them all (common random numbers).
+
+    ``predict(recordings)``: given the batch of :class:`Recording`, a function of the system's
+    index that predicts (the estimator's criteria of every grid candidate, say); it sees the
+    whole batch first, so it may encode every ẑ at once. Yields a :class:`Trial` per system."""
+    from tqdm.auto import tqdm
+
+    recordings = basic_recordings(plant, systems, seed)
+    predicted = predict(recordings)
+    bar = tqdm(systems, desc=desc, unit="system", disable=None if progress else True)
+    for i, s in enumerate(bar):
+        made = predicted(i)
+        true = simulate(
+            plant, s.params, lambdas, s.x0, sigma_n=s.sigma_n, seed=seed + 1 + i, common_noise=True
+        ).criteria_array.astype(np.float64)
+        yield Trial(i, s, recordings[i], made, true)
 
 
 def basic_features(estimator, plant: Plant, systems, seed: int) -> np.ndarray:
     """``(S, F)`` :func:`recording_features` of the basic experiments of ``systems``."""
-    z, sigma, x_test0, x0 = basic_experiments(plant, systems, seed)
-    return recording_features(estimator, z, sigma, x_test0, x0, _embeddings(estimator, z))
+    recordings = basic_recordings(plant, systems, seed)
+    return recording_features(estimator, recordings, embedding=_embeddings(estimator, recordings.z_hat))
 
 
-def recording_features(estimator, z_hat, sigma_n, x_test0, x0, embedding=None) -> np.ndarray:
+def recording_features(estimator, z_hat, sigma_n=None, x_test0=None, x0=None, embedding=None) -> np.ndarray:
     """What the familiarity score compares, ``(..., F)``: the encoder's embedding ``(..., E)`` (made
     from ``z_hat (..., T, n + 1)`` unless given), each scaled ẑ channel's mean, spread, low and high
     over time ``(..., 4 (n + 1))`` (an amplitude or offset the estimator never saw, which a
-    saturating ReLU embedding may not show), and the scaled ``[σn, x_test0, x0]`` ``(..., 2n + 1)``."""
+    saturating ReLU embedding may not show), and the scaled ``[σn, x_test0, x0]`` ``(..., 2n + 1)``.
+
+    ``z_hat`` may be a :class:`Recording` (one, or a batch), the other fields then left out."""
+    if isinstance(z_hat, Recording):
+        z_hat, sigma_n, x_test0, x0 = z_hat
     scaler = estimator.scaler
     if embedding is None:
         embedding = _embeddings(estimator, np.asarray(z_hat))

@@ -22,7 +22,8 @@ import optax
 from flax import struct
 from numpy.typing import ArrayLike
 
-from esojax import checks, trust
+from esojax import checks, choice, trust
+from esojax.choice import ChoiceRule, as_rule
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
 from esojax.design import Design, ascending_tuples
 from esojax.estimator import Estimator, load_estimator, predict_criteria
@@ -30,6 +31,7 @@ from esojax.export import discrete_observer, sample_period
 from esojax.export import write as write_observer
 from esojax.observer import observer_gains
 from esojax.plants import Plant, get_plant, known_plants
+from esojax.recording import Recording
 from esojax.simulation import simulate
 from esojax.units import CANONICAL, LoopUnits
 from esojax.warning_categories import TrustUnavailable, UnfamiliarRecording
@@ -197,20 +199,7 @@ def _constrained_cost(criteria: np.ndarray, alpha: np.ndarray, constraints: Mapp
     return cost
 
 
-def _choose(criteria, landscape, cands, alpha, smooth: float, factors=None) -> np.ndarray:
-    """The choice rule of :func:`tune`: the arg-min over the last axis of ``landscape (..., M)``
-    (the constrained J of ``criteria (..., M, C)``), or with ``smooth`` that of the blurred
-    log J among the feasible candidates; with ``factors (M,)`` (:func:`esojax.trust.risk_factors`)
-    of J times them. ``(...)`` indices, ``-1`` where none is feasible."""
-    scale = 1.0 if factors is None else factors
-    landscape = landscape * scale
-    if smooth:
-        # Blurred without the constraints (an infeasible neighbour says nothing about a point's
-        # cost), then masked: the choice stays feasible.
-        blurred = smoothed_landscape(_constrained_cost(criteria, alpha, None) * scale, cands, smooth)
-        landscape = np.where(np.isfinite(landscape), blurred, np.inf)
-    best = np.argmin(landscape, axis=-1)
-    return np.where(np.isfinite(landscape).any(axis=-1), best, -1)
+# -- the choice rule's older forms: esojax.ChoiceRule's methods (esojax/choice.py) are their home.
 
 
 def interval_bounds(
@@ -224,19 +213,12 @@ def interval_bounds(
     risk: float | None = None,
     at: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The log-ratio bounds ``(low (C + 1,), high (C + 1,))`` of the true IAE, IAC, IACD, IADEE and J over
-    their predictions at :func:`tune`'s choice, for these weights, constraints and blur: the
-    choice rule replayed on each calibration system, split-conformal at ``level``
-    (docs/method.md §8.1). ``cands (M, n + 1)``: the design grid the calibration holds. ``at``:
-    the index in ``cands`` of the choice the bounds are for, whose scores
-    :func:`esojax.trust.class_scores` picks (the slow corner's own for a choice there, where
-    enough fell there; all of them otherwise); ``None``: all of them, the pooled interval."""
-    chosen, scores = replayed_choices(
-        calibration, cands, weights, constraints=constraints, smooth=smooth, risk=risk
-    )
-    if at is not None:
-        scores = trust.class_scores(scores, chosen, cands, at, level)
-    return trust.conformal_bounds(scores, level)
+    """``ChoiceRule(weights, constraints, smooth, risk).bounds(calibration, cands, level, at)``
+    (:meth:`esojax.ChoiceRule.bounds`), the form before the rule had a type: the log-ratio bounds
+    ``(low (C + 1,), high (C + 1,))`` of the true criteria and J at :func:`tune`'s choice
+    (docs/method.md §8.1). Deprecated: kept until the next version."""
+    rule = ChoiceRule(weights, constraints=constraints, smooth=smooth, risk=risk)
+    return rule.bounds(calibration, cands, trust.check_level(level), at)
 
 
 def replayed_choices(
@@ -248,60 +230,51 @@ def replayed_choices(
     smooth: float = 0.0,
     risk: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`tune`'s choice rule replayed on each calibration system: ``(chosen (S,), scores (S', C + 1))``,
-    each system's candidate (``-1`` where none is feasible) and the conformity scores of those
-    chosen (:func:`esojax.trust.choice_scores`), that :func:`interval_bounds` makes its bounds of."""
-    alpha = weight_vector(weights)
-    # float32 as stored: the costs come out in float64 column by column (finite_cost), the same
-    # bits as from a float64 copy of the whole (S, M, C) array, which would take longer to make.
-    predicted = calibration.predicted
-    factors = None if risk is None else trust.risk_factors(calibration, alpha, risk)
-    landscape = _constrained_cost(predicted, alpha, constraints)
-    chosen = _choose(predicted, landscape, cands, alpha, smooth, factors)
-    return chosen, trust.choice_scores(calibration, chosen, alpha)
+    """``ChoiceRule(weights, constraints, smooth, risk).replay(calibration, cands)``
+    (:meth:`esojax.ChoiceRule.replay`): ``(chosen (S,), scores (S', C + 1))``. Deprecated: kept
+    until the next version."""
+    return ChoiceRule(weights, constraints=constraints, smooth=smooth, risk=risk).replay(calibration, cands)
 
 
 def choose(
     criteria, cands, weights: Mapping[str, float], *, constraints=None, smooth: float = 0.0, factors=None
 ):
     """:func:`tune`'s choice among ``cands (M, n + 1)`` from criteria ``(..., M, C)`` (with
-    ``factors``: its ``risk=`` rule): indices ``(...)``, ``-1`` where no candidate is feasible."""
-    alpha = weight_vector(weights)
-    criteria = np.asarray(criteria, np.float64)
-    return _choose(criteria, _constrained_cost(criteria, alpha, constraints), cands, alpha, smooth, factors)
+    ``factors``: its ``risk=`` rule): indices ``(...)``, ``-1`` where no candidate is feasible.
+    ``ChoiceRule(weights, constraints, smooth).choose(criteria, cands)`` (:meth:`esojax.ChoiceRule.choose`,
+    which takes ``risk=`` in the rule and the calibration); deprecated: kept until the next version."""
+    rule = ChoiceRule(weights, constraints=constraints, smooth=smooth)
+    return choice._argmin(rule.landscape(np.asarray(criteria, np.float64), cands, factors))
 
 
 def _trust(
     estimator: Estimator,
-    recording,
+    recording: Recording,
     embedding,
-    on_design_grid,
-    cands,
-    best,
-    weights,
-    constraints,
-    smooth,
-    level,
-    risk,
+    on_design_grid: bool,
+    cands: np.ndarray,
+    best: int,
+    rule: ChoiceRule,
+    level: float,
 ):
-    """The familiarity of ``recording`` (``(z_hat, sigma_n, x_test0, x0)``, embedded as ``embedding``)
-    and the log-ratio bounds of the choice rule's criteria and J at the choice ``cands[best]``
-    on the estimator's calibration systems (docs/method.md §8), as :class:`TuneResult` fields.
+    """The familiarity of ``recording`` (embedded as ``embedding``) and the log-ratio bounds of
+    ``rule``'s criteria and J at the choice ``cands[best]`` on the estimator's calibration
+    systems (docs/method.md §8), as :class:`TuneResult` fields.
 
     A state or noise level outside the estimator's training ranges makes the recording
     unfamiliar whatever its novelty, also without a calibration."""
     calibration = estimator.calibration
-    outside = estimator.scaler.outside_ranges(*recording[1:])
+    outside = estimator.scaler.outside_ranges(recording.sigma_n, recording.x_test0, recording.x0)
     if calibration is None:
         warnings.warn(
             f"the estimator of {estimator.plant!r} carries no calibration: no intervals or familiarity "
             "(esojax.trust.calibrate measures one; docs/method.md §8)",
             TrustUnavailable,
-            stacklevel=3,
+            stacklevel=4,
         )
         _warn_unfamiliar(estimator, outside, None)
         return {"familiar": False} if outside else {}
-    novelty = float(calibration.novelty(trust.recording_features(estimator, *recording, embedding=embedding)))
+    novelty = float(calibration.novelty(trust.recording_features(estimator, recording, embedding=embedding)))
     out = {"novelty": novelty, "novelty_threshold": calibration.threshold}
     if novelty > calibration.threshold:
         outside.append(f"novelty {novelty:.3g} above the threshold {calibration.threshold:.3g}")
@@ -309,10 +282,7 @@ def _trust(
     _warn_unfamiliar(estimator, outside, calibration)
     if not on_design_grid:  # the calibration holds the design grid's candidates only
         return out
-    bounds = interval_bounds(
-        calibration, cands, weights, constraints=constraints, smooth=smooth, level=level, risk=risk, at=best
-    )
-    return out | {"level": level, "bounds": bounds}
+    return out | {"level": level, "bounds": rule.bounds(calibration, cands, level, at=best)}
 
 
 def _warn_unfamiliar(estimator: Estimator, reasons: list[str], calibration) -> None:
@@ -324,7 +294,7 @@ def _warn_unfamiliar(estimator: Estimator, reasons: list[str], calibration) -> N
         f"the basic experiment is unlike those the estimator of {estimator.plant!r} was trained on "
         f"({'; '.join(reasons)}): {trusted} may not hold for this loop",
         UnfamiliarRecording,
-        stacklevel=4,
+        stacklevel=5,
     )
 
 
@@ -347,25 +317,27 @@ def tune(
     z_hat_test: ArrayLike,
     x_test0: ArrayLike,
     x0: ArrayLike,
-    weights: Mapping[str, float],
+    weights: Mapping[str, float] | None = None,
     *,
     sigma_n: float,
+    rule: ChoiceRule | None = None,
     grid: ArrayLike | None = None,
+    level: float = trust.LEVEL,
     constraints: Mapping[str, float] | None = None,
     smooth: float | None = None,
-    refine: bool = False,
-    refine_steps: int = 200,
-    level: float = trust.LEVEL,
+    refine: bool | None = None,
+    refine_steps: int | None = None,
     risk: float | None = None,
 ) -> TuneResult:
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
 
     The encoder runs once; the head evaluates every distinct grid candidate in one jitted
-    call. ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With
+    call; ``rule`` (an :class:`esojax.ChoiceRule`) chooses among them (docs/method.md §4.4).
+    Its ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With its
     ``refine`` the best feasible grid point is polished by projected gradient descent on
     the predicted J through the estimator, λ kept in the design's ``lambda_bounds``.
 
-    ``smooth = s > 0`` chooses the arg-min of the predicted log J blurred by a Gaussian of
+    The rule's ``smooth = s > 0`` chooses the arg-min of the predicted log J blurred by a Gaussian of
     s grid steps along each λ axis (:func:`smoothed_landscape`), instead of the plain
     arg-min. The estimator's errors vary from candidate to candidate, so the plain arg-min
     tends to land where it underestimates J most; near-equal neighbours average that out.
@@ -377,14 +349,17 @@ def tune(
       z_hat_test: ``(T, n + 1)`` ẑ of the basic experiment at the record rate of the estimator's
         design (the paper's: ω0 = 25, 1000 samples at 100 Hz), n the family's order.
       x_test0, x0: ``(n,)`` the basic experiment's and the final experiment's initial states.
-      weights: ``{criterion: α}`` of J (docs/method.md §4.1).
+      weights: ``{criterion: α}`` of J (docs/method.md §4.1): the older form of
+        ``rule=ChoiceRule(weights)``, kept (with ``constraints=``, ``smooth=``, ``refine=``,
+        ``refine_steps=`` and ``risk=``, the rule's fields) until the next version.
+      rule: the :class:`esojax.ChoiceRule`: weights, constraints, blur, risk, refinement.
       sigma_n: scalar, the basic experiment's noise level; required, as the estimator's input.
       grid: the axis values (default: the design's).
       level: the coverage of ``interval`` and ``J_interval`` (docs/method.md §8.1): replayed on
-        the estimator's calibration systems with these weights, constraints and blur, so the
+        the estimator's calibration systems with this rule (weights, constraints, blur), so the
         selection effect of the arg-min is in them. With ``refine`` they are the grid
         choice's bounds around the refined prediction.
-      risk: ``q`` in (0, 1): choose by the predicted J times each candidate's ``q``-quantile of
+      the rule's risk: ``q`` in (0, 1): choose by the predicted J times each candidate's ``q``-quantile of
         J_true / J_pred over the calibration systems (docs/method.md §8.3), a candidate the
         estimator often underestimates paying for it; ``None``: by the predicted J. Needs a
         calibrated estimator and the design grid. ``J`` and ``predicted`` stay the predictions.
@@ -399,36 +374,51 @@ def tune(
       ValueError: naming the argument for bad input, or when no candidate is feasible.
     """
     _require_estimator(estimator)
+    recording = Recording.checked(estimator.design, estimator.order, z_hat_test, sigma_n, x_test0, x0)
+    rule = as_rule(
+        rule,
+        weights,
+        constraints=constraints,
+        smooth=smooth,
+        refine=refine,
+        refine_steps=refine_steps,
+        risk=risk,
+    )
+    return _tune(estimator, recording, rule, grid, level)
+
+
+def _tune(estimator: Estimator, recording: Recording, rule: ChoiceRule, grid, level) -> TuneResult:
+    """:func:`tune` of a checked recording by ``rule``."""
     design, n = estimator.design, estimator.order
-    steps = checks.whole_number("refine_steps", refine_steps, minimum=1)
-    recording = _checked_recording(design, n, z_hat_test, sigma_n, x_test0, x0)
-    alpha = weight_vector(weights)
-    constraints = checks.criterion_numbers("constraints", constraints or {}, CRITERIA)
     level = trust.check_level(level)
-    risk = _checked_risk(risk, estimator, grid)
+    rule = rule.for_estimator(estimator)
+    if rule.risk is not None and (estimator.calibration is None or grid is not None):
+        raise ValueError(
+            "risk= needs an estimator with a calibration (docs/method.md §8.4) and the design's grid"
+        )
     axis, index = _grid(grid, design, n + 1)
     cands = axis[index]
-    z, sigma, xt, x0_ = recording
-    embedding = estimator.embed(z)
-    criteria = np.asarray(estimator.predict_on_grid(embedding, axis, index, sigma, xt, x0_), np.float64)
-    landscape = _constrained_cost(criteria, alpha, constraints)
+    embedding = estimator.embed(recording.z_hat)
+    criteria = np.asarray(
+        estimator.predict_on_grid(embedding, axis, index, recording.sigma_n, recording.x_test0, recording.x0),
+        np.float64,
+    )
+    landscape = rule.cost(criteria)
     if not np.isfinite(landscape).any():
-        raise InfeasibleConstraints(f"constraints {constraints}: no candidate of the grid satisfies them")
-    smooth = float(checks.non_negative("smooth", estimator.smooth if smooth is None else smooth))
-    factors = None if risk is None else trust.risk_factors(estimator.calibration, alpha, risk)
-    best = int(_choose(criteria, landscape, cands, alpha, smooth, factors))
+        raise InfeasibleConstraints(
+            f"constraints {rule.constraints or {}}: no candidate of the grid satisfies them"
+        )
+    best = int(choice._argmin(rule.landscape(criteria, cands, rule.risk_factors(estimator.calibration))))
     if best < 0:  # only the risk rule leaves none: every feasible candidate's factor is infinite
         raise ValueError(
-            f"risk={risk:g}: at every feasible candidate more than {1 - risk:.0%} of the calibration's "
-            "loops diverged; choose without risk="
+            f"risk={rule.risk:g}: at every feasible candidate more than {1 - rule.risk:.0%} of the "
+            "calibration's loops diverged; choose without risk="
         )
     loop = {"g_hat": _family_g_hat(estimator.plant), "k": design.k, "dt": design.dt}
     result = _result(cands, criteria, landscape, best=best, **loop)
-    trusted = _trust(
-        estimator, recording, embedding, grid is None, cands, best, weights, constraints, smooth, level, risk
-    )
-    if refine:
-        result = _refined(estimator, result, embedding, recording, alpha, constraints, steps)
+    trusted = _trust(estimator, recording, embedding, grid is None, cands, best, rule, level)
+    if rule.refine:
+        result = _refined(estimator, result, embedding, recording, rule)
     return _with_intervals(result, trusted)
 
 
@@ -441,39 +431,22 @@ def _require_estimator(estimator) -> None:
         )
 
 
-def _checked_recording(design: Design, n: int, z_hat_test, sigma_n, x_test0, x0) -> tuple:
+def _checked_recording(design: Design, n: int, z_hat_test, sigma_n, x_test0, x0) -> Recording:
     """The basic experiment, checked (``ValueError`` naming the argument) for an estimator of
-    ``design`` and order ``n``: ``(z_hat_test (T, n + 1), sigma_n (float), x_test0 (n,), x0 (n,))``."""
-    z = checks.exact_array("z_hat_test", z_hat_test, (design.n_samples, n + 1))
-    sigma = float(checks.exact_array("sigma_n", checks.non_negative("sigma_n", sigma_n), ()))
-    xt = checks.exact_array("x_test0", x_test0, (n,))
-    return z, sigma, xt, checks.exact_array("x0", x0, (n,))
+    ``design`` and order ``n`` (:meth:`Recording.checked`)."""
+    return Recording.checked(design, n, z_hat_test, sigma_n, x_test0, x0)
 
 
-def _checked_risk(risk, estimator: Estimator, grid) -> float | None:
-    """``risk=`` checked: ``None``, or a level in (0, 1) for a calibrated estimator on the design's
-    grid (``grid`` None)."""
-    if risk is None:
-        return None
-    risk = trust.check_level(risk, "risk")
-    if estimator.calibration is None or grid is not None:
-        raise ValueError(
-            "risk= needs an estimator with a calibration (docs/method.md §8.4) and the design's grid"
-        )
-    return risk
-
-
-def _refined(estimator, result: TuneResult, embedding, recording, alpha, constraints, steps) -> TuneResult:
-    """``result`` with its Λ polished by ``steps`` of projected gradient descent on the predicted J
-    (``alpha (C,)``), λ kept in the design's ``lambda_bounds``, where that lowers the constrained
+def _refined(estimator, result: TuneResult, embedding, recording: Recording, rule: ChoiceRule) -> TuneResult:
+    """``result`` with its Λ polished by ``rule.refine_steps`` of projected gradient descent on the
+    predicted J, λ kept in the design's ``lambda_bounds``, where that lowers the constrained
     predicted J: refinement must not make the choice worse or infeasible."""
     _, sigma, xt, x0 = recording
     bounds = estimator.design.lambda_bounds
-    lam = _refine(
-        estimator, embedding, result.lambdas, sigma, xt, x0, jnp.asarray(alpha, jnp.float32), steps, bounds
-    )
+    alpha = jnp.asarray(rule.alpha, jnp.float32)
+    lam = _refine(estimator, embedding, result.lambdas, sigma, xt, x0, alpha, rule.refine_steps, bounds)
     pred = np.asarray(estimator.predict_from_embedding(embedding, lam, sigma, xt, x0), np.float64)
-    cost = float(_constrained_cost(pred[None], alpha, constraints)[0])
+    cost = float(rule.cost(pred[None])[0])
     if cost < result.J:
         lam = np.sort(lam)
         result = result.replace(
@@ -491,18 +464,23 @@ def tune_in_units(
     z_hat_test: ArrayLike,
     x_test0: ArrayLike,
     x0: ArrayLike,
-    weights: Mapping[str, float],
+    weights: Mapping[str, float] | None = None,
     *,
     sigma_n: float,
+    rule: ChoiceRule | None = None,
+    level: float = trust.LEVEL,
     constraints: Mapping[str, float] | None = None,
     smooth: float | None = None,
-    refine: bool = False,
-    level: float = trust.LEVEL,
+    refine: bool | None = None,
+    refine_steps: int | None = None,
     risk: float | None = None,
 ) -> TuneResult:
     """:func:`tune` for a loop in its own units, with an estimator of the canonical design
     (docs/method.md §7.1): the loop's basic experiment, weights and constraints are mapped to
-    canonical units, tuned there, and the choice mapped back.
+    canonical units (:meth:`Recording.in_canonical`, :meth:`ChoiceRule.in_canonical`), tuned
+    there, and the choice mapped back. ``rule``: the :class:`esojax.ChoiceRule`, its weights and
+    constraints in the loop's units; ``weights`` and the rule's fields as keywords are its older
+    form, kept until the next version (:func:`tune`).
 
     Args:
       units: the loop's order, k, ĝ and state scale.
@@ -523,25 +501,31 @@ def tune_in_units(
     if not isinstance(units, LoopUnits):
         raise ValueError(f"units must be an esojax.units.LoopUnits, got {type(units).__name__}")
     require_canonical(estimator, units.order)
+    # Left an array: tune names a sigma_n that is not one number.
+    loop = Recording(z_hat_test, sigma_n, x_test0, x0).in_canonical(units)
+    rule = as_rule(
+        rule,
+        weights,
+        constraints=constraints,
+        smooth=smooth,
+        refine=refine,
+        refine_steps=refine_steps,
+        risk=risk,
+    )
     try:
         canonical = tune(
             estimator,
-            units.z_hat_to_canonical(z_hat_test, "z_hat_test"),
-            units.states_to_canonical(x_test0, "x_test0"),
-            units.states_to_canonical(x0, "x0"),
-            units.weights_to_canonical(weights),
-            # Left an array: tune names a sigma_n that is not one number.
-            sigma_n=units.sigma_n_to_canonical(sigma_n),
-            constraints=units.constraints_to_canonical(constraints or {}),
-            smooth=smooth,
-            refine=refine,
+            loop.z_hat,
+            loop.x_test0,
+            loop.x0,
+            sigma_n=loop.sigma_n,
+            rule=rule.in_canonical(units),
             level=level,
-            risk=risk,
         )
     except InfeasibleConstraints:
         # tune names the bounds in canonical units; the caller gave them in the loop's.
         raise InfeasibleConstraints(
-            f"constraints {dict(constraints or {})}: no candidate of the grid satisfies them"
+            f"constraints {dict(rule.constraints or {})}: no candidate of the grid satisfies them"
         ) from None
     lambdas = units.lambdas_from_canonical(canonical.lambdas)
     predicted = units.criteria_from_canonical([canonical.predicted[name] for name in CRITERIA])
@@ -568,17 +552,19 @@ def tune_universal(
     z_hat_test: ArrayLike,
     x_test0: ArrayLike,
     x0: ArrayLike,
-    weights: Mapping[str, float],
+    weights: Mapping[str, float] | None = None,
     *,
     order: int,
     g_hat: float,
     k: float,
     sigma_n: float,
     x_scale: float = 1.0,
+    rule: ChoiceRule | None = None,
+    level: float = trust.LEVEL,
     constraints: Mapping[str, float] | None = None,
     smooth: float | None = None,
-    refine: bool = False,
-    level: float = trust.LEVEL,
+    refine: bool | None = None,
+    refine_steps: int | None = None,
     risk: float | None = None,
 ) -> TuneResult:
     """Tune a loop without a model of its plant (docs/method.md §7.3): :func:`tune_in_units`
@@ -586,7 +572,8 @@ def tune_universal(
 
     Everything is in the loop's own units: ``z_hat_test (1000, order + 1)`` of the basic
     experiment at ``k`` (every eigenvalue at ``-6.25·k``, ``40/k`` long), ``x_test0`` and ``x0``
-    ``(order,)``, σn, the weights, constraints and the result.
+    ``(order,)``, σn, the ``rule``'s weights and constraints (an :class:`esojax.ChoiceRule`;
+    ``weights`` and its fields as keywords: the older form, :func:`tune`) and the result.
 
     Raises:
       ValueError: an order other than 1 or 2, a k or x_scale not > 0, a g_hat of 0, or bad
@@ -601,13 +588,17 @@ def tune_universal(
         z_hat_test,
         x_test0,
         x0,
-        weights,
         sigma_n=sigma_n,
-        constraints=constraints,
-        smooth=smooth,
-        refine=refine,
+        rule=as_rule(
+            rule,
+            weights,
+            constraints=constraints,
+            smooth=smooth,
+            refine=refine,
+            refine_steps=refine_steps,
+            risk=risk,
+        ),
         level=level,
-        risk=risk,
     )
 
 

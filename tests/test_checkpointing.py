@@ -9,7 +9,8 @@ import pytest
 from esojax.training import TrainConfig, export, train
 from tests.script import esojax_command, user_env
 
-CFG = dict(lr=3e-3, batch_size=32, calibration_systems=0)
+#: A constant schedule: these runs resume with a larger epoch count, which a cosine one would follow.
+CFG = dict(lr=3e-3, batch_size=32, calibration_systems=0, loss="mse", schedule="constant")
 
 
 def _metrics(run_dir):
@@ -22,13 +23,15 @@ def _truncate_largest_file(step_dir):
     return victim
 
 
-def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tiny_run, tmp_path):
+def test_a_truncated_latest_checkpoint_is_skipped_and_its_epoch_rerun(tiny_dataset, tmp_path):
     run = tmp_path / "damaged"
     train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=2, **CFG), progress=False)
     _truncate_largest_file(run / "latest" / "1")
     with pytest.warns(UserWarning, match="truncated or corrupt"):
         train("m1d", tiny_dataset, run, model="tiny", config=TrainConfig(epochs=3, **CFG), progress=False)
-    straight, resumed = _metrics(tiny_run[0]), _metrics(run)  # tiny_run: the same config, straight
+    config = TrainConfig(epochs=3, **CFG)
+    train("m1d", tiny_dataset, tmp_path / "straight", model="tiny", config=config, progress=False)
+    straight, resumed = _metrics(tmp_path / "straight"), _metrics(run)  # the same config, straight
     assert [x["epoch"] for x in resumed] == [0, 1, 2]
     np.testing.assert_allclose([x["val_loss"] for x in resumed], [x["val_loss"] for x in straight], rtol=1e-6)
 
@@ -105,6 +108,8 @@ def test_the_command_line_says_it_in_one_line(tiny_dataset, tmp_path):
         "lr=3e-3",
         "batch_size=32",
         "calibration_systems=0",
+        "loss=mse",
+        "schedule=constant",
         "progress=false",
     ]
     proc = subprocess.run([*esojax_command(), *command], capture_output=True, text=True, env=user_env())

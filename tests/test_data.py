@@ -4,6 +4,7 @@ import dataclasses
 import json
 import os
 import platform
+import re
 import signal
 import subprocess
 import sys
@@ -239,6 +240,8 @@ def test_same_bytes_on_one_and_two_host_devices(tmp_path):
         ({"n": -5}, "n must be"),
         ({"split": "holdout"}, "split must be"),
         ({"group": 0}, "group must be"),
+        ({"shard_size": 0}, r"shard_size must be a positive integer \(samples per shard\), got 0"),
+        ({"n_steps": 1001}, "n_steps must be a positive multiple of 10"),
     ],
 )
 def test_bad_arguments_write_nothing(tmp_path, kwargs, message):
@@ -260,6 +263,29 @@ def test_out_that_is_a_file_or_another_configs_data(tmp_path):
     with pytest.raises(data.DatasetError, match="different n"):
         data.generate("m1d", "train", 65, 0, out, n_steps=SHORT, shard_size=64, progress=False)
     assert files(out, "train") == before and not (out / "validation").exists()
+
+
+def test_an_out_that_cannot_be_written_is_one_line_before_any_work(tmp_path, monkeypatch):
+    from esojax import jobs
+
+    f = tmp_path / "file"
+    f.write_text("hello")
+    with pytest.raises(
+        data.DatasetError, match=f"out={f}/sub cannot be made: {f} is a file, not a directory"
+    ):
+        data.generate("m1d", "train", 10, 0, f / "sub", progress=False)
+    # A read-only directory (or file system): what os.access says of it, whoever runs the tests.
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real = os.access
+    monkeypatch.setattr(jobs.os, "access", lambda p, mode: False if Path(p) == ro else real(p, mode))
+    for out, message in (
+        (ro, f"out={ro} is not writable (permissions or a read-only file system): use another out"),
+        (ro / "d", f"out={ro / 'd'} cannot be made: {ro} is not writable"),
+    ):
+        with pytest.raises(data.DatasetError, match=re.escape(message)):
+            data.generate("m1d", "train", 10, 0, out, progress=False)
+    assert f.read_text() == "hello" and list(ro.iterdir()) == []
 
 
 def _of_format(out, version):

@@ -55,7 +55,10 @@ def test_a_killed_fit_continues_without_redoing_finished_work(fitted):
         assert stage in second.stderr  # progress on stderr, stage by stage
     assert {p: p.stat().st_mtime_ns for p in data_files} == data_files  # the data were not remade
     ledger = json.loads((out / "stages.json").read_text())
-    assert ledger["runs"] == 2 and "running" not in ledger and "over 2 run(s)" in second.stderr
+    assert ledger["runs"] == 2 and "running" not in ledger and "over 2 run(s)" in second.stdout
+    # The final line once, on stdout, with what the fit keeps and its size.
+    assert (second.stdout + second.stderr).count(" done in ") == 1
+    assert re.search(r"kept in .*: [0-9.]+ MB \(estimator/ [0-9.]+ MB, .*data/ [0-9.]+ MB", second.stdout)
     lines = [json.loads(x) for x in (out / "train" / "metrics.jsonl").read_text().splitlines()]
     assert [x["epoch"] for x in lines] == list(range(len(lines))) and len(lines) >= epochs_before
     report = (out / "report.md").read_text()
@@ -355,3 +358,57 @@ def test_init_auto_starts_from_the_universal_estimator_only_where_it_can():
     assert _init_path(HEATER, "auto", "lean") is None  # a 2 s horizon: not the canonical protocol
     slow = dataclasses.replace(PENDULUM, design=dataclasses.replace(PENDULUM.design, horizon=20.0))
     assert _init_path(slow, "auto", "lean") is None
+
+
+def test_a_finished_fit_drops_its_data_on_request_and_rerun_says_it_is_complete(fitted, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "fit"
+    shutil.copytree(fitted[0], out)
+    estimator = (out / "estimator" / "estimator.json").read_bytes()
+    for _ in range(2):  # dropped once; the second rerun has nothing to drop and regenerates nothing
+        esojax.fit(PLANT, out, minutes=0.5, model="tiny", keep_data=False)
+        err = capsys.readouterr().err
+        assert f"the fit in {out} is complete: nothing to redo" in err and "[2/4] data" not in err
+        assert "data/ dropped (keep_data=false)" in err.splitlines()[-1]
+        assert not (out / "data").exists() and not (out / ".data.dropped").exists()
+        assert (out / "estimator" / "estimator.json").read_bytes() == estimator
+    assert json.loads((out / "stages.json").read_text())["runs"] == 2  # the reruns resumed nothing
+
+
+def test_a_damaged_ledger_is_named_with_what_to_do(fitted, tmp_path):
+    import shutil
+
+    out = tmp_path / "fit"
+    shutil.copytree(fitted[0], out, ignore=shutil.ignore_patterns("data"))
+    (out / "stages.json").write_text("{not json")
+    with pytest.raises(ValueError) as refused:
+        esojax.fit(PLANT, out, minutes=0.5, model="tiny", progress=False)
+    assert str(refused.value) == (
+        f"{out / 'stages.json'} is not an esojax fit ledger (damaged?): delete it to resume the fit "
+        f"(the stages' times so far are then forgotten), or delete {out} to start over"
+    )
+    assert (out / "stages.json").read_text() == "{not json"
+
+
+def test_an_out_that_cannot_be_written_is_refused_before_the_timing(tmp_path, monkeypatch):
+    from esojax import fitting
+
+    def timed(*args, **kw):
+        raise AssertionError("timed before the out was checked")
+
+    monkeypatch.setattr(fitting, "_train_rate", timed)
+    monkeypatch.setattr(fitting, "_simulator_rate", timed)
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(ValueError, match=re.escape(f"out={tmp_path / 'a_file' / 'fit'} cannot be made")):
+        esojax.fit("tests.plants.heater:HEATER", tmp_path / "a_file" / "fit", init=None, model="tiny")
+
+
+def test_the_documented_stages_are_the_printed_ones():
+    from esojax import fitting
+
+    text = (REPO / "docs" / "commands.md").read_text()
+    section = text.split("## `esojax fit`, step by step")[1].split("\n## ")[0]
+    documented = re.findall(r"^(\d+)\. \*\*(\w+)\*\*", section, re.M)
+    assert [name.lower() for _, name in documented] == list(fitting.STAGES)
+    assert [int(i) for i, _ in documented] == list(range(1, len(fitting.STAGES) + 1))

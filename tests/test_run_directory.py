@@ -58,3 +58,22 @@ def test_a_checkpoint_without_its_digest_is_not_restored(tiny_run, tmp_path):
     shutil.rmtree(run / "best.digests")
     with pytest.raises(ValueError, match=r"checkpoint .*best/\d+ is unverified"):
         export(run)
+
+
+def test_latest_checkpoints_whose_digests_are_gone_are_refused_not_discarded(
+    tiny_run, tiny_dataset, tmp_path
+):
+    run = _copy(tiny_run, tmp_path)
+    shutil.rmtree(run / "latest.digests")
+    steps = sorted(p.name for p in (run / "latest").iterdir())
+    config = TrainConfig(epochs=4, lr=3e-3, batch_size=32, calibration_systems=0)
+    with pytest.raises(ValueError) as refused:
+        train("m1d", tiny_dataset, run, model="tiny", config=config, progress=False)
+    shown = ", ".join(str(int(s) + 1) for s in steps)
+    assert str(refused.value) == (
+        f"{run / 'latest'} holds the checkpoints of epochs {shown} without their digests "
+        f"({run / 'latest.digests'} is missing or lacks them), so they cannot be verified: restore "
+        f"latest.digests, or delete {run} to start the run over"
+    )
+    assert sorted(p.name for p in (run / "latest").iterdir()) == steps  # nothing discarded
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == 3

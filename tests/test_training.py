@@ -1,4 +1,5 @@
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,8 @@ def test_training_lowers_the_loss(tiny_run):
 
 
 def test_resume_continues_the_same_run(tiny_dataset, tmp_path):
-    cfg = dict(lr=3e-3, batch_size=32)
+    # A constant schedule: a cosine one follows the epoch count, which this resumption raises.
+    cfg = dict(lr=3e-3, batch_size=32, loss="mse", schedule="constant")
     straight = train(
         "m1d",
         tiny_dataset,
@@ -463,3 +465,41 @@ def test_a_run_directory_replaces_the_metrics_of_an_epoch_run_again(tmp_path):
     follower.append_metrics({"epoch": 0, "val_loss": 1.0})
     follower.write_run({"plant": "m1d"})
     assert not (tmp_path / "other").exists()  # only the lead process writes
+
+
+def test_the_default_recipe_is_the_shipped_estimators_and_the_papers_is_one_override_away():
+    from hydra import compose, initialize_config_module
+
+    from esojax import train_config
+    from esojax.train_config import PAPER_RECIPE, SHIPPED_RECIPE
+
+    recipe = ("lr", "epochs", "loss", "schedule")
+    assert {k: getattr(TrainConfig(), k) for k in recipe} == {k: SHIPPED_RECIPE[k] for k in recipe}
+    assert {k: getattr(TrainConfig.paper(), k) for k in recipe} == {k: PAPER_RECIPE[k] for k in recipe}
+    train_config.store()
+    with initialize_config_module("esojax.conf", version_base="1.3"):
+        for overrides, expected in (
+            (["data=d"], SHIPPED_RECIPE),
+            (["data=d", "recipe=paper"], PAPER_RECIPE),
+            # Anything given beside the recipe wins over it.
+            (
+                ["data=d", "recipe=paper", "model=tiny", "lr=3e-3"],
+                PAPER_RECIPE | {"model": "tiny", "lr": 3e-3},
+            ),
+        ):
+            cfg = compose("train", overrides=overrides)
+            assert {"model": cfg.model.name} | {k: cfg[k] for k in recipe} == expected, overrides
+
+
+def test_train_refuses_an_out_it_cannot_write_before_reading_any_data(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    for out, message in ((f, "is a file, not a directory"), (f / "run", f"cannot be made: {f} is a file")):
+        with pytest.raises(ValueError, match=re.escape(f"out={out} ") + ".*" + re.escape(message)):
+            train("m1d", tmp_path / "no-data", out, model="tiny", config=TrainConfig(epochs=1))
+    assert f.read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_a_negative_seed_is_refused_by_name():
+    with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
+        TrainConfig(seed=-1)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import jax
 from omegaconf import DictConfig
 
 from esojax.config import join_distributed, option
-from esojax.fitting import fit
+from esojax.fitting import final_line, fit
+from esojax.jobs import interruptible
 
 
+@interruptible()
 def run(cfg: DictConfig):
     join_distributed(cfg)
     estimator = fit(
@@ -18,10 +21,9 @@ def run(cfg: DictConfig):
         init=cfg.init,
         model=cfg.model.name,
         progress=option(cfg, "progress", bool),
+        keep_data=option(cfg, "keep_data", bool),
+        summary=False,  # the one final line, on stdout:
     )
-    info = estimator.info
-    print(
-        f"estimator: {cfg.out}/estimator (best validation loss {info['best_val_loss']:.5f} at epoch "
-        f"{info['best_epoch']}); report: {cfg.out}/report.md"
-    )
+    if jax.process_index() == 0:
+        print(f"esojax fit: {final_line(cfg.out)}")
     return estimator

@@ -9,9 +9,11 @@ from omegaconf import DictConfig, OmegaConf
 from esojax import data
 from esojax.cli import UserError
 from esojax.config import option
+from esojax.jobs import interruptible
 from esojax.plants import get_plant
 
 
+@interruptible()
 def run(cfg: DictConfig) -> list[dict]:
     splits = list(data.SPLITS) if cfg.split == "all" else [cfg.split]
     if cfg.split == "all" and cfg.n is not None:

@@ -5,10 +5,12 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from esojax.config import join_distributed, option
+from esojax.jobs import interruptible
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
 
+@interruptible()
 def run(cfg: DictConfig):
     join_distributed(cfg)
     estimator = train(
@@ -23,8 +25,9 @@ def run(cfg: DictConfig):
         devices=cfg.get("devices", "auto"),
         log=True,
     )  # progress=false hides the bars only
+    info = estimator.info  # epochs count from 1 here, as in the epoch lines (from 0 in metrics.jsonl)
     print(
-        f"best validation loss {estimator.info['best_val_loss']:.6f} at epoch "
-        f"{estimator.info['best_epoch']}; estimator: {cfg.out}/estimator"
+        f"best validation loss {info['best_val_loss']:.6f} at epoch {info['best_epoch'] + 1} "
+        f"(of the {info['epochs_run']} run); estimator: {cfg.out}/estimator"
     )
     return estimator

@@ -12,6 +12,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from esojax import plotting, recording
+from esojax.choice import ChoiceRule
 from esojax.cli import UserError
 from esojax.config import criteria_values, criterion_weights, estimator_path, option, state
 from esojax.criteria import CRITERIA
@@ -58,16 +59,9 @@ def run(cfg: DictConfig) -> dict:
     smooth = estimator.smooth if smooth is None else smooth
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always", EsojaxWarning)
+        rule = ChoiceRule(weights, constraints=constraints, smooth=smooth, refine=refine)
         result = tuner(
-            z_hat,
-            inputs["x_test0"],
-            inputs["x0"],
-            weights,
-            sigma_n=inputs["sigma_n"],
-            constraints=constraints,
-            smooth=smooth,
-            refine=refine,
-            level=level,
+            z_hat, inputs["x_test0"], inputs["x0"], sigma_n=inputs["sigma_n"], rule=rule, level=level
         )
     for warning in said:  # the library's warnings, naming the file they are about
         warnings.warn(f"{cfg.recording}: {warning.message}", warning.category, stacklevel=1)
