@@ -33,10 +33,10 @@ sys.path.insert(0, str(HERE.parent / "broad"))
 from score import SEED, SYSTEMS, kept_truth, named_estimators, predictions, regret, regret_of  # noqa: E402
 
 import esojax  # noqa: E402
-from esojax import trust  # noqa: E402
+from esojax.choice import ChoiceRule  # noqa: E402
 from esojax.criteria import cost  # noqa: E402
 from esojax.evaluation import regret_percentile  # noqa: E402
-from esojax.tuning import PAPER_WEIGHTINGS, candidates, choose, smoothed_landscape, weight_vector  # noqa: E402
+from esojax.tuning import PAPER_WEIGHTINGS, candidates, choose, smoothed_landscape  # noqa: E402
 
 IAE_IAC = PAPER_WEIGHTINGS.index({"IAE": 1.0, "IAC": 1.0})
 
@@ -49,6 +49,14 @@ def regrets(true: np.ndarray, pick) -> np.ndarray:
 def at_slowest(cands: np.ndarray) -> np.ndarray:
     """``(M,)`` whether each candidate has an eigenvalue at the grid's slowest value (−k/4)."""
     return np.any(np.isclose(cands, cands.max()), axis=1)
+
+
+class NoSlowest(ChoiceRule):
+    """The rule's choice among the candidates with no eigenvalue at the grid's slowest value
+    (−k/4): a rule of the library's kind, so ``replay`` and ``bounds`` would give its intervals."""
+
+    def landscape(self, criteria, cands, factors=None):
+        return np.where(at_slowest(cands), np.inf, super().landscape(criteria, cands, factors))
 
 
 def blurred(predicted: np.ndarray, weights, cands: np.ndarray, smooth: float) -> np.ndarray:
@@ -65,14 +73,9 @@ def rules(study: dict, cands: np.ndarray, calibration, smooth: float, members: l
         out[f"smooth={s:g}"] = 100.0 * regret(shipped, true, cands, s)  # tune's own choice
     out["risk=0.5"] = regrets(
         true,
-        lambda wt: choose(
-            shipped, cands, wt, smooth=smooth, factors=trust.risk_factors(calibration, weight_vector(wt), 0.5)
-        ),
+        lambda wt: ChoiceRule(wt, smooth=smooth, risk=0.5).choose(shipped, cands, calibration=calibration),
     )
-    not_slowest = ~at_slowest(cands)
-    out["no slowest"] = regrets(
-        true, lambda wt: np.where(not_slowest, blurred(shipped, wt, cands, smooth), np.inf).argmin(1)
-    )
+    out["no slowest"] = regrets(true, lambda wt: NoSlowest(wt, smooth=smooth).choose(shipped, cands))
     if members:
         every = [shipped] + members
         combine = {
