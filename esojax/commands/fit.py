@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import jax
 from omegaconf import DictConfig
 
 from esojax.config import join_distributed, option
@@ -24,6 +23,5 @@ def run(cfg: DictConfig):
         keep_data=option(cfg, "keep_data", bool),
         summary=False,  # the one final line, on stdout:
     )
-    if jax.process_index() == 0:
-        print(f"esojax fit: {final_line(cfg.out)}")
+    print(f"esojax fit: {final_line(cfg.out)}")  # by every process, as each returns the estimator
     return estimator
