@@ -202,19 +202,26 @@ def _fast_choice(calibration: trust.Calibration, alpha: np.ndarray, feasible) ->
     mask = calibration.finite if feasible is None else calibration.finite & feasible
     if feasible is not None or not calibration.all_finite:
         np.copyto(approx, np.inf, where=~mask)
-    low = approx.min(axis=1).astype(np.float64)
+    best32 = approx.argmin(axis=1)
+    low = approx[np.arange(len(approx)), best32].astype(np.float64)
     limit = low * (1 + _MARGIN) + _FLOOR
     # A system whose least J is not finite in float32 (none feasible, or near its range): every
     # candidate's float64 J, as before.
     exact_rows = ~(limit < float(np.finfo(np.float32).max) / 4)
+    # Rounded up to float32, a bound no lower: the comparison stays in float32.
+    limit = np.nextafter(limit.astype(np.float32), np.float32(np.inf))
     limit[exact_rows] = -np.inf
-    rows, cols = np.nonzero(approx <= limit[:, None])
+    near = approx <= limit[:, None]
+    count = np.count_nonzero(near, axis=1)
+    chosen = np.where(count == 1, best32, -1)  # alone within the margin: the float64 arg-min
+    several = np.flatnonzero(count > 1)
+    rows, cols = np.nonzero(near[several])
+    rows = several[rows]
     predicted = calibration.predicted
     j = finite_cost(predicted[rows, cols], alpha)
     order = np.lexsort((cols, j, rows))  # by system, then J, then index: each system's first
     rows, cols = rows[order], cols[order]
     first = np.r_[True, rows[1:] != rows[:-1]] if len(rows) else np.zeros(0, bool)
-    chosen = np.full(len(approx), -1)
     chosen[rows[first]] = cols[first]
     for s in np.flatnonzero(exact_rows):
         cost = finite_cost(predicted[s], alpha)
