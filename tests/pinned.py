@@ -4,7 +4,7 @@ On one machine esojax gives the same bits whatever the batch, chunk or device co
 their own check that). Across CPUs the last bits of a float32 result move: XLA compiles for the
 instruction set it finds (SSE4.2, AVX, AVX2, AVX-512: other vector widths, other FMA use), and
 the matrix products block for the caches they find, so sums accumulate in another order.
-Each tolerance below is the drift ``python benchmarks/isa_drift.py`` measured across XLA's
+Each tolerance below is the drift ``python -m benchmarks.isa_drift`` measured across XLA's
 instruction sets (``XLA_FLAGS=--xla_cpu_max_isa=...``), times a margin for CPUs none of
 them stands for; the figures are in docs/reproducibility.md. ``.ci/run`` runs
 every test marked ``pinned`` a second time under ``--xla_cpu_max_isa=AVX2``.

@@ -6,7 +6,7 @@ configs unnoticed. For README.md and every docs/*.md:
   group it names exists — and the quick ones run; paper-size jobs (generate, train, fit, experiment,
   ...) are composed only (``--cfg job``): running them is the experiments' business. ``plant=P``
   (the documents' placeholder for a family) becomes m1d;
-- each ``python benchmarks/NAME.py --flag ...`` names a script that exists and flags it defines;
+- each ``python -m benchmarks.NAME --flag ...`` names a script that exists and flags it defines;
 - each relative link points at a file, and a heading of it, that exist.
 
 And each plant file of examples/ loads as ``plant=examples.FILE:ATTR`` (``esojax.get_plant``, which
@@ -198,15 +198,21 @@ def test_a_documented_python_example_runs_as_written(document, index):
 
 
 def test_a_documented_benchmark_exists_with_its_options():
-    """`python benchmarks/NAME.py --flag ...` in a document: the script and each flag exist."""
+    """`python -m benchmarks.NAME --flag ...` in a document: the script and each flag exist, and no
+    document runs a benchmark as a file (they are modules of the repository)."""
     found = 0
     for document in DOCUMENTS:
         text = document.read_text()
-        spans = re.findall(r"`python\s+(benchmarks/[^`]+)`", text) + re.findall(
-            r"^python\s+(benchmarks/.+)$", re.sub(r"\\\n\s*", " ", text), re.M
+        as_file = re.search(r"python\s+benchmarks/", text)
+        assert not as_file, f"{_name(document)}: python benchmarks/..., not python -m benchmarks.NAME"
+            f"{_name(document)}: python benchmarks/..., not -m"
+        )
+        spans = re.findall(r"`python\s+-m\s+(benchmarks\.[^`]+)`", text) + re.findall(
+            r"^python\s+-m\s+(benchmarks\..+)$", re.sub(r"\\\n\s*", " ", text), re.M
         )
         for span in spans:
-            script, *rest = span.split()
+            module, *rest = span.split()
+            script = module.replace(".", "/") + ".py"
             assert (ROOT / script).is_file(), f"{_name(document)}: no {script}"
             source = (ROOT / script).read_text()
             for flag in (a for a in rest if a.startswith("--")):
