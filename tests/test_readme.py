@@ -205,8 +205,6 @@ def test_a_documented_benchmark_exists_with_its_options():
         text = document.read_text()
         as_file = re.search(r"python\s+benchmarks/", text)
         assert not as_file, f"{_name(document)}: python benchmarks/..., not python -m benchmarks.NAME"
-            f"{_name(document)}: python benchmarks/..., not -m"
-        )
         spans = re.findall(r"`python\s+-m\s+(benchmarks\.[^`]+)`", text) + re.findall(
             r"^python\s+-m\s+(benchmarks\..+)$", re.sub(r"\\\n\s*", " ", text), re.M
         )
