@@ -199,7 +199,8 @@ def test_a_first_order_family_fits_over_two_processes(tmp_path):
     assert estimator.order == 1 and estimator.plant == "heater"
     assert estimator.smooth == 0.75  # the fit's estimator tunes with its blur by default
     assert "| **all** |" in (out / "report.md").read_text()
-    assert sorted(json.loads((out / "stages.json").read_text())) == ["data", "plan", "report", "train"]
+    ledger = json.loads((out / "stages.json").read_text())
+    assert sorted(ledger) == ["complete", "data", "plan", "report", "train"] and ledger["complete"] is True
 
 
 def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp_path):
