@@ -103,6 +103,9 @@ def latency(estimator):
         f"peer: full model on 8 000 ordered candidates:   {1e3 * t_naive:8.1f} ms   "
         f"-> esojax.tune is {t_naive / t_tune:.0f}x faster"
     )
+    rule = esojax.ChoiceRule({"IAE": 1.0, "IAC": 1.0})
+    t_rule = timed(lambda: esojax.tune(*args[:4], sigma_n=0.01, rule=rule).J, 30)
+    print(f"the same by rule= (esojax.ChoiceRule):          {1e3 * t_rule:8.1f} ms   (goal <= 10 ms)")
     return z
 
 
