@@ -271,6 +271,13 @@ def _persistent_compilation_cache() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    import signal
+
+    from esojax import jobs
+
+    # Ctrl-C while Hydra and JAX import lands in the command line's code, not in a garbage
+    # collector callback that would swallow it (esojax.jobs); each long command sets its own.
+    previous = signal.signal(signal.SIGINT, jobs.on_interrupt)
     try:
         try:
             _main(argv)
@@ -279,6 +286,11 @@ def main(argv: list[str] | None = None) -> None:
     except BrokenPipeError:  # `esojax tune --help | head -2`: the reader has what it wanted
         _quiet_stdout()
         sys.exit(0)
+    except KeyboardInterrupt:  # before a command ran (a command's own is _report_errors'): nothing written
+        print("esojax: interrupted", file=sys.stderr)
+        sys.exit(130)
+    finally:
+        signal.signal(signal.SIGINT, previous)  # main() called in a program of its own: its handler back
 
 
 def _quiet_stdout() -> None:

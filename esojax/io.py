@@ -45,7 +45,7 @@ def atomic_write(path: str | os.PathLike, write) -> None:
 def require_writable_file(path: str | os.PathLike, option: str) -> Path:
     """Refuse, before any work, a file output that :func:`atomic_write` could not write: ``path``
     a directory, a folder on its way a file, or a folder that cannot be written (read-only, no
-    permission). Nothing is created: the nearest existing folder is probed with a temporary file.
+    permission). Nothing is created (:func:`require_writable_dir` on its folder).
 
     Raises:
       OSError: one line naming ``option``, the path and the problem.
@@ -59,7 +59,9 @@ def require_writable_file(path: str | os.PathLike, option: str) -> Path:
 
 def require_writable_dir(path: str | os.PathLike, option: str) -> Path:
     """Refuse, before any work, a folder output whose files could not be written: ``path`` an
-    existing file, a folder on its way a file, or not writable. Nothing is created.
+    existing file, a folder on its way a file, or not writable. Nothing is created: the nearest
+    folder that exists is asked (``os.access``) and probed with a temporary file, which also
+    finds what ``os.access`` passes for root (a read-only mount, ``/proc``).
 
     Raises:
       OSError: one line naming ``option``, the path and the problem.
@@ -75,13 +77,16 @@ def _require_writable_folder(folder: Path, option: str, path: Path) -> None:
     existing = folder
     while not existing.exists():  # atomic_write makes the missing folders below it
         existing = existing.parent
+    made = f"{option}={path} is" if existing == path else f"{option}={path} cannot be made: {existing} is"
     if not existing.is_dir():
-        raise OSError(f"{option}={path}: {existing} is a file, not a folder")
+        raise OSError(f"{made} a file, not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OSError(f"{made} not writable (permissions or a read-only file system)")
     try:
         with tempfile.TemporaryFile(dir=existing, prefix=".esojax-probe-"):
             pass
     except OSError as exc:
-        raise OSError(f"{option}={path}: cannot write in {existing} ({exc.strerror.lower()})") from None
+        raise OSError(f"{made} not writable ({(exc.strerror or str(exc)).lower()})") from None
 
 
 def unused_path(path: str | os.PathLike, *companions: str | os.PathLike) -> tuple[Path, ...]:

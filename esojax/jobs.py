@@ -17,6 +17,8 @@ import signal
 import threading
 from pathlib import Path
 
+from esojax import io
+
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C in a long job: ``str()`` is what was interrupted, what is kept, how to resume."""
@@ -52,7 +54,7 @@ def deferred_interrupts():
             signal.raise_signal(signal.SIGINT)
 
 
-def _on_interrupt(signum, frame) -> None:
+def on_interrupt(signum, frame) -> None:
     """Python's own SIGINT handler, but for a KeyboardInterrupt that would land in a garbage
     collector callback (JAX has one): Python prints it as "Exception ignored" and goes on. Such
     a signal is sent again a moment later, to land in the job's own code."""
@@ -72,7 +74,7 @@ def interruptible():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, _on_interrupt)
+    previous = signal.signal(signal.SIGINT, on_interrupt)
     try:
         yield
     finally:
@@ -81,27 +83,12 @@ def interruptible():
 
 def require_writable_dir(path: str | os.PathLike, key: str = "out") -> Path:
     """``path`` as an absolute :class:`Path` that is, or can be made, a directory this process
-    writes into; nothing is created. Checked before any work.
+    writes into (:func:`esojax.io.require_writable_dir`); nothing is created. Checked before any work.
 
     Raises:
-      ValueError: one line naming ``key=path`` and the problem: a file, a path through a file,
-        or a directory (the nearest one that exists) that this process may not write.
+      ValueError: one line naming ``key=path`` and the problem, then ``use another <key>``.
     """
-    path = Path(path).absolute()
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"{key}={path} is a file, not a directory: use another {key}")
-    existing = path
-    while not existing.exists():
-        existing = existing.parent
-    if not existing.is_dir():
-        raise ValueError(f"{key}={path} cannot be made: {existing} is a file, not a directory")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        if existing == path:
-            raise ValueError(
-                f"{key}={path} is not writable (permissions or a read-only file system): use another {key}"
-            )
-        raise ValueError(
-            f"{key}={path} cannot be made: {existing} is not writable (permissions or a read-only "
-            f"file system); use another {key}"
-        )
-    return path
+    try:
+        return io.require_writable_dir(Path(path).absolute(), key)
+    except OSError as exc:
+        raise ValueError(f"{exc}: use another {key}") from None

@@ -34,7 +34,9 @@ def tiny_run(tiny_dataset, tmp_path_factory):
         tiny_dataset,
         out,
         model="tiny",
-        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, calibration_systems=0),
+        config=TrainConfig(
+            epochs=3, lr=3e-3, batch_size=32, calibration_systems=0, loss="mse", schedule="constant"
+        ),
         progress=False,
     )
     return out, estimator
@@ -55,7 +57,9 @@ def first_order_run(tmp_path_factory):
         root / "data",
         root / "run",
         model="tiny",
-        config=TrainConfig(epochs=3, lr=3e-3, batch_size=32, loss="log_mse", calibration_systems=60),
+        config=TrainConfig(
+            epochs=3, lr=3e-3, batch_size=32, loss="log_mse", schedule="constant", calibration_systems=60
+        ),
         progress=False,
     )
     return root, estimator

@@ -211,7 +211,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     # progress=false hides the bars, not the epoch summaries.
-    assert "epoch 1: train" in proc.stderr and "batch/s" not in proc.stderr
+    assert "epoch 1/2: train" in proc.stderr and "batch/s" not in proc.stderr
     proc = run_cli("evaluate", plant, "data=data", "estimator=run/estimator", "out=eval", cwd=tmp_path)
     assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
     params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}

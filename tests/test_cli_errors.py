@@ -262,7 +262,7 @@ CASES = {
     ),
     "simulate, unwritable plot": (
         ["simulate", "plot=/proc/x.png"],
-        "plot=/proc/x.png: cannot write in /proc",
+        "plot=/proc/x.png cannot be made: /proc is not writable",
     ),
     "train, patience 0": ([*TRAIN, "data=good", "patience=0"], "patience must be >= 1"),
     "train, progress off": ([*TRAIN, "data=good", "progress=off"], "progress must be true or false"),
@@ -297,7 +297,7 @@ CASES = {
     ),
     "tune, export under a file": (
         ["tune", "experiment=ref.csv", "out=t.json", "plot=t.png", "export=ref.csv/rig"],
-        "export=ref.csv/rig: ref.csv is a file, not a folder",
+        "export=ref.csv/rig cannot be made: ref.csv is a file, not a directory",
     ),
     "tune, export_dt too long for the observer": (
         ["tune", "experiment=ref.csv", "out=t.json", "plot=t.png", "export=rig", "export_dt=10"],
@@ -369,9 +369,8 @@ def test_train_into_a_run_with_other_settings_is_refused_and_changes_nothing(
     shutil.copytree(tiny_run[0], workdir / "run")
     before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (workdir / "run").rglob("*") if p.is_file()}
     # tiny_run's settings, a longer run (epochs may change on resume), and one setting that may not.
-    line = _run_expecting_error(
-        workdir, capfd, *TRAIN, "data=good", "lr=3e-3", "batch_size=32", "epochs=5", override
-    )
+    settings = ["lr=3e-3", "batch_size=32", "loss=mse", "schedule=constant", "epochs=5"]
+    line = _run_expecting_error(workdir, capfd, *TRAIN, "data=good", *settings, override)
     assert f"holds a run made with {recorded}: resume it with those" in line
     after = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in (workdir / "run").rglob("*") if p.is_file()}
     assert after == before

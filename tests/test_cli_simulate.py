@@ -191,8 +191,14 @@ REFUSED = {
         "record_rate must be m1d's record rate (100 Hz) times a whole number that divides its 10 steps",
     ),
     "a rate without a file": (["record_rate=1000"], "record_rate is the rate of a recording's rows"),
-    "an unwritable recording": (["record=/proc/rec.csv"], "record=/proc/rec.csv: cannot write in /proc"),
-    "an unwritable plot": (["record=rec.csv", "plot=/proc/x.png"], "plot=/proc/x.png: cannot write in /proc"),
+    "an unwritable recording": (
+        ["record=/proc/rec.csv"],
+        "record=/proc/rec.csv cannot be made: /proc is not writable",
+    ),
+    "an unwritable plot": (
+        ["record=rec.csv", "plot=/proc/x.png"],
+        "plot=/proc/x.png cannot be made: /proc is not writable",
+    ),
     "a folder": (["record=folder.csv"], "record=folder.csv is a directory, not a file"),
     "a plot of no format": (
         ["plot=loop.pgn"],

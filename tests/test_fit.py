@@ -217,7 +217,7 @@ def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp
         (
             "SLOW",
             "universal",
-            "init=universal: plant 'slow''s design is not the canonical one in its units (order 1, k=4, "
+            "init=universal: the design of plant 'slow' is not the canonical one in its units (order 1, k=4, "
             "g_hat=5, x_scale=1): horizon is 20.0, not 10.0",
         ),
     ):

@@ -106,7 +106,7 @@ def test_generate_records_float64_and_a_float32_process_cannot_finish_it(tmp_pat
     manifest = data.generate("m1d", "train", 64, 0, out, shard_size=32, progress=False)
     assert manifest["complete"] and manifest["precision"] == "float64"
     data.generate("m1d", "validation", 32, 0, out, shard_size=32, progress=False)
-    cfg = TrainConfig(calibration_systems=0, epochs=1, batch_size=16)
+    cfg = TrainConfig.paper(calibration_systems=0, epochs=1, batch_size=16)
     estimator = train("m1d", out, tmp_path / "run", model="tiny", config=cfg, progress=False)
     assert np.isfinite(estimator.info["best_val_loss"])
     line = json.loads((tmp_path / "run" / "metrics.jsonl").read_text())
