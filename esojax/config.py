@@ -86,6 +86,25 @@ def reference_inputs(plant: Plant, cfg: DictConfig) -> tuple[dict, float, list, 
     return params, sigma_n, x_test0, x0
 
 
+def loop_units(cfg: DictConfig):
+    """``plant=universal``'s loop from ``order``, ``k``, ``g_hat`` and ``x_scale`` (docs/method.md §7.1).
+
+    Raises:
+      ValueError: ``"plant=universal: <what is wrong>"``, naming the option.
+    """
+    from esojax.units import LoopUnits
+
+    try:
+        return LoopUnits(
+            option(cfg, "order", int),
+            option(cfg, "k", float),
+            option(cfg, "g_hat", float),
+            option(cfg, "x_scale", float),
+        )
+    except ValueError as exc:
+        raise ValueError(f"plant=universal: {exc}") from None
+
+
 def estimator_path(cfg: DictConfig):
     """``estimator=DIR`` (or its older name ``checkpoint=DIR``); ``None``: the shipped one."""
     return cfg.get("estimator") or cfg.get("checkpoint")

@@ -15,7 +15,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from esojax import plotting, recording
-from esojax.config import option, reference_inputs
+from esojax.config import loop_units, option, reference_inputs
 from esojax.criteria import CRITERIA
 from esojax.design import Design
 from esojax.io import require_writable_file, unused_path
@@ -123,15 +123,7 @@ def _plant(cfg: DictConfig) -> tuple[Plant, LoopUnits | None]:
             f"order=2 g_hat=40 k=8 x_scale=0.5 record=servo.csv; missing: {', '.join(missing)}); "
             "plant=universal2 (or universal1) simulates its family in canonical units"
         )
-    try:
-        units = LoopUnits(
-            option(cfg, "order", int),
-            option(cfg, "k", float),
-            option(cfg, "g_hat", float),
-            option(cfg, "x_scale", float),
-        )
-    except ValueError as exc:
-        raise ValueError(f"plant=universal: {exc}") from None
+    units = loop_units(cfg)
     return get_plant(f"universal{units.order}"), units
 
 

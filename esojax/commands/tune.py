@@ -14,7 +14,7 @@ from omegaconf import DictConfig
 from esojax import plotting, recording
 from esojax.choice import ChoiceRule
 from esojax.cli import UserError
-from esojax.config import criteria_values, criterion_weights, estimator_path, option, state
+from esojax.config import criteria_values, criterion_weights, estimator_path, loop_units, option, state
 from esojax.criteria import CRITERIA
 from esojax.estimator import load_estimator, read_estimator
 from esojax.export import sample_period
@@ -22,7 +22,6 @@ from esojax.export import write as write_observer
 from esojax.io import atomic_write, require_writable_dir, require_writable_file, unused_path
 from esojax.plants import get_plant
 from esojax.tuning import require_canonical, tune, tune_in_units
-from esojax.units import LoopUnits
 from esojax.warning_categories import (
     EsojaxWarning,
     UnfamiliarRecording,  # noqa: F401  (its old home)
@@ -192,15 +191,7 @@ def _loop(cfg: DictConfig):
             return tune(estimator, *args, **kwargs).replace(g_hat=plant.g_hat)
 
         return plant.name, estimator, plant.design, plant.order, tuner, None
-    try:
-        units = LoopUnits(
-            option(cfg, "order", int),
-            option(cfg, "k", float),
-            option(cfg, "g_hat", float),
-            option(cfg, "x_scale", float),
-        )
-    except ValueError as exc:
-        raise UserError(f"plant=universal: {exc}") from None
+    units = loop_units(cfg)
     path = estimator_path(cfg)
     estimator = load_estimator(f"universal{units.order}") if path is None else read_estimator(path)
     require_canonical(estimator, units.order, f"estimator {path}")  # before the recording is read
