@@ -371,6 +371,8 @@ def _main(argv: list[str] | None) -> None:
         message = _in_our_words(command, exc) or _hydra_message(exc)
         print(f"esojax {command}: error: {message}", file=sys.stderr)
         sys.exit(2)
+    except BrokenPipeError:  # the reader of `--cfg job` stopped early: main() says nothing of it
+        raise
     except OSError as exc:  # Hydra's own folders (hydra.run.dir, hydra.sweep.dir): the command's are named
         where = f" {exc.filename}" if exc.filename else ""
         print(
