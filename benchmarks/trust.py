@@ -12,7 +12,7 @@ weightings it prints
   same split-conformal interval made from the calibration's log ratios at a *random* candidate
   (what a test-split error gives, blind to the arg-min's selection effect);
 - that share at the choices in the slow corner (``esojax.trust.slow_corner``) and elsewhere,
-  beside the pooled interval's (every calibration choice's scores, as before session 24);
+  beside the pooled interval's (one set of scores, every calibration choice's, for every choice);
 - the share of the family's own recordings flagged unfamiliar, and of every other shipped or
   benchmark family's of the same order run on this family's design;
 - the regret J_NN / J_ideal − 1 (median, 90th percentile) of the plain choice and of the
@@ -62,8 +62,8 @@ def study(name: str, systems: int, seed: int) -> dict:
     weightings = tuning.PAPER_WEIGHTINGS
     arrays = evaluation.tuning_study(estimator, plant, drawn, weightings, seed=2 * seed)
     cands = tuning.candidates(None, plant.design, plant.n_lambdas)
-    # tune's intervals, and beside them the pooled one (one set of scores for every choice, as
-    # before session 24), on the same choices.
+    # tune's intervals, and beside them the pooled one (one set of scores for every choice), on
+    # the same choices.
     coverage, pooled = (
         evaluation.interval_coverage(
             calibration,
@@ -174,7 +174,7 @@ def main() -> None:
             f"{100 * row['width_90_median']:.1f} %; peer (scores at a random candidate) "
             f"{100 * row['naive_coverage_90_mean']:.1f} %; at the {100 * row['slow_choices']:.0f} % "
             f"of choices in the slow corner {_percent(row['coverage_90_slow'])}, elsewhere "
-            f"{_percent(row['coverage_90_rest'])} (pooled interval, before session 24: "
+            f"{_percent(row['coverage_90_rest'])} (pooled interval: "
             f"{_percent(row['pooled_coverage_90_slow'])}, {_percent(row['pooled_coverage_90_rest'])}); "
             f"own recordings flagged "
             f"{100 * row['own_flagged']:.1f} %, "

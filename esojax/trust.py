@@ -58,7 +58,7 @@ class Familiarity(NamedTuple):
     unfamiliar, the ``held_out (H,)`` scores it is the ``1 - FALSE_ALARM`` quantile of, the
     correlation ``shrinkage`` chosen and the whitened features of the family's recordings,
     ``reference (R, F)`` float16, that a score measures the distance to the nearest of (``None``:
-    the distance to the mean, as calibrations made before session 17 score)."""
+    the distance to the mean, which a calibration without a ``reference`` array scores)."""
 
     mean: np.ndarray
     whitening: np.ndarray
@@ -87,8 +87,8 @@ class Calibration:
         the ``1 - FALSE_ALARM`` quantile of.
       info: how it was made (family, systems, seed).
       reference: ``(R, F)`` float16, the whitened features of the recordings whose nearest a
-        score measures the distance to; ``None`` for a calibration made before session 17, which
-        scores the distance to the mean (its threshold was set so).
+        score measures the distance to; ``None`` for a calibration that carries no ``reference``
+        array, which scores the distance to the mean (its threshold was set so).
     """
 
     predicted: np.ndarray

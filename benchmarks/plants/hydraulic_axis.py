@@ -1,6 +1,6 @@
 """A valve-controlled hydraulic cylinder's position loop in millimetres and seconds, written for
 benchmarks/universal.py alone (held out: written before any estimator or family change was
-measured on it, session 21).
+measured on it).
 
 ``x'' = b √(1 − r(x)) (1 + a_p sin(ω_p t)) · u − c x' − F(x') − k_s x − k_c max(x − x_c, 0) + d(t)``:
 x the rod's position error (mm), u the servo valve's command (a fraction of its stroke). The

@@ -1,5 +1,5 @@
 """A multirotor's altitude loop in metres and seconds, written for benchmarks/universal.py alone
-(held out: written before any estimator or family change was measured on it, session 20).
+(held out: written before any estimator or family change was measured on it).
 
 ``z'' = b (1 + ρ / (1 + ((h0 + z) / 0.25)²)) cos φ(t) · u − c1 z' − c2 z'|z'| + d(t)``: z the height
 error (m) about a hover setpoint h0, u the collective throttle about hover (a fraction). Thrust

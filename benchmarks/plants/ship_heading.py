@@ -1,5 +1,5 @@
 """A ship's heading loop in degrees and seconds, written for benchmarks/universal.py alone (held
-out: written before any estimator or family change was measured on it, session 20).
+out: written before any estimator or family change was measured on it).
 
 Nomoto's second-order model with Norrbin's nonlinear manoeuvring term (Fossen, "Handbook of
 Marine Craft Hydrodynamics and Motion Control", 2011, §7.2):
