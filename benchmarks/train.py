@@ -74,8 +74,8 @@ def worker(args) -> dict:
     from jax.sharding import NamedSharding, PartitionSpec
 
     import esojax
-    from esojax import parallel, tuning
-    from esojax.estimator import Estimator, InputScaler, _predict_on_grid, build_model, init_params
+    from esojax import parallel
+    from esojax.estimator import Estimator, InputScaler, build_model, init_params, predict_criteria_on_grid
     from esojax.training import TrainConfig, make_optimizer, step_rate, train_step
 
     rng = np.random.default_rng(0)
@@ -90,7 +90,7 @@ def worker(args) -> dict:
 
     z = esojax.simulate("m1d", REFERENCE, esojax.bandwidth(25.0, order=2), [-0.5, -0.5], sigma_n=0.01).z_hat
     tune_args = (estimator, z, [-0.5, -0.5], [0.5, 0.5], {"IAE": 1.0, "IAC": 1.0})
-    axis, index = tuning._grid(None, estimator.design, estimator.order + 1)
+    axis, index = estimator.design.grid(estimator.order + 1)
     embedding = estimator.embed(z)
     xt, x0 = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
 
@@ -151,11 +151,11 @@ def worker(args) -> dict:
                 lambda: estimator.predict_on_grid(embedding, axis, index, 0.01, xt, x0), 50
             )
         else:  # the peer: the grid's candidates split over the devices
-            params = estimator._replicated_params(mesh)
+            params = estimator.replicated_params(mesh)
             e = jax.device_put(embedding, NamedSharding(mesh, PartitionSpec()))
             split_index = NamedSharding(mesh, PartitionSpec(parallel.BATCH_AXIS))
             out["grid_ms"] = 1e3 * median_time(
-                lambda: _predict_on_grid(
+                lambda: predict_criteria_on_grid(
                     estimator.model,
                     estimator.scaler,
                     estimator.criteria_normaliser,

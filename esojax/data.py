@@ -615,7 +615,9 @@ def _assemble(split_dir: Path, config: dict, n_shards: int, plant: Plant) -> dic
     n = config["n"]
     metas = [json.loads((shard_dir / f"{i:05d}.json").read_text()) for i in range(n_shards)]
     shards = [np.load(shard_dir / f"{i:05d}.npy", mmap_mode="r") for i in range(n_shards)]
-    files = {name: _concatenated(split_dir / f"{name}.npy", [s[name] for s in shards]) for name in ARRAYS}
+    files = {
+        name: write_concatenated(split_dir / f"{name}.npy", [s[name] for s in shards]) for name in ARRAYS
+    }
     manifest = {
         "config": config,
         "complete": True,
@@ -697,7 +699,9 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     split_dir.mkdir(parents=True, exist_ok=True)
     n = sum(record["count"] for record in records)
     arrays = [load(path, split) for path in paths]  # shapes checked against each manifest
-    files = {name: _concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS}
+    files = {
+        name: write_concatenated(split_dir / f"{name}.npy", [a[name] for a in arrays]) for name in ARRAYS
+    }
     offsets = np.cumsum([0] + [record["count"] for record in records])
     log_share = sum(r["config"].get("log_share", 0.0) * r["count"] for r in records) / n
     keep_diverged = any(r["config"].get("keep_diverged", False) for r in records)
@@ -734,7 +738,7 @@ def concatenate(sources, out: str | os.PathLike, split: str = "train") -> dict:
     return result
 
 
-def _concatenated(path: Path, parts: list[np.ndarray]) -> dict:
+def write_concatenated(path: Path, parts: list[np.ndarray]) -> dict:
     """``parts`` (memory maps, ``(n_i, ...)``) written one after the other to ``path`` as one
     ``.npy`` (atomically, a block of rows at a time); its manifest entry."""
     shape = (sum(len(part) for part in parts),) + parts[0].shape[1:]

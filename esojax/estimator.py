@@ -346,7 +346,7 @@ class Estimator:
         (M, n + 1)`` ascending positions): :meth:`predict_from_embedding` with the λ block run once
         per axis value."""
         args = (embedding, axis, index, sigma_n, x_test0, x0)
-        return _predict_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
+        return predict_criteria_on_grid(self.model, self.scaler, self.criteria_normaliser, self.params, *args)
 
     def predict_rows(
         self, z_hat_test, lambdas, sigma_n, x_test0, x0, *, size: int | None = None, devices: str = "all"
@@ -369,11 +369,11 @@ class Estimator:
         if mesh.size > 1:
             split = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(parallel.BATCH_AXIS))
             rows = jax.device_put(rows, split)
-            params = self._replicated_params(mesh)
+            params = self.replicated_params(mesh)
         out = _predict_rows(self.model, self.scaler, self.criteria_normaliser, params, *rows)
         return np.asarray(out)[:n]
 
-    def _replicated_params(self, mesh: jax.sharding.Mesh):
+    def replicated_params(self, mesh: jax.sharding.Mesh):
         """The weights held whole by each device of ``mesh``, made once per device set."""
         key = tuple(d.id for d in mesh.devices.flat)
         if key not in self._replicas:
@@ -480,7 +480,9 @@ def _predict_rows(model, scaler, normaliser, params, z_hat, lambdas, sigma_n, x_
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2))
-def _predict_on_grid(model, scaler, normaliser, params, embedding, axis, index, sigma_n, x_test0, x0):
+def predict_criteria_on_grid(model, scaler, normaliser, params, embedding, axis, index, sigma_n, x_test0, x0):
+    """:meth:`Estimator.predict_on_grid` as a pure function of its raw inputs (the weights
+    given, e.g. :meth:`Estimator.replicated_params` for candidates split over devices)."""
     extras = scaler.extras(sigma_n, x_test0, x0)
     y = model.apply(
         {"params": params},

@@ -25,7 +25,7 @@ def main(src: str, out: str) -> None:
     split_dir = Path(out) / "train"
     split_dir.mkdir(parents=True, exist_ok=False)
     files = {
-        name: data._concatenated(split_dir / f"{name}.npy", [np.asarray(a)[finite]])
+        name: data.write_concatenated(split_dir / f"{name}.npy", [np.asarray(a)[finite]])
         for name, a in arrays.items()
     }
     config = {k: v for k, v in record["config"].items() if k != "keep_diverged"} | {"n": kept}
