@@ -19,6 +19,8 @@ from jax.experimental import multihost_utils
 from esojax.io import sha256, write_json
 from esojax.jobs import deferred_interrupts
 
+__all__ = ["manager", "restore", "save", "status"]
+
 
 def manager(directory: str | Path, keep: int) -> ocp.CheckpointManager:
     """An Orbax manager of ``directory`` keeping the newest ``keep`` steps."""

@@ -7,6 +7,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+# Internal: the argument checks esojax's own entry points make; importable, not for users.
+__all__: list[str] = []
+
 if TYPE_CHECKING:  # checks imports nothing of esojax: the criteria table and the plants both use it
     from esojax.plants import Plant
 

@@ -22,6 +22,8 @@ import numpy as np
 from esojax import checks, trust
 from esojax.criteria import CRITERIA, finite_cost, weight_vector
 
+__all__ = ["ChoiceRule"]
+
 #: The relative margin of the float32 pass of :meth:`ChoiceRule.replay` over the float64 J: its
 #: rounding of non-negative weights times non-negative criteria, summed, is below 6·2⁻²⁴ of J.
 _MARGIN = 1e-5

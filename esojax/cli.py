@@ -16,6 +16,8 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+__all__ = ["main"]
+
 if TYPE_CHECKING:
     from omegaconf import DictConfig
 

@@ -9,6 +9,9 @@ from omegaconf import DictConfig, OmegaConf
 from esojax import distributed
 from esojax.plants import Plant
 
+# Internal: what the commands and experiments read from a Hydra config; importable, not for users.
+__all__: list[str] = []
+
 
 def option(cfg: DictConfig, key: str, kind: type, minimum=None, optional: bool = False):
     """``cfg[key]`` (a dotted key) as ``kind`` (int, float or bool), at least ``minimum``.

@@ -5,6 +5,8 @@ loop ``x1'' ≈ -k2 x1' - k1 x1`` has a double pole at ``-k``. Order 1: ``u = (-
 the compensated ``x1' ≈ -k x1`` a pole at ``-k``. The gains are those of ``(s + k)^n``.
 """
 
+__all__ = ["control", "feedback_gains"]
+
 DEFAULT_K = 4.0
 
 

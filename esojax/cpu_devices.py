@@ -12,6 +12,8 @@ from __future__ import annotations
 import os
 import sys
 
+__all__ = ["use_every_core"]
+
 
 def use_every_core() -> int | None:
     """Ask for one CPU device per core of this process's affinity, unless a choice was made

@@ -10,6 +10,8 @@ from numpy.typing import ArrayLike
 
 from esojax import checks
 
+__all__ = ["CRITERIA", "N_CRITERIA", "cost", "finite_cost", "relative_error", "weight_vector", "weighted_sum"]
+
 
 class Step(NamedTuple):
     """The signals of one step q of a loop that the criteria integrate (scalars, or matching

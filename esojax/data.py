@@ -50,6 +50,26 @@ from esojax.observer import bandwidth
 from esojax.plants import Plant, get_plant
 from esojax.simulation import run_batches
 
+__all__ = [
+    "ARRAYS",
+    "DatasetError",
+    "FORMAT_VERSION",
+    "SPLITS",
+    "batch_rows",
+    "batches",
+    "concatenate",
+    "criteria_normaliser",
+    "draw_inputs",
+    "generate",
+    "generate_shard",
+    "load",
+    "log_cell_mass",
+    "manifest",
+    "precision",
+    "simulate_samples",
+    "write_concatenated",
+]
+
 SPLITS = {"train": 0, "validation": 1, "test": 2}
 #: The paper's split sizes (docs/method.md §3.1).
 PAPER_SIZES = {"train": 80_000, "validation": 20_000, "test": 12_000}

@@ -20,6 +20,8 @@ import numpy as np
 from esojax.criteria import finite_cost, weight_vector
 from esojax.units import CANONICAL, LoopUnits
 
+__all__ = ["default_lambdas", "table"]
+
 #: Where the tables ship: ``universal{n}.npz`` for order n.
 TABLE_DIR = Path(str(resources.files("esojax") / "pretrained" / "defaults"))
 

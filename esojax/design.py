@@ -18,6 +18,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+__all__ = ["PAPER", "Design"]
+
 
 @dataclasses.dataclass(frozen=True)
 class Design:

@@ -16,6 +16,8 @@ import jax
 import numpy as np
 from jax.experimental import multihost_utils
 
+__all__ = ["initialize"]
+
 #: ``distributed=`` choices: ``auto`` joins a run only under a cluster manager that started
 #: several processes; ``true`` always (the cluster manager or the explicit arguments say how).
 MODES = ("auto", "true", "false")

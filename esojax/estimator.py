@@ -37,6 +37,21 @@ from esojax.plants import Plant, get_plant
 from esojax.trust import Calibration
 from esojax.units import CANONICAL, LoopUnits
 
+__all__ = [
+    "FORMAT_VERSION",
+    "MODEL_PRESETS",
+    "Estimator",
+    "InputScaler",
+    "PerformanceEstimator",
+    "attach_calibration",
+    "build_model",
+    "init_params",
+    "load_estimator",
+    "predict_criteria",
+    "predict_criteria_on_grid",
+    "read_estimator",
+]
+
 #: The layout of ``estimator.json`` this esojax writes and reads, recorded as its ``"format"``. A
 #: record of any other format, or of none (written before formats were recorded), is refused.
 FORMAT_VERSION = 1

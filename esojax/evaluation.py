@@ -21,6 +21,15 @@ from esojax.tuning import candidates, tune, tune_in_units
 from esojax.units import LoopUnits
 from esojax.warning_categories import UnfamiliarRecording
 
+__all__ = [
+    "accuracy",
+    "interval_coverage",
+    "predict_split",
+    "regret_percentile",
+    "tuning_study",
+    "tuning_summary",
+]
+
 #: The paper's Table 2 (test split): mean MAPE in % per plant.
 PAPER_MEAN_MAPE = {"m1d": 2.43, "ns": 3.98}
 

@@ -29,6 +29,8 @@ from esojax.controller import feedback_gains
 from esojax.io import atomic_write, require_writable_dir
 from esojax.observer import h_matrix, observer_gains, zoh_integral, zoh_squarings
 
+__all__ = ["FILES", "c_header", "discrete_observer", "write"]
+
 #: What :func:`write` puts in the directory.
 FILES = ("observer.json", "observer.h")
 

@@ -44,6 +44,8 @@ from esojax.systems import draw_systems
 from esojax.training import TrainConfig, initial_estimator, step_rate, train
 from esojax.tuning import PAPER_WEIGHTINGS, TrustUnavailable, candidates
 
+__all__ = ["FORMAT_VERSION", "RECIPE", "STAGES", "BudgetWarning", "FitRecipe", "Plan", "fit", "report"]
+
 
 @dataclasses.dataclass(frozen=True)
 class FitRecipe:

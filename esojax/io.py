@@ -9,6 +9,8 @@ import secrets
 import tempfile
 from pathlib import Path
 
+__all__ = ["atomic_write", "sha256", "write_json"]
+
 
 def atomic_write(path: str | os.PathLike, write) -> None:
     """``write(file)`` into a temporary file beside ``path``, fsync, then rename onto it.

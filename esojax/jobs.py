@@ -19,6 +19,9 @@ from pathlib import Path
 
 from esojax import io
 
+# Internal: the long commands' shared machinery; importable, not for users.
+__all__: list[str] = []
+
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C in a long job: ``str()`` is what was interrupted, what is kept, how to resume."""

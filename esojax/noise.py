@@ -24,6 +24,8 @@ import jax.extend.random as jex_random
 import jax.numpy as jnp
 from jax import lax
 
+__all__ = ["unit_noise"]
+
 BLOCK = 10
 BOUND = 3.0
 

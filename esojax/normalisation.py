@@ -17,6 +17,8 @@ import numpy as np
 
 from esojax.criteria import N_CRITERIA
 
+__all__ = ["CriteriaNormaliser"]
+
 #: A log map floors ``c - offset`` here before the log.
 LOG_FLOOR = 1e-6
 #: A fitted log map spans the training labels' log range widened by this much on each side, so

@@ -15,6 +15,8 @@ import numpy as np
 from esojax import checks
 from esojax.plants.base import ORDERS
 
+__all__ = ["bandwidth", "eso_increment", "gains_of", "h_matrix", "observer_gains", "zoh_integral"]
+
 Array = jax.Array
 
 

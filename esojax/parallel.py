@@ -20,6 +20,8 @@ import jax
 import numpy as np
 from jax.sharding import AxisType, Mesh, NamedSharding, PartitionSpec
 
+__all__ = ["BATCH_AXIS", "compute_devices", "data_mesh", "global_batch", "replicate"]
+
 BATCH_AXIS = "batch"
 #: Loops per device are padded to a multiple of this. XLA's CPU code runs the body of
 #: a vectorised loop and its scalar remainder with different instructions (sin, FMA),

@@ -13,6 +13,17 @@ from matplotlib.figure import Figure
 
 from esojax.io import atomic_write, require_writable_file
 
+__all__ = [
+    "budget_curve",
+    "compare_transients",
+    "cost_ratios",
+    "coverage_curve",
+    "landscape",
+    "predicted_vs_true",
+    "regret_cdf",
+    "transient",
+]
+
 #: Figure formats a ``plot=`` file may name by its suffix: what matplotlib's Agg, PDF, PS and
 #: SVG backends write.
 FORMATS = ("png", "pdf", "svg", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")

@@ -32,6 +32,8 @@ from esojax import checks
 from esojax.design import Design
 from esojax.io import atomic_write
 
+__all__ = ["Recording", "RecordingError", "read", "write", "write_csv", "write_npz"]
+
 METADATA = ("sigma_n", "x_test0", "x0")
 #: Design fields a recording may state; each must equal the design's.
 DESIGN_METADATA = ("basic_omega0", "k")

@@ -30,6 +30,8 @@ from esojax.estimator import Estimator, InputScaler, build_model, init_params
 from esojax.io import atomic_write, require_format, write_json
 from esojax.normalisation import CriteriaNormaliser
 
+__all__ = ["FORMAT_VERSION", "RunDirectory"]
+
 #: The layout of ``run.json`` (and of the checkpoints beside it) this esojax writes and reads,
 #: recorded as its ``"format"``. A run of any other format, or of none (started before formats were
 #: recorded), is refused: it neither resumes nor exports.

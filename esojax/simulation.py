@@ -31,6 +31,19 @@ from esojax.noise import unit_noise_block
 from esojax.observer import eso_increment, gains_of, zoh_integral
 from esojax.plants import Plant, get_plant
 
+__all__ = [
+    "DEFAULT_CHUNK",
+    "LoopResult",
+    "LoopState",
+    "Rollout",
+    "actuator",
+    "loop_keys",
+    "rollout",
+    "rollout_batch",
+    "simulate",
+    "trajectory",
+]
+
 DEFAULT_CHUNK = 16_384
 #: Steps unrolled per scan iteration. Measured on a 2-core x86 CPU: 5 beats 1, 2 and 10
 #: (at 10, XLA's fusion recomputes shared producers and throughput halves).

@@ -13,6 +13,8 @@ import numpy as np
 
 from esojax.plants import Plant
 
+__all__ = ["System", "draw_systems"]
+
 
 @dataclasses.dataclass
 class System:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+__all__ = ["LOSS_NAMES", "PAPER_RECIPE", "SCHEDULE_NAMES", "SHIPPED_RECIPE", "TrainConfig"]
+
 #: ``loss=`` choices (defined in :data:`esojax.training.LOSSES`).
 LOSS_NAMES = ("mse", "mae", "log_mse")
 #: ``schedule=`` choices (defined in :data:`esojax.training.SCHEDULES`).

@@ -51,6 +51,23 @@ from esojax.run_directory import RunDirectory
 from esojax.train_config import TrainConfig
 from esojax.units import LoopUnits
 
+__all__ = [
+    "LOSSES",
+    "SCHEDULES",
+    "create_train_state",
+    "eval_step",
+    "evaluate",
+    "export",
+    "initial_estimator",
+    "make_optimizer",
+    "prepare_batch",
+    "step_rate",
+    "train",
+    "train_epoch",
+    "train_step",
+    "within_group_error",
+]
+
 #: Normalised targets are floored here before the log loss takes their log: a criterion clipped
 #: to 0 by the normalisation would otherwise give log 0.
 LOG_FLOOR = 1e-5

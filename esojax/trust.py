@@ -36,6 +36,34 @@ from esojax.recording import Recording
 from esojax.simulation import simulate
 from esojax.systems import draw_systems
 
+__all__ = [
+    "FALSE_ALARM",
+    "FILE",
+    "LEVEL",
+    "MIN_CLASS",
+    "SHRINKAGES",
+    "Calibration",
+    "Familiarity",
+    "Trial",
+    "basic_experiments",
+    "basic_features",
+    "basic_recordings",
+    "bounded",
+    "calibrate",
+    "choice_scores",
+    "class_scores",
+    "conformal_bounds",
+    "familiarity",
+    "from_arrays",
+    "novelty_model",
+    "novelty_scores",
+    "recording_features",
+    "risk_factors",
+    "slow_corner",
+    "trials",
+    "with_familiarity",
+]
+
 #: The default coverage of an interval.
 LEVEL = 0.9
 #: The share of the family's own recordings the familiarity threshold flags.

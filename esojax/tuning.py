@@ -36,6 +36,24 @@ from esojax.simulation import simulate
 from esojax.units import CANONICAL, LoopUnits
 from esojax.warning_categories import TrustUnavailable, UnfamiliarRecording
 
+__all__ = [
+    "PAPER_WEIGHTINGS",
+    "InfeasibleConstraints",
+    "TuneResult",
+    "bandwidth_choice",
+    "candidates",
+    "choose",
+    "full_landscape",
+    "ideal_tune",
+    "interval_bounds",
+    "random_omega0",
+    "replayed_choices",
+    "smoothed_landscape",
+    "tune",
+    "tune_in_units",
+    "tune_universal",
+]
+
 #: The weightings the paper tunes for (its Figs. 9-12 and Table 3): M1D's three, then NS's four.
 PAPER_WEIGHTINGS = (
     {"IAE": 1.0},

@@ -29,6 +29,8 @@ from esojax import checks
 from esojax.criteria import CRITERIA
 from esojax.design import PAPER, Design
 
+__all__ = ["CANONICAL", "LoopUnits"]
+
 #: The canonical design: the paper's.
 CANONICAL = PAPER
 

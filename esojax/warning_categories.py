@@ -7,6 +7,8 @@ or catch it (``pytest.warns``).
 
 from __future__ import annotations
 
+__all__ = ["EsojaxWarning", "TrustUnavailable", "UnfamiliarRecording"]
+
 
 class EsojaxWarning(UserWarning):
     """The base of every warning esojax gives."""

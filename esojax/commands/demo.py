@@ -18,6 +18,8 @@ from esojax.simulation import simulate, trajectory
 from esojax.tuning import bandwidth_choice, ideal_tune, tune
 from esojax.warning_categories import UnfamiliarRecording
 
+__all__ = ["run"]
+
 
 def run(cfg: DictConfig) -> dict:
     family = get_plant(cfg.plant.name)

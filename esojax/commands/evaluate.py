@@ -14,6 +14,8 @@ from esojax.estimator import load_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 
+__all__ = ["run"]
+
 
 def run(cfg: DictConfig) -> dict:
     max_test = option(cfg, "max_test", int, 1, optional=True)

@@ -11,6 +11,8 @@ from esojax.cli import UserError
 from esojax.config import option
 from esojax.io import require_writable_dir
 
+__all__ = ["run"]
+
 
 def run(cfg: DictConfig) -> str:
     name = cfg.experiment.name

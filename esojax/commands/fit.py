@@ -8,6 +8,8 @@ from esojax.config import join_distributed, option
 from esojax.fitting import final_line, fit
 from esojax.jobs import interruptible
 
+__all__ = ["run"]
+
 
 @interruptible()
 def run(cfg: DictConfig):

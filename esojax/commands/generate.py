@@ -12,6 +12,8 @@ from esojax.config import option
 from esojax.jobs import interruptible
 from esojax.plants import get_plant
 
+__all__ = ["run"]
+
 
 @interruptible()
 def run(cfg: DictConfig) -> list[dict]:

@@ -24,6 +24,8 @@ from esojax.plants import Plant, get_plant
 from esojax.simulation import StepRecord, trajectory
 from esojax.units import LoopUnits
 
+__all__ = ["run"]
+
 #: ``plant=universal``: esojax tune's loop without a model (docs/method.md §7.3), simulated here as
 #: its family's reference system in the loop's units (order=, g_hat=, k=, x_scale=).
 UNIVERSAL = "universal"

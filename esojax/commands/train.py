@@ -9,6 +9,8 @@ from esojax.jobs import interruptible
 from esojax.plants import get_plant
 from esojax.training import TrainConfig, train
 
+__all__ = ["run"]
+
 
 @interruptible()
 def run(cfg: DictConfig):

@@ -27,6 +27,8 @@ from esojax.warning_categories import (
     UnfamiliarRecording,  # noqa: F401  (its old home)
 )
 
+__all__ = ["run"]
+
 #: ``plant=universal``: a loop in its own units, tuned by the universal estimator of its order.
 UNIVERSAL = "universal"
 #: What ``tune_result.json`` holds of docs/method.md §8 (``null`` without a calibration).

@@ -14,6 +14,8 @@ from esojax.estimator import attach_calibration, read_estimator
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 
+__all__ = ["run"]
+
 #: The table's header lines (table.md).
 HEADER = ("| estimator | systems | candidates | novelty threshold |", "|---|---|---|---|")
 

@@ -15,6 +15,8 @@ from esojax.simulation import simulate, trajectory
 from esojax.systems import System
 from esojax.tuning import bandwidth_choice, ideal_tune, random_omega0, tune
 
+__all__ = ["compare", "paper_split", "setup_plants", "transients"]
+
 
 def setup_plants(setups) -> dict[str, Plant]:
     """The families a list of setups names (each setup's ``plant`` and ``estimator_plant``), by

@@ -15,6 +15,8 @@ from esojax.plants import get_plant
 from esojax.plotting import subplots
 from esojax.simulation import simulate
 
+__all__ = ["run"]
+
 
 def run(cfg, out: Path) -> str:
     plant = get_plant(cfg.plant)

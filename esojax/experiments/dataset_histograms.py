@@ -14,6 +14,8 @@ from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.plotting import subplots
 
+__all__ = ["run"]
+
 
 def run(cfg, out: Path) -> str:
     rows = [

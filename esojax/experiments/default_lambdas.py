@@ -18,6 +18,8 @@ from esojax.systems import draw_systems
 from esojax.tuning import PAPER_WEIGHTINGS, candidates
 from esojax.units import CANONICAL
 
+__all__ = ["run"]
+
 
 def run(cfg, out: Path) -> str:
     seed = option(cfg, "seed", int)

@@ -14,6 +14,8 @@ from esojax.experiments.common import paper_split
 from esojax.io import atomic_write
 from esojax.plants import get_plant
 
+__all__ = ["run"]
+
 #: The paper's Table 2 as printed, in its layout: each row M1D's (MAE, MAPE) then NS's, each cell
 #: (mean, std), MAPE in %; its MEAN row has MAPE only ("Mean for MAE was omitted due to the
 #: different units of each criterion").

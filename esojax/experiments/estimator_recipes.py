@@ -19,6 +19,8 @@ from esojax.plants import get_plant
 from esojax.plotting import subplots
 from esojax.training import TrainConfig, train
 
+__all__ = ["run"]
+
 
 def run(cfg, out: Path) -> str:
     plant, seed = get_plant(cfg.plant), option(cfg, "seed", int)

@@ -17,6 +17,8 @@ from esojax.io import atomic_write
 from esojax.plotting import landscape
 from esojax.systems import System
 
+__all__ = ["run"]
+
 
 def run(cfg, out: Path) -> str:
     plants = setup_plants([*cfg.setups, cfg.landscape])

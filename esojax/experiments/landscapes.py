@@ -20,6 +20,8 @@ from esojax.io import atomic_write
 from esojax.plotting import landscape
 from esojax.systems import System
 
+__all__ = ["run"]
+
 #: The lines ``w · (λ1, λ2,3) = c`` checked on the slice λ2 = λ3: the paper's as written (the
 #: pair's value counted once) and the sum of all three eigenvalues restricted to the slice.
 READINGS = {"paper": (1.0, 1.0), "all_three": (1.0, 2.0)}

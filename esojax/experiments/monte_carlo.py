@@ -15,6 +15,8 @@ from esojax.plants import Plant
 from esojax.plotting import subplots
 from esojax.systems import draw_systems
 
+__all__ = ["run"]
+
 HEADER = [
     "| setup | systems | NN beats random ω0 | regret median | regret 90th pct | regret max |",
     "|---|---|---|---|---|---|",

@@ -28,6 +28,8 @@ from esojax.simulation import simulate, trajectory
 from esojax.systems import draw_systems
 from esojax.tuning import ideal_tune, tune
 
+__all__ = ["run"]
+
 #: The choice of keeping the basic experiment's observer (every eigenvalue −basic_omega0, 25 at M1D's design).
 KEPT = "ω0 = 25 kept"
 

@@ -16,6 +16,8 @@ from esojax.io import atomic_write
 from esojax.plants import get_plant
 from esojax.systems import System
 
+__all__ = ["run"]
+
 
 def _fmt(lam):
     return "[" + ", ".join(f"{v:.1f}" for v in np.sort(lam)) + "]"

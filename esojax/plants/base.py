@@ -34,6 +34,8 @@ import numpy as np
 from esojax.design import Design
 from esojax.normalisation import CriteriaNormaliser
 
+__all__ = ["Plant", "check_plant", "get_plant", "known_plants", "register"]
+
 Array = jax.Array
 #: The plant orders the loop is defined for (docs/method.md §1).
 ORDERS = (1, 2)

@@ -13,6 +13,8 @@ from flax import struct
 from esojax.normalisation import CriteriaNormaliser
 from esojax.plants.base import Plant, register
 
+__all__ = ["M1D", "M1DParams"]
+
 
 @struct.dataclass
 class M1DParams:

@@ -13,6 +13,8 @@ import dataclasses
 from esojax.plants.base import register
 from esojax.plants.m1d import M1D
 
+__all__ = ["M1D_LIMITED", "U_MAX"]
+
 #: The amplifier's range, in the input's units.
 U_MAX = 1.5
 

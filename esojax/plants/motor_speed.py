@@ -23,6 +23,8 @@ from flax import struct
 from esojax.design import Design
 from esojax.plants.base import Plant, register
 
+__all__ = ["MOTOR_SPEED", "MotorSpeedParams"]
+
 #: Speed over which the Coulomb term changes sign, rad/s.
 COULOMB_SMOOTHING = 0.05
 

@@ -12,6 +12,8 @@ from flax import struct
 from esojax.normalisation import CriteriaNormaliser, CriterionMap
 from esojax.plants.base import Plant, register
 
+__all__ = ["NS", "NSParams"]
+
 
 @struct.dataclass
 class NSParams:

@@ -37,6 +37,8 @@ from flax import struct
 
 from esojax.plants.base import Plant, register
 
+__all__ = ["UNIVERSAL1", "UNIVERSAL2", "Universal1Params", "Universal2Params"]
+
 #: Rise time scale of a load step (canonical seconds): a load engages within about 0.1 s.
 STEP_RISE = 0.02
 
