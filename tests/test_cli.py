@@ -409,7 +409,7 @@ def test_command_help_is_in_the_projects_words(command, capsys):
         assert "m1d | m1d_limited | motor_speed | ns" in out and "plant=module:ATTRIBUTE" in out
     if command == "train":  # the options of TrainConfig and of the shared distributed block too
         assert "log_mse" in out and "model          lean | paper | tiny" in out
-        assert "max_seconds    null" in out and "lr             0.0001" in out and "coordinator" in out
+        assert "max_seconds    null" in out and "lr             0.001 " in out and "coordinator" in out
         assert "seed           0 " in out and "rank_weight    0.0 " in out  # not "false"
     if command == "fit":
         assert "num_processes" in out and "minutes" in out

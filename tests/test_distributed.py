@@ -21,6 +21,7 @@ TRAIN = (
     "batch_size=14",
     "lr=3e-3",
     "loss=log_mse",
+    "schedule=constant",  # a run resumed with more epochs follows the same rates
     "rank_weight=1.0",
     "progress=false",
     "calibration_systems=0",

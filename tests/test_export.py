@@ -233,10 +233,10 @@ def test_the_header_holds_the_json_numbers_exactly(tmp_path):
 
 
 @pytest.mark.parametrize("lambdas", [[-80.0, -30.0, -5.0], [-40.0, -3.0]])
-@pytest.mark.parametrize("dt", [1e-3, 0.05])
+@pytest.mark.parametrize("dt", [1e-3, 0.012])
 def test_the_export_at_another_period_is_the_exact_zoh_update(lambdas, dt, tmp_path):
     """Two held steps of dt/2 are one of dt, and Φ's eigenvalues are exp(λ dt): also at a coarse
-    period that needs the doubling steps (dt·|λ| = 4)."""
+    period that needs the doubling steps (dt·|λ| = 0.96, near the longest export allows)."""
     result = _result(lambdas, 2.0, 4.0, 1e-3)
     whole, half = (result.export(tmp_path / str(h), dt=h) for h in (dt, dt / 2))
     phi, phi2 = np.array(whole["Phi"]), np.array(half["Phi"])

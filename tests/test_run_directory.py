@@ -66,7 +66,9 @@ def test_latest_checkpoints_whose_digests_are_gone_are_refused_not_discarded(
     run = _copy(tiny_run, tmp_path)
     shutil.rmtree(run / "latest.digests")
     steps = sorted(p.name for p in (run / "latest").iterdir())
-    config = TrainConfig(epochs=4, lr=3e-3, batch_size=32, calibration_systems=0)
+    config = TrainConfig(
+        epochs=4, lr=3e-3, batch_size=32, calibration_systems=0, loss="mse", schedule="constant"
+    )  # tiny_run's settings
     with pytest.raises(ValueError) as refused:
         train("m1d", tiny_dataset, run, model="tiny", config=config, progress=False)
     shown = ", ".join(str(int(s) + 1) for s in steps)
