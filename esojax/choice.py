@@ -1,4 +1,4 @@
-"""The choice rule of a tuning (docs/method.md §4.4): which grid candidate a landscape of predicted
+"""The choice rule of a tuning (docs/method.md §4.2): which grid candidate a landscape of predicted
 criteria picks, and the same rule replayed on an estimator's calibration for the intervals (§8.1).
 
 A :class:`ChoiceRule` holds what decides the choice: the weights of J, the constraints, the blur,
@@ -33,7 +33,7 @@ _FLOOR = 16 * float(np.finfo(np.float32).tiny)
 
 @dataclasses.dataclass(frozen=True)
 class ChoiceRule:
-    """How a tuning chooses among the grid's candidates (docs/method.md §4.4).
+    """How a tuning chooses among the grid's candidates (docs/method.md §4.2).
 
     Attributes:
       weights: ``{criterion: α}`` of J = Σ α_i C_i (docs/method.md §4.1), non-negative, one > 0.

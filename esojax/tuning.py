@@ -350,7 +350,7 @@ def tune(
     """NN-based tuning from one basic experiment (docs/method.md §4.2).
 
     The encoder runs once; the head evaluates every distinct grid candidate in one jitted
-    call; ``rule`` (an :class:`esojax.ChoiceRule`) chooses among them (docs/method.md §4.4).
+    call; ``rule`` (an :class:`esojax.ChoiceRule`) chooses among them (docs/method.md §4.2).
     Its ``constraints`` bound predicted criteria (``{"IAC": 5.0}``: IAC ≤ 5). With its
     ``refine`` the best feasible grid point is polished by projected gradient descent on
     the predicted J through the estimator, λ kept in the design's ``lambda_bounds``.
