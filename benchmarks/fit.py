@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_PLANTS = ["tests.plants.pendulum:PENDULUM", "benchmarks.plants.friction_arm:FRICTION_ARM"]
+DEFAULT_PLANTS = ["benchmarks.plants.pendulum:PENDULUM", "benchmarks.plants.friction_arm:FRICTION_ARM"]
 
 
 def run_fit(plant: str, out: Path, minutes: float, init: str | None) -> float:

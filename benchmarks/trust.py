@@ -1,6 +1,6 @@
 """How far the shipped estimators' intervals and familiarity can be trusted (docs/method.md §8).
 
-    python benchmarks/trust.py [--families m1d ns motor_speed] [--systems 200] [--seed 8888]
+    python -m benchmarks.trust [--families m1d ns motor_speed] [--systems 200] [--seed 8888]
                                [--out experiments/calibration/results.json]
 
 For each family: ``--systems`` fresh systems (a stream no calibration used) run their basic

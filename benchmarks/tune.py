@@ -1,7 +1,7 @@
 """Tuning benchmark: latency of whole-grid tuning and its quality against the ideal estimator.
 
-    python benchmarks/tune.py [--systems 100] [--seed 0] [--checkpoint-m1d DIR] [--checkpoint-ns DIR]
-                              [--plants m1d ns]
+    python -m benchmarks.tune [--systems 100] [--seed 0] [--checkpoint-m1d DIR] [--checkpoint-ns DIR]
+                             [--plants m1d ns]
 
 Prints
   * compiled ``esojax.tune`` latency over the 1 540 distinct candidates (goal <= 50 ms), beside

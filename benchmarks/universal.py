@@ -1,6 +1,6 @@
 """Zero-shot tuning by the universal estimators on families they never saw (docs/method.md §7).
 
-    python benchmarks/universal.py [--families m1d ns ...] [--systems 100] [--seed 7]
+    python -m benchmarks.universal [--families m1d ns ...] [--systems 100] [--seed 7]
                                    [--out experiments/universal/results.json]
 
 Each family is expressed as a loop in its own units, ``LoopUnits(order, k, ĝ, X)`` with its
@@ -32,8 +32,8 @@ DEFAULT_FAMILIES = [
     "benchmarks.plants.tank_level:TANK_LEVEL",
     "benchmarks.plants.levitation:LEVITATION",
     "benchmarks.plants.conveyor:CONVEYOR",
-    "tests.plants.pendulum:PENDULUM",
-    "tests.plants.heater:HEATER",
+    "benchmarks.plants.pendulum:PENDULUM",
+    "benchmarks.plants.heater:HEATER",
     "benchmarks.plants.oven:OVEN",
     "benchmarks.plants.ship_heading:SHIP_HEADING",
     "benchmarks.plants.quad_altitude:QUAD_ALTITUDE",

@@ -45,9 +45,9 @@ def tiny_run(tiny_dataset, tmp_path_factory):
 @pytest.fixture(scope="session")
 def first_order_run(tmp_path_factory):
     """A tiny estimator of the first-order heater family (2 s horizon): 3 epochs on 192 groups of 4."""
+    from benchmarks.plants.heater import HEATER
     from esojax import data
     from esojax.training import TrainConfig, train
-    from tests.plants.heater import HEATER
 
     root = tmp_path_factory.mktemp("first_order")
     for split, n in (("train", 192), ("validation", 64), ("test", 64)):

@@ -18,7 +18,7 @@ def esojax_command() -> list[str]:
 
 def user_env(tests_importable: bool = True) -> dict:
     """The caller's environment; ``tests_importable`` puts the repository on the path, so that
-    the test families (``plant=tests.plants.pendulum:PENDULUM``) import."""
+    the test families (``plant=benchmarks.plants.pendulum:PENDULUM``) import."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     if tests_importable:
         env["PYTHONPATH"] = str(REPO)

@@ -178,7 +178,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     import esojax
     from esojax import recording
 
-    plant = "plant=tests.plants.pendulum:PENDULUM_SHORT"
+    plant = "plant=benchmarks.plants.pendulum:PENDULUM_SHORT"
     proc = run_cli("simulate", plant, "plot=null", "params.c1=7.5", cwd=tmp_path)
     assert proc.returncode == 0 and "IAE = " in proc.stdout, proc.stderr
     for split, n in (("train", 128), ("validation", 64), ("test", 64)):
@@ -216,7 +216,7 @@ def test_a_user_family_by_import_path_through_every_sub_command(tmp_path):
     assert proc.returncode == 0 and "| mean |" in proc.stdout, proc.stderr
     params = {"c1": 3, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}
     z = esojax.simulate(
-        "tests.plants.pendulum:PENDULUM_SHORT",
+        "benchmarks.plants.pendulum:PENDULUM_SHORT",
         params,
         esojax.bandwidth(25.0, order=2),
         [0.2, 0.0],
@@ -323,8 +323,8 @@ def test_a_plant_file_that_fails_to_import_is_one_line_in_esojaxs_words(tmp_path
 def test_train_into_a_run_of_another_family_is_one_line_and_changes_nothing(tmp_path, tiny_run):
     import shutil
 
+    from benchmarks.plants.pendulum import PENDULUM_SHORT
     from esojax import data
-    from tests.plants.pendulum import PENDULUM_SHORT
 
     for split in ("train", "validation"):
         data.generate(PENDULUM_SHORT, split, 32, 0, tmp_path / "data", shard_size=32, progress=False)
@@ -332,7 +332,7 @@ def test_train_into_a_run_of_another_family_is_one_line_and_changes_nothing(tmp_
     before = _snapshot(tmp_path / "run")
     proc = run_cli(
         "train",
-        "plant=tests.plants.pendulum:PENDULUM_SHORT",
+        "plant=benchmarks.plants.pendulum:PENDULUM_SHORT",
         "data=data",
         "out=run",
         "model=tiny",
@@ -425,14 +425,19 @@ def test_a_first_order_family_through_simulate_and_tune(tmp_path, first_order_ru
     import esojax
     from esojax import recording
 
-    plant = "plant=tests.plants.heater:HEATER"
+    plant = "plant=benchmarks.plants.heater:HEATER"
     estimator = f"estimator={first_order_run[0] / 'run' / 'estimator'}"
     proc = run_cli("simulate", plant, "plot=loop.png", "x0=0.5", cwd=tmp_path)  # the basic observer
     assert proc.returncode == 0 and "λ = [-25.0, -25.0]" in proc.stdout, proc.stderr
     assert "IAE = " in proc.stdout and (tmp_path / "loop.png").exists()
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
     z = esojax.simulate(
-        "tests.plants.heater:HEATER", params, esojax.bandwidth(25.0, order=1), [0.4], sigma_n=0.002, seed=1
+        "benchmarks.plants.heater:HEATER",
+        params,
+        esojax.bandwidth(25.0, order=1),
+        [0.4],
+        sigma_n=0.002,
+        seed=1,
     ).z_hat
     recording.write_csv(tmp_path / "rec.csv", z, period=0.01, sigma_n=0.002, x_test0=[0.4], x0=[0.3])
     proc = run_cli(
@@ -498,7 +503,7 @@ def test_help_and_version_answer_without_loading_jax(args, tmp_path):
 def test_a_plant_file_beside_the_shell_imports_without_pythonpath(tmp_path):
     """The README's own-plant route through the installed script: my_pendulum.py in the working
     directory, plant=my_pendulum:PENDULUM_SHORT, nothing on PYTHONPATH."""
-    (tmp_path / "my_pendulum.py").write_text((REPO / "tests/plants/pendulum.py").read_text())
+    (tmp_path / "my_pendulum.py").write_text((REPO / "benchmarks/plants/pendulum.py").read_text())
     proc = run_cli(
         "simulate", "plant=my_pendulum:PENDULUM_SHORT", "plot=null", cwd=tmp_path, tests_importable=False
     )

@@ -385,7 +385,7 @@ def test_the_papers_design_gives_the_bytes_made_before_designs(case, tmp_path):
 
 
 def test_a_user_family_gets_its_normaliser_fitted_and_recorded_with_the_train_split(tmp_path):
-    from tests.plants.pendulum import PENDULUM_SHORT
+    from benchmarks.plants.pendulum import PENDULUM_SHORT
 
     data.generate(PENDULUM_SHORT, "train", 64, 0, tmp_path, shard_size=64, progress=False)
     manifest = data.manifest(tmp_path, "train")
@@ -396,7 +396,7 @@ def test_a_user_family_gets_its_normaliser_fitted_and_recorded_with_the_train_sp
 
 
 def test_a_first_order_split_holds_its_shapes_and_is_its_simulation(first_order_run):
-    from tests.plants.heater import HEATER
+    from benchmarks.plants.heater import HEATER
 
     root = first_order_run[0]
     d = data.load(root / "data", "train", verify=True)

@@ -239,7 +239,7 @@ def test_predict_rows_is_predict_row_by_row_grouped_or_not(tiny_run, tiny_datase
 def test_a_first_order_estimator_round_trips_and_is_refused_for_another_order(first_order_run, tmp_path):
     import dataclasses
 
-    from tests.plants.heater import HEATER
+    from benchmarks.plants.heater import HEATER
 
     root, estimator = first_order_run
     assert estimator.order == 1 and len(estimator.scaler.z_low) == 2

@@ -48,7 +48,7 @@ def test_tuning_table_writes_its_table_and_figure(tmp_path):
 def test_first_order_writes_its_table_transients_and_landscape(first_order_run, tmp_path):
     from esojax.experiments import first_order
 
-    plant = "tests.plants.heater:HEATER"
+    plant = "benchmarks.plants.heater:HEATER"
     estimator = str(first_order_run[0] / "run" / "estimator")
     cfg = OmegaConf.create(
         {
@@ -218,7 +218,7 @@ def test_calibration_keeps_the_rows_of_the_estimators_it_did_not_calibrate_again
     (out / "table.md").write_text(header + "| m1d | 1000 | 1540 | 1.14 |\n")
     cfg = OmegaConf.create(
         {
-            "families": ["tests.plants.heater:HEATER"],
+            "families": ["benchmarks.plants.heater:HEATER"],
             "systems": 3,
             "novelty_systems": 4,
             "seed": 5,

@@ -18,7 +18,7 @@ from esojax import recording
 from tests.script import esojax_command, run_processes, user_env
 
 REPO = Path(__file__).resolve().parents[1]
-PLANT = "tests.plants.pendulum:PENDULUM_SHORT"
+PLANT = "benchmarks.plants.pendulum:PENDULUM_SHORT"
 
 
 def cli(*args, cwd):
@@ -153,7 +153,7 @@ def test_fit_refuses_an_out_holding_another_fit_and_a_bad_budget(fitted, tmp_pat
     with pytest.raises(ValueError, match="minutes must be a positive number"):
         esojax.fit(PLANT, tmp_path / "x", minutes=0)
     with pytest.raises(ValueError, match="another experiment design"):
-        esojax.fit("tests.plants.pendulum:PENDULUM", tmp_path / "y", init=out / "estimator")
+        esojax.fit("benchmarks.plants.pendulum:PENDULUM", tmp_path / "y", init=out / "estimator")
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
@@ -187,7 +187,12 @@ def test_a_first_order_family_fits_over_two_processes(tmp_path):
     # Two local processes on the loopback, as on two hosts: both time the train step and train,
     # process 0 alone plans, makes the data and reports; both end with the one estimator.
     out = tmp_path / "fit"
-    command = esojax_command() + ["fit", "plant=tests.plants.heater:HEATER", f"out={out}", "minutes=0.25"]
+    command = esojax_command() + [
+        "fit",
+        "plant=benchmarks.plants.heater:HEATER",
+        f"out={out}",
+        "minutes=0.25",
+    ]
     results = run_processes(command + ["model=tiny", "progress=false"], 2, env=user_env(), cwd=tmp_path)
     for returncode, stdout, stderr in results:
         assert returncode == 0, stderr
@@ -195,7 +200,7 @@ def test_a_first_order_family_fits_over_two_processes(tmp_path):
     record = json.loads((out / "report.json").read_text())
     assert set(record["tuning"]) >= {"regret_median", "regret_p90"}
     assert json.loads((out / "train" / "run.json").read_text())["info"]["processes"] == 2
-    estimator = esojax.load_estimator("tests.plants.heater:HEATER", out / "estimator")
+    estimator = esojax.load_estimator("benchmarks.plants.heater:HEATER", out / "estimator")
     assert estimator.order == 1 and estimator.plant == "heater"
     assert estimator.smooth == 0.75  # the fit's estimator tunes with its blur by default
     assert "| **all** |" in (out / "report.md").read_text()
@@ -206,7 +211,7 @@ def test_a_first_order_family_fits_over_two_processes(tmp_path):
 def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp_path):
     # A user's first-order family under the paper's design: m1d's estimator differs in order only.
     (tmp_path / "my_temp.py").write_text(
-        "import dataclasses\nfrom esojax import Design\nfrom tests.plants.heater import HEATER\n"
+        "import dataclasses\nfrom esojax import Design\nfrom benchmarks.plants.heater import HEATER\n"
         "TEMP = dataclasses.replace(HEATER, name='temp', design=Design())\n"
         "SLOW = dataclasses.replace(HEATER, name='slow', design=Design(horizon=20.0))\n"
     )
@@ -253,7 +258,7 @@ def test_an_init_of_another_order_design_or_model_is_refused_before_any_work(tmp
 )
 def test_fit_names_a_bad_argument_before_any_work(kw, message, tmp_path):
     with pytest.raises(ValueError, match=re.escape(message)):
-        esojax.fit("tests.plants.heater:HEATER", tmp_path / "fit", **kw)
+        esojax.fit("benchmarks.plants.heater:HEATER", tmp_path / "fit", **kw)
     assert not (tmp_path / "fit").exists()
 
 
@@ -264,7 +269,7 @@ def test_fit_names_a_bad_out_before_any_work(tmp_path):
         (tmp_path / "a_file", "is a file"),
     ):
         with pytest.raises(ValueError, match=re.escape(message)):
-            esojax.fit("tests.plants.heater:HEATER", out)
+            esojax.fit("benchmarks.plants.heater:HEATER", out)
     assert (tmp_path / "a_file").read_text() == "not a fit"
 
 
@@ -273,7 +278,7 @@ def test_a_budget_below_the_smallest_plan_is_said(tmp_path, monkeypatch):
 
     # Rates the test sets: 200 loops/s, 500 groups/s; the plan stage "took" 3 s.
     monkeypatch.setattr(fitting, "_simulator_rate", lambda plant: 200.0)
-    heater = esojax.get_plant("tests.plants.heater:HEATER")
+    heater = esojax.get_plant("benchmarks.plants.heater:HEATER")
     asked = dict(plant="heater", minutes=0.1, seed=0, init=None, model="tiny")
     t0 = time.perf_counter() - 3.0
     with pytest.warns(fitting.BudgetWarning, match=r"minutes=0.1 is below the [0-9.]+ min"):
@@ -339,7 +344,9 @@ def test_a_plan_of_another_format_or_of_none_is_refused_before_any_work(tmp_path
     path = tmp_path / "plan.json"
     path.write_text(json.dumps(HEATER_PLAN | ({} if version is None else {"format": version})))
     with pytest.raises(ValueError) as refused:
-        esojax.fit("tests.plants.heater:HEATER", tmp_path, minutes=1, init=None, model="tiny", progress=False)
+        esojax.fit(
+            "benchmarks.plants.heater:HEATER", tmp_path, minutes=1, init=None, model="tiny", progress=False
+        )
     assert str(refused.value) == (
         f"{path} is a fit plan of {shown}; this esojax reads format {fitting.FORMAT_VERSION} only: "
         "use another out, or the esojax that planned it"
@@ -350,9 +357,9 @@ def test_a_plan_of_another_format_or_of_none_is_refused_before_any_work(tmp_path
 def test_init_auto_starts_from_the_universal_estimator_only_where_it_can():
     import dataclasses
 
+    from benchmarks.plants.heater import HEATER
+    from benchmarks.plants.pendulum import PENDULUM
     from esojax.fitting import _init_path
-    from tests.plants.heater import HEATER
-    from tests.plants.pendulum import PENDULUM
 
     assert _init_path(PENDULUM, "auto", "lean") == "universal"  # the canonical design at k = 4
     assert _init_path(PENDULUM, "auto", "tiny") is None  # another model than the universal one's
@@ -402,7 +409,7 @@ def test_an_out_that_cannot_be_written_is_refused_before_the_timing(tmp_path, mo
     monkeypatch.setattr(fitting, "_simulator_rate", timed)
     (tmp_path / "a_file").write_text("x")
     with pytest.raises(ValueError, match=re.escape(f"out={tmp_path / 'a_file' / 'fit'} cannot be made")):
-        esojax.fit("tests.plants.heater:HEATER", tmp_path / "a_file" / "fit", init=None, model="tiny")
+        esojax.fit("benchmarks.plants.heater:HEATER", tmp_path / "a_file" / "fit", init=None, model="tiny")
 
 
 def test_the_documented_stages_are_the_printed_ones():

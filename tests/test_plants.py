@@ -33,7 +33,7 @@ def test_a_plant_object_is_checked_too():
 
     with pytest.raises(ValueError, match="plant 'nan_f': f returned nan"):
         esojax.simulate(NAN_F, {"c1": 5, "c2": 0.5, "c3": 5, "c4": 1, "c5": 0.5}, [-20.0] * 3, [0.1, 0.0])
-    assert get_plant("tests.plants.pendulum:PENDULUM").name == "pendulum"
+    assert get_plant("benchmarks.plants.pendulum:PENDULUM").name == "pendulum"
 
 
 @pytest.mark.parametrize(
@@ -69,7 +69,7 @@ def test_a_second_plant_under_a_taken_name_is_refused():
 def test_get_plant_imports_a_users_family_without_touching_sys_path(tmp_path, monkeypatch):
     import sys
 
-    (tmp_path / "my_family.py").write_text("from tests.plants.pendulum import PENDULUM as P\n")
+    (tmp_path / "my_family.py").write_text("from benchmarks.plants.pendulum import PENDULUM as P\n")
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
     before = list(sys.path)

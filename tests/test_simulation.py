@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 import esojax
+from benchmarks.plants.heater import HEATER
+from benchmarks.plants.pendulum import PENDULUM
 from esojax.criteria import CRITERIA
 from esojax.noise import unit_noise
 from esojax.simulation import loop_keys
 from tests import pinned
-from tests.plants.heater import HEATER
-from tests.plants.pendulum import PENDULUM
 from tests.reference import (
     M1D_REF,
     NS_REF,
@@ -209,7 +209,7 @@ def test_wrong_sign_g_hat_diverges_as_spec_says():
 
 def test_user_plant_by_import_path():
     params = {"c1": 5.0, "c2": 0.3, "c3": 5.0, "c4": 1.0, "c5": 0.5}
-    a = esojax.simulate("tests.plants.pendulum:PENDULUM", params, [-20.0] * 3, [0.5, 0.0])
+    a = esojax.simulate("benchmarks.plants.pendulum:PENDULUM", params, [-20.0] * 3, [0.5, 0.0])
     b = esojax.simulate(PENDULUM, params, [-20.0] * 3, [0.5, 0.0])
     np.testing.assert_array_equal(a.criteria_array, b.criteria_array)
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import esojax
+from benchmarks.plants.heater import HEATER
 from esojax import trust
 from esojax.estimator import read_estimator
 from esojax.systems import draw_systems
 from esojax.tuning import TrustUnavailable
-from tests.plants.heater import HEATER
 
 WEIGHTS = {"IAE": 1.0, "IAC": 1.0}
 

@@ -236,7 +236,7 @@ def test_first_order_tune_smooth_constraints_and_refine(first_order_run, heater_
 
 
 def test_first_order_ideal_tune_and_its_landscape():
-    from tests.plants.heater import HEATER
+    from benchmarks.plants.heater import HEATER
 
     params = {"c1": 1.0, "c2": 0.2, "c3": 4.0, "c4": 1.0, "c5": 1.0}
     weights = {"IAE": 1.0, "IAC": 1.0, "IACD": 0.01}

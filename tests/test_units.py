@@ -331,7 +331,7 @@ def test_a_tuning_study_in_units_measures_the_fixed_default_against_the_ideal():
 
 def _family_in(units: LoopUnits):
     """The pendulum family as a loop of ``units`` (its x0 range ±X, the canonical design in them)."""
-    from tests.plants.pendulum import PENDULUM
+    from benchmarks.plants.pendulum import PENDULUM
 
     x = units.x_scale
     return dataclasses.replace(

@@ -1,3 +1,3 @@
-# A user-defined plant, as a user would add one: this file plus tests/plants/pendulum.py.
+# A user-defined plant, as a user would add one: this file plus benchmarks/plants/pendulum.py.
 # Use it with `esojax <command> plant=pendulum hydra.searchpath=[file://tests/conf]`.
-name: tests.plants.pendulum:PENDULUM
+name: benchmarks.plants.pendulum:PENDULUM

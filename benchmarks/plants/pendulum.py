@@ -1,4 +1,4 @@
-"""A user-defined plant, written as a user would: one file (plus conf/plant/pendulum.yaml).
+"""A held-out family, written as a user would: one file (plus tests/conf/plant/pendulum.yaml).
 
 A damped pendulum driven through a gearbox, with a periodic load torque (smooth, since
 a step load would switch at different samples in float32 and float64):
